@@ -1,0 +1,1 @@
+"""Our FMUs: one folder per FMU script, ``shared`` for the model code every FMU bundles."""

@@ -1,0 +1,92 @@
+"""Build every FMU of this project into ``build/``: ``python -m fmus.build [--force]``.
+
+Each FMU script ``fmus/<block>/<script>.py`` imports the shared model code as the package
+``<script>_lib``: the build stages a copy of ``fmus/shared`` under that name next to the script,
+so every FMU carries its own copy and no two FMUs share a module name in one interpreter.
+An FMU is rebuilt when it is missing or older than any of its sources.
+"""
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+BUILD_DIR = ROOT / "build"
+SHARED = HERE / "shared"
+
+#: FMU name (as used in system descriptions) -> script.  The FMU file is build/<name>.fmu.
+FMUS = {
+    "plant": HERE / "plant" / "manipulator_plant.py",
+    "observer": HERE / "observer" / "disturbance_observer.py",
+    "controller": HERE / "controller" / "arm_controller.py",
+    "trajectory": HERE / "trajectory" / "sine_trajectory.py",
+}
+
+
+def fmu_path(name, build_dir=BUILD_DIR):
+    return Path(build_dir) / f"{name}.fmu"
+
+
+def sources(name):
+    return [FMUS[name]] + sorted(SHARED.glob("*.py"))
+
+
+def is_stale(name, build_dir=BUILD_DIR):
+    target = fmu_path(name, build_dir)
+    if not target.exists():
+        return True
+    built = target.stat().st_mtime
+    return any(src.stat().st_mtime > built for src in sources(name))
+
+
+def build(name, build_dir=BUILD_DIR):
+    """Build one FMU and return its path."""
+    from pythonfmu.builder import FmuBuilder
+
+    script = FMUS[name]
+    lib = f"{script.stem}_lib"
+    Path(build_dir).mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as stage:
+        stage = Path(stage)
+        shutil.copy2(script, stage / script.name)
+        shutil.copytree(SHARED, stage / lib, ignore=shutil.ignore_patterns("__pycache__"))
+        target = fmu_path(name, build_dir)
+        try:
+            built = FmuBuilder.build_FMU(stage / script.name, dest=stage / target.name, project_files=[stage / lib],
+                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+            partial = target.with_suffix(".fmu.part")  # never a half-written FMU under the final name
+            shutil.copyfile(built, partial)
+            os.replace(partial, target)
+        finally:
+            for module in [m for m in sys.modules if m == script.stem or m.split(".")[0] == lib]:
+                del sys.modules[module]
+            if str(stage) in sys.path:
+                sys.path.remove(str(stage))
+    return target
+
+
+def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
+    """Build the named FMUs (default: all) that are missing or stale; return their paths."""
+    paths = {}
+    for name in names or FMUS:
+        if force or is_stale(name, build_dir):
+            build(name, build_dir)
+        paths[name] = fmu_path(name, build_dir)
+    return paths
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", choices=[[], *FMUS], metavar="NAME", help=f"FMUs to build {list(FMUS)}")
+    parser.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    parser.add_argument("--dest", default=str(BUILD_DIR), help="output folder (default: build/)")
+    args = parser.parse_args(argv)
+    for name, path in ensure_built(args.names or None, args.dest, args.force).items():
+        print(f"{name:11s} {path}")
+
+
+if __name__ == "__main__":
+    main()

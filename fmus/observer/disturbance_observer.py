@@ -1,0 +1,64 @@
+"""Observer FMU: the nonlinear disturbance observer (NDO) of Section 3.1.
+
+Inputs: joint angles, velocities and the applied torque.  Output: the estimate f_hat of the
+disturbance torque f of eq. (2), which feeds through directly from the joint velocities
+(f_hat = z + r dq).  ``disturbance_observer_lib`` is fmus/shared, bundled under a unique name.
+"""
+from disturbance_observer_lib import arm, ndo
+from disturbance_observer_lib.fmi_support import INPUT, OUTPUT, PARAMETER, ArmSlave
+
+
+class DisturbanceObserver(ArmSlave):
+    description = "Nonlinear disturbance observer, L = r M(q)^-1, p = r dq (Guo et al., eqs. 5-10)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        n = arm.N_JOINTS
+        self.q, self.dq, self.tau = [0.0] * n, [0.0] * n, [0.0] * n
+        self.f_hat0 = [0.0] * n
+        self.z = [0.0] * n
+        self.r = 250.0
+        self.n_substeps = 1
+        for name, value in arm.TABLE1.items():
+            setattr(self, name, value)
+
+        inputs = (self.vector("q", INPUT, "rad", "measured joint angle")
+                  + self.vector("dq", INPUT, "rad/s", "measured joint angular velocity")
+                  + self.vector("tau", INPUT, "N.m", "torque applied to the joint"))
+        outputs = self.vector("f_hat", OUTPUT, "N.m", "estimated disturbance torque (f_hat of eq. 7)",
+                              getter=self._estimate, size=n)
+        self.depends(outputs, [name for name in inputs if name.startswith("dq[")])
+        self.scalar("r", PARAMETER, "kg.m2/s", "observer gain r of eqs. (9)-(10)")
+        self.vector("f_hat0", PARAMETER, "N.m", "initial disturbance estimate")
+        for name in arm.TABLE1:
+            self.scalar(name, PARAMETER, arm.PARAMETER_UNITS[name], "nominal model: " + arm.PARAMETER_DESCRIPTIONS[name])
+        self.scalar("n_substeps", PARAMETER, None, "RK4 sub-steps per communication step", integer=True)
+
+    def _parameters(self):
+        return {name: getattr(self, name) for name in arm.TABLE1}
+
+    def _estimate(self, i):
+        if not getattr(self, "_running", False):
+            return self.f_hat0[i]
+        return self.z[i] + self.r * self.dq[i]
+
+    def exit_initialization_mode(self):
+        problems = arm.check_parameters(self._parameters())
+        if not self.r > 0.0:
+            problems.append(f"r = {self.r} must be > 0")
+        if self.n_substeps < 1:
+            problems.append(f"n_substeps = {self.n_substeps} must be >= 1")
+        self.require(problems)
+        self.z = ndo.initial_state(self.dq, self.f_hat0, self.r)
+        self._running = True
+
+    def do_step(self, current_time, step_size):
+        self.z = ndo.step(self.z, self.q, self.dq, self.tau, step_size, self.n_substeps, self._parameters(), self.r)
+        return True
+
+    def internal_state(self):
+        return {"z": self.z, "running": getattr(self, "_running", False)}
+
+    def restore_internal_state(self, state):
+        self.z = list(state["z"])
+        self._running = state["running"]

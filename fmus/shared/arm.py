@@ -1,0 +1,81 @@
+"""The 2-DOF manipulator of Section 5: M(q), Coriolis vector, G(q) and joint friction (31).
+
+Every formula here is documented, with the paper's number and the resolution of its misprints,
+in docs/equations.md.  Sign convention of eq. (2):  M(q) q'' + C(q, q') + G(q) = tau + f,
+where f is the disturbance torque that acts on the joints (here: friction, f = -rho(q')).
+A model with another number of joints drops in by providing the same functions.
+"""
+import math
+
+N_JOINTS = 2
+
+#: Table 1 of the paper (SI units).  ``g`` is the gravitational acceleration.
+TABLE1 = {"m1": 0.5, "m2": 1.5, "l1": 1.0, "l2": 0.8, "J1": 5.0, "J2": 5.0, "g": 9.81}
+
+#: Friction coefficients of Section 5 (viscous eta_v in N.m.s/rad, Coulomb mu_c in N.m).
+FRICTION = {"eta_v": [0.5, 0.5], "mu_c": [10.0, 10.0]}
+
+PARAMETER_UNITS = {"m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "J1": "kg.m2", "J2": "kg.m2", "g": "m/s2"}
+PARAMETER_DESCRIPTIONS = {
+    "m1": "mass of link 1", "m2": "mass of link 2", "l1": "length of link 1", "l2": "length of link 2",
+    "J1": "moment of inertia of link 1", "J2": "moment of inertia of link 2",
+    "g": "acceleration due to gravity",
+}
+
+
+def check_parameters(p):
+    """Return a list of problems with the physical parameters (empty when they are usable)."""
+    problems = []
+    for name in ("m1", "m2", "l1", "l2"):
+        if not p[name] > 0.0:
+            problems.append(f"parameter {name} = {p[name]!r} must be > 0")
+    for name in ("J1", "J2", "g"):
+        if not p[name] >= 0.0:
+            problems.append(f"parameter {name} = {p[name]!r} must be >= 0")
+    return problems
+
+
+def inertia(q, p):
+    """M(q), Section 5 (symmetric positive definite)."""
+    c2 = math.cos(q[1])
+    m2, l1, l2 = p["m2"], p["l1"], p["l2"]
+    m12 = m2 * l2 * l2 + m2 * l1 * l2 * c2
+    m11 = (p["m1"] + m2) * l1 * l1 + m2 * l2 * l2 + 2.0 * m2 * l1 * l2 * c2 + p["J1"]
+    m22 = m2 * l2 * l2 + p["J2"]
+    return [[m11, m12], [m12, m22]]
+
+
+def coriolis(q, dq, p):
+    """Centrifugal/Coriolis vector derived from M(q) by the Lagrange equations.
+
+    The printed vector of Section 5 swaps dq1^2 and dq2^2; it violates energy conservation
+    (docs/equations.md, R6).
+    """
+    h = p["m2"] * p["l1"] * p["l2"] * math.sin(q[1])
+    return [-h * (2.0 * dq[0] * dq[1] + dq[1] * dq[1]), h * dq[0] * dq[0]]
+
+
+def gravity(q, p):
+    """G(q) for point masses m1, m2 at the link tips, angles from the horizontal (not printed, R7)."""
+    g2 = p["m2"] * p["g"] * p["l2"] * math.cos(q[0] + q[1])
+    return [(p["m1"] + p["m2"]) * p["g"] * p["l1"] * math.cos(q[0]) + g2, g2]
+
+
+def potential_energy(q, p):
+    """Potential energy whose gradient is G(q)."""
+    return ((p["m1"] + p["m2"]) * p["g"] * p["l1"] * math.sin(q[0])
+            + p["m2"] * p["g"] * p["l2"] * math.sin(q[0] + q[1]))
+
+
+def kinetic_energy(q, dq, p):
+    m = inertia(q, p)
+    return 0.5 * sum(dq[i] * m[i][j] * dq[j] for i in range(2) for j in range(2))
+
+
+def sliding_friction(dq, direction, eta_v, mu_c):
+    """Friction torque acting on the joints, -rho of eq. (31), for the given sliding directions (+1/-1).
+
+    The direction is the sign of the velocity, held by the plant's stick-slip logic so that the
+    Coulomb term does not chatter at velocity reversals (docs/equations.md, R9).
+    """
+    return [-e * v - m * s for v, s, e, m in zip(dq, direction, eta_v, mu_c)]

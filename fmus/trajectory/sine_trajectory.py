@@ -1,0 +1,51 @@
+"""Trajectory FMU: the reference q_d(t) of eq. (32) and its first two derivatives, per joint."""
+import math
+
+from sine_trajectory_lib import arm, trajectory
+from sine_trajectory_lib.fmi_support import OUTPUT, PARAMETER, ArmSlave
+
+
+class SineTrajectory(ArmSlave):
+    description = "Sinusoidal joint reference q_d = offset + amplitude sin(omega t + phase) (Guo et al., eq. 32)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        n = arm.N_JOINTS
+        self.amplitude = [1.0] * n
+        self.omega = [0.2 * math.pi] * n
+        self.phase = [0.0] * n
+        self.offset = [0.0] * n
+        self.time = 0.0
+        self._cache = None
+        outputs = (self.vector("qd", OUTPUT, "rad", "desired joint angle", getter=lambda i: self._ref()[0][i], size=n)
+                   + self.vector("dqd", OUTPUT, "rad/s", "desired joint angular velocity",
+                                 getter=lambda i: self._ref()[1][i], size=n)
+                   + self.vector("ddqd", OUTPUT, "rad/s2", "desired joint angular acceleration",
+                                 getter=lambda i: self._ref()[2][i], size=n))
+        self.depends(outputs, [])
+        self.vector("amplitude", PARAMETER, "rad", "amplitude")
+        self.vector("omega", PARAMETER, "rad/s", "angular frequency")
+        self.vector("phase", PARAMETER, "rad", "phase")
+        self.vector("offset", PARAMETER, "rad", "offset")
+
+    def _ref(self):
+        if self._cache is None or self._cache[0] != self.time:
+            self._cache = (self.time, trajectory.reference(self.time, self.amplitude, self.omega, self.phase,
+                                                           self.offset))
+        return self._cache[1]
+
+    def inputs_changed(self):
+        self._cache = None
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.time = start_time
+
+    def do_step(self, current_time, step_size):
+        self.time = current_time + step_size
+        return True
+
+    def internal_state(self):
+        return {"time": self.time}
+
+    def restore_internal_state(self, state):
+        self.time = state["time"]
