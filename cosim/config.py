@@ -1,0 +1,269 @@
+"""Read a JSON system description and check it: every problem at once, each with its JSON path.
+
+The format is described by ``schema/system.schema.json``.  What needs the FMUs themselves
+(variable names, causalities, units) is checked later, in ``system``.
+"""
+import copy
+import difflib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jsonschema
+
+from .errors import ConfigError
+
+SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
+BUILTIN_PREFIX = "builtin:"
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+@dataclass
+class Experiment:
+    start: float
+    stop: float
+    step: float
+    algorithm: str = "gauss-seidel"
+    loop_tolerance: float = 1e-10
+    loop_max_iterations: int = 50
+
+    @property
+    def n_steps(self):
+        return int(round((self.stop - self.start) / self.step))
+
+    def time(self, k):
+        """t_k = t_0 + k h: never accumulated."""
+        return self.start + k * self.step
+
+
+@dataclass
+class Component:
+    name: str
+    fmu: str                      # "builtin:NAME" or an absolute path
+    parameters: dict = field(default_factory=dict)   # FMU variable name -> value
+    aliases: dict = field(default_factory=dict)      # name used in the config -> FMU variable name
+
+    @property
+    def builtin(self):
+        return self.fmu[len(BUILTIN_PREFIX):] if self.fmu.startswith(BUILTIN_PREFIX) else None
+
+
+@dataclass
+class Connection:
+    source: str                   # "component.variable" as written (may be a vector name)
+    target: str
+    factor: float = 1.0
+    offset: float = 0.0
+    where: str = ""               # JSON path, for messages
+
+
+@dataclass
+class System:
+    """One runnable system: a base description with one variant applied."""
+    name: str
+    variant: str
+    components: dict
+    connections: list
+    experiment: Experiment
+    record: list
+    decimation: int
+    base_dir: Path
+
+
+@dataclass
+class Study:
+    path: Path
+    data: dict
+
+    @property
+    def variant_names(self):
+        return list(self.data.get("variants") or {}) or ["base"]
+
+    def system(self, variant=None, overrides=None):
+        """The system of one variant (default: the first), with experiment overrides applied."""
+        variants = self.data.get("variants") or {}
+        name = variant or self.variant_names[0]
+        if variants and name not in variants:
+            raise ConfigError(f"{self.path}: no variant '{name}'{_hint(name, variants)}; "
+                              f"variants are {', '.join(variants)}")
+        return _build_system(self, name, variants.get(name, {}), overrides or {})
+
+
+def load(path):
+    """Parse and check a system description; raise ConfigError listing every problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read the system description {path}: {exc.strerror}") from None
+    try:
+        data = json.loads(text, object_pairs_hook=_Object)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+    problems = _duplicate_keys(data, "$") + schema_problems(data)
+    if not problems:
+        problems = _semantic_problems(data)
+    if problems:
+        raise ConfigError(f"{path}: {len(problems)} problem(s) in the system description", problems)
+    return Study(path.resolve(), data)
+
+
+# --- structural checks ---------------------------------------------------------------------
+class _Object(dict):
+    """A JSON object that remembers keys given twice (json keeps only the last one)."""
+
+    def __init__(self, pairs):
+        super().__init__(pairs)
+        seen = set()
+        self.duplicates = sorted({k for k, _ in pairs if k in seen or seen.add(k)})
+
+
+def _duplicate_keys(node, where):
+    problems = []
+    if isinstance(node, dict):
+        problems += [f"{where}: key '{k}' is given twice; names must be unique" for k in getattr(node, "duplicates", [])]
+        for k, v in node.items():
+            problems += _duplicate_keys(v, f"{where}.{k}")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            problems += _duplicate_keys(v, f"{where}[{i}]")
+    return problems
+
+
+def _schema():
+    return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+
+
+def _json_path(parts):
+    out = "$"
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else f".{p}"
+    return out
+
+
+def _hint(word, candidates):
+    close = difflib.get_close_matches(str(word), list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def schema_problems(data):
+    """Every violation of the JSON Schema, as 'path: message' with did-you-mean hints."""
+    validator = jsonschema.Draft202012Validator(_schema())
+    problems = []
+    for error in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path))):
+        where = _json_path(error.absolute_path)
+        if error.validator == "additionalProperties" and isinstance(error.instance, dict):
+            allowed = error.schema.get("properties", {})
+            for key in error.instance:
+                if key not in allowed:
+                    problems.append(f"{where}: unknown key '{key}'{_hint(key, allowed)}; "
+                                    f"allowed: {', '.join(allowed)}")
+        elif error.validator == "required":
+            problems.append(f"{where}: {error.message}")
+        elif error.validator == "oneOf" and where.count(".parameters."):
+            problems.append(f"{where}: a value must be a number, boolean, string, list or list of lists "
+                            f"(got {json.dumps(error.instance)[:60]})")
+        else:
+            problems.append(f"{where}: {error.message}")
+    return problems
+
+
+def _semantic_problems(data):
+    problems = []
+    problems += _experiment_problems(data["experiment"], "$.experiment")
+    components = set(data["components"])
+    variants = data.get("variants") or {}
+    for i, c in enumerate(data.get("connections") or []):
+        problems += _reference_problems(c, f"$.connections[{i}]", components)
+    for name, v in variants.items():
+        where = f"$.variants.{name}"
+        for j, r in enumerate(v.get("remove", [])):
+            if r not in components:
+                problems.append(f"{where}.remove[{j}]: no component '{r}'{_hint(r, components)}")
+        for comp in v.get("parameters", {}):
+            if comp not in components and comp not in v.get("components", {}):
+                problems.append(f"{where}.parameters.{comp}: no component '{comp}'{_hint(comp, components)}")
+        merged = {**data["experiment"], **v.get("experiment", {})}
+        if v.get("experiment"):
+            problems += _experiment_problems(merged, f"{where}.experiment")
+        known = (components | set(v.get("components", {}))) - set(v.get("remove", []))
+        for j, c in enumerate(v.get("connections", [])):
+            problems += _reference_problems(c, f"{where}.connections[{j}]", known)
+    return problems
+
+
+def _reference_problems(connection, where, components):
+    problems = []
+    for end in ("from", "to"):
+        comp = connection[end].split(".", 1)[0]
+        if comp not in components:
+            problems.append(f"{where}.{end}: no component '{comp}'{_hint(comp, components)} in '{connection[end]}'")
+    return problems
+
+
+def _experiment_problems(exp, where):
+    start, stop, step = exp.get("start", 0.0), exp["stop"], exp["step"]
+    if not stop > start:
+        return [f"{where}: stop = {stop} must be greater than start = {start}"]
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+        k = max(1, math.floor(n))
+        return [f"{where}: step = {step} does not divide stop - start = {stop - start} into whole steps "
+                f"({n:.6g} steps); the master never shortens the last step: use e.g. step = "
+                f"{(stop - start) / k:.12g} ({k} steps) or {(stop - start) / (k + 1):.12g} ({k + 1} steps)"]
+    return []
+
+
+# --- building one runnable system ------------------------------------------------------------
+def expand_value(name, value):
+    """A list sets name[1..n], a list of lists name[i,j]; anything else sets name itself."""
+    if isinstance(value, list):
+        if value and isinstance(value[0], list):
+            return {f"{name}[{i + 1},{j + 1}]": x for i, row in enumerate(value) for j, x in enumerate(row)}
+        return {f"{name}[{i + 1}]": x for i, x in enumerate(value)}
+    return {name: value}
+
+
+def _component(name, spec, base_dir):
+    fmu = spec["fmu"]
+    if not fmu.startswith(BUILTIN_PREFIX):
+        fmu = str((base_dir / fmu).resolve())
+    params = {}
+    for key, value in (spec.get("parameters") or {}).items():
+        params.update(expand_value(key, value))
+    return Component(name, fmu, params, dict(spec.get("variables") or {}))
+
+
+def _build_system(study, variant_name, variant, overrides):
+    data = copy.deepcopy(study.data)
+    base_dir = study.path.parent
+    specs = dict(data["components"])
+    specs.update(variant.get("components", {}))
+    removed = set(variant.get("remove", []))
+    components = {n: _component(n, s, base_dir) for n, s in specs.items() if n not in removed}
+    for comp, params in variant.get("parameters", {}).items():
+        for key, value in params.items():
+            components[comp].parameters.update(expand_value(key, value))
+    disconnected = set(variant.get("disconnect", []))
+    connections = []
+    for where, items in (("$.connections", data.get("connections") or []),
+                         (f"$.variants.{variant_name}.connections", variant.get("connections", []))):
+        for i, c in enumerate(items):
+            ends = (c["from"].split(".", 1)[0], c["to"].split(".", 1)[0])
+            if removed & set(ends) or c["to"] in disconnected:
+                continue
+            connections.append(Connection(c["from"], c["to"], c.get("factor", 1.0), c.get("offset", 0.0),
+                                          f"{where}[{i}]"))
+    exp = {**data["experiment"], **variant.get("experiment", {}), **overrides}
+    problems = _experiment_problems(exp, "experiment (with command-line overrides)") if overrides else []
+    if problems:
+        raise ConfigError(problems[0])
+    experiment = Experiment(start=float(exp.get("start", 0.0)), stop=float(exp["stop"]), step=float(exp["step"]),
+                            algorithm=exp.get("algorithm", "gauss-seidel"),
+                            loop_tolerance=float(exp.get("loop_tolerance", 1e-10)),
+                            loop_max_iterations=int(exp.get("loop_max_iterations", 50)))
+    outputs = data.get("outputs") or {}
+    record = [v for v in outputs.get("variables", []) if v.split(".", 1)[0] in components]
+    return System(data.get("name", study.path.stem), variant_name, components, connections, experiment, record,
+                  int(outputs.get("decimation", 1)), base_dir)

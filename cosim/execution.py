@@ -1,0 +1,120 @@
+"""One run of one system: load, initialize, step over the exact time grid, notify observers.
+
+The run always ends by telling every observer how it ended, so results computed before a
+failure or an interruption are written.
+"""
+import signal
+from dataclasses import dataclass, field
+
+from . import algorithm as algorithms
+from .component import Component, FmuFile
+from .errors import ConfigError, CosimError, FmuError, Interrupted
+from .system import SystemStructure
+
+
+class Terminated(BaseException):
+    """Raised in the main thread when SIGTERM arrives."""
+
+
+@dataclass
+class RunResult:
+    variant: str
+    status: str                    # "ok", "failed", "interrupted"
+    samples: int
+    error: CosimError = None
+    warnings: list = field(default_factory=list)
+
+
+def load_files(system, builtin_paths=None):
+    """FmuFile per component; one extraction per distinct FMU file."""
+    from fmus.build import ensure_built
+
+    files, by_path = {}, {}
+    for name, comp in system.components.items():
+        path = comp.fmu
+        if comp.builtin is not None:
+            from fmus.build import FMUS
+            if comp.builtin not in FMUS:
+                raise ConfigError(f"$.components.{name}.fmu: no builtin FMU '{comp.builtin}'; "
+                                  f"builtin FMUs are {', '.join('builtin:' + n for n in FMUS)}")
+            path = str(ensure_built([comp.builtin])[comp.builtin])
+        if path not in by_path:
+            try:
+                by_path[path] = FmuFile(path)
+            except FmuError as exc:
+                raise FmuError(f"component '{name}': {exc}", exc.problems) from None
+        files[name] = by_path[path]
+    return files
+
+
+class Run:
+    """A prepared run: structure checked, FMUs loaded; ``execute`` steps it once."""
+
+    def __init__(self, system, files=None):
+        self.system = system
+        self.files = files or load_files(system)
+        self.structure = SystemStructure(system, self.files)
+        if system.experiment.algorithm == "gauss-seidel":
+            for group in self.structure.loops:
+                cannot = [c for c in group if not self.files[c].md.coSimulation.canGetAndSetFMUstate]
+                if cannot:
+                    raise ConfigError(f"algebraic loop through {', '.join(group)} "
+                                      f"({'; '.join(self.structure.loop_variables(group))}): "
+                                      f"{', '.join(cannot)} cannot save and restore its state, so the loop "
+                                      f"cannot be iterated; break the loop or use \"algorithm\": \"jacobi\"")
+
+    def execute(self, observers=()):
+        system, exp = self.system, self.system.experiment
+        components = {}
+        status, error, k = "failed", None, 0
+        previous = signal.getsignal(signal.SIGTERM)
+        try:
+            signal.signal(signal.SIGTERM, _raise_terminated)
+        except ValueError:  # not the main thread
+            previous = None
+        started = False
+        try:
+            for name in system.components:
+                components[name] = Component(name, self.files[name])
+            for name, comp in components.items():
+                comp.instantiate(exp.start, exp.stop)
+                comp.enter_initialization()
+                comp.set_start_values(system.components[name].parameters)
+                comp.exit_initialization(exp.start)
+            exchange = algorithms.Exchange(self.structure, components)
+            algo = algorithms.ALGORITHMS[exp.algorithm](self.structure, exchange, exp)
+            algo.initialize(exp.start)
+            n, dec = exp.n_steps, system.decimation
+            for obs in observers:
+                obs.start(exchange.columns(), n // dec + 1)
+            started = True
+            for obs in observers:
+                obs.sample(0, exchange.row(exp.start))
+            start, h, step = exp.start, exp.step, algo.step
+            samples = [(obs.sample) for obs in observers]
+            for k in range(1, n + 1):
+                step(start + (k - 1) * h, h)
+                if k % dec == 0:
+                    row = exchange.row(start + k * h)
+                    for sample in samples:
+                        sample(k // dec, row)
+            status = "ok"
+        except CosimError as exc:
+            error = exc
+        except KeyboardInterrupt:
+            status, error = "interrupted", Interrupted("SIGINT (Ctrl-C)", 130)
+        except Terminated:
+            status, error = "interrupted", Interrupted("SIGTERM", 143)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+            for comp in components.values():
+                comp.close()
+            if started:
+                for obs in observers:
+                    obs.end(status)
+        return RunResult(system.variant, status, k, error, list(self.structure.warnings))
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()

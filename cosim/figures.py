@@ -1,0 +1,132 @@
+"""The paper's Figures 3-6 from recorded runs (PNG files)."""
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from mpl_toolkits.axes_grid1.inset_locator import inset_axes, mark_inset  # noqa: E402
+
+from .metrics import vector  # noqa: E402
+
+COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
+         "axes.spines.right": False, "legend.frameon": False, "font.size": 9}
+
+
+def _joint_axes(n, title, rows=1):
+    fig, axes = plt.subplots(rows * n if rows > 1 else n, 1, figsize=(8, 2.6 * n * rows), sharex=True,
+                             squeeze=False)
+    fig.suptitle(title, fontsize=11)
+    return fig, axes[:, 0]
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def observer(runs, analysis, path):
+    """Figure 3: observer estimate against the friction torque acting on each joint."""
+    frames = {v: f for v, f in runs.items() if any(c.startswith(analysis["estimate"] + "[") for c in f.columns)}
+    if not frames or not analysis.get("disturbance"):
+        return None
+    n = len(vector(next(iter(frames.values())), analysis["disturbance"]))
+    with plt.rc_context(STYLE):
+        fig, axes = _joint_axes(n, "Figure 3 - disturbance observer: estimate vs. true friction torque")
+        for c, (variant, f) in enumerate(frames.items()):
+            t = f["time"]
+            for j, ax in enumerate(axes):
+                if c == 0:
+                    ax.plot(t, vector(f, analysis["disturbance"])[j], color="0.2", lw=1.0,
+                            label=f"true friction ({variant})")
+                ax.plot(t, vector(f, analysis["estimate"])[j], color=COLORS[c], lw=0.9, ls="--",
+                        label=f"estimate $\\hat f$ ({variant})")
+                ax.set_ylabel(f"joint {j + 1} torque [N.m]")
+        axes[0].legend(loc="upper right", ncol=2)
+        axes[-1].set_xlabel("time [s]")
+        return _save(fig, path)
+
+
+def torques(runs, analysis, path, zoom=(2.3, 2.9)):
+    """Figure 4: controller torques, with a zoom around the velocity reversal at t = 2.5 s."""
+    n = len(vector(next(iter(runs.values())), analysis["torque"]))
+    with plt.rc_context(STYLE):
+        fig, axes = _joint_axes(n, "Figure 4 - controller output torque")
+        for j, ax in enumerate(axes):
+            inset = inset_axes(ax, width="32%", height="45%", loc="lower right", borderpad=1.2)
+            for c, (variant, f) in enumerate(runs.items()):
+                tau = vector(f, analysis["torque"])[j]
+                t = f["time"].to_numpy()
+                ax.plot(t, tau, color=COLORS[c], lw=0.8, label=variant)
+                sel = (t >= zoom[0]) & (t <= zoom[1])
+                inset.plot(t[sel], tau[sel], color=COLORS[c], lw=0.8)
+            ax.set_ylabel(f"$\\tau_{j + 1}$ [N.m]")
+            body = np.concatenate([vector(f, analysis["torque"])[j][f["time"].to_numpy() > 0.5] for f in runs.values()])
+            lo, hi = np.percentile(body, [0.5, 99.5])
+            pad = 0.15 * (hi - lo + 1e-9)
+            ax.set_ylim(lo - pad, hi + pad)
+            inset.set_xlim(*zoom)
+            inset.tick_params(labelsize=7)
+            inset.set_title(f"zoom {zoom[0]}-{zoom[1]} s", fontsize=7)
+            mark_inset(ax, inset, loc1=2, loc2=4, fc="none", ec="0.6")
+        axes[0].legend(loc="upper left", ncol=len(runs))
+        axes[-1].set_xlabel("time [s]  (first 0.5 s clipped from the y-range; see the CSV for the transient)")
+        return _save(fig, path)
+
+
+def tracking(runs, analysis, path):
+    """Figure 5: (a) joint positions and (b) velocities against the reference."""
+    first = next(iter(runs.values()))
+    n = len(vector(first, analysis["position"]))
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), sharex=True, squeeze=False)
+        fig.suptitle("Figure 5 - trajectory tracking: (a) position, (b) velocity", fontsize=11)
+        t0 = first["time"]
+        for j in range(n):
+            axes[j, 0].plot(t0, vector(first, analysis["reference"])[j], color="0.2", lw=1.4, label="reference")
+            if analysis.get("reference_velocity"):
+                axes[j, 1].plot(t0, vector(first, analysis["reference_velocity"])[j], color="0.2", lw=1.4,
+                                label="reference")
+            for c, (variant, f) in enumerate(runs.items()):
+                axes[j, 0].plot(f["time"], vector(f, analysis["position"])[j], color=COLORS[c], lw=0.9,
+                                ls="--", label=variant)
+                if analysis.get("velocity"):
+                    axes[j, 1].plot(f["time"], vector(f, analysis["velocity"])[j], color=COLORS[c], lw=0.9,
+                                    ls="--", label=variant)
+            axes[j, 0].set_ylabel(f"$q_{j + 1}$ [rad]")
+            axes[j, 1].set_ylabel(f"$\\dot q_{j + 1}$ [rad/s]")
+        axes[0, 0].legend(loc="upper right")
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
+        return _save(fig, path)
+
+
+def errors(runs, analysis, path):
+    """Figure 6: tracking error |e| per joint on a log scale (the controllers differ by decades)."""
+    n = len(vector(next(iter(runs.values())), analysis["position"]))
+    with plt.rc_context(STYLE):
+        fig, axes = _joint_axes(n, "Figure 6 - tracking error $|e| = |q - q_d|$")
+        for c, (variant, f) in enumerate(runs.items()):
+            for j, ax in enumerate(axes):
+                e = np.abs(vector(f, analysis["position"])[j] - vector(f, analysis["reference"])[j])
+                ax.semilogy(f["time"], np.maximum(e, 1e-12), color=COLORS[c], lw=0.8, label=variant)
+        for j, ax in enumerate(axes):
+            ax.axvline(analysis.get("from_time", 0.0), color="0.5", ls=":", lw=1)
+            ax.set_ylabel(f"$|e_{j + 1}|$ [rad]")
+        axes[0].legend(loc="upper right", ncol=len(runs))
+        axes[-1].set_xlabel("time [s]  (dotted: start of the RMS window)")
+        return _save(fig, path)
+
+
+def all_figures(runs, analysis, folder):
+    """Write every figure the recorded signals allow; return their paths."""
+    made = []
+    if analysis.get("estimate") and analysis.get("disturbance"):
+        made.append(observer(runs, analysis, folder / "fig3_observer.png"))
+    if analysis.get("torque"):
+        made.append(torques(runs, analysis, folder / "fig4_torque.png"))
+    made.append(tracking(runs, analysis, folder / "fig5_tracking.png"))
+    made.append(errors(runs, analysis, folder / "fig6_error.png"))
+    return [p for p in made if p]

@@ -1,0 +1,164 @@
+"""Command line of the co-simulation master: ``python -m cosim.master paper.json``.
+
+Runs every variant of a system description (or those named with --variant), writes one CSV per
+run, a metrics table and the figures, and prints a summary.  Exit codes: 0 success, 1 internal
+error, 2 config error, 3 FMU error, 4 simulation failure, 5 output folder not writable,
+130 interrupted (SIGINT), 143 terminated (SIGTERM).
+"""
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from . import config, execution
+from .errors import CosimError, OutputError
+from .recorder import CsvRecorder, Progress
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
+                                epilog="Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, "
+                                       "4 simulation failure, 5 output not writable, 130 SIGINT, 143 SIGTERM.")
+    p.add_argument("config", help="JSON system description (see cosim/schema/system.schema.json)")
+    p.add_argument("-o", "--output", help="output folder (default: results/<config name>/ next to the config)")
+    p.add_argument("-v", "--variant", action="append", help="run only this variant (repeatable)")
+    p.add_argument("--stop", type=float, help="override the stop time [s]")
+    p.add_argument("--step", type=float, help="override the communication step [s]")
+    p.add_argument("--algorithm", choices=config.ALGORITHMS, help="override the master algorithm")
+    p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.add_argument("--debug", action="store_true", help="show Python tracebacks of internal errors")
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        return run_study(args)
+    except CosimError as exc:
+        print(exc.report(), file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted: SIGINT before the runs started; nothing was written", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug of ours: one line, the traceback only on request
+        if args.debug:
+            traceback.print_exc()
+        print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
+
+
+def run_study(args):
+    study = config.load(args.config)
+    overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
+                 if v is not None}
+    variants = args.variant or study.variant_names
+    runs = [execution.Run(study.system(v, overrides)) for v in variants]
+    warnings = sorted({w for r in runs for w in r.structure.warnings})
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    if args.validate:
+        for r in runs:
+            s = r.structure
+            print(f"{r.system.variant}: {len(s.links)} connections, order {' -> '.join(s.order)}, "
+                  f"algorithm {r.system.experiment.algorithm}, {r.system.experiment.n_steps} steps"
+                  + (f", algebraic loops {s.loops}" if s.loops else ""))
+        print(f"{study.path.name}: valid")
+        return 0
+    out = Path(args.output) if args.output else study.path.parent / "results" / study.path.stem
+    _check_writable(out)
+
+    results, t0 = [], time.perf_counter()
+    for r in runs:
+        name = r.system.variant
+        observers = [CsvRecorder(out / f"{name}.csv")] + ([] if args.quiet else [Progress(name)])
+        result = r.execute(observers)
+        results.append(result)
+        if result.error is not None:
+            print(result.error.report(), file=sys.stderr)
+        if result.status == "interrupted":
+            break
+    wall = time.perf_counter() - t0
+    written = [out / f"{res.variant}.csv" for res in results if (out / f"{res.variant}.csv").exists()]
+    analysis = study.data.get("analysis")
+    figures = []
+    if analysis and written:
+        figures = analyse(study, results, out, analysis, not args.no_figures and results[-1].status != "interrupted")
+    print(f"\n{study.path.name}: {len(results)} run(s) in {wall:.2f} s; results in {out}")
+    for res in results:
+        print(f"  {res.variant:12s} {res.status:12s} {res.samples} steps")
+    for f in figures:
+        print(f"  figure: {f}")
+    codes = [res.error.exit_code for res in results if res.error is not None]
+    return max(codes) if codes else 0
+
+
+def _check_writable(folder):
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"cannot write results to {folder}: {exc.strerror}; choose another folder with -o") from None
+
+
+def analyse(study, results, out, analysis, make_figures):
+    """Metrics table (CSV and printed next to the paper's Table 2) and figures."""
+    import pandas as pd
+
+    from . import figures, metrics
+
+    frames = {res.variant: pd.read_csv(out / f"{res.variant}.csv") for res in results
+              if (out / f"{res.variant}.csv").exists()}
+    paper = analysis.get("paper_rms", {})
+    paper_obs = analysis.get("paper_observer", {})
+    rows = []
+    for variant, frame in frames.items():
+        obs = {o["joint"]: o for o in metrics.observer(frame, analysis)}
+        for m in metrics.tracking(frame, analysis):
+            j = m["joint"]
+            ref = paper.get(variant, [math.nan] * j)[j - 1] if j <= len(paper.get(variant, [])) else math.nan
+            row = {"variant": variant, **m, "paper_rms": ref,
+                   "rms_relative_difference": (m["rms"] - ref) / ref if ref == ref and ref else math.nan}
+            if j in obs:
+                row.update({f"observer_{k}": v for k, v in obs[j].items() if k != "joint"})
+            rows.append(row)
+    with open(out / "metrics.csv", "w", newline="") as fh:
+        keys = list(dict.fromkeys(k for r in rows for k in r))
+        writer = csv.DictWriter(fh, keys, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    print_table(rows, analysis, paper_obs)
+    if not make_figures:
+        return []
+    return figures.all_figures(frames, analysis, out)
+
+
+def print_table(rows, analysis, paper_obs):
+    start = analysis.get("from_time", 0.0)
+    print(f"\nTracking error, eq. (34), t >= {start:g} s  (ours vs. the paper's Table 2)")
+    print(f"  {'variant':12s} {'joint':>5s} {'RMS [rad]':>11s} {'paper':>8s} {'ours/paper':>10s} "
+          f"{'max|e| [rad]':>12s} {'TV(tau) [N.m/s]':>15s}")
+    for r in rows:
+        ratio = r["rms"] / r["paper_rms"] if r["paper_rms"] == r["paper_rms"] and r["paper_rms"] else math.nan
+        print(f"  {r['variant']:12s} {r['joint']:5d} {r['rms']:11.3e} {r['paper_rms']:8.4f} {ratio:10.3g} "
+              f"{r['max_error']:12.3e} {r.get('torque_tv', math.nan):15.4g}")
+    obs = [r for r in rows if "observer_steps" in r]
+    if obs:
+        print(f"\nObserver response after each friction step (paper: {paper_obs.get('response_time', math.nan)} s, "
+              f"{paper_obs.get('overshoot_percent', math.nan)} % overshoot)")
+        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'t90 [s]':>9s} {'overshoot [%]':>13s}")
+        for r in obs:
+            print(f"  {r['variant']:12s} {r['joint']:5d} {r['observer_steps']:5d} {r['observer_response_time']:9.4f} "
+                  f"{r['observer_overshoot_percent']:13.1f}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

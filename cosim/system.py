@@ -1,0 +1,221 @@
+"""The system structure: components, connections checked against the model descriptions, and
+the order in which values must be exchanged.
+
+All problems are collected and reported at once; a connection problem names both ends.
+The exchange order comes from the declared output dependencies: an edge A -> B exists when an
+output of A feeds an input of B that some output of B depends on directly.  Strongly connected
+groups of such edges are algebraic loops.
+"""
+import re
+from dataclasses import dataclass
+
+from . import config
+from .errors import ConfigError
+
+_ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>[0-9, ]+)\]$")
+SOURCE_CAUSALITIES = ("output", "parameter", "calculatedParameter")
+SETTABLE_CAUSALITIES = ("parameter", "input")
+
+
+@dataclass(frozen=True)
+class Link:
+    source: tuple   # (component, FMU variable name)
+    target: tuple
+    factor: float
+    offset: float
+    where: str
+
+    @property
+    def label(self):
+        return f"{self.source[0]}.{self.source[1]} -> {self.target[0]}.{self.target[1]}"
+
+
+class SystemStructure:
+    """A checked system: links by variable, recorded variables, exchange order and loops."""
+
+    def __init__(self, system, files):
+        self.system = system
+        self.files = files              # component name -> FmuFile
+        self.warnings = []
+        problems = []
+        self.links = self._links(problems)
+        self._check_parameters(problems)
+        self.recorded = self._recorded(problems)
+        if problems:
+            raise ConfigError(f"{system.name} [{system.variant}]: {len(problems)} problem(s) with the "
+                              f"components and connections", problems)
+        self.inputs = {c: [l for l in self.links if l.target[0] == c] for c in system.components}
+        for name, f in files.items():
+            connected = {l.target[1] for l in self.inputs[name]}
+            for v in f.md.modelVariables:
+                if v.causality == "input" and v.name not in connected:
+                    self.warnings.append(f"input {name}.{v.name} is not connected: it keeps its start value "
+                                         f"{v.start if v.start is not None else '(none)'}")
+        self.groups, self.loops = self._exchange_order()
+        self.order = [c for g in self.groups for c in g]
+
+    # --- names --------------------------------------------------------------------------
+    def resolve(self, ref, where, problems):
+        """'comp.var' (a scalar, or a vector name meaning every var[i]) -> list of (comp, FMU variable)."""
+        comp, _, var = ref.partition(".")
+        if comp not in self.files:
+            problems.append(f"{where}: no component '{comp}'{config._hint(comp, self.files)}")
+            return []
+        variables = self.files[comp].variables
+        var = self.system.components[comp].aliases.get(var, var)
+        if var in variables:
+            return [(comp, var)]
+        elements = sorted((v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == var),
+                          key=_element_key)
+        if elements:
+            return [(comp, v) for v in elements]
+        names = {**{_ELEMENT.match(v)["base"]: 1 for v in variables if _ELEMENT.match(v)}, **variables}
+        problems.append(f"{where}: component '{comp}' has no variable '{var}'{config._hint(var, names)}")
+        return []
+
+    def _links(self, problems):
+        links, source_of = [], {}
+        for c in self.system.connections:
+            sources = self.resolve(c.source, c.where + ".from", problems)
+            targets = self.resolve(c.target, c.where + ".to", problems)
+            if not sources or not targets:
+                continue
+            if len(sources) != len(targets):
+                problems.append(f"{c.where}: '{c.source}' has {len(sources)} element(s) but '{c.target}' has "
+                                f"{len(targets)}; connect vectors of equal length or single elements")
+                continue
+            for s, t in zip(sources, targets):
+                link = Link(s, t, c.factor, c.offset, c.where)
+                problems += self._link_problems(link, c)
+                if t in source_of:
+                    problems.append(f"{c.where}: input {t[0]}.{t[1]} already has a source "
+                                    f"({source_of[t].label}, {source_of[t].where}); an input takes exactly one")
+                else:
+                    source_of[t] = link
+                links.append(link)
+        return links
+
+    def _link_problems(self, link, c):
+        sv = self.files[link.source[0]].variables[link.source[1]]
+        tv = self.files[link.target[0]].variables[link.target[1]]
+        what = f"{c.where} ({link.label})"
+        problems = []
+        if sv.causality not in SOURCE_CAUSALITIES:
+            problems.append(f"{what}: the source is an {sv.causality}, not an output or parameter; "
+                            f"swap 'from' and 'to' if it was meant the other way")
+        if tv.causality != "input":
+            problems.append(f"{what}: the target is an {tv.causality}, not an input")
+        if sv.type != tv.type:
+            problems.append(f"{what}: type mismatch, {sv.type} -> {tv.type}")
+        elif sv.type != "Real":
+            problems.append(f"{what}: only Real signals can be connected (this is {sv.type})")
+        su, tu = sv.unit or "", tv.unit or ""
+        converted = link.factor != 1.0 or link.offset != 0.0
+        if su != tu and su and tu and not converted:
+            problems.append(f"{what}: unit mismatch, '{su}' -> '{tu}'; declare the conversion with "
+                            f"\"factor\" (and \"offset\") on the connection")
+        return problems
+
+    def _check_parameters(self, problems):
+        for name, comp in self.system.components.items():
+            variables = self.files[name].variables
+            for key, value in comp.parameters.items():
+                where = f"$.components.{name}.parameters.{key}"
+                var = comp.aliases.get(key, key)
+                if var not in variables:
+                    problems.append(f"{where}: component '{name}' has no variable '{var}'{config._hint(var, variables)}")
+                    continue
+                v = variables[var]
+                if v.causality not in SETTABLE_CAUSALITIES or v.variability == "constant":
+                    problems.append(f"{where}: '{var}' is a {v.variability} {v.causality} and cannot be set")
+                elif not _fits(v.type, value):
+                    problems.append(f"{where}: '{var}' is {v.type}; got {value!r}")
+            comp.parameters = {comp.aliases.get(k, k): v for k, v in comp.parameters.items()}
+
+    def _recorded(self, problems):
+        seen = {}
+        for link in self.links:
+            seen.setdefault(link.source, None)
+        for i, ref in enumerate(self.system.record):
+            for var in self.resolve(ref, f"$.outputs.variables[{i}]", problems):
+                v = self.files[var[0]].variables[var[1]]
+                if v.type != "Real":
+                    problems.append(f"$.outputs.variables[{i}]: only Real variables are recorded ({ref} is {v.type})")
+                else:
+                    seen.setdefault(var, None)
+        return list(seen)
+
+    # --- dependency order ------------------------------------------------------------------
+    def feedthrough(self, comp):
+        """Inputs of ``comp`` that some output depends on directly (all inputs when undeclared)."""
+        md = self.files[comp].md
+        inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+        through = set()
+        for unknown in md.outputs:
+            if unknown.dependencies is None:
+                return inputs
+            through |= {v.name for v in unknown.dependencies if v.name in inputs}
+        return through
+
+    def _exchange_order(self):
+        names = list(self.system.components)
+        through = {c: self.feedthrough(c) for c in names}
+        edges = {c: set() for c in names}
+        for link in self.links:
+            if link.target[1] in through[link.target[0]]:
+                edges[link.source[0]].add(link.target[0])
+        groups = _strongly_connected(names, edges)
+        loops = [g for g in groups if len(g) > 1 or g[0] in edges[g[0]]]
+        return groups, loops
+
+    def loop_variables(self, group):
+        """The connections that close an algebraic loop, for messages."""
+        members = set(group)
+        return [l.label for l in self.links if l.source[0] in members and l.target[0] in members
+                and l.target[1] in self.feedthrough(l.target[0])]
+
+
+def _fits(fmi_type, value):
+    if isinstance(value, bool):
+        return fmi_type == "Boolean"
+    if fmi_type == "Real":
+        return isinstance(value, (int, float))
+    if fmi_type in ("Integer", "Enumeration"):
+        return isinstance(value, int)
+    return fmi_type == "String" and isinstance(value, str)
+
+
+def _element_key(name):
+    return [int(i) for i in _ELEMENT.match(name)["index"].split(",")]
+
+
+def _strongly_connected(nodes, edges):
+    """Tarjan's algorithm; groups come out in topological order (sources first), members in config order."""
+    index, low, stack, on_stack, groups = {}, {}, [], set(), []
+    counter = [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges[v], key=nodes.index):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            groups.append(sorted(group, key=nodes.index))
+
+    for v in nodes:
+        if v not in index:
+            visit(v)
+    return groups[::-1]
