@@ -4,7 +4,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from mpl_toolkits.axes_grid1.inset_locator import inset_axes, mark_inset  # noqa: E402
 
 from .metrics import vector  # noqa: E402
 
@@ -50,29 +49,31 @@ def observer(runs, analysis, path):
 
 
 def torques(runs, analysis, path, zoom=(2.3, 2.9)):
-    """Figure 4: controller torques, with a zoom around the velocity reversal at t = 2.5 s."""
+    """Figure 4: controller torques (left) and a zoom around the velocity reversal at t = 2.5 s (right)."""
     n = len(vector(next(iter(runs.values())), analysis["torque"]))
     with plt.rc_context(STYLE):
-        fig, axes = _joint_axes(n, "Figure 4 - controller output torque")
-        for j, ax in enumerate(axes):
-            inset = inset_axes(ax, width="32%", height="45%", loc="lower right", borderpad=1.2)
+        fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), squeeze=False, gridspec_kw={"width_ratios": [2, 1]})
+        fig.suptitle("Figure 4 - controller output torque (right: zoom on the velocity reversal)", fontsize=11)
+        for j in range(n):
+            full, detail = axes[j]
             for c, (variant, f) in enumerate(runs.items()):
                 tau = vector(f, analysis["torque"])[j]
                 t = f["time"].to_numpy()
-                ax.plot(t, tau, color=COLORS[c], lw=0.8, label=variant)
+                full.plot(t, tau, color=COLORS[c], lw=0.6, alpha=0.85, label=variant)
                 sel = (t >= zoom[0]) & (t <= zoom[1])
-                inset.plot(t[sel], tau[sel], color=COLORS[c], lw=0.8)
-            ax.set_ylabel(f"$\\tau_{j + 1}$ [N.m]")
-            body = np.concatenate([vector(f, analysis["torque"])[j][f["time"].to_numpy() > 0.5] for f in runs.values()])
+                detail.plot(t[sel], tau[sel], color=COLORS[c], lw=0.7, alpha=0.9)
+            body = np.concatenate([vector(f, analysis["torque"])[j][f["time"].to_numpy() > 0.5]
+                                   for f in runs.values()])
             lo, hi = np.percentile(body, [0.5, 99.5])
             pad = 0.15 * (hi - lo + 1e-9)
-            ax.set_ylim(lo - pad, hi + pad)
-            inset.set_xlim(*zoom)
-            inset.tick_params(labelsize=7)
-            inset.set_title(f"zoom {zoom[0]}-{zoom[1]} s", fontsize=7)
-            mark_inset(ax, inset, loc1=2, loc2=4, fc="none", ec="0.6")
-        axes[0].legend(loc="upper left", ncol=len(runs))
-        axes[-1].set_xlabel("time [s]  (first 0.5 s clipped from the y-range; see the CSV for the transient)")
+            full.set_ylim(lo - pad, hi + pad)
+            detail.set_ylim(lo - pad, hi + pad)
+            full.axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
+            full.set_ylabel(f"$\\tau_{j + 1}$ [N.m]")
+            detail.set_xlim(*zoom)
+        axes[0, 0].legend(loc="upper right", ncol=len(runs))
+        axes[-1, 0].set_xlabel("time [s]  (y-range: 0.5-99.5 % of t > 0.5 s; the start-up transient is in the CSV)")
+        axes[-1, 1].set_xlabel("time [s]")
         return _save(fig, path)
 
 
