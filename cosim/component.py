@@ -210,7 +210,7 @@ class Component:
                 self._slave.terminate()
             except Exception:
                 pass
-            try:
-                self._slave.freeInstance()
+            try:  # fmi2FreeInstance only: unloading a pythonfmu library while its interpreter objects
+                self._slave.fmi2FreeInstance(self._slave.component)  # live on corrupts the heap at exit
             except Exception:
                 pass
