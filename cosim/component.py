@@ -27,6 +27,7 @@ MAX_UNPACKED_BYTES = 2 * 1024 ** 3
 MAX_ENTRIES = 20_000
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 PLATFORM = fmpy.platform + fmpy.sharedLibraryExtension
+_CALLBACKS_KEPT = []  # FMUs may hold the callback pointers until the process ends: never free them
 
 
 class FmuFile:
@@ -123,6 +124,7 @@ class Component:
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         from fmpy.logging import addLoggerProxy  # formats the FMU's printf-style messages
         addLoggerProxy(ctypes.byref(self._callbacks))
+        _CALLBACKS_KEPT.append(self._callbacks)
         self._instantiated = False
 
     def _log(self, env, instance, status, category, message):
