@@ -73,7 +73,8 @@ class ArmController(ArmSlave):
     def exit_initialization_mode(self):
         problems = arm.check_parameters({name: getattr(self, name) for name in arm.TABLE1})
         problems += control.check_gains(self.law, self.beta, self.alpha, self.c1, self.pd_compensation,
-                                        self.u2_eps, self.u2_phi)
+                                        self.u2_eps, self.u2_phi, self.kp, self.kd,
+                                        (self.chi0, self.chi1, self.chi2), self.Kff)
         self.require(problems)
         self._tau = None
 

@@ -4,6 +4,8 @@ Inputs: the applied joint torques.  Outputs: joint angles, velocities and the fr
 acting (the truth the observer estimates).  Outputs depend on the state only, never directly on
 an input.  ``manipulator_plant_lib`` is fmus/shared, bundled under a name unique to this FMU.
 """
+import math
+
 from manipulator_plant_lib import arm, plant
 from manipulator_plant_lib.fmi_support import INPUT, OUTPUT, PARAMETER, ArmSlave
 
@@ -50,6 +52,8 @@ class ManipulatorPlant(ArmSlave):
         problems = arm.check_parameters(self._parameters())
         problems += [f"eta_v[{i + 1}] = {v} must be >= 0" for i, v in enumerate(self.eta_v) if not v >= 0.0]
         problems += [f"mu_c[{i + 1}] = {v} must be >= 0" for i, v in enumerate(self.mu_c) if not v >= 0.0]
+        problems += [f"{name}[{i + 1}] = {v} must be finite" for name in ("q0", "dq0")
+                     for i, v in enumerate(getattr(self, name)) if not math.isfinite(v)]
         if self.n_substeps < 1:
             problems.append(f"n_substeps = {self.n_substeps} must be >= 1")
         self.require(problems)

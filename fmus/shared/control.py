@@ -17,9 +17,14 @@ def signed_power(x, a):
     return math.copysign(abs(x) ** a, x) if x != 0.0 else 0.0
 
 
-def check_gains(law, beta, alpha, c1, pd_compensation, u2_eps, u2_phi):
+def check_gains(law, beta, alpha, c1, pd_compensation, u2_eps, u2_phi, kp=0.0, kd=0.0, chi=(0.0, 0.0, 0.0),
+                kff=()):
     """Problems with the controller's parameters (empty when usable)."""
-    problems = []
+    problems = [f"{name} = {value} must be finite and >= 0" for name, value in
+                (("kp", kp), ("kd", kd), ("chi0", chi[0]), ("chi1", chi[1]), ("chi2", chi[2]))
+                if not 0.0 <= value < math.inf]
+    problems += [f"Kff[{i + 1},{j + 1}] = {x} must be finite" for i, row in enumerate(kff)
+                 for j, x in enumerate(row) if not math.isfinite(x)]
     if law not in (NTSMC, PD):
         problems.append(f"law = {law} is unknown: use 0 (NTSMC, eqs. 22-26) or 1 (PD, eq. 33)")
     if law == NTSMC:
@@ -68,8 +73,8 @@ def ntsmc(q, dq, qd, dqd, ddqd, p, c1, beta, alpha, chi, u2_eps, u2_phi):
     else:
         w_hat = [wi / scale for wi in w]  # |w_hat| <= 1: alignment of s with A
         layer = min(1.0, linalg.norm(s) / u2_phi) if u2_phi > 0.0 else 1.0
-        k = -gamma * layer / (linalg.dot(w_hat, w_hat) + u2_eps * u2_eps)
-        u2 = [k * wi for wi in w_hat]
+        den = linalg.dot(w_hat, w_hat) + u2_eps * u2_eps
+        u2 = [-gamma * layer / den * wi for wi in w_hat] if den > 0.0 else [0.0] * n
     return [tau0[i] + u1[i] + u2[i] for i in range(n)]
 
 

@@ -48,7 +48,7 @@ class ArmSlave(Fmi2Slave):
             variability = Fmi2Variability.fixed
         kind = Integer if integer else Real
         self.register_variable(kind(name, causality=causality, variability=variability, description=description,
-                                    getter=lambda: getattr(self, name), setter=lambda v: setattr(self, name, v)))
+                                    getter=lambda: getattr(self, name), setter=lambda v: self._set(name, v)))
         self._units[name] = unit
 
     def vector(self, name, causality, unit, description, getter=None, size=None):
@@ -80,12 +80,17 @@ class ArmSlave(Fmi2Slave):
                                        nested=False)
                 self._units[vname] = unit
 
+    def _set(self, name, value):
+        setattr(self, name, value)
+        self.inputs_changed()
+
     def _set_item(self, name, i, value):
         getattr(self, name)[i] = value
         self.inputs_changed()
 
     def _set_matrix_item(self, name, i, j, value):
         getattr(self, name)[i][j] = value
+        self.inputs_changed()
 
     def inputs_changed(self):
         """Hook: an input or parameter was set (outputs that feed through must be recomputed)."""
