@@ -3,12 +3,12 @@
   rms           eq. (34): sqrt(mean(e^2)) over the samples with t >= from_time, e = q - q_d
   max_error     max |e| over the same samples
   torque_tv     chattering: total variation of the torque per second, sum |tau_k+1 - tau_k| / T
-  response_time observer: time from a step of the true disturbance until the estimate has
-                covered 90 % of that step (mean over the steps)
-  overshoot     observer: largest excursion of the estimate beyond the true disturbance after a
-                step, in % of the step size (mean over the steps)
-A "step" of the disturbance is a jump between two samples larger than half its range (the
-Coulomb term switching sign at a velocity reversal).
+  response_time observer: time from a step of the true disturbance (its midpoint crossing)
+                until the estimate has covered 90 % of the step (mean over the steps)
+  overshoot     observer: largest excursion of the estimate beyond the true disturbance after
+                the step, in % of the step size (mean over the steps)
+A "step" is the true disturbance moving between its two plateaus (|f| > half its maximum):
+the Coulomb term switching sign at a velocity reversal, directly or through a stuck phase.
 """
 import math
 
@@ -39,25 +39,40 @@ def tracking(frame, analysis):
     return rows
 
 
+def transitions(truth, fraction=0.5):
+    """Sample indices where the truth moves from one plateau to the other (|value| > fraction * max|value|),
+    taken at its midpoint crossing: a Coulomb step, or a smooth pass through a stuck phase."""
+    level = fraction * np.max(np.abs(truth)) if truth.size else 0.0
+    if level <= 0.0:
+        return []
+    side = np.where(truth > level, 1, np.where(truth < -level, -1, 0))
+    out, current, last_plateau = [], 0, 0
+    for k, sd in enumerate(side):
+        if sd != 0:
+            if current and sd != current:
+                mid = 0.5 * (truth[last_plateau] + truth[k])
+                crossing = last_plateau + int(np.argmax((truth[last_plateau:k + 1] - mid) * sd >= 0))
+                out.append((last_plateau, crossing, k))
+            current, last_plateau = sd, k
+    return out
+
+
 def observer_response(t, truth, estimate, level=0.9):
-    """Response time and overshoot (%) of the estimate after each step of the truth."""
-    jumps = np.abs(np.diff(truth))
-    span = np.ptp(truth) if truth.size else 0.0
-    steps = np.flatnonzero(jumps > 0.5 * span) + 1 if span > 0 else np.array([], dtype=int)
+    """Response time and overshoot (%) of the estimate after each plateau-to-plateau move of the truth."""
+    moves = transitions(truth)
     responses, overshoots = [], []
-    for n, k in enumerate(steps):
-        end = steps[n + 1] if n + 1 < len(steps) else len(t)
-        before, after = truth[k - 1], truth[k]
-        size = after - before
+    for n, (before, crossing, after) in enumerate(moves):
+        end = moves[n + 1][0] + 1 if n + 1 < len(moves) else len(t)
+        size = truth[after] - truth[before]
         direction = math.copysign(1.0, size)
-        progress = (estimate[k:end] - estimate[k - 1]) * direction
+        progress = (estimate[crossing:end] - truth[before]) * direction
         reached = np.flatnonzero(progress >= level * abs(size))
         if reached.size:
-            responses.append(t[k + reached[0]] - t[k - 1])
-        excess = (estimate[k:end] - truth[k:end]) * direction
-        overshoots.append(max(0.0, float(np.max(excess))) / abs(size) * 100.0)
+            responses.append(t[crossing + reached[0]] - t[crossing])
+        excess = (estimate[after:end] - truth[after:end]) * direction
+        overshoots.append(max(0.0, float(np.max(excess))) / abs(size) * 100.0 if excess.size else 0.0)
     mean = lambda xs: float(np.mean(xs)) if xs else math.nan  # noqa: E731
-    return {"steps": len(steps), "response_time": mean(responses), "overshoot_percent": mean(overshoots)}
+    return {"steps": len(moves), "response_time": mean(responses), "overshoot_percent": mean(overshoots)}
 
 
 def observer(frame, analysis):
