@@ -62,7 +62,7 @@ class SystemStructure:
             problems.append(f"{where}: no component '{comp}'{config._hint(comp, self.files)}")
             return []
         variables = self.files[comp].variables
-        var = self.system.components[comp].aliases.get(var, var)
+        var = fmu_name(self.system.components[comp].aliases, var)
         if var in variables:
             return [(comp, var)]
         elements = sorted((v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == var),
@@ -121,7 +121,7 @@ class SystemStructure:
             variables = self.files[name].variables
             for key, value in comp.parameters.items():
                 where = f"$.components.{name}.parameters.{key}"
-                var = comp.aliases.get(key, key)
+                var = fmu_name(comp.aliases, key)
                 if var not in variables:
                     problems.append(f"{where}: component '{name}' has no variable '{var}'{config._hint(var, variables)}")
                     continue
@@ -130,7 +130,7 @@ class SystemStructure:
                     problems.append(f"{where}: '{var}' is a {v.variability} {v.causality} and cannot be set")
                 elif not _fits(v.type, value):
                     problems.append(f"{where}: '{var}' is {v.type}; got {value!r}")
-            comp.parameters = {comp.aliases.get(k, k): v for k, v in comp.parameters.items()}
+            comp.parameters = {fmu_name(comp.aliases, k): v for k, v in comp.parameters.items()}
 
     def _recorded(self, problems):
         seen = {}
@@ -173,6 +173,17 @@ class SystemStructure:
         members = set(group)
         return [l.label for l in self.links if l.source[0] in members and l.target[0] in members
                 and l.target[1] in self.feedthrough(l.target[0])]
+
+
+def fmu_name(aliases, name):
+    """The FMU's name for a name used in the description; an alias of a vector maps its elements
+    too ({"q0": "phi_start"}: q0[1] -> phi_start[1])."""
+    if name in aliases:
+        return aliases[name]
+    element = _ELEMENT.match(name)
+    if element and element["base"] in aliases:
+        return f"{aliases[element['base']]}[{element['index']}]"
+    return name
 
 
 def _fits(fmi_type, value):

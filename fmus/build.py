@@ -4,6 +4,9 @@ Each FMU script ``fmus/<block>/<script>.py`` imports the shared model code as th
 ``<script>_lib``: the build stages a copy of ``fmus/shared`` under that name next to the script,
 so every FMU carries its own copy and no two FMUs share a module name in one interpreter.
 An FMU is rebuilt when it is missing or older than any of its sources.
+
+The native plant FMUs (C, no Python inside; fmus/build_native.py) are built with the system C
+compiler; without one, building "everything" skips them with a message, naming one fails.
 """
 import argparse
 import os
@@ -11,6 +14,9 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+
+from . import build_native
+from .build_native import BuildError
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -23,6 +29,7 @@ FMUS = {
     "observer": HERE / "observer" / "disturbance_observer.py",
     "controller": HERE / "controller" / "arm_controller.py",
     "trajectory": HERE / "trajectory" / "sine_trajectory.py",
+    **{name: build_native.SOURCE_DIR for name in build_native.NATIVE},
 }
 
 
@@ -31,6 +38,8 @@ def fmu_path(name, build_dir=BUILD_DIR):
 
 
 def sources(name):
+    if name in build_native.NATIVE:
+        return build_native.sources()
     return [FMUS[name]] + sorted(SHARED.glob("*.py"))
 
 
@@ -44,6 +53,8 @@ def is_stale(name, build_dir=BUILD_DIR):
 
 def build(name, build_dir=BUILD_DIR):
     """Build one FMU and return its path."""
+    if name in build_native.NATIVE:
+        return build_native.build(name, fmu_path(name, build_dir))
     from pythonfmu.builder import FmuBuilder
 
     script = FMUS[name]
@@ -69,8 +80,16 @@ def build(name, build_dir=BUILD_DIR):
 
 
 def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
-    """Build the named FMUs (default: all) that are missing or stale; return their paths."""
+    """Build the named FMUs (default: all) that are missing or stale; return their paths.
+
+    With the default, native FMUs are left out (with a message on stderr) where there is no C
+    compiler; a native FMU named explicitly raises BuildError instead.
+    """
     paths = {}
+    if names is None and build_native.compiler() is None:
+        print("fmus.build: no C compiler found (tried $CC, cc, gcc, clang): skipping the native FMUs "
+              f"{', '.join(build_native.NATIVE)}", file=sys.stderr)
+        names = [n for n in FMUS if n not in build_native.NATIVE]
     for name in names or FMUS:
         if force or is_stale(name, build_dir):
             build(name, build_dir)
@@ -84,9 +103,15 @@ def main(argv=None):
     parser.add_argument("--force", action="store_true", help="rebuild even when up to date")
     parser.add_argument("--dest", default=str(BUILD_DIR), help="output folder (default: build/)")
     args = parser.parse_args(argv)
-    for name, path in ensure_built(args.names or None, args.dest, args.force).items():
-        print(f"{name:11s} {path}")
+    try:
+        built = ensure_built(args.names or None, args.dest, args.force)
+    except BuildError as exc:
+        print(f"fmus.build: {exc}", file=sys.stderr)
+        return 1
+    for name, path in built.items():
+        print(f"{name:16s} {path}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

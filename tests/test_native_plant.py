@@ -1,0 +1,173 @@
+"""The native C plant FMU against the Python plant: same interface, same numbers.
+
+The C code is an independent translation of fmus/shared/plant.py; both are run with the same
+integrator settings (RK4, n_substeps) and must agree to 1e-9 rad (in practice bit for bit),
+open loop through fmpy and closed loop in the paper study.
+"""
+import math
+import zipfile
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from cosim import config, execution
+from cosim.recorder import Observer
+from fmus import build_native
+from fmus.build import ensure_built
+from fmus.shared import arm, plant
+
+NO_COMPILER = ("no C compiler (tried $CC, cc, gcc, clang): the native plant FMU cannot be built; "
+               "install one, e.g. apt-get install gcc")
+ROOT = build_native.SOURCE_DIR.parent.parent
+TOLERANCE = 1e-9
+
+
+@pytest.fixture(scope="module")
+def fmus():
+    if build_native.compiler() is None:
+        pytest.skip(NO_COMPILER)
+    return ensure_built(["plant", "native_plant", "native_plant_deg"])
+
+
+class Rows(Observer):
+    """Keeps every recorded row in memory."""
+
+    def start(self, columns, n_samples):
+        self.columns, self.rows = ["time"] + list(columns), []
+
+    def sample(self, k, row):
+        self.rows.append(row)
+
+    def column(self, name):
+        i = self.columns.index(name)
+        return [r[i] for r in self.rows]
+
+
+def run(path, variant, stop, **overrides):
+    study = config.load(path)
+    rows = Rows()
+    result = execution.Run(study.system(variant, {"stop": stop, **overrides})).execute([rows])
+    assert result.status == "ok", result.error and result.error.report()
+    return rows
+
+
+def test_same_interface_as_the_python_plant(fmus):
+    py = {v.name: v for v in read_model_description(str(fmus["plant"])).modelVariables}
+    md = read_model_description(str(fmus["native_plant"]))
+    native = {v.name: v for v in md.modelVariables}
+    assert md.coSimulation is not None and md.modelExchange is not None
+    assert md.coSimulation.modelIdentifier == md.modelExchange.modelIdentifier   # one binary, both interfaces
+    for name, v in py.items():
+        n = native[name]
+        assert (n.valueReference, n.type, n.causality, n.variability, n.unit) == \
+               (v.valueReference, v.type, v.causality, v.variability, v.unit), name
+        assert (float(n.start) if n.start is not None else None) == \
+               (float(v.start) if v.start is not None else None), name
+    extra = set(native) - set(py)
+    assert extra == {"der(q[1])", "der(q[2])", "der(dq[1])", "der(dq[2])"}
+    assert [o.variable.name for o in md.outputs] == [o.variable.name for o in read_model_description(
+        str(fmus["plant"])).outputs]
+    for o in md.outputs:   # no direct feedthrough, as in the Python plant
+        assert not [d for d in o.dependencies if d.causality == "input"], o.variable.name
+
+
+def test_standard_fmu_without_python(fmus):
+    for name in ("native_plant", "native_plant_deg"):
+        assert validate_fmu(str(fmus[name])) == [], name
+        with zipfile.ZipFile(fmus[name]) as zf:
+            names = zf.namelist()
+        model_id = read_model_description(str(fmus[name])).coSimulation.modelIdentifier
+        assert f"binaries/linux64/{model_id}.so" in names
+        assert {"sources/arm_plant.c", "sources/fmi2_glue.c"} <= set(names)
+        assert not [n for n in names if n.endswith(".py")]
+        with zipfile.ZipFile(fmus[name]) as zf:
+            assert b"libpython" not in zf.read(f"binaries/linux64/{model_id}.so")
+
+
+def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
+    """Drive the native CS plant and plant.step with the same torques (velocity reversals, sticking)."""
+    md = read_model_description(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="native")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setInteger([23], [n_substeps])
+    slave.exitInitializationMode()
+    q, dq = [0.5, 0.5], [0.0, 0.0]
+    worst, events = 0.0, 0
+    for k in range(steps):
+        t = k * h
+        tau = [60.0 * math.sin(1.3 * t) + 30.0, 25.0 * math.sin(2.1 * t + 1.0) + 10.0 * math.cos(7.0 * t)]
+        slave.setReal([0, 1], tau)
+        slave.doStep(t, h)
+        before = dq
+        q, dq, tau_f = plant.step(q, dq, tau, h, n_substeps, arm.TABLE1, [0.5, 0.5], [10.0, 10.0])
+        events += sum(1 for a, b in zip(before, dq) if a * b < 0.0 or (a != 0.0) != (b != 0.0))
+        native = slave.getReal([2, 3, 4, 5, 6, 7])
+        worst = max(worst, max(abs(a - b) for a, b in zip(native, q + dq + tau_f)))
+    slave.terminate()
+    slave.freeInstance()
+    return worst, events
+
+
+@pytest.mark.parametrize("n_substeps", [1, 3])
+def test_open_loop_matches_python_plant(fmus, n_substeps):
+    worst, events = open_loop(fmus["native_plant"], n_substeps)
+    print(f"native vs Python plant, open loop, n_substeps={n_substeps}: max |diff| = {worst:.3g} ({events} "
+          f"friction mode changes)")
+    assert events >= 3   # the comparison covers stick-slip, not only smooth sliding
+    assert worst <= TOLERANCE
+
+
+@pytest.mark.parametrize("variant", ["NDO-NTSMC", "NDO-PD"])
+def test_paper_study_native_matches_python(fmus, variant):
+    py = run(ROOT / "paper.json", variant, 3.0)
+    native = run(ROOT / "examples" / "native_plant.json", variant, 3.0)
+    assert py.columns == native.columns
+    worst = max(abs(a - b) for ra, rb in zip(py.rows, native.rows) for a, b in zip(ra, rb))
+    print(f"native vs Python plant, {variant}, 3 s closed loop: max |diff| over all signals = {worst:.3g}")
+    assert len(py.rows) == len(native.rows) == 3001
+    assert worst <= TOLERANCE
+
+
+def test_renamed_plant_in_degrees(fmus):
+    """An 'exported' plant with other names and angles in degrees, mapped by the config.
+
+    The deg -> rad round trip rounds at the 1e-16 level.  The PD loop keeps that size; the NTSMC
+    loop amplifies any such perturbation (even of q0 by 1e-15 rad) to ~1e-4 rad at friction and
+    sliding-mode switches (docs/interop.md), so the bit-level comparison runs NDO-PD.
+    """
+    py = run(ROOT / "paper.json", "NDO-PD", 3.0)
+    deg = run(ROOT / "examples" / "native_plant_renamed.json", "NDO-PD", 3.0)
+    worst = 0.0
+    for i in (1, 2):
+        q = py.column(f"plant.q[{i}]")
+        phi = deg.column(f"plant.phi[{i}]")
+        worst = max(worst, max(abs(a - b * math.pi / 180.0) for a, b in zip(q, phi)))
+    print(f"renamed plant in degrees vs Python plant: max |q diff| = {worst:.3g} rad")
+    assert worst <= TOLERANCE
+
+
+def test_unit_mismatch_without_conversion_names_both_ends(fmus, tmp_path):
+    import json
+
+    data = json.loads((ROOT / "examples" / "native_plant_renamed.json").read_text())
+    for c in data["connections"]:
+        c.pop("factor", None)
+    path = tmp_path / "no_conversion.json"
+    path.write_text(json.dumps(data))
+    study = config.load(path)
+    with pytest.raises(Exception) as info:
+        execution.Run(study.system("NDO-NTSMC"))
+    text = info.value.report()
+    assert "plant.phi[1] -> controller.q[1]" in text and "'deg' -> 'rad'" in text
+    assert "plant.w[2] -> observer.dq[2]" in text and "'deg/s' -> 'rad/s'" in text
+
+
+def test_build_without_compiler_is_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setattr(build_native, "compiler", lambda: None)
+    with pytest.raises(build_native.BuildError, match="no C compiler found"):
+        build_native.build("native_plant", tmp_path / "x.fmu")
