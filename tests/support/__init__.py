@@ -1,0 +1,1 @@
+"""Test support: small FMUs with known answers for the co-simulation master tests."""
