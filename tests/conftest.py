@@ -1,0 +1,143 @@
+"""Shared fixtures: the FMUs, built once per session, and a thin fmpy driver for them.
+
+The FMUs are loaded with fmpy's ``FMU2Slave`` (the same low-level interface a master uses),
+with a logger callback that records every message, so tests can check what an FMU reports.
+"""
+import shutil
+import tempfile
+from ctypes import byref
+
+import pytest
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from fmus import build
+
+#: The four pythonfmu FMUs this suite tests (fmus.build may know more, e.g. native ones).
+NAMES = ["plant", "observer", "controller", "trajectory"]
+
+#: Instances left allocated after a failed FMI call (FMI 2.0 allows no further call after fmi2Error or
+#: fmi2Fatal, and pythonfmu may crash in fmi2FreeInstance then), and the callback structures of every
+#: instance: an FMU may keep the pointers until the process ends, so they are never released.
+_ABANDONED = []
+_CALLBACKS_KEPT = []
+
+
+class Fmu:
+    """One instance of a co-simulation FMU, driven by variable name."""
+
+    def __init__(self, path, unzipdir, model_description, instance_name, logging_on=False):
+        self.path = str(path)
+        self.md = model_description
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.vr = {name: v.valueReference for name, v in self.variables.items()}
+        self.log = []  # (status, category, message) of every message the FMU logged
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # formats the variadic message as fmpy.simulation does
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(self._callbacks))
+        except Exception:  # pragma: no cover - the proxy ships with fmpy's binaries
+            pass
+        _CALLBACKS_KEPT.append(self._callbacks)
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging_on)
+        self.time = 0.0
+        self.closed = False
+        self.failed = False
+
+    def call(self, function, *args):
+        """Call the fmpy method ``function``; after a failed call the instance is abandoned, not freed."""
+        try:
+            return getattr(self.fmu, function)(*args)
+        except FMICallException:
+            self.failed = True
+            raise
+
+    def _logger(self, env, instance_name, status, category, message):
+        self.log.append((status, category.decode() if category else "", message.decode() if message else ""))
+
+    def messages(self):
+        return [m for _, _, m in self.log]
+
+    # --- values by name ---------------------------------------------------------------------
+    def set(self, values):
+        reals = {k: v for k, v in values.items() if self.variables[k].type == "Real"}
+        ints = {k: v for k, v in values.items() if self.variables[k].type == "Integer"}
+        if reals:
+            self.fmu.setReal([self.vr[k] for k in reals], [float(v) for v in reals.values()])
+        if ints:
+            self.fmu.setInteger([self.vr[k] for k in ints], [int(v) for v in ints.values()])
+
+    def set_vector(self, name, values):
+        self.set({f"{name}[{i + 1}]": v for i, v in enumerate(values)})
+
+    def get(self, names):
+        return self.fmu.getReal([self.vr[n] for n in names])
+
+    def get_vector(self, name, n=2):
+        return self.get([f"{name}[{i + 1}]" for i in range(n)])
+
+    # --- life cycle -------------------------------------------------------------------------
+    def initialize(self, parameters=None, start_time=0.0):
+        """setupExperiment, enterInitializationMode, set ``parameters``, exitInitializationMode."""
+        self.call("setupExperiment", None, start_time)
+        self.call("enterInitializationMode")
+        if parameters:
+            self.set(parameters)
+        self.call("exitInitializationMode")
+        self.time = start_time
+        return self
+
+    def step(self, h):
+        self.call("doStep", self.time, h)
+        self.time += h
+
+    def close(self):
+        if not self.closed:
+            self.closed = True
+            if self.failed:
+                _ABANDONED.append(self)
+            else:  # fmi2FreeInstance only: fmpy's freeInstance also unloads the library (dlclose), which
+                self.fmu.fmi2FreeInstance(self.fmu.component)  # corrupts the heap of a live pythonfmu
+
+
+@pytest.fixture(scope="session")
+def fmu_paths():
+    """{name: path} of every FMU, built (if stale) once per session."""
+    return {name: str(path) for name, path in build.ensure_built(NAMES).items()}
+
+
+@pytest.fixture(scope="session")
+def fmu_dirs(fmu_paths):
+    """Each FMU extracted once per session: {name: (unzipdir, model description)}."""
+    root = tempfile.mkdtemp(prefix="fmu_tests_")
+    dirs = {}
+    for name, path in fmu_paths.items():
+        dirs[name] = (extract(path, unzipdir=f"{root}/{name}"), read_model_description(path))
+    yield dirs
+    shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.fixture
+def open_fmu(fmu_paths, fmu_dirs):
+    """Factory: ``open_fmu(name, instance_name=None, logging_on=False)`` -> instantiated ``Fmu``.
+
+    Every instance made is freed when the test ends.
+    """
+    made = []
+
+    def factory(name, instance_name=None, logging_on=False):
+        unzipdir, md = fmu_dirs[name]
+        fmu = Fmu(fmu_paths[name], unzipdir, md, instance_name or f"{name}{len(made)}", logging_on)
+        made.append(fmu)
+        return fmu
+
+    yield factory
+    for fmu in reversed(made):
+        fmu.close()
