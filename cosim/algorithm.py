@@ -1,6 +1,7 @@
 """How values move between FMUs and how they are stepped over one communication step.
 
-Both algorithms start every step from values consistent at t_k and use the exact grid.
+Both algorithms use the exact grid and start from values consistent at t_0; Gauss-Seidel keeps
+them consistent at every t_k.
   gauss-seidel (default)  FMUs step one after another in dependency order; each takes its
                           inputs from the freshest outputs, so a chain of direct feedthrough
                           sees no delay.  An algebraic loop (a cycle of direct feedthrough) is
@@ -9,7 +10,9 @@ Both algorithms start every step from values consistent at t_k and use the exact
                           loop tolerance.
   jacobi                  every FMU takes its inputs from the outputs at t_k, then all step;
                           each direct-feedthrough hop is delayed by one step, so there are no
-                          loops to solve.  This is what libcosim's fixed-step algorithm does.
+                          loops to solve.  An output that feeds through is read after the step
+                          with the inputs still at their t_k values (not made consistent at
+                          t_k+1).  This is what libcosim's fixed-step algorithm does.
 Before the first step, outputs are propagated in dependency order (loops iterated) at t_0.
 """
 import math
