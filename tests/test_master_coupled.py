@@ -237,3 +237,14 @@ def test_jacobi_runs_the_loop_with_a_one_step_delay(tmp_path, a_fmu):
         assert y_b[k + 1] == C_GAIN * y_a[k] + D, k
     # and the delayed loop is not the fixed point: Jacobi's answer lags the ramp
     assert not math.isclose(y_a[-1], fixed_point(1.0)[0], rel_tol=1e-6)
+
+
+def test_gauss_seidel_solves_a_self_loop(tmp_path):
+    """One FMU feeding its own feedthrough input: y = a y + b0 + z  =>  y = (b0 + z) / (1 - a)."""
+    data = description({"A": ("affine", {"gain": A_GAIN, "bias": B0, "slope": SLOPE})},
+                       [{"from": "A.y", "to": "A.u"}], LOOP_EXPERIMENT)
+    result, memory, prepared = run(tmp_path, data)
+    assert prepared.structure.loops == [["A"]]
+    assert result.status == "ok", result.error and result.error.report()
+    expected = (B0 + SLOPE * memory["time"]) / (1.0 - A_GAIN)
+    assert np.all(np.abs(memory["A.y"] - expected) <= TOLERANCE * (1 + np.abs(expected)))
