@@ -47,9 +47,11 @@ class FmuFile:
         problems = validate_model_description(self.md, validate_variable_names=False)
         if problems:
             raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", problems)
-        if self.md.coSimulation is None:
-            raise FmuError(f"{self.path}: the FMU has no CoSimulation interface; export it for co-simulation")
-        binary = self.unzip_dir / "binaries" / fmpy.platform / (self.md.coSimulation.modelIdentifier
+        interface = self.md.coSimulation or self.md.modelExchange  # model exchange: cosim.model_exchange
+        if interface is None:
+            raise FmuError(f"{self.path}: the FMU has neither a CoSimulation nor a ModelExchange interface; "
+                           f"export it for co-simulation or model exchange")
+        binary = self.unzip_dir / "binaries" / fmpy.platform / (interface.modelIdentifier
                                                                 + fmpy.sharedLibraryExtension)
         if not binary.exists():
             found = sorted(p.parent.name for p in (self.unzip_dir / "binaries").glob("*/*")) if (
@@ -108,6 +110,9 @@ def _safe_extract(path):
 class Component:
     """One instance of an FMU in the system, with its value references resolved once."""
 
+    interface = "coSimulation"    # the interface driven; cosim.model_exchange overrides both
+    fmpy_class = FMU2Slave
+
     def __init__(self, name, fmu_file, log_limit=200):
         self.name = name
         self.file = fmu_file
@@ -115,9 +120,10 @@ class Component:
         self.variables = fmu_file.variables
         self.messages = deque(maxlen=log_limit)
         self.time = None
-        self.can_save_state = bool(self.md.coSimulation.canGetAndSetFMUstate)
-        self._slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
-                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        interface = getattr(self.md, self.interface)
+        self.can_save_state = bool(interface.canGetAndSetFMUstate)
+        self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
+                                      modelIdentifier=interface.modelIdentifier, instanceName=name)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)

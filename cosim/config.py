@@ -43,6 +43,8 @@ class Component:
     fmu: str                      # "builtin:NAME" or an absolute path
     parameters: dict = field(default_factory=dict)   # FMU variable name -> value
     aliases: dict = field(default_factory=dict)      # name used in the config -> FMU variable name
+    interface: str = None         # "model-exchange": integrated by the master (cosim.model_exchange)
+    tolerance: float = None       # relative tolerance of that integration
 
     @property
     def builtin(self):
@@ -232,7 +234,8 @@ def _component(name, spec, base_dir):
     params = {}
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))
-    return Component(name, fmu, params, dict(spec.get("variables") or {}))
+    return Component(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
+                     spec.get("tolerance"))
 
 
 def _build_system(study, variant_name, variant, overrides):

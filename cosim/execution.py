@@ -7,7 +7,8 @@ import signal
 from dataclasses import dataclass, field
 
 from . import algorithm as algorithms
-from .component import Component, FmuFile
+from .component import FmuFile
+from .model_exchange import can_save_state, make_component
 from .errors import ConfigError, CosimError, FmuError, Interrupted
 from .system import SystemStructure
 
@@ -27,7 +28,7 @@ class RunResult:
 
 def load_files(system, builtin_paths=None):
     """FmuFile per component; one extraction per distinct FMU file."""
-    from fmus.build import ensure_built
+    from fmus.build import BuildError, ensure_built
 
     files, by_path = {}, {}
     for name, comp in system.components.items():
@@ -37,7 +38,10 @@ def load_files(system, builtin_paths=None):
             if comp.builtin not in FMUS:
                 raise ConfigError(f"$.components.{name}.fmu: no builtin FMU '{comp.builtin}'; "
                                   f"builtin FMUs are {', '.join('builtin:' + n for n in FMUS)}")
-            path = str(ensure_built([comp.builtin])[comp.builtin])
+            try:
+                path = str(ensure_built([comp.builtin])[comp.builtin])
+            except BuildError as exc:
+                raise FmuError(f"$.components.{name}.fmu: {exc}") from None
         if path not in by_path:
             try:
                 by_path[path] = FmuFile(path)
@@ -56,7 +60,7 @@ class Run:
         self.structure = SystemStructure(system, self.files)
         if system.experiment.algorithm == "gauss-seidel":
             for group in self.structure.loops:
-                cannot = [c for c in group if not self.files[c].md.coSimulation.canGetAndSetFMUstate]
+                cannot = [c for c in group if not can_save_state(self.files[c], system.components[c])]
                 if cannot:
                     raise ConfigError(f"algebraic loop through {', '.join(group)} "
                                       f"({'; '.join(self.structure.loop_variables(group))}): "
@@ -75,7 +79,7 @@ class Run:
         started = False
         try:
             for name in system.components:
-                components[name] = Component(name, self.files[name])
+                components[name] = make_component(name, self.files[name], system.components[name])
             for name, comp in components.items():
                 comp.instantiate(exp.start, exp.stop)
                 comp.enter_initialization()
