@@ -12,12 +12,14 @@ import tempfile
 import zipfile
 from collections import deque
 from pathlib import Path, PurePosixPath
+from xml.etree import ElementTree
 
 import fmpy
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.model_description import ValidationError
 from fmpy.validation import validate_model_description
 
 from .errors import FmuError, SimulationError
@@ -37,13 +39,17 @@ class FmuFile:
         self.path = Path(path)
         self.unzip_dir = _safe_extract(self.path)
         atexit.register(shutil.rmtree, self.unzip_dir, True)
-        try:
-            self.md = read_model_description(str(self.unzip_dir / "modelDescription.xml"))
-        except Exception as exc:  # fmpy raises plain exceptions for malformed XML
-            raise FmuError(f"{self.path}: invalid modelDescription.xml: {exc}") from None
-        if self.md.fmiVersion != "2.0":
-            raise FmuError(f"{self.path}: FMI version {self.md.fmiVersion} is not supported; "
+        xml = self.unzip_dir / "modelDescription.xml"
+        version = _fmi_version(self.path, xml)
+        if version != "2.0":
+            raise FmuError(f"{self.path}: FMI version {version} is not supported; "
                            f"this master runs FMI 2.0 co-simulation FMUs: export the model as FMI 2.0")
+        try:
+            self.md = read_model_description(str(xml))
+        except ValidationError as exc:  # fmpy's XML Schema and consistency checks: one problem per line
+            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", exc.problems) from None
+        except Exception as exc:  # fmpy raises plain exceptions for inconsistent descriptions
+            raise FmuError(f"{self.path}: invalid modelDescription.xml: {exc}") from None
         problems = validate_model_description(self.md, validate_variable_names=False)
         if problems:
             raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", problems)
@@ -59,6 +65,17 @@ class FmuFile:
             raise FmuError(f"{self.path}: no binary for this platform ({PLATFORM}: expected "
                            f"binaries/{fmpy.platform}/{binary.name}); the FMU has {found or 'no binaries'}")
         self.variables = {v.name: v for v in self.md.modelVariables}
+
+
+def _fmi_version(path, xml):
+    """The fmiVersion attribute, read before anything else so that FMI 1.0 or 3.0 get a clear message."""
+    try:
+        root = ElementTree.parse(xml).getroot()
+    except ElementTree.ParseError as exc:
+        raise FmuError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
+    if root.tag != "fmiModelDescription":
+        raise FmuError(f"{path}: modelDescription.xml has root element <{root.tag}>, not <fmiModelDescription>")
+    return root.get("fmiVersion", "(none given)")
 
 
 def _safe_extract(path):
@@ -132,6 +149,7 @@ class Component:
         addLoggerProxy(ctypes.byref(self._callbacks))
         _CALLBACKS_KEPT.append(self._callbacks)
         self._instantiated = False
+        self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
 
     def _log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
@@ -151,6 +169,7 @@ class Component:
         try:
             return getattr(self._slave, fname)(*args)
         except FMICallException as exc:
+            self.worst = max(self.worst, getattr(exc, "status", 4))
             raise self.failure(exc, error) from None
 
     # --- life cycle ------------------------------------------------------------------------
@@ -211,13 +230,17 @@ class Component:
         self._call("freeFMUstate", state)
 
     def close(self):
-        """Terminate and free the instance; errors here are not worth hiding results for."""
-        if self._instantiated:
+        """Terminate and free the instance; errors here are not worth hiding results for.
+
+        FMI 2.0 allows only fmi2FreeInstance after fmi2Error and no call at all after fmi2Fatal
+        (once, a run whose pythonfmu step had failed fatally aborted at exit with heap corruption)."""
+        if self._instantiated and self.worst < 4:
             self._instantiated = False
-            try:
-                self._slave.terminate()
-            except Exception:
-                pass
+            if self.worst < 3:
+                try:
+                    self._slave.terminate()
+                except Exception:
+                    pass
             try:  # fmi2FreeInstance only: unloading a pythonfmu library while its interpreter objects
                 self._slave.fmi2FreeInstance(self._slave.component)  # live on corrupts the heap at exit
             except Exception:

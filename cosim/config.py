@@ -99,13 +99,19 @@ def load(path):
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read the system description {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the file as UTF-8") from None
     try:
         data = json.loads(text, object_pairs_hook=_Object)
+        problems = _duplicate_keys(data, "$") + _non_finite(data, "$") + schema_problems(data)
+        if not problems:
+            problems = _semantic_problems(data)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{path}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    problems = _duplicate_keys(data, "$") + schema_problems(data)
-    if not problems:
-        problems = _semantic_problems(data)
+    except ValueError as exc:  # e.g. an integer literal of thousands of digits
+        raise ConfigError(f"{path}: not valid JSON: {str(exc).split(';')[0]}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: the JSON is nested too deeply to be a system description") from None
     if problems:
         raise ConfigError(f"{path}: {len(problems)} problem(s) in the system description", problems)
     return Study(path.resolve(), data)
@@ -131,6 +137,23 @@ def _duplicate_keys(node, where):
         for i, v in enumerate(node):
             problems += _duplicate_keys(v, f"{where}[{i}]")
     return problems
+
+
+def _non_finite(node, where):
+    """NaN, Infinity and numbers too large for a float: Python's json accepts them, JSON does not."""
+    if isinstance(node, (int, float)) and not isinstance(node, bool):
+        try:
+            finite = math.isfinite(node)
+        except OverflowError:  # an integer beyond the range of a float
+            finite = False
+        text = str(node) if len(str(node)) < 20 else str(node)[:16] + "..."
+        return [] if finite else [f"{where}: {text} is not a finite number within the range of a double; "
+                                  f"write a finite decimal number"]
+    if isinstance(node, dict):
+        return [p for k, v in node.items() for p in _non_finite(v, f"{where}.{k}")]
+    if isinstance(node, list):
+        return [p for i, v in enumerate(node) for p in _non_finite(v, f"{where}[{i}]")]
+    return []
 
 
 def _schema():
@@ -186,6 +209,8 @@ def _semantic_problems(data):
         for comp in v.get("parameters", {}):
             if comp not in components and comp not in v.get("components", {}):
                 problems.append(f"{where}.parameters.{comp}: no component '{comp}'{_hint(comp, components)}")
+            elif comp in v.get("remove", []):
+                problems.append(f"{where}.parameters.{comp}: component '{comp}' is removed by this variant")
         merged = {**data["experiment"], **v.get("experiment", {})}
         if v.get("experiment"):
             problems += _experiment_problems(merged, f"{where}.experiment")
@@ -206,9 +231,15 @@ def _reference_problems(connection, where, components):
 
 def _experiment_problems(exp, where):
     start, stop, step = exp.get("start", 0.0), exp["stop"], exp["step"]
+    if not all(math.isfinite(x) for x in (start, stop, step)):
+        return [f"{where}: start = {start}, stop = {stop} and step = {step} must be finite numbers"]
     if not stop > start:
         return [f"{where}: stop = {stop} must be greater than start = {start}"]
+    if not step > 0:
+        return [f"{where}: step = {step} must be greater than 0"]
     n = (stop - start) / step
+    if not math.isfinite(n):
+        return [f"{where}: (stop - start) / step = {n} steps is not a number of steps; use a larger step"]
     if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
         k = max(1, math.floor(n))
         return [f"{where}: step = {step} does not divide stop - start = {stop - start} into whole steps "

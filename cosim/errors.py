@@ -13,7 +13,7 @@ class CosimError(Exception):
 
     def report(self):
         lines = [f"{self.kind}: {self}"]
-        lines += [f"  - {p}" for p in self.problems]
+        lines += ["  - " + str(p).replace("\n", "\n    ") for p in self.problems]  # FMU logs may span lines
         return "\n".join(lines)
 
 

@@ -1,12 +1,16 @@
 """One run of one system: load, initialize, step over the exact time grid, notify observers.
 
 The run always ends by telling every observer how it ended, so results computed before a
-failure or an interruption are written.
+failure or an interruption are written.  SIGINT and SIGTERM only set a flag that is checked
+between communication steps: a pythonfmu FMU runs its Python code in this interpreter, where a
+KeyboardInterrupt raised mid-step would turn into an FMU error instead of an interruption.
 """
 import signal
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from . import algorithm as algorithms
+from . import config
 from .component import FmuFile
 from .model_exchange import can_save_state, make_component
 from .errors import ConfigError, CosimError, FmuError, Interrupted
@@ -14,7 +18,36 @@ from .system import SystemStructure
 
 
 class Terminated(BaseException):
-    """Raised in the main thread when SIGTERM arrives."""
+    """Raised in the main thread when SIGTERM arrives outside a run's step loop."""
+
+
+class _Signals:
+    """While active, SIGINT and SIGTERM are recorded in ``received`` instead of raising."""
+
+    NAMES = {signal.SIGINT: ("SIGINT (Ctrl-C)", 130), signal.SIGTERM: ("SIGTERM", 143)}
+
+    def __init__(self):
+        self.received = None
+        self.previous = {}
+
+    def install(self):
+        try:
+            for signum in self.NAMES:
+                self.previous[signum] = signal.signal(signum, self._record)
+        except ValueError:  # not the main thread: signals are not ours to handle
+            pass
+        return self
+
+    def _record(self, signum, frame):
+        self.received = self.received or self.NAMES[signum]
+
+    def check(self):
+        if self.received:
+            raise Interrupted(*self.received)
+
+    def restore(self):
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
 
 
 @dataclass
@@ -36,12 +69,16 @@ def load_files(system, builtin_paths=None):
         if comp.builtin is not None:
             from fmus.build import FMUS
             if comp.builtin not in FMUS:
-                raise ConfigError(f"$.components.{name}.fmu: no builtin FMU '{comp.builtin}'; "
+                raise ConfigError(f"$.components.{name}.fmu: no builtin FMU '{comp.builtin}'"
+                                  f"{config._hint(comp.builtin, FMUS)}; "
                                   f"builtin FMUs are {', '.join('builtin:' + n for n in FMUS)}")
             try:
                 path = str(ensure_built([comp.builtin])[comp.builtin])
             except BuildError as exc:
                 raise FmuError(f"$.components.{name}.fmu: {exc}") from None
+        elif not Path(path).is_file():
+            raise ConfigError(f"$.components.{name}.fmu: FMU file not found: {path} (a relative path is taken "
+                              f"from the folder of the system description, {system.base_dir})")
         if path not in by_path:
             try:
                 by_path[path] = FmuFile(path)
@@ -70,12 +107,8 @@ class Run:
     def execute(self, observers=()):
         system, exp = self.system, self.system.experiment
         components = {}
-        status, error, k = "failed", None, 0
-        previous = signal.getsignal(signal.SIGTERM)
-        try:
-            signal.signal(signal.SIGTERM, _raise_terminated)
-        except ValueError:  # not the main thread
-            previous = None
+        status, error, done = "failed", None, 0   # done: communication steps completed
+        signals = _Signals().install()
         started = False
         try:
             for name in system.components:
@@ -96,29 +129,33 @@ class Run:
                 obs.sample(0, exchange.row(exp.start))
             start, h, step = exp.start, exp.step, algo.step
             samples = [(obs.sample) for obs in observers]
+            signals.check()
             for k in range(1, n + 1):
                 step(start + (k - 1) * h, h)
+                done = k
                 if k % dec == 0:
                     row = exchange.row(start + k * h)
                     for sample in samples:
                         sample(k // dec, row)
+                if signals.received:
+                    signals.check()
             status = "ok"
+        except Interrupted as exc:
+            status, error = "interrupted", exc
         except CosimError as exc:
             error = exc
-        except KeyboardInterrupt:
-            status, error = "interrupted", Interrupted("SIGINT (Ctrl-C)", 130)
-        except Terminated:
-            status, error = "interrupted", Interrupted("SIGTERM", 143)
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGTERM, previous)
+            signals.restore()
+            if status == "failed" and signals.received:  # the signal made an FMU call fail: say so
+                status, error = "interrupted", Interrupted(*signals.received)
             for comp in components.values():
                 comp.close()
             if started:
                 for obs in observers:
                     obs.end(status)
-        return RunResult(system.variant, status, k, error, list(self.structure.warnings))
+        return RunResult(system.variant, status, done, error, list(self.structure.warnings))
 
 
-def _raise_terminated(signum, frame):
+def raise_terminated(signum, frame):
+    """SIGTERM handler outside the step loop (installed by the command line)."""
     raise Terminated()

@@ -9,7 +9,9 @@ import argparse
 import csv
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from pathlib import Path
@@ -38,20 +40,28 @@ def parse_args(argv):
 
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, execution.raise_terminated) if in_main else None  # runs: a flag
     try:
         return run_study(args)
     except CosimError as exc:
         print(exc.report(), file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("interrupted: SIGINT before the runs started; nothing was written", file=sys.stderr)
+        print("interrupted: stopped by SIGINT (Ctrl-C) outside a run; finished runs are written", file=sys.stderr)
         return 130
+    except execution.Terminated:
+        print("interrupted: stopped by SIGTERM outside a run; finished runs are written", file=sys.stderr)
+        return 143
     except Exception as exc:  # a bug of ours: one line, the traceback only on request
         if args.debug:
             traceback.print_exc()
         print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)",
               file=sys.stderr)
         return 1
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def run_study(args):
