@@ -410,17 +410,22 @@ def test_valid_parameters_log_no_error(open_fmu, name):
 
 
 # --- the bundled model code ----------------------------------------------------------------------------------
-def test_different_fmus_do_not_share_modules(open_fmu, fmu_dirs):
+def test_different_fmus_do_not_share_modules(open_fmu):
     plant_fmu = open_fmu("plant").initialize()
     observer_fmu = open_fmu("observer").initialize()
     plant_fmu.step(H)
     observer_fmu.step(H)
-    for lib, name in (("manipulator_plant_lib", "plant"), ("disturbance_observer_lib", "observer")):
+    source_tree = Path(arm.__file__).resolve().parent
+    for lib in ("manipulator_plant_lib", "disturbance_observer_lib"):
         assert lib in sys.modules
         for sub in ("arm", "linalg"):
-            module = sys.modules[f"{lib}.{sub}"]
-            # loaded from the FMU's own resources, not from the source tree
-            assert Path(module.__file__).resolve().is_relative_to(Path(fmu_dirs[name][0]).resolve())
+            # loaded from the resources/ of an extracted FMU, not from the source tree.  (Not necessarily from
+            # this test's extraction: the interpreter caches modules by name, so whichever copy of the same FMU
+            # a process loaded first serves every later instance of it.)
+            path = Path(sys.modules[f"{lib}.{sub}"].__file__).resolve()
+            assert path.parent.name == lib and path.parent.parent.name == "resources"
+            assert not path.is_relative_to(source_tree)
     assert sys.modules["manipulator_plant_lib.arm"] is not sys.modules["disturbance_observer_lib.arm"]
+    assert sys.modules["manipulator_plant_lib"].__file__ != sys.modules["disturbance_observer_lib"].__file__
     assert sys.modules["manipulator_plant_lib.arm"] is not arm
     assert sys.modules["disturbance_observer_lib.arm"] is not arm
