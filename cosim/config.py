@@ -230,9 +230,13 @@ def _reference_problems(connection, where, components):
 
 
 def _experiment_problems(exp, where):
-    start, stop, step = exp.get("start", 0.0), exp["stop"], exp["step"]
+    try:
+        start, stop, step = float(exp.get("start", 0.0)), float(exp["stop"]), float(exp["step"])
+    except (TypeError, ValueError, OverflowError):
+        start, stop, step = math.nan, math.nan, math.nan
     if not all(math.isfinite(x) for x in (start, stop, step)):
-        return [f"{where}: start = {start}, stop = {stop} and step = {step} must be finite numbers"]
+        return [f"{where}: start, stop and step must be finite numbers within the range of a double (got start = "
+                f"{str(exp.get('start', 0.0))[:20]}, stop = {str(exp['stop'])[:20]}, step = {str(exp['step'])[:20]})"]
     if not stop > start:
         return [f"{where}: stop = {stop} must be greater than start = {start}"]
     if not step > 0:
