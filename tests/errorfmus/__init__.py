@@ -1,0 +1,1 @@
+"""Test FMUs that fail on purpose, and helpers to build and corrupt FMU archives (tests only)."""

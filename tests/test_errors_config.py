@@ -1,0 +1,343 @@
+"""Bad system descriptions: one clear message naming the place, exit code 2, no traceback.
+
+Each test writes a small description, runs the command line (in this process, or in a child
+process where the exit code of the real program matters) and checks the exit code and the key
+phrase of the message.  A valid description is checked first, so that each failure is caused
+by the one thing the test changed.  The catalogue is docs/errors.md.
+"""
+import copy
+import json
+import shutil
+
+import pytest
+
+from cosim import config
+from cosim.errors import ConfigError
+from fmus import build
+
+from errorfmus import cosimerr_builder
+from errorfmus.cosimerr_harness import ROOT, main, run_cli, write_system
+
+CONFIG = 2
+
+#: A small valid system of three builtin FMUs: trajectory -> controller <-> plant.
+BASE = {
+    "components": {
+        "trajectory": {"fmu": "builtin:trajectory"},
+        "controller": {"fmu": "builtin:controller", "parameters": {"law": 1}},
+        "plant": {"fmu": "builtin:plant", "parameters": {"m1": 0.5, "q0": [0.5, 0.5]}},
+    },
+    "connections": [
+        {"from": "trajectory.qd", "to": "controller.qd"},
+        {"from": "trajectory.dqd", "to": "controller.dqd"},
+        {"from": "trajectory.ddqd", "to": "controller.ddqd"},
+        {"from": "plant.q", "to": "controller.q"},
+        {"from": "plant.dq", "to": "controller.dq"},
+        {"from": "controller.tau", "to": "plant.tau"},
+    ],
+    "experiment": {"start": 0.0, "stop": 0.01, "step": 0.001},
+}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def builtin_fmus():
+    build.ensure_built(["trajectory", "controller", "plant"])
+
+
+def write(tmp_path, data, name="system.json"):
+    path = tmp_path / name
+    path.write_text(json.dumps(data, indent=2) if not isinstance(data, str) else data, encoding="utf-8")
+    return path
+
+
+def base():
+    return copy.deepcopy(BASE)
+
+
+def check(capsys, tmp_path, data, *phrases, args=("--validate",)):
+    """Run the description; expect exit 2 and every phrase in stderr; return stderr."""
+    code, _, err = main(capsys, write(tmp_path, data), *args)
+    assert code == CONFIG, err
+    assert err.startswith("config error: "), err
+    for phrase in phrases:
+        assert phrase in err, err
+    return err
+
+
+def test_base_system_is_valid(capsys, tmp_path):
+    code, out, err = main(capsys, write(tmp_path, base()), "--validate")
+    assert code == 0, err
+    assert "system.json: valid" in out
+
+
+# --- the file itself -------------------------------------------------------------------------
+def test_missing_config_file(capsys, tmp_path):
+    code, _, err = main(capsys, tmp_path / "nowhere.json")
+    assert code == CONFIG
+    assert "cannot read the system description" in err and "No such file or directory" in err
+
+
+def test_not_json_names_line_and_column(capsys, tmp_path):
+    text = '{\n  "components": {},\n  "experiment": {"stop": 1.0, "step": 0.1,}\n}\n'
+    err = check(capsys, tmp_path, text, "not valid JSON at line 3, column 43")
+    assert err.count("\n") == 1  # one line, nothing else
+
+
+def test_not_utf8(capsys, tmp_path):
+    path = tmp_path / "latin1.json"
+    path.write_bytes('{"name": "Müller"}'.encode("latin-1"))
+    code, _, err = main(capsys, path)
+    assert code == CONFIG
+    assert "not UTF-8 text" in err and "save the file as UTF-8" in err
+
+
+def test_nested_too_deeply(capsys, tmp_path):
+    check(capsys, tmp_path, "[" * 100_000 + "]" * 100_000, "nested too deeply")
+
+
+@pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity", "1e999"])
+def test_non_finite_number(capsys, tmp_path, literal):
+    text = json.dumps(base()).replace('"stop": 0.01', f'"stop": {literal}')
+    check(capsys, tmp_path, text, "$.experiment.stop: ", "is not a finite number")
+
+
+# --- the JSON Schema: types, keys, required fields --------------------------------------------
+def test_wrong_types(capsys, tmp_path):
+    data = base()
+    data["experiment"]["step"] = "0.001"
+    data["connections"][0]["factor"] = [2]
+    data["components"]["plant"]["parameters"]["m1"] = {"value": 1}
+    check(capsys, tmp_path, data, "3 problem(s)",
+          "$.experiment.step: '0.001' is not of type 'number'",
+          "$.connections[0].factor: [2] is not of type 'number'",
+          "$.components.plant.parameters.m1: a value must be a number, boolean, string, list or list of lists")
+
+
+def test_unknown_keys_did_you_mean(capsys, tmp_path):
+    data = base()
+    data["conections"] = data.pop("connections")
+    data["experiment"]["stepsize"] = 0.1
+    data["components"]["plant"]["parameter"] = data["components"]["plant"].pop("parameters")
+    check(capsys, tmp_path, data,
+          "$: unknown key 'conections' (did you mean 'connections'?)",
+          "$.experiment: unknown key 'stepsize' (did you mean 'step'?)",
+          "$.components.plant: unknown key 'parameter' (did you mean 'parameters'?)")
+
+
+def test_missing_fields(capsys, tmp_path):
+    data = base()
+    del data["experiment"]["step"]
+    del data["components"]["plant"]["fmu"]
+    del data["connections"][0]["to"]
+    check(capsys, tmp_path, data,
+          "$.experiment: 'step' is a required property",
+          "$.components.plant: 'fmu' is a required property",
+          "$.connections[0]: 'to' is a required property")
+
+
+def test_duplicate_component_names(capsys, tmp_path):
+    text = json.dumps(base(), indent=1).replace('"plant": {', '"plant": {"fmu": "builtin:plant"},\n "plant": {', 1)
+    check(capsys, tmp_path, text, "$.components: key 'plant' is given twice; names must be unique")
+
+
+# --- the experiment ----------------------------------------------------------------------------
+@pytest.mark.parametrize("stop", [0.0, -1.0])
+def test_stop_not_after_start(capsys, tmp_path, stop):
+    data = base()
+    data["experiment"]["stop"] = stop
+    check(capsys, tmp_path, data, f"$.experiment: stop = {stop} must be greater than start = 0.0")
+
+
+@pytest.mark.parametrize("step", [0, -0.1])
+def test_step_not_positive(capsys, tmp_path, step):
+    data = base()
+    data["experiment"]["step"] = step
+    check(capsys, tmp_path, data, f"$.experiment.step: {step} is less than or equal to the minimum of 0")
+
+
+@pytest.mark.parametrize("step", ["0", "-0.001"])
+def test_step_override_not_positive(capsys, tmp_path, step):
+    """--step is checked like the file's step (it used to divide by zero)."""
+    check(capsys, tmp_path, base(), "must be greater than 0", args=("--validate", "--step", step))
+
+
+def test_step_not_dividing_the_interval_is_refused(capsys, tmp_path):
+    """The master never shortens or stretches the last step: it refuses and proposes steps that fit."""
+    data = base()
+    data["experiment"].update(stop=1.0, step=0.3)
+    check(capsys, tmp_path, data, "$.experiment: step = 0.3 does not divide stop - start = 1.0 into whole steps",
+          "never shortens the last step", "use e.g. step = 0.333333333333 (3 steps) or 0.25 (4 steps)")
+
+
+def test_step_override_not_dividing(capsys, tmp_path):
+    check(capsys, tmp_path, base(), "experiment (with command-line overrides): step = 0.003 does not divide",
+          args=("--validate", "--step", "0.003"))
+
+
+# --- components, connections, parameters (checked against the FMUs) ---------------------------
+def test_unknown_component_in_connection(capsys, tmp_path):
+    data = base()
+    data["connections"][3]["from"] = "plnt.q"
+    check(capsys, tmp_path, data, "$.connections[3].from: no component 'plnt' (did you mean 'plant'?) in 'plnt.q'")
+
+
+def test_unknown_variable_in_connection(capsys, tmp_path):
+    data = base()
+    data["connections"][3]["from"] = "plant.qq"
+    check(capsys, tmp_path, data, "$.connections[3].from: component 'plant' has no variable 'qq' (did you mean 'q'?)")
+
+
+def test_unknown_variant(capsys, tmp_path):
+    data = base()
+    data["variants"] = {"NDO-PD": {}, "NTSMC": {"remove": ["plant"]}}
+    check(capsys, tmp_path, data, "no variant 'NDO_PD' (did you mean 'NDO-PD'?)", args=("-v", "NDO_PD"))
+
+
+def test_unknown_builtin_fmu(capsys, tmp_path):
+    data = base()
+    data["components"]["plant"]["fmu"] = "builtin:plnt"
+    check(capsys, tmp_path, data, "$.components.plant.fmu: no builtin FMU 'plnt' (did you mean 'plant'?)")
+
+
+def test_input_to_input(capsys, tmp_path):
+    data = base()
+    data["connections"].append({"from": "controller.f_hat", "to": "plant.tau"})
+    data["connections"].remove({"from": "controller.tau", "to": "plant.tau"})
+    check(capsys, tmp_path, data, "(controller.f_hat[1] -> plant.tau[1]): the source is an input, not an output "
+                                  "or parameter; swap 'from' and 'to'")
+
+
+def test_output_to_output(capsys, tmp_path):
+    data = base()
+    data["connections"].append({"from": "plant.tau_f", "to": "controller.tau"})
+    check(capsys, tmp_path, data, "(plant.tau_f[1] -> controller.tau[1]): the target is an output, not an input")
+
+
+def test_input_with_two_sources(capsys, tmp_path):
+    data = base()
+    data["connections"].append({"from": "trajectory.qd[2]", "to": "controller.q[2]"})
+    check(capsys, tmp_path, data, "$.connections[6]: input controller.q[2] already has a source "
+                                  "(plant.q[2] -> controller.q[2], $.connections[3]); an input takes exactly one")
+
+
+def test_type_mismatch(capsys, tmp_path):
+    data = base()
+    data["connections"][3] = {"from": "plant.n_substeps", "to": "controller.q[1]"}
+    check(capsys, tmp_path, data, "(plant.n_substeps -> controller.q[1]): type mismatch, Integer -> Real")
+
+
+def test_vector_length_mismatch(capsys, tmp_path):
+    data = base()
+    data["connections"][3]["to"] = "controller.q[1]"
+    check(capsys, tmp_path, data, "'plant.q' has 2 element(s) but 'controller.q[1]' has 1")
+
+
+def test_unit_mismatch(capsys, tmp_path):
+    data = base()
+    data["connections"][4] = {"from": "plant.q", "to": "controller.dq"}
+    data["connections"][3] = {"from": "plant.dq", "to": "controller.q"}
+    check(capsys, tmp_path, data, "(plant.q[1] -> controller.dq[1]): unit mismatch, 'rad' -> 'rad/s'; declare the "
+                                  "conversion with \"factor\"")
+
+
+def test_unit_mismatch_with_declared_conversion_is_accepted(capsys, tmp_path):
+    data = base()
+    data["connections"][4] = {"from": "plant.q", "to": "controller.dq", "factor": 10.0}
+    data["connections"][3] = {"from": "plant.dq", "to": "controller.q", "factor": 0.1}
+    code, _, err = main(capsys, write(tmp_path, data), "--validate")
+    assert code == 0, err
+
+
+def test_unknown_parameter(capsys, tmp_path):
+    data = base()
+    data["components"]["plant"]["parameters"]["m_1"] = 1.0
+    check(capsys, tmp_path, data, "$.components.plant.parameters.m_1: component 'plant' has no variable 'm_1' "
+                                  "(did you mean 'm1'?)")
+
+
+def test_parameter_not_settable(capsys, tmp_path):
+    data = base()
+    data["components"]["plant"]["parameters"]["tau_f"] = [1.0, 1.0]
+    check(capsys, tmp_path, data, "$.components.plant.parameters.tau_f[1]: 'tau_f[1]' is a continuous output and "
+                                  "cannot be set")
+
+
+def test_parameter_of_wrong_type(capsys, tmp_path):
+    data = base()
+    data["components"]["plant"]["parameters"]["n_substeps"] = 1.5
+    check(capsys, tmp_path, data, "$.components.plant.parameters.n_substeps: 'n_substeps' is Integer; got 1.5")
+
+
+def test_unknown_recorded_variable(capsys, tmp_path):
+    data = base()
+    data["outputs"] = {"variables": ["plant.tau_fric"]}
+    check(capsys, tmp_path, data, "$.outputs.variables[0]: component 'plant' has no variable 'tau_fric' "
+                                  "(did you mean 'tau_f'?)")
+
+
+def test_variant_parameters_of_a_removed_component(capsys, tmp_path):
+    """Found by the fuzzer: this used to end in a KeyError."""
+    data = base()
+    data["variants"] = {"bare": {"remove": ["trajectory"], "parameters": {"trajectory": {"omega": [1.0, 1.0]}}}}
+    check(capsys, tmp_path, data, "$.variants.bare.parameters.trajectory: component 'trajectory' is removed by "
+                                  "this variant")
+
+
+def test_loop_through_an_fmu_that_cannot_save_its_state(capsys, tmp_path):
+    """Gauss-Seidel iterates an algebraic loop with state rollback: refused before the run."""
+    gain = cosimerr_builder.build("cosimerr_gain")
+    cosimerr_builder.rewrite(gain, tmp_path / "stateless_gain.fmu",
+                             xml=lambda x: x.replace('canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"'))
+    data = {"components": {"a": {"fmu": "stateless_gain.fmu", "parameters": {"k": 0.5}},
+                           "b": {"fmu": "stateless_gain.fmu", "parameters": {"k": 0.5}}},
+            "connections": [{"from": "a.y", "to": "b.u"}, {"from": "b.y", "to": "a.u"}],
+            "experiment": {"stop": 1.0, "step": 0.1}}
+    check(capsys, tmp_path, data, "algebraic loop through a, b (a.y -> b.u; b.y -> a.u): a, b cannot save and "
+                                  "restore its state", "use \"algorithm\": \"jacobi\"")
+    data["experiment"]["algorithm"] = "jacobi"
+    code, _, err = main(capsys, write(tmp_path, data), "--validate")
+    assert code == 0, err
+
+
+# --- FMU paths -----------------------------------------------------------------------------------
+def test_fmu_path_relative_to_the_json_file(tmp_path):
+    """Run from another folder: the FMU is found next to the description, not in the working folder."""
+    folder = tmp_path / "study"
+    (folder / "fmus").mkdir(parents=True)
+    shutil.copy(build.fmu_path("trajectory"), folder / "fmus" / "ref.fmu")
+    path = write_system(folder, {"ref": {"fmu": "fmus/ref.fmu"}}, experiment={"stop": 0.1, "step": 0.01})
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    code, out, err = run_cli("study/system.json", "--validate", cwd=tmp_path)
+    assert code == 0, err
+    code, out, err = run_cli(path, "-q", "--no-figures", cwd=elsewhere)
+    assert code == 0, err
+    assert (folder / "results" / "system" / "base.csv").exists()
+
+
+def test_missing_fmu_file(tmp_path):
+    path = write_system(tmp_path, {"ref": {"fmu": "fmus/ref.fmu"}})
+    code, _, err = run_cli(path, cwd=ROOT / "fmus")
+    assert code == CONFIG, err
+    assert f"$.components.ref.fmu: FMU file not found: {tmp_path / 'fmus' / 'ref.fmu'}" in err
+    assert f"(a relative path is taken from the folder of the system description, {tmp_path})" in err
+
+
+def test_every_problem_at_once(capsys, tmp_path):
+    """A description with several independent mistakes gets them all in one message, not one per run."""
+    data = base()
+    data["connections"][0]["to"] = "controller.qdd"
+    data["connections"][1]["from"] = "trajectory.dqd_"
+    data["components"]["plant"]["parameters"]["mass"] = 1.0
+    err = check(capsys, tmp_path, data, "3 problem(s) with the components and connections")
+    assert err.count("\n  - ") == 3
+
+
+def test_loader_raises_only_config_error(tmp_path):
+    """In-process users get ConfigError (a CosimError), with problems listed one by one."""
+    data = base()
+    data["experiment"]["step"] = -1
+    with pytest.raises(ConfigError) as info:
+        config.load(write(tmp_path, data))
+    assert info.value.problems == ["$.experiment.step: -1 is less than or equal to the minimum of 0"]
+    assert info.value.exit_code == CONFIG
