@@ -11,6 +11,7 @@ compiler; without one, building "everything" skips them with a message, naming o
 import argparse
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -79,7 +80,7 @@ def build(name, build_dir=BUILD_DIR):
     return target
 
 
-def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
+def ensure_built(names=None, build_dir=BUILD_DIR, force=False, in_process=False):
     """Build the named FMUs (default: all) that are missing or stale; return their paths.
 
     With the default, native FMUs are left out (with a message on stderr) where there is no C
@@ -90,9 +91,20 @@ def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
         print("fmus.build: no C compiler found (tried $CC, cc, gcc, clang): skipping the native FMUs "
               f"{', '.join(build_native.NATIVE)}", file=sys.stderr)
         names = [n for n in FMUS if n not in build_native.NATIVE]
-    for name in names or FMUS:
-        if force or is_stale(name, build_dir):
-            build(name, build_dir)
+    names = list(names or FMUS)
+    todo = [n for n in names if force or is_stale(n, build_dir)]
+    python_fmus = [n for n in todo if n not in build_native.NATIVE]
+    if python_fmus and not in_process:
+        # A fresh interpreter: once a pythonfmu FMU has run in this process, its bundled copy of
+        # pythonfmu (without the binaries) can shadow the installed one and break the builder.
+        done = subprocess.run([sys.executable, "-m", "fmus.build", "--force", "--dest", str(build_dir),
+                               *python_fmus], cwd=ROOT, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise BuildError(f"building {', '.join(python_fmus)} failed:\n{done.stderr.strip()}")
+        todo = [n for n in todo if n not in python_fmus]
+    for name in todo:
+        build(name, build_dir)
+    for name in names:
         paths[name] = fmu_path(name, build_dir)
     return paths
 
@@ -104,7 +116,7 @@ def main(argv=None):
     parser.add_argument("--dest", default=str(BUILD_DIR), help="output folder (default: build/)")
     args = parser.parse_args(argv)
     try:
-        built = ensure_built(args.names or None, args.dest, args.force)
+        built = ensure_built(args.names or None, args.dest, args.force, in_process=True)
     except BuildError as exc:
         print(f"fmus.build: {exc}", file=sys.stderr)
         return 1
