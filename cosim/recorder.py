@@ -45,6 +45,22 @@ class CsvRecorder(Observer):
             os.replace(self.partial, self.path)
 
 
+class MemoryRecorder(Observer):
+    """Keeps the samples in memory (for studies and tests); ``frame()`` returns them as a DataFrame."""
+
+    def start(self, columns, n_samples):
+        self.columns = ["time"] + list(columns)
+        self.rows = []
+
+    def sample(self, k, row):
+        self.rows.append(row)
+
+    def frame(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=self.columns)
+
+
 class Progress(Observer):
     """A one-line progress display on stderr, refreshed at most every 0.2 s."""
 

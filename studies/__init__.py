@@ -1,0 +1,1 @@
+"""Studies around the paper system: an independent reference, step convergence, ambiguities."""
