@@ -136,7 +136,7 @@ def test_observer_f_hat_feeds_through_dq_only(open_fmu):
     assert after[0] == pytest.approx(before[0] + 250.0 * 0.01, rel=1e-12) and after[1] == before[1]
 
 
-def test_controller_tau_feeds_through_every_input(open_fmu, fmu_dirs):
+def test_controller_tau_feeds_through_every_input(open_fmu):
     fmu = open_fmu("controller").initialize()
     base = {**assign("q", [0.3, -0.4]), **assign("dq", [1.1, -0.6]), **assign("qd", [0.5, 0.2]),
             **assign("dqd", [0.4, 0.3]), **assign("ddqd", [-0.2, 0.7]), **assign("f_hat", [1.0, -2.0])}
