@@ -140,11 +140,13 @@ def analyse(study, results, out, analysis, make_figures):
             if j in obs:
                 row.update({f"observer_{k}": v for k, v in obs[j].items() if k != "joint"})
             rows.append(row)
-    with open(out / "metrics.csv", "w", newline="") as fh:
+    partial = out / "metrics.csv.part"  # written whole, then renamed: never a truncated metrics.csv
+    with open(partial, "w", newline="") as fh:
         keys = list(dict.fromkeys(k for r in rows for k in r))
         writer = csv.DictWriter(fh, keys, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
+    os.replace(partial, out / "metrics.csv")
     print_table(rows, analysis, paper_obs)
     if not make_figures:
         return []
