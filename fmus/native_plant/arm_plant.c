@@ -137,8 +137,12 @@ static int accelerations(const double q[N], const double dq[N], const int mode[N
     return 0;
 }
 
-/* Modes consistent with the state: joints at rest stick unless holding needs more than mu_c. */
-static int settle_modes(const double q[N], const double dq[N], const double tau[N], const Params *p, int mode[N]) {
+/* Modes consistent with the state: joints at rest stick unless holding needs more than mu_c.
+ * With at_limit, a joint that needs exactly mu_c breaks away too: at a state event the root
+ * finder may stop where the break-away indicator mu_c - |holding torque| is exactly 0, and a
+ * joint kept stuck there would never see its indicator cross zero again. */
+static int settle(const double q[N], const double dq[N], const double tau[N], const Params *p, int mode[N],
+                  int at_limit) {
     double ddq[N], friction[N];
     for (int i = 0; i < N; i++) mode[i] = sign(dq[i]);
     for (;;) {
@@ -146,14 +150,20 @@ static int settle_modes(const double q[N], const double dq[N], const double tau[
         double excess = 0.0;
         int worst = -1;
         for (int i = 0; i < N; i++) {
-            if (mode[i] == 0 && fabs(friction[i]) - p->mu_c[i] > excess) {
-                excess = fabs(friction[i]) - p->mu_c[i];
+            double over = fabs(friction[i]) - p->mu_c[i];
+            if (mode[i] == 0 && (over > excess || (at_limit && worst < 0 && over == 0.0 && friction[i] != 0.0))) {
+                excess = over;
                 worst = i;
             }
         }
         if (worst < 0) return 0;
         mode[worst] = -sign(friction[worst]);
     }
+}
+
+/* plant.settle_modes of the Python plant, exactly. */
+static int settle_modes(const double q[N], const double dq[N], const double tau[N], const Params *p, int mode[N]) {
+    return settle(q, dq, tau, p, mode, 0);
 }
 
 static int rk4(const double q[N], const double dq[N], const int mode[N], const double tau[N], double h,
@@ -262,7 +272,7 @@ int plant_event_update(Plant *s) {
         }
         s->tau_event[i] = s->tau[i];
     }
-    if (settle_modes(s->q, s->dq, s->tau, &s->p, s->mode) != 0) return -1;
+    if (settle(s->q, s->dq, s->tau, &s->p, s->mode, 1) != 0) return -1;
     return changed;
 }
 
