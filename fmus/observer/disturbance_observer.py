@@ -16,7 +16,7 @@ class DisturbanceObserver(ArmSlave):
         n = arm.N_JOINTS
         self.q, self.dq, self.tau = [0.0] * n, [0.0] * n, [0.0] * n
         self.f_hat0 = [0.0] * n
-        self.z = [0.0] * n
+        self.z = None  # observer state of eq. (7); set at the first step
         self.r = 250.0
         self.n_substeps = 1
         for name, value in arm.TABLE1.items():
@@ -38,7 +38,7 @@ class DisturbanceObserver(ArmSlave):
         return {name: getattr(self, name) for name in arm.TABLE1}
 
     def _estimate(self, i):
-        if not getattr(self, "_running", False):
+        if self.z is None:  # until the first step: f_hat0, whatever dq is
             return self.f_hat0[i]
         return self.z[i] + self.r * self.dq[i]
 
@@ -49,16 +49,16 @@ class DisturbanceObserver(ArmSlave):
         if self.n_substeps < 1:
             problems.append(f"n_substeps = {self.n_substeps} must be >= 1")
         self.require(problems)
-        self.z = ndo.initial_state(self.dq, self.f_hat0, self.r)
-        self._running = True
+        self.z = None
 
     def do_step(self, current_time, step_size):
+        if self.z is None:  # z(t0) from the dq input at t0, which a master may set after initialization
+            self.z = ndo.initial_state(self.dq, self.f_hat0, self.r)
         self.z = ndo.step(self.z, self.q, self.dq, self.tau, step_size, self.n_substeps, self._parameters(), self.r)
         return True
 
     def internal_state(self):
-        return {"z": self.z, "running": getattr(self, "_running", False)}
+        return {"z": None if self.z is None else list(self.z)}
 
     def restore_internal_state(self, state):
-        self.z = list(state["z"])
-        self._running = state["running"]
+        self.z = None if state["z"] is None else list(state["z"])

@@ -66,7 +66,8 @@ class ManipulatorPlant(ArmSlave):
         return True
 
     def internal_state(self):
-        return {"q": self.q, "dq": self.dq, "tau_f": self.tau_f, "running": getattr(self, "_running", False)}
+        return {"q": list(self.q), "dq": list(self.dq), "tau_f": list(self.tau_f),
+                "running": getattr(self, "_running", False)}
 
     def restore_internal_state(self, state):
         self.q, self.dq, self.tau_f = list(state["q"]), list(state["dq"]), list(state["tau_f"])
