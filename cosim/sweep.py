@@ -264,6 +264,7 @@ class Plan:
     metric_columns: list
     units: dict             # axis name -> unit of its first target ("" for a scale factor)
     nominal: dict           # axis name -> the value that leaves the system as described
+    warnings: list = field(default_factory=list)   # of the system structures (unconnected inputs ...)
 
     @property
     def columns(self):
@@ -346,7 +347,8 @@ def make_plan(sweep):
     joints = 0
     if analysis.get("position"):
         joints = len(structures[sweep.variants[0]].resolve(analysis["position"], "$.analysis.position", []))
-    return Plan(sweep, runs, bases, files, joints, metric_columns(analysis, joints), units, nominal)
+    warnings = sorted({w for st in structures.values() for w in st.warnings})
+    return Plan(sweep, runs, bases, files, joints, metric_columns(analysis, joints), units, nominal, warnings)
 
 
 def _targets(sweep, axis, system, files, structure, problems):
@@ -864,6 +866,8 @@ def run_study(args):
     sweep = load(args.sweep)
     out = Path(args.output) if args.output else sweep.path.parent / "results" / sweep.path.stem
     plan = make_plan(sweep)
+    for w in plan.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     if args.figures_only:
         return _figures(plan, out)
     if args.validate:

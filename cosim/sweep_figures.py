@@ -35,10 +35,16 @@ def _slug(name):
 
 
 def _save(fig, path):
-    fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _legend(fig, axes):
+    """One legend for the figure, below the panels."""
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(handles), frameon=False)
 
 
 def axis_figure(plan, frame, axis, path):
@@ -48,10 +54,10 @@ def axis_figure(plan, frame, axis, path):
     ok = frame[frame["status"] == "ok"]
     failed = frame[frame["status"] != "ok"]
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(joints, len(kinds), figsize=(5.2 * len(kinds), 2.9 * joints), squeeze=False,
-                                 sharex=True)
-        fig.suptitle(f"{plan.sweep.name}: metrics against {axis.name}"
-                     + (f"  ({len(failed)} failed run(s), marked x)" if len(failed) else ""), fontsize=11)
+        fig, axes = plt.subplots(joints, len(kinds), figsize=(5.2 * len(kinds), 3.0 * joints + 0.6), squeeze=False,
+                                 sharex=True, layout="constrained")
+        fig.suptitle(f"{plan.sweep.name}\nmetrics against {axis.name}"
+                     + (f"  ({len(failed)} failed run(s), marked x)" if len(failed) else ""), fontsize=10)
         for c, variant in enumerate(plan.sweep.variants):
             color = COLORS[c % len(COLORS)]
             rows = ok[ok["variant"] == variant]
@@ -85,7 +91,7 @@ def axis_figure(plan, frame, axis, path):
                 ax.set_ylabel(f"joint {j + 1}: {METRICS[kind]}", fontsize=8)
         for ax in axes[-1]:
             ax.set_xlabel(label(plan, axis) + ("   (dotted: nominal)" if axis.name in plan.nominal else ""))
-        axes[0, 0].legend(loc="best", ncol=1)
+        _legend(fig, axes)
         if len(plan.sweep.axes) > 1 and axis.kind == "grid":
             others = ", ".join(a.name for a in plan.sweep.axes if a is not axis)
             axes[0, -1].set_title(f"line: median over {others}; band: min-max", fontsize=8)
@@ -96,9 +102,10 @@ def distribution(plan, frame, path):
     """Empirical CDF of the RMS error per controller: the robustness answer of a Monte Carlo study."""
     ok = frame[frame["status"] == "ok"]
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, plan.joints, figsize=(5.2 * plan.joints, 3.4), squeeze=False)
+        fig, axes = plt.subplots(1, plan.joints, figsize=(5.2 * plan.joints, 3.6), squeeze=False,
+                                 layout="constrained")
         n = len(frame) // max(len(plan.sweep.variants), 1)
-        fig.suptitle(f"{plan.sweep.name}: RMS error over {n} sampled systems (seed {plan.sweep.seed})", fontsize=11)
+        fig.suptitle(f"{plan.sweep.name}\nRMS error over {n} sampled systems (seed {plan.sweep.seed})", fontsize=10)
         for c, variant in enumerate(plan.sweep.variants):
             all_rows = frame[frame["variant"] == variant]
             for j, ax in enumerate(axes[0]):
@@ -128,9 +135,9 @@ def grid_map(plan, frame, path):
         return None
     norm = LogNorm(vmin=positive.min(), vmax=positive.max())
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(plan.joints, len(variants), figsize=(3.8 * len(variants) + 1, 3.2 * plan.joints),
-                                 squeeze=False)
-        fig.suptitle(f"{plan.sweep.name}: RMS error over {a.name} x {b.name} (white: failed)", fontsize=11)
+        fig, axes = plt.subplots(plan.joints, len(variants), figsize=(3.8 * len(variants) + 1.2, 3.3 * plan.joints + 0.5),
+                                 squeeze=False, layout="constrained")
+        fig.suptitle(f"{plan.sweep.name}\nRMS error, eq. (34), over {a.name} x {b.name} (white: failed)", fontsize=10)
         for c, variant in enumerate(variants):
             rows = ok[ok["variant"] == variant]
             for j in range(plan.joints):
@@ -148,9 +155,7 @@ def grid_map(plan, frame, path):
                 ax.set_xlabel(label(plan, a), fontsize=8)
                 ax.set_ylabel(label(plan, b), fontsize=8)
         fig.colorbar(image, ax=axes, label="RMS error [rad]", shrink=0.9)
-        fig.savefig(path)
-        plt.close(fig)
-        return path
+        return _save(fig, path)
 
 
 def _near(values, v):
