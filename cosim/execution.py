@@ -59,7 +59,7 @@ class RunResult:
     warnings: list = field(default_factory=list)
 
 
-def load_files(system, builtin_paths=None):
+def load_files(system):
     """FmuFile per component; one extraction per distinct FMU file."""
     from fmus.build import BuildError, ensure_built
 
@@ -117,10 +117,12 @@ class Run:
                 comp.instantiate(exp.start, exp.stop)
                 comp.enter_initialization()
                 comp.set_start_values(system.components[name].parameters)
-                comp.exit_initialization(exp.start)
             exchange = algorithms.Exchange(self.structure, components)
             algo = algorithms.ALGORITHMS[exp.algorithm](self.structure, exchange, exp)
-            algo.initialize(exp.start)
+            algo.initialize(exp.start)      # initialization mode: inputs at t0 known before the FMUs initialize
+            for comp in components.values():
+                comp.exit_initialization(exp.start)
+            algo.initialize(exp.start)      # step mode: outputs at t0 as the initialized FMUs give them
             n, dec = exp.n_steps, system.decimation
             for obs in observers:
                 obs.start(exchange.columns(), n // dec + 1)

@@ -200,16 +200,12 @@ def test_observer_fmu_is_bit_identical_to_ndo(open_fmu):
     fmu = open_fmu("observer").initialize({"r": r, "n_substeps": n_sub, "m2": 1.6,
                                            **assign("f_hat0", [1.5, -2.5]), **assign("dq", dq_init)})
     assert fmu.get_vector("f_hat") == [1.5, -2.5]
-    z = None
+    z = ndo.initial_state(dq_init, [1.5, -2.5], r)
     rng = np.random.default_rng(11)
     for _ in range(300):
         q, dq, tau = rng.uniform(-2, 2, 2).tolist(), rng.uniform(-3, 3, 2).tolist(), rng.uniform(-40, 40, 2).tolist()
         fmu.set({**assign("q", q), **assign("dq", dq), **assign("tau", tau)})
-        if z is None:  # f_hat(t0) = f_hat0 whatever dq the master sets at t0; z(t0) follows from that dq
-            assert fmu.get_vector("f_hat") == [1.5, -2.5]
-            z = ndo.initial_state(dq, [1.5, -2.5], r)
-        else:
-            assert fmu.get_vector("f_hat") == ndo.estimate(z, dq, r)
+        assert fmu.get_vector("f_hat") == ndo.estimate(z, dq, r)
         fmu.step(H)
         z = ndo.step(z, q, dq, tau, H, n_sub, p, r)
         assert fmu.get_vector("f_hat") == ndo.estimate(z, dq, r)

@@ -17,6 +17,7 @@ class ArmController(ArmSlave):
         n = arm.N_JOINTS
         self.q, self.dq, self.qd, self.dqd, self.ddqd, self.f_hat = ([0.0] * n for _ in range(6))
         self._tau = None
+        self._initialized = False
         self.law = control.NTSMC
         self.c1 = [0.9] * n
         self.beta, self.alpha = 5, 3
@@ -59,6 +60,8 @@ class ArmController(ArmSlave):
         self._tau = None
 
     def _torque(self, i):
+        if not self._initialized:  # read in initialization mode: refuse bad parameters with the same message
+            self._check()
         if self._tau is None:
             p = {name: getattr(self, name) for name in arm.TABLE1}
             if self.law == control.PD:
@@ -71,6 +74,10 @@ class ArmController(ArmSlave):
         return self._tau[i]
 
     def exit_initialization_mode(self):
+        self._check()
+        self._initialized = True
+
+    def _check(self):
         problems = arm.check_parameters({name: getattr(self, name) for name in arm.TABLE1})
         problems += control.check_gains(self.law, self.beta, self.alpha, self.c1, self.pd_compensation,
                                         self.u2_eps, self.u2_phi, self.kp, self.kd,

@@ -16,7 +16,7 @@ class DisturbanceObserver(ArmSlave):
         n = arm.N_JOINTS
         self.q, self.dq, self.tau = [0.0] * n, [0.0] * n, [0.0] * n
         self.f_hat0 = [0.0] * n
-        self.z = None  # observer state of eq. (7); set at the first step
+        self.z = None  # observer state of eq. (7); set when initialization ends
         self.r = 250.0
         self.n_substeps = 1
         for name, value in arm.TABLE1.items():
@@ -38,7 +38,7 @@ class DisturbanceObserver(ArmSlave):
         return {name: getattr(self, name) for name in arm.TABLE1}
 
     def _estimate(self, i):
-        if self.z is None:  # until the first step: f_hat0, whatever dq is
+        if self.z is None:  # initialization mode: the initial estimate
             return self.f_hat0[i]
         return self.z[i] + self.r * self.dq[i]
 
@@ -49,11 +49,9 @@ class DisturbanceObserver(ArmSlave):
         if self.n_substeps < 1:
             problems.append(f"n_substeps = {self.n_substeps} must be >= 1")
         self.require(problems)
-        self.z = None
+        self.z = ndo.initial_state(self.dq, self.f_hat0, self.r)  # dq(t0) as set in initialization mode
 
     def do_step(self, current_time, step_size):
-        if self.z is None:  # z(t0) from the dq input at t0, which a master may set after initialization
-            self.z = ndo.initial_state(self.dq, self.f_hat0, self.r)
         self.z = ndo.step(self.z, self.q, self.dq, self.tau, step_size, self.n_substeps, self._parameters(), self.r)
         return True
 
