@@ -337,6 +337,10 @@ def make_plan(sweep):
                     value = point[axis.name] * t.nominal if axis.mode == "scale" else point[axis.name]
                     parameters.setdefault(t.component, {})[t.variable] = int(value) if t.integer else float(value)
             runs.append(RunSpec(len(runs), run_id(bases[variant], parameters), variant, point, sample, parameters))
+    unique = _first_of_each(runs)
+    repeats = [f"{len(runs) - len(unique)} run(s) repeat an identical run (repeated values?); each is run once"
+               ] if len(unique) < len(runs) else []
+    runs = [RunSpec(i, r.run_id, r.variant, r.point, r.sample, r.parameters) for i, r in enumerate(unique)]
     nominal = {}
     for axis in sweep.axes:
         first = [found[0] for (v, name), found in targets.items() if name == axis.name and found]
@@ -347,8 +351,14 @@ def make_plan(sweep):
     joints = 0
     if analysis.get("position"):
         joints = len(structures[sweep.variants[0]].resolve(analysis["position"], "$.analysis.position", []))
-    warnings = sorted({w for st in structures.values() for w in st.warnings})
+    warnings = sorted({w for st in structures.values() for w in st.warnings}) + repeats
     return Plan(sweep, runs, bases, files, joints, metric_columns(analysis, joints), units, nominal, warnings)
+
+
+def _first_of_each(runs):
+    """The runs without repeats of an identical run (same id), in order."""
+    seen = set()
+    return [r for r in runs if not (r.run_id in seen or seen.add(r.run_id))]
 
 
 def _targets(sweep, axis, system, files, structure, problems):
@@ -451,18 +461,23 @@ class MetricsObserver(Observer):
 
 
 def execute(system, files, analysis):
-    """Run one system; never raises for a failed run: returns {status, error, steps, wall_s, metrics...}."""
+    """Run one system and return its result row {status, error, steps, wall_s, metrics...}.
+
+    A failure of any kind is a row, never an exception: only a signal stopping the run raises _Stop.
+    """
     t0 = time.perf_counter()
     observer = MetricsObserver(analysis)
     try:
         result = execution.Run(system, files).execute([observer])
-        status, steps, error = result.status, result.samples, result.error
+        status, steps, error = result.status, result.samples, one_line(result.error) if result.error else ""
+        if status == "interrupted":
+            raise _Stop(result.error.exit_code)
     except CosimError as exc:
-        status, steps, error = "failed", 0, exc
-    if status == "interrupted":
-        raise _Stop(error.exit_code)
-    return {"status": status, "error": one_line(error) if error else "", "steps": steps,
-            "wall_s": round(time.perf_counter() - t0, 4), **observer.values}
+        status, steps, error = "failed", 0, one_line(exc)
+    except Exception as exc:  # noqa: BLE001 - a bug here or in a library: recorded, the study goes on
+        status, steps, error = "failed", 0, "internal error: " + one_line(exc)
+    return {"status": status, "error": error, "steps": steps, "wall_s": round(time.perf_counter() - t0, 4),
+            **observer.values}
 
 
 def one_line(exc):
@@ -520,11 +535,13 @@ def worker_files(keys, fmus):
 def run_on_worker(system, keys, fmus, analysis):
     """The task a worker executes: one run from the FMU bytes; every failure becomes a result row."""
     try:
-        return execute(system, worker_files(keys, fmus), analysis)
+        files = worker_files(keys, fmus)
+    except CosimError as exc:
+        return {"status": "failed", "error": one_line(exc), "steps": 0, "wall_s": 0.0}
+    try:
+        return execute(system, files, analysis)
     except _Stop:
-        return {"status": "failed", "error": "the worker was interrupted", "steps": 0, "wall_s": 0.0}
-    except Exception as exc:  # noqa: BLE001 - a run must never take the study down
-        return {"status": "failed", "error": "internal error: " + one_line(exc), "steps": 0, "wall_s": 0.0}
+        return {"status": "failed", "error": "a signal stopped the run on its worker", "steps": 0, "wall_s": 0.0}
 
 
 # --- executors: where runs happen ---------------------------------------------------------------
@@ -581,7 +598,7 @@ class DaskExecutor:
                 previous = None
             try:
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.CRITICAL)
+                                            dashboard_address=":0", silence_logs=logging.CRITICAL)
             finally:
                 if previous is not None:
                     signal.signal(signal.SIGINT, previous)

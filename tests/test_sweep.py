@@ -55,7 +55,7 @@ def scheduler():
     """A LocalCluster as the issue asks for CI: 2 worker processes, one thread each."""
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=logging.CRITICAL) as cluster:
         yield cluster.scheduler_address
 
@@ -115,6 +115,12 @@ def test_run_ids_are_deterministic_and_follow_the_definition(tmp_path):
     assert not set(r.run_id for r in plan_of(tmp_path, system=str(moved / "paper.json"), **spec).runs) & set(ids)
     longer = [r.run_id for r in plan_of(tmp_path, experiment={"stop": 0.4}, **spec).runs]
     assert not set(longer) & set(ids)
+
+
+def test_repeated_values_give_one_run(tmp_path):
+    plan = plan_of(tmp_path, variants=["NTSMC"], parameters={"plant.mu_c": {"grid": [1, 1, 2]}})
+    assert [r.point["plant.mu_c"] for r in plan.runs] == [1, 2] and [r.index for r in plan.runs] == [0, 1]
+    assert "1 run(s) repeat an identical run" in plan.warnings[-1]
 
 
 @pytest.mark.parametrize("spec, expected", [
