@@ -166,10 +166,10 @@ def print_table(rows, analysis, paper_obs):
     if obs:
         print(f"\nObserver response after each friction step (paper: {paper_obs.get('response_time', math.nan)} s, "
               f"{paper_obs.get('overshoot_percent', math.nan)} % overshoot)")
-        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'t90 [s]':>9s} {'overshoot [%]':>13s}")
+        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'t90 [s]':>9s} {'t98 [s]':>9s} {'overshoot [%]':>13s}")
         for r in obs:
             print(f"  {r['variant']:12s} {r['joint']:5d} {r['observer_steps']:5d} {r['observer_response_time']:9.4f} "
-                  f"{r['observer_overshoot_percent']:13.1f}")
+                  f"{r['observer_settling_time']:9.4f} {r['observer_overshoot_percent']:13.1f}")
 
 
 if __name__ == "__main__":

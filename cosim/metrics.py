@@ -5,10 +5,13 @@
   torque_tv     chattering: total variation of the torque per second, sum |tau_k+1 - tau_k| / T
   response_time observer: time from a step of the true disturbance (its midpoint crossing)
                 until the estimate has covered 90 % of the step (mean over the steps)
+  settling_time the same to 98 % of the step (the paper's 0.175 s matches the 2 % settling
+                time of the observer's slowest mode, docs/equations.md R12)
   overshoot     observer: largest excursion of the estimate beyond the true disturbance after
                 the step, in % of the step size (mean over the steps)
-A "step" is the true disturbance moving between its two plateaus (|f| > half its maximum):
-the Coulomb term switching sign at a velocity reversal, directly or through a stuck phase.
+A "step" is the true disturbance moving between its two plateaus (beyond half its half-range
+from mid-range): the Coulomb term switching sign at a velocity reversal, directly or through a
+stuck phase.
 """
 import math
 
@@ -40,39 +43,50 @@ def tracking(frame, analysis):
 
 
 def transitions(truth, fraction=0.5):
-    """Sample indices where the truth moves from one plateau to the other (|value| > fraction * max|value|),
-    taken at its midpoint crossing: a Coulomb step, or a smooth pass through a stuck phase."""
-    level = fraction * np.max(np.abs(truth)) if truth.size else 0.0
-    if level <= 0.0:
+    """Moves of the truth between its two plateaus: (level before, index of the midpoint crossing,
+    first index on the new plateau, level after).  A plateau is a run of samples beyond
+    ``fraction`` of the half-range from the mid-range; its level is the run's median."""
+    if truth.size == 0 or np.ptp(truth) <= 0.0:
         return []
-    side = np.where(truth > level, 1, np.where(truth < -level, -1, 0))
-    out, current, last_plateau = [], 0, 0
-    for k, sd in enumerate(side):
-        if sd != 0:
-            if current and sd != current:
-                mid = 0.5 * (truth[last_plateau] + truth[k])
-                crossing = last_plateau + int(np.argmax((truth[last_plateau:k + 1] - mid) * sd >= 0))
-                out.append((last_plateau, crossing, k))
-            current, last_plateau = sd, k
-    return out
+    mid, half = 0.5 * (np.max(truth) + np.min(truth)), 0.5 * np.ptp(truth)
+    side = np.where(truth > mid + fraction * half, 1, np.where(truth < mid - fraction * half, -1, 0))
+    runs, k = [], 0  # (side, first, last) of each plateau run
+    while k < side.size:
+        j = k
+        while j + 1 < side.size and side[j + 1] == side[k]:
+            j += 1
+        if side[k] != 0:
+            if runs and runs[-1][0] == side[k]:
+                runs[-1] = (side[k], runs[-1][1], j)
+            else:
+                runs.append((side[k], k, j))
+        k = j + 1
+    moves = []
+    for (s0, a0, b0), (s1, a1, b1) in zip(runs, runs[1:]):
+        before, after = float(np.median(truth[a0:b0 + 1])), float(np.median(truth[a1:b1 + 1]))
+        middle = 0.5 * (before + after)
+        crossing = b0 + int(np.argmax((truth[b0:a1 + 1] - middle) * s1 >= 0))
+        moves.append((before, crossing, a1, after, b1))
+    return moves
 
 
-def observer_response(t, truth, estimate, level=0.9):
-    """Response time and overshoot (%) of the estimate after each plateau-to-plateau move of the truth."""
-    moves = transitions(truth)
-    responses, overshoots = [], []
-    for n, (before, crossing, after) in enumerate(moves):
-        end = moves[n + 1][0] + 1 if n + 1 < len(moves) else len(t)
-        size = truth[after] - truth[before]
+def observer_response(t, truth, estimate, level=0.9, settle=0.98):
+    """Response (90 %) and settling (98 %) times and overshoot (%) of the estimate after each
+    plateau-to-plateau move of the truth."""
+    responses, settles, overshoots = [], [], []
+    for before, crossing, first, after, last in transitions(truth):
+        size = after - before
         direction = math.copysign(1.0, size)
-        progress = (estimate[crossing:end] - truth[before]) * direction
-        reached = np.flatnonzero(progress >= level * abs(size))
-        if reached.size:
-            responses.append(t[crossing + reached[0]] - t[crossing])
-        excess = (estimate[after:end] - truth[after:end]) * direction
-        overshoots.append(max(0.0, float(np.max(excess))) / abs(size) * 100.0 if excess.size else 0.0)
+        progress = (estimate[crossing:last + 1] - before) * direction
+        for share, times in ((level, responses), (settle, settles)):
+            reached = np.flatnonzero(progress >= share * abs(size))
+            if reached.size:
+                times.append(t[crossing + reached[0]] - t[crossing])
+        excess = (estimate[first:last + 1] - truth[first:last + 1]) * direction
+        overshoots.append(max(0.0, float(np.max(excess))) / abs(size) * 100.0)
     mean = lambda xs: float(np.mean(xs)) if xs else math.nan  # noqa: E731
-    return {"steps": len(moves), "response_time": mean(responses), "overshoot_percent": mean(overshoots)}
+    return {"steps": len(overshoots), "response_time": mean(responses), "settling_time": mean(settles),
+            "overshoot_percent": mean(overshoots)}
 
 
 def observer(frame, analysis):
