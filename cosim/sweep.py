@@ -44,6 +44,7 @@ from .errors import ConfigError, CosimError, OutputError
 from .recorder import Observer
 
 RESULTS_FILE = "runs.csv"
+FMUS_FILE = "fmus.json"     # SHA-256 of the FMUs runs.csv was started with
 CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler
 FIXED_COLUMNS = ["status", "error", "steps", "wall_s"]
 _NUMBER = {"type": "number"}
@@ -795,13 +796,43 @@ class Outcome:
     failed: int
     complete: bool
     exit_code: int = 0
+    warnings: list = field(default_factory=list)
 
 
-def run_plan(plan, out, executor, retry_failed=False, progress=True):
-    """Run the plan's unfinished runs with ``executor``, appending rows to out/runs.csv."""
+def fmu_digests(plan):
+    """{FMU file name: SHA-256} of every FMU the plan uses."""
+    return {f.path.name: hashlib.sha256(f.path.read_bytes()).hexdigest()
+            for files in plan.files.values() for f in files.values()}
+
+
+def _fmu_warnings(out, plan, resumed):
+    """Record the FMUs a new results file is started with; on resume, say which ones changed since."""
+    path, now = out / FMUS_FILE, fmu_digests(plan)
+    if not resumed or not path.exists():
+        path.write_text(json.dumps(now, indent=1, sort_keys=True) + "\n")
+        return []
+    before = json.loads(path.read_text())
+    changed = sorted(n for n in set(before) | set(now) if before.get(n) != now.get(n))
+    if not changed:
+        return []
+    return [f"{', '.join(changed)} changed since the runs in {out / RESULTS_FILE} were made ({path}); finished "
+            f"runs are kept as they are: use another -o, or delete the folder, to run them with these FMUs"]
+
+
+def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
+    """Run the plan's unfinished runs with ``executor``, appending rows to out/runs.csv.
+
+    ``log(message)`` receives the warnings before the runs start (default: print to stderr)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    log = log or (lambda message: print(f"warning: {message}", file=sys.stderr))
     results = ResultsFile(out / RESULTS_FILE, plan.columns)
+    warnings = _fmu_warnings(out, plan, bool(results.done))
+    if results.dropped:
+        warnings.append(f"{results.dropped} row(s) of {out / RESULTS_FILE} were cut short (a hard kill?) and are "
+                        f"dropped; those runs are done again")
+    for w in warnings:
+        log(w)
     try:
         planned = {r.run_id for r in plan.runs}
         if retry_failed:
@@ -826,7 +857,7 @@ def run_plan(plan, out, executor, retry_failed=False, progress=True):
         complete = all(r.run_id in results.done for r in plan.runs)
         if complete:
             results.finish([r.run_id for r in plan.runs])
-        return Outcome(len(plan.runs), skipped, bar.new, failed, complete, exit_code)
+        return Outcome(len(plan.runs), skipped, bar.new, failed, complete, exit_code, warnings)
     finally:
         results.close()
 
@@ -837,7 +868,7 @@ def parse_args(argv):
                                        "2 config error, 3 FMU error, 5 output not writable, 6 cluster error, "
                                        "130 SIGINT, 143 SIGTERM.")
     p.add_argument("sweep", help="JSON sweep file (see docs/sweeps.md)")
-    p.add_argument("-o", "--output", help="output folder (default: results/<sweep name>/ next to the sweep file)")
+    p.add_argument("-o", "--output", help="output folder (default: results/<sweep file name>/ next to the sweep file)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing dask cluster, e.g. tcp://host:8786")
     where.add_argument("--serial", action="store_true", help="run in this process, one after another (no dask)")

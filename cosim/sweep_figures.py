@@ -44,7 +44,7 @@ def _legend(fig, axes):
     """One legend for the figure, below the panels."""
     handles, labels = axes.flat[0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=len(handles), frameon=False)
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(handles), frameon=False, markerscale=2)
 
 
 def axis_figure(plan, frame, axis, path):

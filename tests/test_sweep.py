@@ -47,7 +47,7 @@ def rows(path, drop=("wall_s",)):
 
 
 def run_serial(plan, out):
-    return sweep.run_plan(plan, out, sweep.SerialExecutor(plan), progress=False)
+    return sweep.run_plan(plan, out, sweep.SerialExecutor(plan), progress=False, log=lambda message: None)
 
 
 @pytest.fixture(scope="module")
@@ -268,12 +268,25 @@ def test_resume_runs_only_what_is_missing_and_drops_a_cut_row(tmp_path):
     lines = (tmp_path / "runs.csv").read_text().splitlines(keepends=True)
     (tmp_path / "runs.csv").write_text("".join(lines[:3]) + lines[3][:25])   # 2 rows and a row cut mid-write
     again = CountingSerial(plan)
-    outcome = sweep.run_plan(plan, tmp_path, again, progress=False)
+    outcome = sweep.run_plan(plan, tmp_path, again, progress=False, log=lambda message: None)
+    assert "1 row(s) of" in outcome.warnings[0]
     assert again.ran == [r.run_id for r in plan.runs[2:]]
     assert (outcome.skipped, outcome.ran, outcome.complete) == (2, 2, True)
     assert rows(tmp_path / "runs.csv") == full
     third = CountingSerial(plan)
     assert sweep.run_plan(plan, tmp_path, third, progress=False).ran == 0 and third.ran == []
+
+
+def test_resume_with_changed_fmus_warns(tmp_path):
+    plan = plan_of(tmp_path, variants=["NTSMC"], parameters={"plant.mu_c": {"grid": [1]}})
+    assert run_serial(plan, tmp_path).warnings == []
+    digests = json.loads((tmp_path / "fmus.json").read_text())
+    assert set(digests) == {"trajectory.fmu", "plant.fmu", "controller.fmu"}
+    assert run_serial(plan, tmp_path).warnings == []
+    digests["plant.fmu"] = "0" * 64
+    (tmp_path / "fmus.json").write_text(json.dumps(digests))
+    warnings = run_serial(plan, tmp_path).warnings
+    assert len(warnings) == 1 and warnings[0].startswith("plant.fmu changed since the runs in")
 
 
 def test_retry_failed_runs_only_the_failed_runs(tmp_path):

@@ -1,0 +1,106 @@
+"""Speed-up of a dask LocalCluster over serial runs for a sweep of 64 short runs, next to the
+machine's own parallel capacity: ``python benchmarks/sweep_speedup.py [--runs 64] [--stop 1.0]``.
+
+Three measurements, printed, nothing asserted:
+  capacity   one CPU-bound Python process alone, then two at once: 2 t(one) / t(two) is the most
+             any two-way parallelism can gain here (2.0 on two free cores, less on a busy or
+             hyper-threaded machine)
+  serial     the sweep's runs one after another in this process (cosim.sweep.SerialExecutor)
+  cluster    the same runs on a LocalCluster with one single-threaded worker process per core,
+             timed with and without starting and stopping the cluster
+The cluster's results are compared with the serial ones (they must be identical).
+"""
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cosim import sweep  # noqa: E402
+
+BUSY = "import time\nt = time.perf_counter()\nx = 0\nfor i in range({n}):\n    x += i * i\n"
+
+
+def parallel_capacity(n=20_000_000, repeat=3):
+    """2 t(one) / t(two) for a CPU-bound pure-Python loop run as independent processes (best of ``repeat``)."""
+    command = [sys.executable, "-c", BUSY.format(n=n)]
+
+    def wall(k):
+        t0 = time.perf_counter()
+        procs = [subprocess.Popen(command) for _ in range(k)]
+        for p in procs:
+            p.wait()
+        return time.perf_counter() - t0
+
+    one = min(wall(1) for _ in range(repeat))
+    two = min(wall(2) for _ in range(repeat))
+    return one, two, 2.0 * one / two
+
+
+def study(folder, runs, stop):
+    path = Path(folder) / "bench.json"
+    path.write_text(json.dumps({
+        "system": str(ROOT / "paper.json"), "variants": ["NDO-NTSMC"],
+        "experiment": {"stop": stop}, "analysis": {"from_time": stop / 2},
+        "parameters": {"plant.mu_c": {"grid": {"linspace": [0, 20, runs]}}}}))
+    return sweep.make_plan(sweep.load(path))
+
+
+def rows(path):
+    with open(path, newline="") as fh:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=int, default=64)
+    p.add_argument("--stop", type=float, default=1.0, help="simulated seconds per run (default 1.0: 1000 steps)")
+    p.add_argument("--workers", type=int, default=os.cpu_count())
+    args = p.parse_args()
+
+    print(f"machine: {os.cpu_count()} core(s), load average {os.getloadavg()[0]:.2f} before starting "
+          f"(other work on the machine lowers every figure below)")
+    one, two, capacity = parallel_capacity()
+    print(f"capacity: one CPU-bound process {one:.2f} s, two at once {two:.2f} s -> "
+          f"parallel capacity {capacity:.2f}x (ideal {min(2, os.cpu_count())}.00x)")
+
+    with tempfile.TemporaryDirectory(prefix="sweep_bench_") as tmp:
+        plan = study(tmp, args.runs, args.stop)
+        t0 = time.perf_counter()
+        sweep.run_plan(plan, Path(tmp) / "serial", sweep.SerialExecutor(plan), progress=False)
+        serial = time.perf_counter() - t0
+
+        executor = sweep.DaskExecutor(plan, workers=args.workers)
+        t0 = time.perf_counter()
+        executor.__enter__()
+        up = time.perf_counter()
+        results = sweep.ResultsFile(Path(tmp) / "dask.csv", plan.columns)
+        for spec, row in executor.results(plan.runs):
+            results.append({"run_id": spec.run_id, "variant": spec.variant, **spec.point, **row})
+        done = time.perf_counter()
+        results.finish([r.run_id for r in plan.runs])
+        results.close()
+        executor.__exit__(None, None, None)
+        closed = time.perf_counter()
+        identical = rows(Path(tmp) / "serial" / "runs.csv") == rows(Path(tmp) / "dask.csv")
+
+    runs_only, total = done - up, closed - t0
+    print(f"sweep: {args.runs} runs of {args.stop:g} s simulated ({int(round(args.stop / 1e-3))} steps), "
+          f"variant NDO-NTSMC")
+    print(f"serial (in-process):            {serial:7.2f} s  ({serial / args.runs:.3f} s per run)")
+    print(f"LocalCluster, {args.workers} workers, runs:  {runs_only:7.2f} s  -> speed-up {serial / runs_only:.2f}x")
+    print(f"  with cluster start {up - t0:.2f} s and stop {closed - done:.2f} s: {total:7.2f} s  -> "
+          f"speed-up {serial / total:.2f}x")
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+    print(f"cluster results identical to serial: {'yes' if identical else 'NO'}")
+
+
+if __name__ == "__main__":
+    main()
