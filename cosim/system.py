@@ -6,6 +6,7 @@ The exchange order comes from the declared output dependencies: an edge A -> B e
 output of A feeds an input of B that some output of B depends on directly.  Strongly connected
 groups of such edges are algebraic loops.
 """
+import math
 import re
 from dataclasses import dataclass
 
@@ -111,10 +112,37 @@ class SystemStructure:
             problems.append(f"{what}: only Real signals can be connected (this is {sv.type})")
         su, tu = sv.unit or "", tv.unit or ""
         converted = link.factor != 1.0 or link.offset != 0.0
-        if su != tu and su and tu and not converted:
-            problems.append(f"{what}: unit mismatch, '{su}' -> '{tu}'; declare the conversion with "
-                            f"\"factor\" (and \"offset\") on the connection")
+        if su != tu and su and tu:
+            known = self._conversion(link, su, tu)
+            if known == (1.0, 0.0):
+                pass                      # one unit under two names
+            elif not converted:
+                hint = ""
+                if known:
+                    hint = f" (from the FMUs' unit definitions: \"factor\": {known[0]!r}"
+                    hint += f", \"offset\": {known[1]!r})" if known[1] else ")"
+                problems.append(f"{what}: unit mismatch, '{su}' -> '{tu}'; declare the conversion with "
+                                f"\"factor\" (and \"offset\") on the connection{hint}")
+            elif known and not (math.isclose(link.factor, known[0], rel_tol=1e-9)
+                                and math.isclose(link.offset, known[1], rel_tol=1e-9, abs_tol=1e-12)):
+                problems.append(f"{what}: the declared conversion '{su}' -> '{tu}' (factor {link.factor!r}, "
+                                f"offset {link.offset!r}) contradicts the FMUs' unit definitions (factor "
+                                f"{known[0]!r}, offset {known[1]!r})")
         return problems
+
+    def _conversion(self, link, su, tu):
+        """(factor, offset) from unit su to tu by the FMUs' UnitDefinitions, or None when unknown."""
+        base = []
+        for comp, unit in ((link.source[0], su), (link.target[0], tu)):
+            found = [u.baseUnit for u in self.files[comp].md.unitDefinitions if u.name == unit and u.baseUnit]
+            if not found:
+                return None
+            base.append(found[0])
+        exps = [tuple(getattr(b, k, 0) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")) for b in base]
+        if exps[0] != exps[1]:
+            return None
+        (fs, os_), (ft, ot) = ((b.factor, b.offset) for b in base)
+        return fs / ft, (os_ - ot) / ft
 
     def _check_parameters(self, problems):
         for name, comp in self.system.components.items():

@@ -165,6 +165,20 @@ def test_unit_mismatch_without_conversion_names_both_ends(fmus, tmp_path):
     text = info.value.report()
     assert "plant.phi[1] -> controller.q[1]" in text and "'deg' -> 'rad'" in text
     assert "plant.w[2] -> observer.dq[2]" in text and "'deg/s' -> 'rad/s'" in text
+    assert '"factor": 0.017453292519943295' in text          # the conversion the unit definitions imply
+
+
+def test_conversion_contradicting_the_unit_definitions(fmus, tmp_path):
+    import json
+
+    data = json.loads((ROOT / "examples" / "native_plant_renamed.json").read_text())
+    data["connections"][3]["factor"] = 180.0 / math.pi        # rad -> deg: the wrong way round
+    path = tmp_path / "wrong_conversion.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(Exception) as info:
+        execution.Run(config.load(path).system("NDO-NTSMC"))
+    assert len(info.value.problems) == 2                      # q[1] and q[2] of that one connection
+    assert all("plant.phi[" in p and "contradicts the FMUs' unit definitions" in p for p in info.value.problems)
 
 
 def test_build_without_compiler_is_a_clear_error(monkeypatch, tmp_path):
