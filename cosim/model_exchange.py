@@ -45,6 +45,9 @@ def make_component(name, fmu_file, spec=None):
     """The component for one system member: model exchange when the FMU has no co-simulation
     interface or the description asks for it ("interface": "model-exchange")."""
     interface = getattr(spec, "interface", None)
+    if interface == "co-simulation" and fmu_file.md.coSimulation is None:
+        raise FmuError(f"component '{name}': the description asks for co-simulation, but {fmu_file.path} has "
+                       f"no CoSimulation interface; remove \"interface\" to integrate it as model exchange")
     if interface == "model-exchange" or fmu_file.md.coSimulation is None:
         if fmu_file.md.modelExchange is None:
             raise FmuError(f"component '{name}': the description asks for model exchange, but {fmu_file.path} "

@@ -221,7 +221,7 @@ def build(name, target):
             f'#define MODEL_GUID "{guid}"\n#define ANGLE_SCALE {repr(180.0 / math.pi) if degrees else "1.0"}\n')
         binary = stage / "binaries" / fmpy.platform / (model_id + fmpy.sharedLibraryExtension)
         binary.parent.mkdir(parents=True)
-        command = [cc, *CFLAGS, "-include", str(src_dir / "fmu_config.h"), "-I", str(src_dir),
+        command = [cc, *CFLAGS, "-I", str(src_dir),
                    *[str(src_dir / f) for f in C_SOURCES], "-o", str(binary), "-lm"]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0 or result.stderr.strip():

@@ -132,6 +132,9 @@ def test_fmu_without_co_simulation_runs_through_model_exchange(native, tmp_path)
     assert execution.Run(system).execute([rows]).status == "ok"
     reference = run(ROOT / "examples" / "native_plant.json", "NDO-PD-ME", 0.5)
     assert rows.rows == reference.rows
+    system.components["plant"].interface = "co-simulation"
+    result = execution.Run(system).execute()
+    assert result.status == "failed" and "has no CoSimulation interface" in str(result.error)
 
 
 def test_model_exchange_asked_of_a_co_simulation_only_fmu():
