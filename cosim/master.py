@@ -6,6 +6,7 @@ error, 2 config error, 3 FMU error, 4 simulation failure, 5 output folder not wr
 130 interrupted (SIGINT), 143 terminated (SIGTERM).
 """
 import argparse
+import atexit
 import csv
 import math
 import os
@@ -172,5 +173,18 @@ def print_table(rows, analysis, paper_obs):
                   f"{r['observer_settling_time']:9.4f} {r['observer_overshoot_percent']:13.1f}")
 
 
+def cli():
+    """The command: ``main()``, then leave without finalizing the interpreter.
+
+    A pythonfmu FMU's library, loaded into this process, can corrupt the heap after the
+    interpreter is finalized (glibc aborts: exit code 134 instead of the documented one, in about
+    one run in sixteen here).  Our exit handlers (removal of extracted FMUs) still run."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()
