@@ -17,6 +17,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import uuid
 import zipfile
@@ -224,8 +225,10 @@ def build(name, target):
         command = [cc, *CFLAGS, "-I", str(src_dir),
                    *[str(src_dir / f) for f in C_SOURCES], "-o", str(binary), "-lm"]
         result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0 or result.stderr.strip():
-            raise BuildError(f"compiling the native FMU '{name}' failed or warned ({' '.join(command)}):\n{result.stderr}")
+        if result.returncode != 0:
+            raise BuildError(f"compiling the native FMU '{name}' failed ({' '.join(command)}):\n{result.stderr}")
+        if result.stderr.strip():   # clean with gcc 12 -Wall -Wextra; another compiler may still warn
+            print(f"fmus.build: {name}: compiler warnings:\n{result.stderr}", file=sys.stderr)
         (stage / "modelDescription.xml").write_text(model_description(name, guid), encoding="utf-8")
         partial = target.with_suffix(".fmu.part")   # never a half-written FMU under the final name
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
