@@ -1,0 +1,40 @@
+"""Smoke test of the benchmark: ``python -m cosim.bench --quick`` runs and prints every section.
+
+No figure is checked (timings are printed, never asserted).  What is checked can fail for a
+reason: a section missing or crashing, and the in-process loop of benchmarks/inprocess_paper.py
+computing other numbers than the co-simulation (it must write the same CSV, byte for byte: when
+an FMU's equations or the master's initialization change on purpose, that loop must follow).
+"""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== scaling",
+            "== memory", "== libcosim", "== targets"]
+
+
+def section(out, title):
+    """The lines of one section of the report."""
+    return out.split(f"\n== {title}", 1)[1].split("\n== ", 1)[0]
+
+
+def test_quick_benchmark_prints_every_section():
+    done = subprocess.run([sys.executable, "-m", "cosim.bench", "--quick"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Traceback" not in done.stderr
+    out = done.stdout
+    missing = [s for s in SECTIONS if s not in out]
+    assert not missing, f"sections missing: {missing}\n{out}"
+    study = section(out, "paper study")
+    runs = [line for line in study.splitlines() if line.strip().startswith(("NDO-NTSMC", "NTSMC", "NDO-PD"))]
+    assert len(runs) == 3, study
+    assert all(line.rstrip().endswith("identical") for line in runs), \
+        f"the in-process loop (benchmarks/inprocess_paper.py) no longer computes the co-simulation's numbers:\n{study}"
+    for name in ("trajectory", "plant", "observer", "controller"):
+        assert f"\n  {name} " in section(out, "per-step split"), name
+    table = section(out, "targets")
+    for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
+                   "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory"):
+        assert figure in table, figure
