@@ -276,7 +276,7 @@ def test_unknown_recorded_variable(capsys, tmp_path):
 
 
 def test_variant_parameters_of_a_removed_component(capsys, tmp_path):
-    """Found by the fuzzer: this used to end in a KeyError."""
+    """This used to end in a KeyError in Study.system."""
     data = base()
     data["variants"] = {"bare": {"remove": ["trajectory"], "parameters": {"trajectory": {"omega": [1.0, 1.0]}}}}
     check(capsys, tmp_path, data, "$.variants.bare.parameters.trajectory: component 'trajectory' is removed by "
@@ -341,3 +341,33 @@ def test_loader_raises_only_config_error(tmp_path):
         config.load(write(tmp_path, data))
     assert info.value.problems == ["$.experiment.step: -1 is less than or equal to the minimum of 0"]
     assert info.value.exit_code == CONFIG
+
+
+def test_catalogue_names_every_error_test():
+    """docs/errors.md and the error tests name each other: no row without a test, no test without a row."""
+    import ast
+    import re
+
+    files = ["test_errors_config.py", "test_errors_fmu.py", "test_errors_runtime.py", "test_fuzz_config.py"]
+    tests = {node.name for f in files for node in ast.walk(ast.parse((ROOT / "tests" / f).read_text()))
+             if isinstance(node, ast.FunctionDef) and node.name.startswith("test_")}
+    documented = set(re.findall(r"`(test_\w+)`", (ROOT / "docs" / "errors.md").read_text(encoding="utf-8")))
+    assert sorted(tests - documented) == [], "tests missing from docs/errors.md"
+    assert sorted(documented - tests) == [], "docs/errors.md names tests that do not exist"
+
+
+def test_internal_error_is_one_line_and_debug_shows_the_traceback(capsys, tmp_path, monkeypatch):
+    """A bug of the master (simulated here) is exit code 1 with one line; --debug adds the traceback."""
+    def broken(path):
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(config, "load", broken)
+    path = write(tmp_path, base())
+    code, _, err = main(capsys, path)
+    assert code == 1
+    assert err == "internal error: RuntimeError: simulated bug (run again with --debug for the traceback)\n"
+    from cosim import master
+
+    assert master.main([str(path), "--debug"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):") and 'raise RuntimeError("simulated bug")' in err

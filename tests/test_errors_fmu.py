@@ -205,3 +205,25 @@ def test_guid_mismatch_is_not_detected_by_pythonfmu(capsys, tmp_path, good):
     code, out, err = main(capsys, path, "-q", "--no-figures", "-o", tmp_path / "out")
     assert code == 0, err
     assert (tmp_path / "out" / "base.csv").read_text().splitlines()[-1] == "1.0,1.0"
+
+
+@pytest.fixture(scope="module")
+def guid_checking_fmu():
+    fmu = cosimerr_builder.build_c("cosimerr_guid_check", "CosimErrGuidCheck")
+    if fmu is None:
+        pytest.skip("no C compiler for the GUID-checking test FMU")
+    return fmu
+
+
+def test_guid_mismatch_is_reported_when_the_fmu_checks_it(capsys, tmp_path, guid_checking_fmu):
+    """A C FMU whose fmi2Instantiate checks the GUID: it runs as built, and with an edited GUID the
+    run stops at instantiation with the FMU's own message."""
+    bad = cosimerr_builder.rewrite(guid_checking_fmu, tmp_path / "bad.fmu",
+                                   xml=lambda x: re.sub(r'guid="[^"]*"', 'guid="{00000000-0000-0000-0000-000000000000}"', x))
+    for fmu, expected in ((guid_checking_fmu, 0), (bad, FMU)):
+        path = write_system(tmp_path, {"x": {"fmu": str(fmu)}}, outputs={"variables": ["x.y"]})
+        code, out, err = main(capsys, path, "-q", "--no-figures", "-o", tmp_path / "out")
+        assert code == expected, err
+    assert f"FMU error: component 'x': fmi2Instantiate failed for {bad} (wrong GUID, missing resources or a " \
+           f"library the binary needs)\n  - [error] wrong GUID {{00000000-0000-0000-0000-000000000000}}: this binary " \
+           f"is {{c0517e44-0000-4000-8000-c05e44000001}}\n" in err

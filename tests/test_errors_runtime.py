@@ -7,6 +7,7 @@ signal tests, go through the command line in a child process, as a user would ru
 """
 import csv
 import math
+import os
 import shutil
 import signal
 import subprocess
@@ -14,6 +15,7 @@ import time
 
 import pytest
 
+from cosim import execution
 from fmus import build
 
 from errorfmus import cosimerr_builder
@@ -178,6 +180,21 @@ def test_signal_flushes_and_closes_results(tmp_path, signum, code, name):
     assert len(rows) > 100
     assert_on_grid(rows, 0.0, 0.001)
     assert f"NDO-NTSMC    interrupted  {len(rows) - 1} steps" in stdout  # every step done is recorded
+
+
+@pytest.mark.parametrize("signum, code, name", [(signal.SIGINT, 130, "SIGINT (Ctrl-C)"), (signal.SIGTERM, 143, "SIGTERM")])
+def test_signal_outside_a_run(tmp_path, capsys, monkeypatch, signum, code, name):
+    """A signal while the FMUs load (here: sent to this process from there) still gives the documented
+    exit code and one line."""
+    def loading(system, files=None):
+        os.kill(os.getpid(), signum)
+        time.sleep(5)  # the handler raises before this ends
+        raise AssertionError("the signal was not handled")
+
+    monkeypatch.setattr(execution.Run, "__init__", loading)
+    code_, out, err = main(capsys, ROOT / "paper.json", "-o", tmp_path / "out")
+    assert code_ == code
+    assert err.endswith(f"interrupted: stopped by {name} outside a run; finished runs are written\n")
 
 
 def test_crash_never_leaves_a_truncated_csv_under_the_final_name(tmp_path):

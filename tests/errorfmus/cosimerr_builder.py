@@ -6,6 +6,7 @@ after building, as ``fmus.build`` does, so that a loaded FMU imports its own cop
 """
 import atexit
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -37,6 +38,30 @@ def build(stem):
             sys.path.remove(str(HERE))
     _BUILT[stem] = Path(path)
     return _BUILT[stem]
+
+
+def build_c(stem, model_identifier):
+    """The FMU of ``<stem>.c`` and ``<stem>.xml``, compiled for this platform once per process with
+    the FMI 2.0 headers that fmpy ships; None when there is no C compiler."""
+    if stem in _BUILT:
+        return _BUILT[stem]
+    import fmpy
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None or fmpy.platform != "linux64":
+        return None
+    folder = Path(tempfile.mkdtemp(prefix=f"{stem}_"))
+    atexit.register(shutil.rmtree, folder, True)
+    library = folder / f"{model_identifier}.so"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-I", str(headers), "-o", str(library),
+                    str(HERE / f"{stem}.c")], check=True, capture_output=True)
+    path = folder / f"{stem}.fmu"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.write(HERE / f"{stem}.xml", "modelDescription.xml")
+        zf.write(library, f"binaries/{fmpy.platform}/{library.name}")
+    _BUILT[stem] = path
+    return path
 
 
 def rewrite(src, dest, xml=None, drop=(), add=None):
