@@ -29,6 +29,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -36,6 +38,7 @@ if str(ROOT) not in sys.path:
 
 from cosim import config, execution  # noqa: E402
 from cosim.recorder import CsvRecorder  # noqa: E402
+from fmus.shared import linalg  # noqa: E402
 
 GOLDEN = Path(__file__).resolve().parent / "data" / "bit_identical.json"
 STOP = 1.0
@@ -100,6 +103,67 @@ def test_results_are_bit_identical_to_the_unoptimized_code(tmp_path):
     hashes = run_hashes(tmp_path)
     changed = [case for case in CASES if hashes[case] != golden["cases"][case]]
     assert not changed, f"results changed bits in {changed} (see this file's docstring before regenerating)"
+
+
+# --- the written-out 2x2 paths of fmus/shared/linalg.py against the loops they replace ---------
+def _general_solve(a, b):
+    """linalg.solve as it was before the 2x2 path (Gaussian elimination with partial pivoting)."""
+    n = len(b)
+    m = [list(row) + [bi] for row, bi in zip(a, b)]
+    for k in range(n):
+        p = max(range(k, n), key=lambda i: abs(m[i][k]))
+        if m[p][k] == 0.0:
+            raise ZeroDivisionError("singular matrix")
+        m[k], m[p] = m[p], m[k]
+        for i in range(k + 1, n):
+            f = m[i][k] / m[k][k]
+            if f != 0.0:
+                for j in range(k, n + 1):
+                    m[i][j] -= f * m[k][j]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = (m[i][n] - sum(m[i][j] * x[j] for j in range(i + 1, n))) / m[i][i]
+    return x
+
+
+def _general_inverse(a):
+    cols = [_general_solve(a, e) for e in ([1.0, 0.0], [0.0, 1.0])]
+    return [cols[j][i] for i in range(2) for j in range(2)]      # the rows of A^-1, flattened
+
+
+def _bits(values):
+    return [float(v).hex() for v in (values if isinstance(values, list) else [values])]
+
+
+def _outcome(fn, *args):
+    try:
+        return _bits(fn(*args))
+    except ZeroDivisionError:
+        return "singular"
+
+
+#: doubles with the cases that matter to rounding and pivoting: signed zeros, ties, extremes
+DOUBLES = st.one_of(st.floats(allow_nan=False, allow_infinity=False, width=64),
+                    st.sampled_from([0.0, -0.0, 1.0, -1.0, 2.0, 0.5, 1e-300, -1e-300, 1e300, 5e-324]))
+VECTOR = st.lists(DOUBLES, min_size=2, max_size=2)
+MATRIX = st.lists(VECTOR, min_size=2, max_size=2)
+
+
+@settings(max_examples=400, deadline=None)
+@given(MATRIX, VECTOR)
+def test_2x2_solve_is_the_general_elimination_to_the_bit(a, b):
+    assert _outcome(linalg.solve, a, b) == _outcome(_general_solve, a, b)
+    assert _outcome(lambda m: [v for row in linalg.inverse(m) for v in row], a) == _outcome(_general_inverse, a)
+
+
+@settings(max_examples=400, deadline=None)
+@given(MATRIX, VECTOR, VECTOR)
+def test_2x2_products_are_the_general_sums_to_the_bit(a, x, y):
+    assert _bits(linalg.matvec(a, x)) == _bits([sum(aij * xj for aij, xj in zip(row, x)) for row in a])
+    assert _bits(linalg.vecmat(x, a)) == _bits([sum(x[i] * a[i][j] for i in range(2)) for j in range(2)])
+    assert _bits(linalg.dot(x, y)) == _bits(sum(xi * yi for xi, yi in zip(x, y)))
+    assert _bits(linalg.norm(x)) == _bits(math.sqrt(sum(xi * xi for xi in x)))
+    assert _bits(linalg.frobenius(a)) == _bits(math.sqrt(sum(aij * aij for row in a for aij in row)))
 
 
 def regenerate():

@@ -2,16 +2,29 @@
 
 Plain Python on purpose: for n = 2 it is several times faster than numpy inside a ``do_step``.
 Vectors are lists of floats, matrices lists of rows.
+
+For n = 2, the arm's case, each function takes a written-out path that performs the same
+floating-point operations in the same order as the general loop, so the results are the same
+to the bit (tests/test_bit_identical.py): ``sum`` adds its terms to 0.0 from the left, hence
+the ``0.0 +`` in front, and the elimination pivots exactly as ``solve`` does.  The written-out
+paths take half the time of the loops, which matters because the plant solves M ddq = rhs
+several times per step.
 """
 import math
 
 
 def matvec(a, x):
+    if len(x) == 2:
+        x0, x1 = x
+        return [0.0 + row[0] * x0 + row[1] * x1 for row in a]
     return [sum(aij * xj for aij, xj in zip(row, x)) for row in a]
 
 
 def vecmat(x, a):
     """Row vector times matrix: x^T A."""
+    if len(x) == 2 and len(a[0]) == 2:
+        (a00, a01), (a10, a11) = a
+        return [0.0 + x[0] * a00 + x[1] * a10, 0.0 + x[0] * a01 + x[1] * a11]
     n = len(a[0])
     return [sum(x[i] * a[i][j] for i in range(len(x))) for j in range(n)]
 
@@ -34,6 +47,8 @@ def scale(c, x):
 
 
 def dot(x, y):
+    if len(x) == 2 and len(y) == 2:
+        return 0.0 + x[0] * y[0] + x[1] * y[1]
     return sum(xi * yi for xi, yi in zip(x, y))
 
 
@@ -44,6 +59,9 @@ def norm(x):
 
 def frobenius(a):
     """Frobenius norm of a matrix (the matrix norm used in eqs. (26) and (30))."""
+    if len(a) == 2 and len(a[0]) == 2 and len(a[1]) == 2:
+        (a00, a01), (a10, a11) = a
+        return math.sqrt(0.0 + a00 * a00 + a01 * a01 + a10 * a10 + a11 * a11)
     return math.sqrt(sum(aij * aij for row in a for aij in row))
 
 
@@ -54,6 +72,8 @@ def identity(n):
 def solve(a, b):
     """Solve A x = b by Gaussian elimination with partial pivoting (A small and non-singular)."""
     n = len(b)
+    if n == 2:
+        return _solve2(a, b)
     m = [list(row) + [bi] for row, bi in zip(a, b)]
     for k in range(n):
         p = max(range(k, n), key=lambda i: abs(m[i][k]))
@@ -69,6 +89,24 @@ def solve(a, b):
     for i in range(n - 1, -1, -1):
         x[i] = (m[i][n] - sum(m[i][j] * x[j] for j in range(i + 1, n))) / m[i][i]
     return x
+
+
+def _solve2(a, b):
+    """``solve`` for n = 2, written out: the same pivoting and the same operations."""
+    (a00, a01), (a10, a11) = a
+    b0, b1 = b
+    if abs(a10) > abs(a00):                 # max() keeps the first row on a tie
+        a00, a01, b0, a10, a11, b1 = a10, a11, b1, a00, a01, b0
+    if a00 == 0.0:
+        raise ZeroDivisionError("singular matrix")
+    f = a10 / a00
+    if f != 0.0:
+        a11 -= f * a01
+        b1 -= f * b0
+    if a11 == 0.0:
+        raise ZeroDivisionError("singular matrix")
+    x1 = b1 / a11                           # b1 - sum(()) is b1 to the bit
+    return [(b0 - (0.0 + a01 * x1)) / a00, x1]
 
 
 def inverse(a):
