@@ -7,7 +7,9 @@ log messages.
 """
 import atexit
 import ctypes
+import os
 import shutil
+import sys
 import tempfile
 import zipfile
 from collections import deque
@@ -30,6 +32,19 @@ MAX_ENTRIES = 20_000
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 PLATFORM = fmpy.platform + fmpy.sharedLibraryExtension
 _CALLBACKS_KEPT = []  # FMUs may hold the callback pointers until the process ends: never free them
+
+
+def leave_process(code):
+    """Exit with ``code`` without finalizing the interpreter.
+
+    A pythonfmu FMU's library, loaded into this process, can corrupt the heap after the
+    interpreter is finalized (glibc aborts with 134 instead of the documented exit code, about
+    one run in sixteen here).  Output is flushed and our exit handlers (removal of the extracted
+    FMUs) still run; only the interpreter's and the libraries' own teardown is skipped."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    os._exit(code)
 
 
 class FmuFile:

@@ -6,7 +6,6 @@ error, 2 config error, 3 FMU error, 4 simulation failure, 5 output folder not wr
 130 interrupted (SIGINT), 143 terminated (SIGTERM).
 """
 import argparse
-import atexit
 import csv
 import math
 import os
@@ -18,6 +17,7 @@ import traceback
 from pathlib import Path
 
 from . import config, execution
+from .component import leave_process
 from .errors import CosimError, OutputError
 from .recorder import CsvRecorder, Progress
 
@@ -174,16 +174,8 @@ def print_table(rows, analysis, paper_obs):
 
 
 def cli():
-    """The command: ``main()``, then leave without finalizing the interpreter.
-
-    A pythonfmu FMU's library, loaded into this process, can corrupt the heap after the
-    interpreter is finalized (glibc aborts: exit code 134 instead of the documented one, in about
-    one run in sixteen here).  Our exit handlers (removal of extracted FMUs) still run."""
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    atexit._run_exitfuncs()
-    os._exit(code)
+    """The command: ``main()``, then leave without finalizing the interpreter (see leave_process)."""
+    leave_process(main())
 
 
 if __name__ == "__main__":

@@ -57,7 +57,7 @@ def main(argv=None):
     rows = study_table(args.config, args.h0, stop=args.stop, variants=args.variant)
     hs = [args.h0 / 2 ** k for k in range(3)]
     print(f"max |q_h - q_ref| over 0..{args.stop:g} s, reference h = {args.h0 / 16:g} s")
-    print(f"| variant | " + " | ".join(f"h = {h:g} s" for h in hs) + " | order h->h/2 | order h/2->h/4 |")
+    print("| variant | " + " | ".join(f"h = {h:g} s" for h in hs) + " | order h->h/2 | order h/2->h/4 |")
     print("|---|" + "---|" * (len(hs) + 2))
     for variant, errors, orders in rows:
         print(f"| {variant} | " + " | ".join(f"{e:.3e}" for e in errors) + " | "

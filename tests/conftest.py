@@ -13,7 +13,25 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+from cosim.component import leave_process
 from fmus import build
+
+_EXIT_STATUS = []
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS.append(int(exitstatus))
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave without finalizing the interpreter once pytest has reported: a pythonfmu library
+    loaded into this process can corrupt the heap at interpreter teardown (glibc abort, exit 134),
+    which would fail a run whose tests all passed (see cosim.component.leave_process)."""
+    if _EXIT_STATUS:
+        leave_process(_EXIT_STATUS[-1])
+
 
 #: The four pythonfmu FMUs this suite tests (fmus.build may know more, e.g. native ones).
 NAMES = ["plant", "observer", "controller", "trajectory"]
