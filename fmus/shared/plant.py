@@ -43,7 +43,7 @@ def accelerations(q, dq, mode, tau, p, eta_v, mu_c):
 def settle_modes(q, dq, tau, p, eta_v, mu_c):
     """Friction modes consistent with the state: joints at rest stick unless holding needs more than mu_c."""
     mode = [_sign(v) for v in dq]
-    while True:
+    while 0 in mode:                        # all joints sliding: nothing to decide
         _, friction = accelerations(q, dq, mode, tau, p, eta_v, mu_c)
         excess, worst = 0.0, -1
         for i, v in enumerate(dq):
@@ -52,6 +52,7 @@ def settle_modes(q, dq, tau, p, eta_v, mu_c):
         if worst < 0:
             return mode
         mode[worst] = -_sign(friction[worst])
+    return mode
 
 
 def _rk4(q, dq, mode, tau, h, p, eta_v, mu_c):
