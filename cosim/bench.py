@@ -33,7 +33,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from . import algorithm, config, execution, recorder
-from .component import Component
+from .component import Component, leave_process
 from .model_exchange import make_component
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -586,4 +586,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    leave_process(main())    # no interpreter teardown with pythonfmu libraries loaded (see there)
