@@ -585,5 +585,17 @@ def main(argv=None):
     return 0
 
 
+def cli():
+    """``main()``, then leave without interpreter teardown while pythonfmu libraries are loaded
+    (cosim.component.leave_process); a failure is one line on stderr and exit code 1."""
+    try:
+        code = main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+    leave_process(code or 0)
+
+
 if __name__ == "__main__":
-    leave_process(main())    # no interpreter teardown with pythonfmu libraries loaded (see there)
+    cli()
