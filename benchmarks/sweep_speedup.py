@@ -28,7 +28,7 @@ from cosim import sweep  # noqa: E402
 BUSY = "import time\nt = time.perf_counter()\nx = 0\nfor i in range({n}):\n    x += i * i\n"
 
 
-def parallel_capacity(n=20_000_000, repeat=3):
+def parallel_capacity(n=15_000_000, repeat=5):
     """2 t(one) / t(two) for a CPU-bound pure-Python loop run as independent processes (best of ``repeat``)."""
     command = [sys.executable, "-c", BUSY.format(n=n)]
 
@@ -39,8 +39,11 @@ def parallel_capacity(n=20_000_000, repeat=3):
             p.wait()
         return time.perf_counter() - t0
 
-    one = min(wall(1) for _ in range(repeat))
-    two = min(wall(2) for _ in range(repeat))
+    ones, twos = [], []
+    for _ in range(repeat):            # interleaved, so that other load on the machine hits both alike
+        ones.append(wall(1))
+        twos.append(wall(2))
+    one, two = min(ones), min(twos)
     return one, two, 2.0 * one / two
 
 
