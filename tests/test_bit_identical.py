@@ -14,11 +14,16 @@ libm; on a machine with another fingerprint the test skips, saying so, instead o
 
 Regenerating the hashes is legitimate only for a change that is meant to change the numbers
 (a model fix, or an optimization whose change of rounding was argued and accepted), and must be
-a commit of its own that says why.  Check out the code the hashes should describe, then run
+a commit of its own that says why.  Compute them from the commit that makes the intended change
+and nothing else, in a clean checkout (other work in progress must not leak into them):
 
-    python tests/test_bit_identical.py --regenerate
+    git worktree add /tmp/golden <commit> && cd /tmp/golden
+    python -m fmus.build && python tests/test_bit_identical.py --regenerate
+    cp tests/data/bit_identical.json <your checkout>/tests/data/
 
-which rewrites tests/data/bit_identical.json (cases, hashes and the libm fingerprint).
+--regenerate rewrites tests/data/bit_identical.json (cases, hashes, the commit, the libm
+fingerprint).  The 2x2 paths of fmus/shared/linalg.py are also checked here, bit for bit,
+against the general loops they replace, on random and special (signed zero, tie) inputs.
 """
 import copy
 import hashlib
