@@ -40,7 +40,7 @@ import numpy as np
 
 from . import config, execution, metrics
 from .component import FmuFile
-from .errors import ConfigError, CosimError, OutputError
+from .errors import ConfigError, CosimError, FmuError, OutputError
 from .recorder import Observer
 
 RESULTS_FILE = "runs.csv"
@@ -520,16 +520,27 @@ def bundle(plan):
 
 
 _WORKER_FILES = {}   # FMU key -> FmuFile, extracted once per worker process
+_WORKER_MODELS = {}  # model identifier -> FMU key loaded under it in this process
 
 
 def worker_files(keys, fmus):
-    """The FmuFiles of a run in this process, written from the bundle's bytes (never the client's paths)."""
+    """The FmuFiles of a run in this process, written from the bundle's bytes (never the client's paths).
+
+    A pythonfmu FMU imports its script into the process by module name, so a second build of the
+    same model in one process would silently run the first build's code: that is refused.
+    """
     for key in set(keys.values()) - set(_WORKER_FILES):
         folder = Path(tempfile.mkdtemp(prefix="cosim_sweep_"))
         atexit.register(shutil.rmtree, folder, True)
         archive = folder / fmus.names[key]
         archive.write_bytes(fmus.blobs[key])
-        _WORKER_FILES[key] = FmuFile(archive)
+        fmu = FmuFile(archive)
+        model = (fmu.md.coSimulation or fmu.md.modelExchange).modelIdentifier
+        if _WORKER_MODELS.setdefault(model, key) != key:
+            raise FmuError(f"this worker process already ran another build of {fmus.names[key]} (model "
+                           f"'{model}'); a process runs one build of a pythonfmu model: restart the "
+                           f"workers (Client.restart()) after rebuilding FMUs")
+        _WORKER_FILES[key] = fmu
     return {comp: _WORKER_FILES[key] for comp, key in keys.items()}
 
 

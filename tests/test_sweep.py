@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -247,6 +248,23 @@ def test_workers_use_the_bytes_they_receive_not_the_clients_paths(tmp_path):
     assert {k: v for k, v in got.items() if k != "wall_s"} == {k: v for k, v in expected.items() if k != "wall_s"}
     client_paths = {f.path for f in plan.files["NTSMC"].values()}
     assert not {f.path for f in sweep._WORKER_FILES.values()} & client_paths
+
+
+def test_a_worker_refuses_a_second_build_of_a_loaded_fmu(tmp_path):
+    plan = plan_of(tmp_path, variants=["NTSMC"], parameters={"plant.mu_c": {"grid": [3.0]}})
+    fmus, keys = sweep.bundle(plan)
+    sweep._WORKER_FILES.clear()
+    sweep._WORKER_MODELS.clear()
+    sweep.worker_files(keys["NTSMC"], fmus)
+    plant = keys["NTSMC"]["plant"]
+    rebuilt = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(fmus.blobs[plant])) as old, zipfile.ZipFile(rebuilt, "w") as new:
+        for item in old.infolist():
+            new.writestr(item, old.read(item) + (b" " if item.filename == "modelDescription.xml" else b""))
+    fmus.blobs["rebuilt"], fmus.names["rebuilt"] = rebuilt.getvalue(), "plant.fmu"
+    row = sweep.run_on_worker(plan.system(plan.runs[0]), {**keys["NTSMC"], "plant": "rebuilt"}, fmus,
+                              plan.sweep.analysis)
+    assert row["status"] == "failed" and "already ran another build of plant.fmu" in row["error"]
 
 
 # --- the results file: resume and interruption ----------------------------------------------------
