@@ -1,8 +1,9 @@
 """Build the test FMUs of this folder and derive broken archives from them.
 
 Every script here has a globally unique module name (``cosimerr_*``): pythonfmu imports an
-FMU's script by module name into the host interpreter, so the builder also forgets the module
-after building, as ``fmus.build`` does, so that a loaded FMU imports its own copy.
+FMU's script by module name into the host interpreter.  The pythonfmu scripts are built in a
+child process: once an FMU has run in this process, ``import pythonfmu`` may find the copy
+inside that FMU's resources, whose builder has no binaries to put in a new FMU.
 """
 import atexit
 import shutil
@@ -13,30 +14,23 @@ import zipfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-_ROOT = None
+SCRIPTS = ("cosimerr_failing_step", "cosimerr_nan_output", "cosimerr_gain")
 _BUILT = {}
 
 
-def build(stem):
-    """The FMU of script ``<stem>.py`` (e.g. 'cosimerr_gain'), built once per process."""
-    global _ROOT
-    if stem in _BUILT:
-        return _BUILT[stem]
-    from pythonfmu.builder import FmuBuilder
+def _folder(prefix):
+    folder = Path(tempfile.mkdtemp(prefix=prefix))
+    atexit.register(shutil.rmtree, folder, True)
+    return folder
 
-    if _ROOT is None:
-        _ROOT = Path(tempfile.mkdtemp(prefix="cosimerr_fmus_"))
-        atexit.register(shutil.rmtree, _ROOT, True)
-    script = HERE / f"{stem}.py"
-    added = str(HERE) not in sys.path
-    try:
-        path = FmuBuilder.build_FMU(script, dest=_ROOT / f"{stem}.fmu", canGetAndSetFMUstate=True,
-                                    canSerializeFMUstate=True)
-    finally:
-        sys.modules.pop(stem, None)
-        if added and str(HERE) in sys.path:
-            sys.path.remove(str(HERE))
-    _BUILT[stem] = Path(path)
+
+def build(stem):
+    """The FMU of script ``<stem>.py`` (one of SCRIPTS); all of them are built on the first call."""
+    if stem not in _BUILT:
+        folder = _folder("cosimerr_fmus_")
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), str(folder), *SCRIPTS], check=True,
+                       capture_output=True, cwd=folder)
+        _BUILT.update({s: folder / f"{s}.fmu" for s in SCRIPTS})
     return _BUILT[stem]
 
 
@@ -50,8 +44,7 @@ def build_c(stem, model_identifier):
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None or fmpy.platform != "linux64":
         return None
-    folder = Path(tempfile.mkdtemp(prefix=f"{stem}_"))
-    atexit.register(shutil.rmtree, folder, True)
+    folder = _folder(f"{stem}_")
     library = folder / f"{model_identifier}.so"
     headers = Path(fmpy.__file__).parent / "c-code"
     subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-I", str(headers), "-o", str(library),
@@ -78,3 +71,11 @@ def rewrite(src, dest, xml=None, drop=(), add=None):
         for name, data in (add or {}).items():
             zout.writestr(name, data)
     return Path(dest)
+
+
+if __name__ == "__main__":  # python cosimerr_builder.py DEST SCRIPT...: build in a fresh interpreter
+    from pythonfmu.builder import FmuBuilder
+
+    for script in sys.argv[2:]:
+        FmuBuilder.build_FMU(HERE / f"{script}.py", dest=Path(sys.argv[1]) / f"{script}.fmu",
+                             canGetAndSetFMUstate=True, canSerializeFMUstate=True)
