@@ -359,18 +359,27 @@ def call_floor(args, runs, bench_fmus, tmp, summary):
            f"{'overhead CPU':>12s}  [us per FMU per step]")
     rows = {}
 
-    def compare(label, run, n_fmus):
-        t_bare, t_ours = best_of(args.repeat, BareLoop(run), lambda: stepping(run))
+    def compare(label, run, n_fmus, *others):
+        t_bare, t_ours, *t_others = best_of(args.repeat, BareLoop(run), lambda: stepping(run), *others)
         n = run.system.experiment.n_steps * n_fmus
         b, o = us(t_bare.wall, n), us(t_ours.wall, n)
         oc = us(t_ours.cpu - t_bare.cpu, n)
         s.line(f"{label:28s} {n_fmus:4d} {run.system.experiment.n_steps:6d} {b:7.2f} {o:7.2f} {o - b:9.2f} "
                f"{oc:12.2f}")
         rows[label] = {"bare": b, "ours": o, "overhead": o - b, "overhead_cpu": oc}
+        return t_bare, t_ours, t_others
+
+    from benchmarks import inprocess_paper
 
     variant = next(iter(runs))
     run, _ = runs[variant]
-    compare(f"paper {variant}", run, len(run.system.components))
+    t_bare, t_ours, (t_loop,) = compare(f"paper {variant}", run, len(run.system.components),
+                                        lambda: timed(inprocess_paper.run, run.system))
+    n = run.system.experiment.n_steps
+    s.line(f"  the same equations in-process, no recording: {us(t_loop.cpu, n):.1f} us/step CPU; bare / in-process "
+           f"= {t_bare.cpu / t_loop.cpu:.2f}, ours / in-process = {t_ours.cpu / t_loop.cpu:.2f} (CPU):")
+    s.line("  the bare ratio is the least any master driving these FMUs through fmpy can reach")
+    summary["floor_vs_inprocess"] = t_bare.cpu / t_loop.cpu
     for kind in ("noop_c", "noop"):
         if bench_fmus.get(kind) is None:
             s.line(f"{kind}: skipped (no C compiler to build it)")
@@ -525,6 +534,9 @@ def targets(args, summary):
     study = summary["study"]
     r = study["cosim"] / study["inprocess"]
     row("co-simulated study / in-process loop of the same equations", r.wall, r.cpu, "<= 1.5", lambda v: v <= 1.5)
+    if "floor_vs_inprocess" in summary:
+        s.line(f"{'  (the FMI call floor alone, no master, no recording: bare loop / in-process)':62s} "
+               f"{'':7s} {summary['floor_vs_inprocess']:7.2f}")
     full = study["steps"] == 30_000
     row(f"whole study, co-simulation time [s]{'' if full else ' (shorter: --stop)'}", study["cosim"].wall,
         study["cosim"].cpu, "< 5", lambda v: v < 5)
