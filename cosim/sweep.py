@@ -1000,5 +1000,13 @@ def _figures(plan, out):
     return 0
 
 
+def cli():
+    """The command: ``main()``, then leave without finalizing the interpreter, where a pythonfmu
+    library loaded by serial runs can abort the process (see cosim.component.leave_process)."""
+    from .component import leave_process
+
+    leave_process(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()
