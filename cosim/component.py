@@ -7,6 +7,7 @@ log messages.
 """
 import atexit
 import ctypes
+import itertools
 import os
 import shutil
 import sys
@@ -32,6 +33,29 @@ MAX_ENTRIES = 20_000
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 PLATFORM = fmpy.platform + fmpy.sharedLibraryExtension
 _CALLBACKS_KEPT = []  # FMUs may hold the callback pointers until the process ends: never free them
+_LOG_TARGETS = {}     # componentEnvironment number -> Component._log of a live component
+_LOG_NUMBERS = itertools.count(1)
+
+
+def _route_log(env, instance, status, category, message):
+    """The one logger behind fmpy's formatting proxy: dispatches on the componentEnvironment."""
+    target = _LOG_TARGETS.get(env or 0)
+    if target is not None:
+        target(env, instance, status, category, message)
+
+
+_ROUTER = fmi2CallbackLoggerTYPE(_route_log)
+
+
+def _formatting_logger():
+    """fmpy's native proxy formats printf-style messages but forwards them all to the one Python
+    logger registered last; (re)register the router, and return the proxy's function pointer."""
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _ROUTER
+    addLoggerProxy(ctypes.byref(callbacks))
+    return callbacks.logger
 
 
 def leave_process(code):
@@ -157,12 +181,13 @@ class Component:
         self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
                                       modelIdentifier=interface.modelIdentifier, instanceName=name)
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._log_number = next(_LOG_NUMBERS)
+        _LOG_TARGETS[self._log_number] = self._log
+        self._callbacks.logger = _formatting_logger()
+        self._callbacks.componentEnvironment = self._log_number
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        from fmpy.logging import addLoggerProxy  # formats the FMU's printf-style messages
-        addLoggerProxy(ctypes.byref(self._callbacks))
-        _CALLBACKS_KEPT.append(self._callbacks)
+        _CALLBACKS_KEPT.append(self._callbacks)   # holds no reference to this component
         self._instantiated = False
         self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
 
@@ -260,3 +285,4 @@ class Component:
                 self._slave.fmi2FreeInstance(self._slave.component)  # live on corrupts the heap at exit
             except Exception:
                 pass
+        _LOG_TARGETS.pop(self._log_number, None)

@@ -1,0 +1,40 @@
+"""Each FMU's log messages reach its own component (fmpy's formatting proxy has one global target)."""
+from pathlib import Path
+
+from cosim import config, execution
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_a_failing_fmu_reports_its_own_log_and_no_other_component_gets_it():
+    system = config.load(ROOT / "paper.json").system("NDO-PD", {"stop": 0.01})
+    system.components["plant"].parameters["m2"] = -1.0
+    run = execution.Run(system)
+    result = run.execute([])
+    assert result.status == "failed"
+    assert "component 'plant'" in str(result.error)
+    assert any("m2 = -1.0 must be > 0" in p for p in result.error.problems)
+
+
+def test_messages_of_two_instances_stay_apart():
+    system = config.load(ROOT / "paper.json").system("NDO-PD", {"stop": 0.01})
+    system.components["plant"].parameters["m2"] = -1.0
+    system.components["observer"].parameters["r"] = -5.0
+    components = {}
+    from cosim.component import Component
+    files = execution.load_files(system)
+    for name in ("plant", "observer"):
+        c = Component(name, files[name])
+        c.instantiate(0.0, 0.01)
+        c.enter_initialization()
+        c.set_start_values(system.components[name].parameters)
+        try:
+            c.exit_initialization(0.0)
+        except Exception:
+            pass
+        components[name] = c
+    plant_log, observer_log = (" ".join(components[n].messages) for n in ("plant", "observer"))
+    assert "m2 = -1.0" in plant_log and "r = -5.0" not in plant_log
+    assert "r = -5.0" in observer_log and "m2 = -1.0" not in observer_log
+    for c in components.values():
+        c.close()
