@@ -1,7 +1,11 @@
 """Each FMU's log messages reach its own component (fmpy's formatting proxy has one global target)."""
 from pathlib import Path
 
+import pytest
+
 from cosim import config, execution
+from cosim.component import Component
+from cosim.errors import FmuError
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -21,18 +25,15 @@ def test_messages_of_two_instances_stay_apart():
     system.components["plant"].parameters["m2"] = -1.0
     system.components["observer"].parameters["r"] = -5.0
     components = {}
-    from cosim.component import Component
     files = execution.load_files(system)
-    for name in ("plant", "observer"):
-        c = Component(name, files[name])
-        c.instantiate(0.0, 0.01)
+    for name in ("plant", "observer"):  # both exist before either logs
+        components[name] = Component(name, files[name])
+        components[name].instantiate(0.0, 0.01)
+    for name, c in components.items():
         c.enter_initialization()
         c.set_start_values(system.components[name].parameters)
-        try:
+        with pytest.raises(FmuError):
             c.exit_initialization(0.0)
-        except Exception:
-            pass
-        components[name] = c
     plant_log, observer_log = (" ".join(components[n].messages) for n in ("plant", "observer"))
     assert "m2 = -1.0" in plant_log and "r = -5.0" not in plant_log
     assert "r = -5.0" in observer_log and "m2 = -1.0" not in observer_log
