@@ -10,4 +10,8 @@ Modules, one concern each:
   metrics    tracking metrics of the paper (eq. 34) and the observer response
   figures    the paper's Figures 3-6
   master     the command line: python -m cosim.master paper.json
+  model_exchange  model-exchange FMUs, integrated by the master (CVODE with events)
+  ssp        SSP 1.0 export of a system description (python -m cosim.ssp)
+  sweep      parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep)
+  bench      benchmarks (python -m cosim.bench)
 """
