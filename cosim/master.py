@@ -18,8 +18,8 @@ from pathlib import Path
 
 from . import config, execution
 from .component import leave_process
-from .errors import CosimError, OutputError
-from .recorder import CsvRecorder, Progress
+from .errors import CosimError
+from .recorder import CsvRecorder, Progress, check_writable
 
 
 def parse_args(argv):
@@ -83,7 +83,7 @@ def run_study(args):
         print(f"{study.path.name}: valid")
         return 0
     out = Path(args.output) if args.output else study.path.parent / "results" / study.path.stem
-    _check_writable(out)
+    check_writable(out)
 
     results, t0 = [], time.perf_counter()
     for r in runs:
@@ -108,16 +108,6 @@ def run_study(args):
         print(f"  figure: {f}")
     codes = [res.error.exit_code for res in results if res.error is not None]
     return max(codes) if codes else 0
-
-
-def _check_writable(folder):
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot write results to {folder}: {exc.strerror}; choose another folder with -o") from None
 
 
 def analyse(study, results, out, analysis, make_figures):

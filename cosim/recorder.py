@@ -10,6 +10,19 @@ import sys
 import time
 from pathlib import Path
 
+from .errors import OutputError
+
+
+def check_writable(folder):
+    """Refuse an output folder that cannot be written, before any run starts."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"cannot write results to {folder}: {exc.strerror}; choose another folder with -o") from None
+
 
 class Observer:
     def start(self, columns, n_samples):

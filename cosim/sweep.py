@@ -41,7 +41,7 @@ import numpy as np
 from . import config, execution, metrics
 from .component import FmuFile
 from .errors import ConfigError, CosimError, FmuError, OutputError
-from .recorder import Observer
+from .recorder import Observer, check_writable
 
 RESULTS_FILE = "runs.csv"
 FMUS_FILE = "fmus.json"     # SHA-256 of the FMUs runs.csv was started with
@@ -936,7 +936,7 @@ def run_study(args):
         print(f"{sweep.path.name}: valid; {len(plan.runs)} runs ({sizes}), "
               f"{next(iter(plan.bases.values())).experiment.n_steps} steps each; results would go to {out / RESULTS_FILE}")
         return 0
-    _check_writable(out)
+    check_writable(out)
     if args.serial:
         executor = SerialExecutor(plan)
     else:
@@ -956,16 +956,6 @@ def run_study(args):
     if not args.no_figures:
         _figures(plan, out)
     return 0
-
-
-def _check_writable(folder):
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot write results to {folder}: {exc.strerror}; choose another folder with -o") from None
 
 
 def summary(plan, out):
