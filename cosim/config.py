@@ -87,7 +87,7 @@ class Study:
         variants = self.data.get("variants") or {}
         name = variant or self.variant_names[0]
         if variants and name not in variants:
-            raise ConfigError(f"{self.path}: no variant '{name}'{_hint(name, variants)}; "
+            raise ConfigError(f"{self.path}: no variant '{name}'{did_you_mean(name, variants)}; "
                               f"variants are {', '.join(variants)}")
         return _build_system(self, name, variants.get(name, {}), overrides or {})
 
@@ -160,16 +160,23 @@ def _schema():
     return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
 
 
-def _json_path(parts):
+def json_path(parts):
     out = "$"
     for p in parts:
         out += f"[{p}]" if isinstance(p, int) else f".{p}"
     return out
 
 
-def _hint(word, candidates):
+def did_you_mean(word, candidates):
     close = difflib.get_close_matches(str(word), list(candidates), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def unknown_keys(error, where):
+    """The keys an 'additionalProperties' schema error objects to, each with a did-you-mean hint."""
+    allowed = error.schema.get("properties", {})
+    return [f"{where}: unknown key '{key}'{did_you_mean(key, allowed)}; allowed: {', '.join(allowed)}"
+            for key in error.instance if key not in allowed]
 
 
 def schema_problems(data):
@@ -177,13 +184,9 @@ def schema_problems(data):
     validator = jsonschema.Draft202012Validator(_schema())
     problems = []
     for error in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path))):
-        where = _json_path(error.absolute_path)
+        where = json_path(error.absolute_path)
         if error.validator == "additionalProperties" and isinstance(error.instance, dict):
-            allowed = error.schema.get("properties", {})
-            for key in error.instance:
-                if key not in allowed:
-                    problems.append(f"{where}: unknown key '{key}'{_hint(key, allowed)}; "
-                                    f"allowed: {', '.join(allowed)}")
+            problems += unknown_keys(error, where)
         elif error.validator == "required":
             problems.append(f"{where}: {error.message}")
         elif error.validator == "oneOf" and where.count(".parameters."):
@@ -205,10 +208,10 @@ def _semantic_problems(data):
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):
             if r not in components:
-                problems.append(f"{where}.remove[{j}]: no component '{r}'{_hint(r, components)}")
+                problems.append(f"{where}.remove[{j}]: no component '{r}'{did_you_mean(r, components)}")
         for comp in v.get("parameters", {}):
             if comp not in components and comp not in v.get("components", {}):
-                problems.append(f"{where}.parameters.{comp}: no component '{comp}'{_hint(comp, components)}")
+                problems.append(f"{where}.parameters.{comp}: no component '{comp}'{did_you_mean(comp, components)}")
             elif comp in v.get("remove", []):
                 problems.append(f"{where}.parameters.{comp}: component '{comp}' is removed by this variant")
         merged = {**data["experiment"], **v.get("experiment", {})}
@@ -225,7 +228,7 @@ def _reference_problems(connection, where, components):
     for end in ("from", "to"):
         comp = connection[end].split(".", 1)[0]
         if comp not in components:
-            problems.append(f"{where}.{end}: no component '{comp}'{_hint(comp, components)} in '{connection[end]}'")
+            problems.append(f"{where}.{end}: no component '{comp}'{did_you_mean(comp, components)} in '{connection[end]}'")
     return problems
 
 

@@ -70,7 +70,7 @@ def load_files(system):
             from fmus.build import FMUS
             if comp.builtin not in FMUS:
                 raise ConfigError(f"$.components.{name}.fmu: no builtin FMU '{comp.builtin}'"
-                                  f"{config._hint(comp.builtin, FMUS)}; "
+                                  f"{config.did_you_mean(comp.builtin, FMUS)}; "
                                   f"builtin FMUs are {', '.join('builtin:' + n for n in FMUS)}")
             try:
                 path = str(ensure_built([comp.builtin])[comp.builtin])

@@ -158,7 +158,7 @@ def load(path):
     variants = data.get("variants") or study.variant_names
     for i, v in enumerate(variants):
         if v not in study.variant_names:
-            problems.append(f"$.variants[{i}]: {system_path.name} has no variant '{v}'{config._hint(v, study.variant_names)}; "
+            problems.append(f"$.variants[{i}]: {system_path.name} has no variant '{v}'{config.did_you_mean(v, study.variant_names)}; "
                             f"its variants are {', '.join(study.variant_names)}")
     randoms = [a for a in axes if a.kind == "random"]
     if randoms and "samples" not in data:
@@ -176,13 +176,9 @@ def _schema_problems(data):
     problems = []
     validator = jsonschema.Draft202012Validator(SCHEMA)
     for error in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path))):
-        where = config._json_path(error.absolute_path)
+        where = config.json_path(error.absolute_path)
         if error.validator == "additionalProperties" and isinstance(error.instance, dict):
-            allowed = error.schema.get("properties", {})
-            for key in error.instance:
-                if key not in allowed:
-                    problems.append(f"{where}: unknown key '{key}'{config._hint(key, allowed)}; "
-                                    f"allowed: {', '.join(allowed)}")
+            problems += config.unknown_keys(error, where)
         elif error.validator == "oneOf" and where.endswith(".grid"):
             problems.append(f"{where}: a grid is a list of numbers, {{\"linspace\": [first, last, n]}} or "
                             f"{{\"logspace\": [first, last, n]}} (got {json.dumps(error.instance)[:60]})")

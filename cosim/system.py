@@ -60,7 +60,7 @@ class SystemStructure:
         """'comp.var' (a scalar, or a vector name meaning every var[i]) -> list of (comp, FMU variable)."""
         comp, _, var = ref.partition(".")
         if comp not in self.files:
-            problems.append(f"{where}: no component '{comp}'{config._hint(comp, self.files)}")
+            problems.append(f"{where}: no component '{comp}'{config.did_you_mean(comp, self.files)}")
             return []
         variables = self.files[comp].variables
         var = fmu_name(self.system.components[comp].aliases, var)
@@ -71,7 +71,7 @@ class SystemStructure:
         if elements:
             return [(comp, v) for v in elements]
         names = {**{_ELEMENT.match(v)["base"]: 1 for v in variables if _ELEMENT.match(v)}, **variables}
-        problems.append(f"{where}: component '{comp}' has no variable '{var}'{config._hint(var, names)}")
+        problems.append(f"{where}: component '{comp}' has no variable '{var}'{config.did_you_mean(var, names)}")
         return []
 
     def _links(self, problems):
@@ -151,7 +151,7 @@ class SystemStructure:
                 where = f"$.components.{name}.parameters.{key}"
                 var = fmu_name(comp.aliases, key)
                 if var not in variables:
-                    problems.append(f"{where}: component '{name}' has no variable '{var}'{config._hint(var, variables)}")
+                    problems.append(f"{where}: component '{name}' has no variable '{var}'{config.did_you_mean(var, variables)}")
                     continue
                 v = variables[var]
                 if v.causality not in SETTABLE_CAUSALITIES or v.variability == "constant":
