@@ -6,20 +6,7 @@ Outputs x1, v1 are states (no direct feedthrough).  A step integrates with F hel
 ``n_substeps`` classical RK4 substeps, so the integration error is negligible next to the
 O(h) coupling error the tests measure.
 """
-from cosimtest_fmi import TestSlave
-
-
-def rk4(f, x, v, h, n):
-    """n RK4 substeps of x' = v, v' = f(x, v) over h."""
-    dt = h / n
-    for _ in range(n):
-        k1x, k1v = v, f(x, v)
-        k2x, k2v = v + 0.5 * dt * k1v, f(x + 0.5 * dt * k1x, v + 0.5 * dt * k1v)
-        k3x, k3v = v + 0.5 * dt * k2v, f(x + 0.5 * dt * k2x, v + 0.5 * dt * k2v)
-        k4x, k4v = v + dt * k3v, f(x + dt * k3x, v + dt * k3v)
-        x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-    return x, v
+from cosimtest_fmi import TestSlave, rk4
 
 
 class MassLeft(TestSlave):
