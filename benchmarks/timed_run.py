@@ -63,7 +63,8 @@ def ours(config_path, variant, stop, step, algorithm):
     result = run.execute([clock])
     if result.status != "ok":
         raise SystemExit(result.error.report())
-    return {"seconds": clock.seconds, "cpu_seconds": clock.cpu, "steps": result.samples, "final": dict(zip(clock.columns, clock.row[1:]))}
+    return {"seconds": clock.seconds, "cpu_seconds": clock.cpu, "steps": result.samples,
+            "final": dict(zip(clock.columns, clock.row[1:]))}
 
 
 if __name__ == "__main__":
