@@ -356,7 +356,7 @@ def split(args, runs, tmp, summary):
 def call_floor(args, runs, bench_fmus, tmp, summary):
     s = Section("FMI call floor: a bare loop over fmpy's calls vs the master (no recording)")
     s.line(f"{'system':28s} {'FMUs':>4s} {'steps':>6s} {'bare':>7s} {'ours':>7s} {'overhead':>9s} "
-           f"{'overhead CPU':>12s}  [us per FMU per step]")
+           f"{'overhead CPU':>12s} {'ours/bare':>9s}  [us per FMU per step]")
     rows = {}
 
     def compare(label, run, n_fmus, *others):
@@ -365,7 +365,7 @@ def call_floor(args, runs, bench_fmus, tmp, summary):
         b, o = us(t_bare.wall, n), us(t_ours.wall, n)
         oc = us(t_ours.cpu - t_bare.cpu, n)
         s.line(f"{label:28s} {n_fmus:4d} {run.system.experiment.n_steps:6d} {b:7.2f} {o:7.2f} {o - b:9.2f} "
-               f"{oc:12.2f}")
+               f"{oc:12.2f} {o / b:9.2f}")
         rows[label] = {"bare": b, "ours": o, "overhead": o - b, "overhead_cpu": oc}
         return t_bare, t_ours, t_others
 
