@@ -1,4 +1,14 @@
 """Errors the master reports to the user, each with its documented exit code."""
+import sys
+import traceback
+
+
+def report_internal(exc, debug):
+    """A bug of ours: one line on stderr, the traceback only with --debug; exit code 1."""
+    if debug:
+        traceback.print_exc()
+    print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)", file=sys.stderr)
+    return 1
 
 
 class CosimError(Exception):

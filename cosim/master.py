@@ -13,12 +13,11 @@ import signal
 import sys
 import threading
 import time
-import traceback
 from pathlib import Path
 
 from . import config, execution
 from .component import leave_process
-from .errors import CosimError
+from .errors import CosimError, report_internal
 from .recorder import CsvRecorder, Progress, check_writable
 
 
@@ -54,12 +53,8 @@ def main(argv=None):
     except execution.Terminated:
         print("interrupted: stopped by SIGTERM outside a run; finished runs are written", file=sys.stderr)
         return 143
-    except Exception as exc:  # a bug of ours: one line, the traceback only on request
-        if args.debug:
-            traceback.print_exc()
-        print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)",
-              file=sys.stderr)
-        return 1
+    except Exception as exc:  # noqa: BLE001 - a bug of ours
+        return report_internal(exc, args.debug)
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)

@@ -30,7 +30,6 @@ import statistics
 import sys
 import tempfile
 import time
-import traceback
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +39,7 @@ import numpy as np
 
 from . import config, execution, metrics
 from .component import FmuFile
-from .errors import ConfigError, CosimError, FmuError, OutputError
+from .errors import ConfigError, CosimError, FmuError, OutputError, report_internal
 from .recorder import Observer, check_writable
 
 RESULTS_FILE = "runs.csv"
@@ -903,12 +902,8 @@ def main(argv=None):
     except (KeyboardInterrupt, _Stop) as exc:
         print("\ninterrupted before the runs started; nothing was run", file=sys.stderr)
         return getattr(exc, "exit_code", 130)
-    except Exception as exc:  # noqa: BLE001 - a bug of ours: one line, the traceback on request
-        if args.debug:
-            traceback.print_exc()
-        print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)",
-              file=sys.stderr)
-        return 1
+    except Exception as exc:  # noqa: BLE001 - a bug of ours
+        return report_internal(exc, args.debug)
     finally:
         signal.signal(signal.SIGTERM, previous)
 
