@@ -51,8 +51,9 @@ class Port:
         for name, value in zip(self.output_names, self.out_values):
             if not math.isfinite(value):
                 c = self.component
-                raise SimulationError(f"{c.name}.{name} = {value} at t = {c.time:.9g} s: the run diverged or the "
-                                      f"FMU failed; try a smaller step or check the parameters", list(c.messages))
+                when = f"at t = {c.time:.9g} s" if c.time is not None else "during initialization"
+                raise SimulationError(f"{c.name}.{name} = {value} {when}: the run diverged or the FMU failed; "
+                                      f"try a smaller step or check the parameters", list(c.messages))
 
 
 class Exchange:

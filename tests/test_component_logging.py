@@ -39,3 +39,12 @@ def test_messages_of_two_instances_stay_apart():
     assert "r = -5.0" in observer_log and "m2 = -1.0" not in observer_log
     for c in components.values():
         c.close()
+
+
+def test_a_non_finite_output_during_initialization_names_the_variable():
+    """Before the first step an FMU has no time yet: the message says 'during initialization'."""
+    system = config.load(ROOT / "paper.json").system("NDO-PD", {"stop": 0.01})
+    system.components["trajectory"].parameters.update({"amplitude[1]": 1e308, "omega[1]": 1e10})
+    result = execution.Run(system).execute([])
+    assert result.status == "failed"
+    assert str(result.error).startswith("trajectory.dqd[1] = inf during initialization")
