@@ -1,4 +1,4 @@
-"""Each FMU's log messages reach its own component (fmpy's formatting proxy has one global target)."""
+"""What a component reports: its own FMU log messages, and where a value went non-finite."""
 from pathlib import Path
 
 import pytest
