@@ -305,6 +305,12 @@ def _build_system(study, variant_name, variant, overrides):
                             loop_tolerance=float(exp.get("loop_tolerance", 1e-10)),
                             loop_max_iterations=int(exp.get("loop_max_iterations", 50)))
     outputs = data.get("outputs") or {}
+    decimation = int(outputs.get("decimation", 1))
+    if experiment.n_steps % decimation:
+        fits = [d for d in range(decimation, 0, -1) if experiment.n_steps % d == 0][0]
+        raise ConfigError(f"$.outputs.decimation: {decimation} does not divide the {experiment.n_steps} steps of "
+                          f"variant '{variant_name}', so the last communication point would not be recorded; "
+                          f"use e.g. {fits}")
     record = [v for v in outputs.get("variables", []) if v.split(".", 1)[0] in components]
     return System(data.get("name", study.path.stem), variant_name, components, connections, experiment, record,
-                  int(outputs.get("decimation", 1)), base_dir)
+                  decimation, base_dir)

@@ -174,6 +174,14 @@ def test_step_override_not_dividing(capsys, tmp_path):
           args=("--validate", "--step", "0.003"))
 
 
+def test_decimation_not_dividing_the_steps_is_refused(capsys, tmp_path):
+    """Every run records its last communication point: a decimation that would skip it is refused."""
+    data = base()
+    data["outputs"] = {"decimation": 3}
+    check(capsys, tmp_path, data, "$.outputs.decimation: 3 does not divide the 10 steps", "use e.g. 2",
+          args=("--validate", "--stop", "0.01"))
+
+
 # --- components, connections, parameters (checked against the FMUs) ---------------------------
 def test_unknown_component_in_connection(capsys, tmp_path):
     data = base()
