@@ -34,36 +34,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
-#define OK(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2OK; }
-#define NO(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
+#include "fmi2_stubs.h"
+
 OK(fmi2SetupExperiment, fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd, fmi2Real stop)
 OK(fmi2DoStep, fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior)
-OK(fmi2SetDebugLogging, fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[])
-OK(fmi2EnterInitializationMode, fmi2Component c)
-OK(fmi2ExitInitializationMode, fmi2Component c)
-OK(fmi2Terminate, fmi2Component c)
-OK(fmi2Reset, fmi2Component c)
-NO(fmi2GetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-NO(fmi2GetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-NO(fmi2GetString, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-NO(fmi2SetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-NO(fmi2SetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-NO(fmi2SetString, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-NO(fmi2GetFMUstate, fmi2Component c, fmi2FMUstate *s)
-NO(fmi2SetFMUstate, fmi2Component c, fmi2FMUstate s)
-NO(fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate *s)
-NO(fmi2SerializedFMUstateSize, fmi2Component c, fmi2FMUstate s, size_t *size)
-NO(fmi2SerializeFMUstate, fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size)
-NO(fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s)
-NO(fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference u[], size_t nu,
-   const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
-NO(fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-   const fmi2Integer order[], const fmi2Real value[])
-NO(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-   const fmi2Integer order[], fmi2Real value[])
-NO(fmi2CancelStep, fmi2Component c)
-NO(fmi2GetStatus, fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
-NO(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
-NO(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
-NO(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
-NO(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind s, fmi2String *value)

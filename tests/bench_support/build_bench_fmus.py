@@ -72,7 +72,7 @@ def build_c(folder):
     with tempfile.TemporaryDirectory(prefix="bench_noop_c_") as stage:
         library = Path(stage) / f"{C_IDENTIFIER}.so"
         subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-I", str(Path(fmpy.__file__).parent / "c-code"),
-                        "-o", str(library), str(C_SOURCE)], check=True, capture_output=True)
+                        "-I", str(HERE.parent), "-o", str(library), str(C_SOURCE)], check=True, capture_output=True)
         with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("modelDescription.xml", C_XML)
             zf.write(library, f"binaries/{fmpy.platform}/{library.name}")

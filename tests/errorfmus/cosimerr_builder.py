@@ -47,7 +47,7 @@ def build_c(stem, model_identifier):
     folder = _folder(f"{stem}_")
     library = folder / f"{model_identifier}.so"
     headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-I", str(headers), "-o", str(library),
+    subprocess.run([compiler, "-shared", "-fPIC", "-O1", "-I", str(headers), "-I", str(HERE.parent), "-o", str(library),
                     str(HERE / f"{stem}.c")], check=True, capture_output=True)
     path = folder / f"{stem}.fmu"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
