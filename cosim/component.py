@@ -178,7 +178,8 @@ class Component:
         self.time = None
         interface = getattr(self.md, self.interface)
         self.can_save_state = bool(interface.canGetAndSetFMUstate)
-        self._slave = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
+        #: the fmpy object of this instance, for tools that call FMI functions directly (benchmarks, kernels)
+        self.fmu = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
                                       modelIdentifier=interface.modelIdentifier, instanceName=name)
         self._callbacks = fmi2CallbackFunctions()
         self._log_number = next(_LOG_NUMBERS)
@@ -207,7 +208,7 @@ class Component:
 
     def _call(self, fname, *args, error=SimulationError):
         try:
-            return getattr(self._slave, fname)(*args)
+            return getattr(self.fmu, fname)(*args)
         except FMICallException as exc:
             self.worst = max(self.worst, getattr(exc, "status", 4))
             raise self.failure(exc, error) from None
@@ -215,7 +216,7 @@ class Component:
     # --- life cycle ------------------------------------------------------------------------
     def instantiate(self, start, stop, logging=True):
         try:
-            self._slave.instantiate(callbacks=self._callbacks, loggingOn=logging)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
         except Exception:
             raise FmuError(f"component '{self.name}': fmi2Instantiate failed for {self.file.path} (wrong GUID, "
                            f"missing resources or a library the binary needs)", list(self.messages)) from None
@@ -250,14 +251,14 @@ class Component:
         return vrs, (ctypes.c_double * n)(), n
 
     def get_real(self, vrs, values, n):
-        self._call("fmi2GetReal", self._slave.component, vrs, n, values)
+        self._call("fmi2GetReal", self.fmu.component, vrs, n, values)
 
     def set_real(self, vrs, values, n):
-        self._call("fmi2SetReal", self._slave.component, vrs, n, values)
+        self._call("fmi2SetReal", self.fmu.component, vrs, n, values)
 
     def do_step(self, t, h):
         self.time = t
-        self._call("fmi2DoStep", self._slave.component, t, h, 1)
+        self._call("fmi2DoStep", self.fmu.component, t, h, 1)
         self.time = t + h
 
     def save_state(self):
@@ -278,11 +279,11 @@ class Component:
             self._instantiated = False
             if self.worst < 3:
                 try:
-                    self._slave.terminate()
+                    self.fmu.terminate()
                 except Exception:
                     pass
             try:  # fmi2FreeInstance only: unloading a pythonfmu library while its interpreter objects
-                self._slave.fmi2FreeInstance(self._slave.component)  # live on corrupts the heap at exit
+                self.fmu.fmi2FreeInstance(self.fmu.component)  # live on corrupts the heap at exit
             except Exception:
                 pass
         _LOG_TARGETS.pop(self._log_number, None)

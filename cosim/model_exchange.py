@@ -124,7 +124,7 @@ class ModelExchangeComponent(Component):
             def g(self, t, y, gout, user_data):
                 return component._guard(CVodeSolver.g, self, t, y, gout, user_data)
 
-        slave = self._slave
+        slave = self.fmu
         return Solver(nx=self.nx, nz=self.nz, get_x=slave.getContinuousStates, set_x=slave.setContinuousStates,
                       get_dx=slave.getDerivatives, get_z=slave.getEventIndicators,
                       get_nominals=slave.getNominalsOfContinuousStates, set_time=slave.setTime, input=_NoInput(),
