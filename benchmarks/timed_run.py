@@ -63,7 +63,7 @@ def ours(config_path, variant, stop, step, algorithm):
     result = run.execute([clock])
     if result.status != "ok":
         raise SystemExit(result.error.report())
-    return {"seconds": clock.seconds, "cpu_seconds": clock.cpu, "steps": result.samples,
+    return {"seconds": clock.seconds, "cpu_seconds": clock.cpu, "steps": result.steps,
             "final": dict(zip(clock.columns, clock.row[1:]))}
 
 

@@ -81,9 +81,23 @@ class Exchange:
 
 
 class Algorithm:
-    """Exchange and stepping over the ports, in the structure's dependency order."""
+    """Exchange and stepping over the ports, in the structure's dependency order.
 
-    name = None
+    The interface ``execution.Run`` drives, in this order (as libcosim documents its algorithms):
+      1. every component is instantiated (fmi2SetupExperiment with t_0 and the stop time),
+         enters initialization mode and gets its start values;
+      2. ``initialize(t_0)`` in initialization mode: the inputs at t_0 are propagated in
+         dependency order, so an FMU initializes with its inputs known;
+      3. every component exits initialization mode;
+      4. ``initialize(t_0)`` again, in step mode: the outputs at t_0 as the initialized FMUs give them;
+      5. ``step(t_k, h)`` for k = 0 .. n-1, with t_k = t_0 + k h computed by the caller (never
+         accumulated); afterwards the ports hold the outputs at t_k+1, which observers record.
+    A subclass sets the class attributes and implements ``step``.
+    """
+
+    name = None               # as written in "algorithm" and on the command line
+    default = False           # the algorithm of a description that names none
+    rolls_back_loops = False  # iterates algebraic loops with getFMUstate/setFMUstate (members must save state)
 
     def __init__(self, structure, exchange, experiment):
         self.ports = list(exchange.ports.values())
@@ -143,6 +157,8 @@ class Algorithm:
 
 class GaussSeidel(Algorithm):
     name = "gauss-seidel"
+    default = True
+    rolls_back_loops = True
 
     def step(self, t, h):
         for group in self.groups:
@@ -171,4 +187,6 @@ class Jacobi(Algorithm):
             port.pull()
 
 
+#: Every algorithm by name (the one registry: the schema, the config and the command lines read it).
 ALGORITHMS = {cls.name: cls for cls in (GaussSeidel, Jacobi)}
+DEFAULT_ALGORITHM = next(name for name, cls in ALGORITHMS.items() if cls.default)

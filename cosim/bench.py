@@ -33,7 +33,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from . import algorithm, config, execution, recorder
-from .component import Component, leave_process
+from .cli import leave_process
+from .component import Component
 from .model_exchange import make_component
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -175,7 +176,7 @@ class BareLoop:
                 components[name] = c = make_component(name, self.run.files[name], system.components[name])
                 c.instantiate(exp.start, exp.stop)
                 c.enter_initialization()
-                c.set_start_values(system.components[name].parameters)
+                c.set_start_values(self.run.structure.start_values[name])
                 c.exit_initialization(exp.start)
             exchange = algorithm.Exchange(self.run.structure, components)
             algo = algorithm.GaussSeidel(self.run.structure, exchange, exp)

@@ -1,37 +1,22 @@
 """One FMU instance, driven through fmpy.
 
-``FmuFile`` checks and extracts an FMU archive once; ``Component`` is one instance of it.
+``Component`` is one instance of an FMU file that ``cosim.loader`` checked and extracted.
 Every FMI call goes through ``Component._call``, which turns an fmpy ``FMICallException``
 into an error that names the component, the call, the simulation time and the FMU's own
 log messages.
 """
-import atexit
 import ctypes
 import itertools
-import os
-import shutil
-import sys
-import tempfile
-import zipfile
 from collections import deque
-from pathlib import Path, PurePosixPath
-from xml.etree import ElementTree
 
 import fmpy
-from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.model_description import ValidationError
-from fmpy.validation import validate_model_description
 
 from .errors import FmuError, SimulationError
 
-#: Bounds on what an FMU archive may unpack to (a zip bomb is refused, not extracted).
-MAX_UNPACKED_BYTES = 2 * 1024 ** 3
-MAX_ENTRIES = 20_000
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
-PLATFORM = fmpy.platform + fmpy.sharedLibraryExtension
 _CALLBACKS_KEPT = []  # FMUs may hold the callback pointers until the process ends: never free them
 _LOG_TARGETS = {}     # componentEnvironment number -> Component._log of a live component
 _LOG_NUMBERS = itertools.count(1)
@@ -56,111 +41,6 @@ def _formatting_logger():
     callbacks.logger = _ROUTER
     addLoggerProxy(ctypes.byref(callbacks))
     return callbacks.logger
-
-
-def leave_process(code):
-    """Exit with ``code`` without finalizing the interpreter.
-
-    A pythonfmu FMU's library, loaded into this process, can corrupt the heap after the
-    interpreter is finalized (glibc aborts with 134 instead of the documented exit code, about
-    one run in sixteen here).  Output is flushed and our exit handlers (removal of the extracted
-    FMUs) still run; only the interpreter's and the libraries' own teardown is skipped."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    atexit._run_exitfuncs()
-    os._exit(code)
-
-
-class FmuFile:
-    """A checked, extracted FMU archive with its model description."""
-
-    def __init__(self, path):
-        self.path = Path(path)
-        self.unzip_dir = _safe_extract(self.path)
-        atexit.register(shutil.rmtree, self.unzip_dir, True)
-        xml = self.unzip_dir / "modelDescription.xml"
-        version = _fmi_version(self.path, xml)
-        if version != "2.0":
-            raise FmuError(f"{self.path}: FMI version {version} is not supported; "
-                           f"this master runs FMI 2.0 co-simulation FMUs: export the model as FMI 2.0")
-        try:
-            self.md = read_model_description(str(xml))
-        except ValidationError as exc:  # fmpy's XML Schema and consistency checks: one problem per line
-            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", exc.problems) from None
-        except Exception as exc:  # fmpy raises plain exceptions for inconsistent descriptions
-            raise FmuError(f"{self.path}: invalid modelDescription.xml: {exc}") from None
-        problems = validate_model_description(self.md, validate_variable_names=False)
-        if problems:
-            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", problems)
-        interface = self.md.coSimulation or self.md.modelExchange  # model exchange: cosim.model_exchange
-        if interface is None:
-            raise FmuError(f"{self.path}: the FMU has neither a CoSimulation nor a ModelExchange interface; "
-                           f"export it for co-simulation or model exchange")
-        binary = self.unzip_dir / "binaries" / fmpy.platform / (interface.modelIdentifier
-                                                                + fmpy.sharedLibraryExtension)
-        if not binary.exists():
-            found = sorted(p.parent.name for p in (self.unzip_dir / "binaries").glob("*/*")) if (
-                self.unzip_dir / "binaries").exists() else []
-            raise FmuError(f"{self.path}: no binary for this platform ({PLATFORM}: expected "
-                           f"binaries/{fmpy.platform}/{binary.name}); the FMU has {found or 'no binaries'}")
-        self.variables = {v.name: v for v in self.md.modelVariables}
-
-
-def _fmi_version(path, xml):
-    """The fmiVersion attribute, read before anything else so that FMI 1.0 or 3.0 get a clear message."""
-    try:
-        root = ElementTree.parse(xml).getroot()
-    except ElementTree.ParseError as exc:
-        raise FmuError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
-    if root.tag != "fmiModelDescription":
-        raise FmuError(f"{path}: modelDescription.xml has root element <{root.tag}>, not <fmiModelDescription>")
-    return root.get("fmiVersion", "(none given)")
-
-
-def _safe_extract(path):
-    """Extract into a fresh folder, refusing unsafe names and unbounded sizes before writing anything."""
-    if not path.exists():
-        raise FmuError(f"FMU file not found: {path}")
-    if not zipfile.is_zipfile(path):
-        raise FmuError(f"{path}: not an FMU (not a zip archive)")
-    with zipfile.ZipFile(path) as zf:
-        infos = zf.infolist()
-        if len(infos) > MAX_ENTRIES:
-            raise FmuError(f"{path}: {len(infos)} archive entries exceed the limit of {MAX_ENTRIES}")
-        for info in infos:
-            name = info.filename
-            parts = PurePosixPath(name).parts
-            if "\\" in name or name.startswith("/") or ":" in name or ".." in parts:
-                raise FmuError(f"{path}: unsafe entry '{name}' would escape the extraction folder; refused")
-            if (info.external_attr >> 16) & 0o170000 == 0o120000:
-                raise FmuError(f"{path}: entry '{name}' is a symbolic link; refused")
-        if "modelDescription.xml" not in {i.filename for i in infos}:
-            raise FmuError(f"{path}: not an FMU (no modelDescription.xml at the archive root)")
-        declared = sum(i.file_size for i in infos)
-        if declared > MAX_UNPACKED_BYTES:
-            raise FmuError(f"{path}: unpacks to {declared} bytes, over the limit of {MAX_UNPACKED_BYTES}")
-        target = Path(tempfile.mkdtemp(prefix=f"cosim_{path.stem}_"))
-        written = 0
-        try:
-            for info in infos:
-                dest = target / info.filename
-                if info.is_dir():
-                    dest.mkdir(parents=True, exist_ok=True)
-                    continue
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                with zf.open(info) as src, open(dest, "wb") as out:
-                    while chunk := src.read(1 << 20):
-                        written += len(chunk)
-                        if written > MAX_UNPACKED_BYTES:
-                            raise FmuError(f"{path}: unpacks to more than {MAX_UNPACKED_BYTES} bytes; refused")
-                        out.write(chunk)
-        except zipfile.BadZipFile as exc:
-            shutil.rmtree(target, True)
-            raise FmuError(f"{path}: corrupt archive: {exc}") from None
-        except FmuError:
-            shutil.rmtree(target, True)
-            raise
-    return target
 
 
 class Component:

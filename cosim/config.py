@@ -7,26 +7,35 @@ import copy
 import difflib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import jsonschema
+from referencing import Registry, Resource
 
+from .algorithm import ALGORITHMS, DEFAULT_ALGORITHM
 from .errors import ConfigError
 
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
+SCHEMA_ID = "system.schema.json"   # its $id: other schemas (the sweep's) refer to its definitions by it
 BUILTIN_PREFIX = "builtin:"
-ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
 @dataclass
 class Experiment:
-    start: float
+    """The settings of ``$.experiment`` (schema ``$defs/experiment_settings``), defaults included."""
     stop: float
     step: float
-    algorithm: str = "gauss-seidel"
+    start: float = 0.0
+    algorithm: str = DEFAULT_ALGORITHM
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 50
+
+    @classmethod
+    def from_settings(cls, settings):
+        """The experiment of a checked ``experiment`` object (every key a field of this class)."""
+        types = {f.name: f.type for f in fields(cls)}
+        return cls(**{k: types[k](v) for k, v in settings.items()})
 
     @property
     def n_steps(self):
@@ -38,7 +47,8 @@ class Experiment:
 
 
 @dataclass
-class Component:
+class ComponentSpec:
+    """One component as the description gives it (``component.Component`` is a running instance)."""
     name: str
     fmu: str                      # "builtin:NAME" or an absolute path
     parameters: dict = field(default_factory=dict)   # FMU variable name -> value
@@ -95,26 +105,36 @@ class Study:
 def load(path):
     """Parse and check a system description; raise ConfigError listing every problem."""
     path = Path(path)
+    data, problems = read_json(path, "system description")
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read the system description {path}: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the file as UTF-8") from None
-    try:
-        data = json.loads(text, object_pairs_hook=_Object)
-        problems = _duplicate_keys(data, "$") + _non_finite(data, "$") + schema_problems(data)
+        problems += schema_problems(data, system_schema(), _parameter_hint)
         if not problems:
             problems = _semantic_problems(data)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    except ValueError as exc:  # e.g. an integer literal of thousands of digits
-        raise ConfigError(f"{path}: not valid JSON: {str(exc).split(';')[0]}") from None
     except RecursionError:
         raise ConfigError(f"{path}: the JSON is nested too deeply to be a system description") from None
     if problems:
         raise ConfigError(f"{path}: {len(problems)} problem(s) in the system description", problems)
     return Study(path.resolve(), data)
+
+
+def read_json(path, what):
+    """The JSON value of a description file, and the problems found while reading it (keys given
+    twice, numbers that are not finite doubles); ConfigError when it cannot be read as JSON."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read the {what} {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the file as UTF-8") from None
+    try:
+        data = json.loads(text, object_pairs_hook=_Object)
+        return data, _duplicate_keys(data, "$") + _non_finite(data, "$")
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+    except ValueError as exc:  # e.g. an integer literal of thousands of digits
+        raise ConfigError(f"{path}: not valid JSON: {str(exc).split(';')[0]}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: the JSON is nested too deeply to be a {what}") from None
 
 
 # --- structural checks ---------------------------------------------------------------------
@@ -156,8 +176,12 @@ def _non_finite(node, where):
     return []
 
 
-def _schema():
-    return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+def system_schema():
+    """The system description's JSON Schema; the algorithm names are the registry's (a test checks
+    that the file, which editors read, lists the same)."""
+    data = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    data["$defs"]["experiment_settings"]["properties"]["algorithm"]["enum"] = list(ALGORITHMS)
+    return data
 
 
 def json_path(parts):
@@ -179,22 +203,26 @@ def unknown_keys(error, where):
             for key in error.instance if key not in allowed]
 
 
-def schema_problems(data):
-    """Every violation of the JSON Schema, as 'path: message' with did-you-mean hints."""
-    validator = jsonschema.Draft202012Validator(_schema())
+def schema_problems(data, schema, hint=None):
+    """Every violation of a JSON Schema, as 'path: message', with did-you-mean hints for unknown
+    keys; ``hint(error, where)`` may give a clearer message for an error (None: the default one)."""
+    registry = Registry().with_resource(SCHEMA_ID, Resource.from_contents(system_schema()))
+    validator = jsonschema.Draft202012Validator(schema, registry=registry)
     problems = []
     for error in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path))):
         where = json_path(error.absolute_path)
         if error.validator == "additionalProperties" and isinstance(error.instance, dict):
             problems += unknown_keys(error, where)
-        elif error.validator == "required":
-            problems.append(f"{where}: {error.message}")
-        elif error.validator == "oneOf" and where.count(".parameters."):
-            problems.append(f"{where}: a value must be a number, boolean, string, list or list of lists "
-                            f"(got {json.dumps(error.instance)[:60]})")
         else:
-            problems.append(f"{where}: {error.message}")
+            problems.append((hint and hint(error, where)) or f"{where}: {error.message}")
     return problems
+
+
+def _parameter_hint(error, where):
+    if error.validator == "oneOf" and where.count(".parameters."):
+        return (f"{where}: a value must be a number, boolean, string, list or list of lists "
+                f"(got {json.dumps(error.instance)[:60]})")
+    return None
 
 
 def _semantic_problems(data):
@@ -272,7 +300,7 @@ def _component(name, spec, base_dir):
     params = {}
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))
-    return Component(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
+    return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
                      spec.get("tolerance"))
 
 
@@ -300,10 +328,7 @@ def _build_system(study, variant_name, variant, overrides):
     problems = _experiment_problems(exp, "experiment (with command-line overrides)") if overrides else []
     if problems:
         raise ConfigError(problems[0])
-    experiment = Experiment(start=float(exp.get("start", 0.0)), stop=float(exp["stop"]), step=float(exp["step"]),
-                            algorithm=exp.get("algorithm", "gauss-seidel"),
-                            loop_tolerance=float(exp.get("loop_tolerance", 1e-10)),
-                            loop_max_iterations=int(exp.get("loop_max_iterations", 50)))
+    experiment = Experiment.from_settings(exp)
     outputs = data.get("outputs") or {}
     decimation = int(outputs.get("decimation", 1))
     if experiment.n_steps % decimation:

@@ -1,14 +1,5 @@
 """Errors the master reports to the user, each with its documented exit code."""
-import sys
-import traceback
-
-
-def report_internal(exc, debug):
-    """A bug of ours: one line on stderr, the traceback only with --debug; exit code 1."""
-    if debug:
-        traceback.print_exc()
-    print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)", file=sys.stderr)
-    return 1
+import signal
 
 
 class CosimError(Exception):
@@ -55,11 +46,20 @@ class OutputError(CosimError):
     kind = "output error"
 
 
-class Interrupted(CosimError):
-    """The run was stopped by a signal; results so far are written."""
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM stopped the work; what was computed before is written.
+
+    A BaseException, as KeyboardInterrupt is, so that no ``except Exception`` that turns a
+    failure into a result (a failed sweep run, say) swallows it."""
 
     kind = "interrupted"
+    SIGNALS = {signal.SIGINT: ("SIGINT (Ctrl-C)", 130), signal.SIGTERM: ("SIGTERM", 143)}
 
-    def __init__(self, signal_name, exit_code):
-        self.exit_code = exit_code
-        super().__init__(f"stopped by {signal_name}; results computed so far are written")
+    def __init__(self, signum, outcome="results computed so far are written", where=""):
+        self.signum = signum
+        self.signal_name, self.exit_code = self.SIGNALS[signum]
+        self.problems = []
+        super().__init__(f"stopped by {self.signal_name}{' ' + where if where else ''}; {outcome}")
+
+    def report(self):
+        return f"{self.kind}: {self}"

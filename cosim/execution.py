@@ -7,24 +7,16 @@ KeyboardInterrupt raised mid-step would turn into an FMU error instead of an int
 """
 import signal
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from . import algorithm as algorithms
-from . import config
-from .component import FmuFile
+from .errors import ConfigError, CosimError, Interrupted
+from .loader import load_fmus
 from .model_exchange import can_save_state, make_component
-from .errors import ConfigError, CosimError, FmuError, Interrupted
 from .system import SystemStructure
-
-
-class Terminated(BaseException):
-    """Raised in the main thread when SIGTERM arrives outside a run's step loop."""
 
 
 class _Signals:
     """While active, SIGINT and SIGTERM are recorded in ``received`` instead of raising."""
-
-    NAMES = {signal.SIGINT: ("SIGINT (Ctrl-C)", 130), signal.SIGTERM: ("SIGTERM", 143)}
 
     def __init__(self):
         self.received = None
@@ -32,18 +24,18 @@ class _Signals:
 
     def install(self):
         try:
-            for signum in self.NAMES:
+            for signum in Interrupted.SIGNALS:
                 self.previous[signum] = signal.signal(signum, self._record)
         except ValueError:  # not the main thread: signals are not ours to handle
             pass
         return self
 
     def _record(self, signum, frame):
-        self.received = self.received or self.NAMES[signum]
+        self.received = self.received or signum
 
     def check(self):
         if self.received:
-            raise Interrupted(*self.received)
+            raise Interrupted(self.received)
 
     def restore(self):
         for signum, handler in self.previous.items():
@@ -54,38 +46,9 @@ class _Signals:
 class RunResult:
     variant: str
     status: str                    # "ok", "failed", "interrupted"
-    samples: int
-    error: CosimError = None
+    steps: int                     # communication steps completed
+    error: CosimError = None       # or Interrupted
     warnings: list = field(default_factory=list)
-
-
-def load_files(system):
-    """FmuFile per component; one extraction per distinct FMU file."""
-    from fmus.build import BuildError, ensure_built
-
-    files, by_path = {}, {}
-    for name, comp in system.components.items():
-        path = comp.fmu
-        if comp.builtin is not None:
-            from fmus.build import FMUS
-            if comp.builtin not in FMUS:
-                raise ConfigError(f"$.components.{name}.fmu: no builtin FMU '{comp.builtin}'"
-                                  f"{config.did_you_mean(comp.builtin, FMUS)}; "
-                                  f"builtin FMUs are {', '.join('builtin:' + n for n in FMUS)}")
-            try:
-                path = str(ensure_built([comp.builtin])[comp.builtin])
-            except BuildError as exc:
-                raise FmuError(f"$.components.{name}.fmu: {exc}") from None
-        elif not Path(path).is_file():
-            raise ConfigError(f"$.components.{name}.fmu: FMU file not found: {path} (a relative path is taken "
-                              f"from the folder of the system description, {system.base_dir})")
-        if path not in by_path:
-            try:
-                by_path[path] = FmuFile(path)
-            except FmuError as exc:
-                raise FmuError(f"component '{name}': {exc}", exc.problems) from None
-        files[name] = by_path[path]
-    return files
 
 
 class Run:
@@ -93,9 +56,10 @@ class Run:
 
     def __init__(self, system, files=None):
         self.system = system
-        self.files = files or load_files(system)
+        self.files = files or load_fmus(system)
         self.structure = SystemStructure(system, self.files)
-        if system.experiment.algorithm == "gauss-seidel":
+        self.algorithm = algorithms.ALGORITHMS[system.experiment.algorithm]
+        if self.algorithm.rolls_back_loops:
             for group in self.structure.loops:
                 cannot = [c for c in group if not can_save_state(self.files[c], system.components[c])]
                 if cannot:
@@ -116,9 +80,9 @@ class Run:
             for name, comp in components.items():
                 comp.instantiate(exp.start, exp.stop)
                 comp.enter_initialization()
-                comp.set_start_values(system.components[name].parameters)
+                comp.set_start_values(self.structure.start_values[name])
             exchange = algorithms.Exchange(self.structure, components)
-            algo = algorithms.ALGORITHMS[exp.algorithm](self.structure, exchange, exp)
+            algo = self.algorithm(self.structure, exchange, exp)
             algo.initialize(exp.start)      # initialization mode: inputs at t0 known before the FMUs initialize
             for comp in components.values():
                 comp.exit_initialization(exp.start)
@@ -149,15 +113,10 @@ class Run:
         finally:
             signals.restore()
             if status == "failed" and signals.received:  # the signal made an FMU call fail: say so
-                status, error = "interrupted", Interrupted(*signals.received)
+                status, error = "interrupted", Interrupted(signals.received)
             for comp in components.values():
                 comp.close()
             if started:
                 for obs in observers:
                     obs.end(status)
         return RunResult(system.variant, status, done, error, list(self.structure.warnings))
-
-
-def raise_terminated(signum, frame):
-    """SIGTERM handler outside the step loop (installed by the command line)."""
-    raise Terminated()

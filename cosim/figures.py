@@ -28,7 +28,7 @@ def _save(fig, path):
 
 def observer(runs, analysis, path):
     """Figure 3: observer estimate against the friction torque acting on each joint."""
-    frames = {v: f for v, f in runs.items() if any(c.startswith(analysis["estimate"] + "[") for c in f.columns)}
+    frames = {v: f for v, f in runs.items() if any(c.startswith(analysis["estimate"] + "[") for c in f)}
     if not frames or not analysis.get("disturbance"):
         return None
     n = len(vector(next(iter(frames.values())), analysis["disturbance"]))
@@ -58,11 +58,11 @@ def torques(runs, analysis, path, zoom=(2.3, 2.9)):
             full, detail = axes[j]
             for c, (variant, f) in enumerate(runs.items()):
                 tau = vector(f, analysis["torque"])[j]
-                t = f["time"].to_numpy()
+                t = np.asarray(f["time"])
                 full.plot(t, tau, color=COLORS[c], lw=0.6, alpha=0.85, label=variant)
                 sel = (t >= zoom[0]) & (t <= zoom[1])
                 detail.plot(t[sel], tau[sel], color=COLORS[c], lw=0.7, alpha=0.9)
-            body = np.concatenate([vector(f, analysis["torque"])[j][f["time"].to_numpy() > 0.5]
+            body = np.concatenate([vector(f, analysis["torque"])[j][np.asarray(f["time"]) > 0.5]
                                    for f in runs.values()])
             lo, hi = np.percentile(body, [0.5, 99.5])
             pad = 0.15 * (hi - lo + 1e-9)

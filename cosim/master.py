@@ -8,17 +8,15 @@ error, 2 config error, 3 FMU error, 4 simulation failure, 5 output folder not wr
 import argparse
 import csv
 import math
-import os
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
-from . import config, execution
-from .component import leave_process
-from .errors import CosimError, report_internal
-from .recorder import CsvRecorder, Progress, check_writable
+from . import config, execution, metrics
+from .algorithm import ALGORITHMS
+from .cli import add_common_options, leave_process, run_command
+from .output import atomic_write, check_writable
+from .recorder import CsvRecorder, Progress
 
 
 def parse_args(argv):
@@ -30,34 +28,14 @@ def parse_args(argv):
     p.add_argument("-v", "--variant", action="append", help="run only this variant (repeatable)")
     p.add_argument("--stop", type=float, help="override the stop time [s]")
     p.add_argument("--step", type=float, help="override the communication step [s]")
-    p.add_argument("--algorithm", choices=config.ALGORITHMS, help="override the master algorithm")
+    p.add_argument("--algorithm", choices=list(ALGORITHMS), help="override the master algorithm")
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
-    p.add_argument("--debug", action="store_true", help="show Python tracebacks of internal errors")
-    return p.parse_args(argv)
+    return add_common_options(p).parse_args(argv)
 
 
 def main(argv=None):
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, execution.raise_terminated) if in_main else None  # runs: a flag
-    try:
-        return run_study(args)
-    except CosimError as exc:
-        print(exc.report(), file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("interrupted: stopped by SIGINT (Ctrl-C) outside a run; finished runs are written", file=sys.stderr)
-        return 130
-    except execution.Terminated:
-        print("interrupted: stopped by SIGTERM outside a run; finished runs are written", file=sys.stderr)
-        return 143
-    except Exception as exc:  # noqa: BLE001 - a bug of ours
-        return report_internal(exc, args.debug)
-    finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
+    return run_command(run_study, parse_args(sys.argv[1:] if argv is None else argv))
 
 
 def run_study(args):
@@ -98,7 +76,7 @@ def run_study(args):
         figures = analyse(study, results, out, analysis, not args.no_figures and results[-1].status != "interrupted")
     print(f"\n{study.path.name}: {len(results)} run(s) in {wall:.2f} s; results in {out}")
     for res in results:
-        print(f"  {res.variant:12s} {res.status:12s} {res.samples} steps")
+        print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps")
     for f in figures:
         print(f"  figure: {f}")
     codes = [res.error.exit_code for res in results if res.error is not None]
@@ -107,35 +85,29 @@ def run_study(args):
 
 def analyse(study, results, out, analysis, make_figures):
     """Metrics table (CSV and printed next to the paper's Table 2) and figures."""
-    import pandas as pd
-
-    from . import figures, metrics
-
-    frames = {res.variant: pd.read_csv(out / f"{res.variant}.csv") for res in results
+    frames = {res.variant: metrics.read_csv(out / f"{res.variant}.csv") for res in results
               if (out / f"{res.variant}.csv").exists()}
     paper = analysis.get("paper_rms", {})
     paper_obs = analysis.get("paper_observer", {})
     rows = []
     for variant, frame in frames.items():
-        obs = {o["joint"]: o for o in metrics.observer(frame, analysis)}
-        for m in metrics.tracking(frame, analysis):
-            j = m["joint"]
+        for m in metrics.run_metrics(frame, analysis):
+            j = m.pop("joint")
             ref = paper.get(variant, [math.nan] * j)[j - 1] if j <= len(paper.get(variant, [])) else math.nan
-            row = {"variant": variant, **m, "paper_rms": ref,
-                   "rms_relative_difference": (m["rms"] - ref) / ref if ref == ref and ref else math.nan}
-            if j in obs:
-                row.update({f"observer_{k}": v for k, v in obs[j].items() if k != "joint"})
-            rows.append(row)
-    partial = out / "metrics.csv.part"  # written whole, then renamed: never a truncated metrics.csv
-    with open(partial, "w", newline="") as fh:
+            tracking = {k: m.pop(k) for k in metrics.TRACKING if k in m}
+            rows.append({"variant": variant, "joint": j, **tracking, "paper_rms": ref,
+                         "rms_relative_difference": (tracking["rms"] - ref) / ref if ref == ref and ref else math.nan,
+                         **m})
+    with atomic_write(out / "metrics.csv", newline="") as fh:   # never a truncated metrics.csv
         keys = list(dict.fromkeys(k for r in rows for k in r))
         writer = csv.DictWriter(fh, keys, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(partial, out / "metrics.csv")
     print_table(rows, analysis, paper_obs)
     if not make_figures:
         return []
+    from . import figures
+
     return figures.all_figures(frames, analysis, out)
 
 

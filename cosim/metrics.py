@@ -12,21 +12,75 @@
 A "step" is the true disturbance moving between its two plateaus (beyond half its half-range
 from mid-range): the Coulomb term switching sign at a velocity reversal, directly or through a
 stuck phase.
+
+A results "frame" is anything that maps column names to arrays and iterates over its column
+names: the dict ``read_csv`` returns, a pandas DataFrame.  ``run_metrics`` gives every metric of
+a run, per joint; ``metric_columns`` names them as the one-row-per-run tables (the sweep's
+runs.csv) do.  The metric names below are the only list of them.
 """
+import csv
 import math
 
 import numpy as np
 
+TRACKING = ("rms", "max_error", "torque_tv")
+OBSERVER = ("steps", "response_time", "settling_time", "overshoot_percent")
+OBSERVER_PREFIX = "observer_"
+
+
+def read_csv(path):
+    """A results CSV as {column: float array} (every value exactly as written)."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        header = next(csv.reader(fh), [])
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2) if header else np.empty((0, 0))
+    if data.size == 0:
+        data = np.empty((0, len(header)))
+    return {name: data[:, i] for i, name in enumerate(header)}
+
 
 def vector(frame, name):
     """Columns name[1], name[2], ... of a results frame, in joint order."""
-    cols = [c for c in frame.columns if c.startswith(name + "[")]
-    return [frame[c].to_numpy() for c in sorted(cols, key=lambda c: int(c[len(name) + 1:-1]))]
+    cols = [c for c in frame if c.startswith(name + "[")]
+    return [np.asarray(frame[c]) for c in sorted(cols, key=lambda c: int(c[len(name) + 1:-1]))]
+
+
+def run_metrics(frame, analysis):
+    """Every metric of one run, per joint: [{"joint": j, "rms": ..., "observer_steps": ...}, ...].
+
+    Tracking metrics need ``analysis.position`` and ``reference`` (else: no rows); the observer's
+    are added where the run has an estimate and a disturbance."""
+    if not analysis.get("position") or not analysis.get("reference"):
+        return []
+    rows = tracking(frame, analysis)
+    estimates = {obs["joint"]: obs for obs in observer(frame, analysis)}
+    for row in rows:
+        row.update({OBSERVER_PREFIX + k: v for k, v in estimates.get(row["joint"], {}).items() if k != "joint"})
+    return rows
+
+
+def metric_names(analysis):
+    """The per-joint metrics ``run_metrics`` gives for this analysis, in order."""
+    if not analysis.get("position") or not analysis.get("reference"):
+        return []
+    names = list(TRACKING if analysis.get("torque") else TRACKING[:2])
+    if analysis.get("estimate") and analysis.get("disturbance"):
+        names += [OBSERVER_PREFIX + k for k in OBSERVER]
+    return names
+
+
+def metric_columns(analysis, joints):
+    """Columns of the flat, one-row-per-run form: name[j] for every metric and joint."""
+    return [f"{k}[{j}]" for k in metric_names(analysis) for j in range(1, joints + 1)]
+
+
+def flat(rows):
+    """``run_metrics`` rows as one {name[j]: value} row."""
+    return {f"{k}[{row['joint']}]": v for row in rows for k, v in row.items() if k != "joint"}
 
 
 def tracking(frame, analysis):
     """Per-joint tracking metrics: list of dicts."""
-    t = frame["time"].to_numpy()
+    t = np.asarray(frame["time"])
     window = t >= analysis.get("from_time", 0.0) - 1e-12
     q, qd = vector(frame, analysis["position"]), vector(frame, analysis["reference"])
     torque = vector(frame, analysis["torque"]) if analysis.get("torque") else [None] * len(q)
@@ -96,5 +150,5 @@ def observer(frame, analysis):
     truth, est = vector(frame, analysis["disturbance"]), vector(frame, analysis["estimate"])
     if not truth or not est:
         return []
-    t = frame["time"].to_numpy()
+    t = np.asarray(frame["time"])
     return [{"joint": j + 1, **observer_response(t, tr, es)} for j, (tr, es) in enumerate(zip(truth, est))]

@@ -13,16 +13,15 @@ against the SSP 1.0 schema that fmpy ships before the archive is written.
 Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, 5 output not writable.
 """
 import argparse
-import os
-import sys
-import tempfile
 import zipfile
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
 
 from . import config
-from .errors import CosimError, OutputError
-from .execution import load_files
+from .cli import add_common_options, leave_process, run_command
+from .errors import OutputError
+from .loader import load_fmus
+from .output import atomic_write
 from .system import SystemStructure
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -59,12 +58,13 @@ def system_structure(system, files, structure, sources):
                 attrs["unit"] = v.unit
                 units[v.unit] = _unit(md, v.unit)
             SubElement(connector, _q(SSC, {"Enumeration": "Integer"}.get(v.type, v.type)), attrs)
-        if comp.parameters:
+        start_values = structure.start_values[name]
+        if start_values:
             bindings = SubElement(element, _q(SSD, "ParameterBindings"))
             values = SubElement(SubElement(bindings, _q(SSD, "ParameterBinding")), _q(SSD, "ParameterValues"))
             pset = SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=f"{name}_parameters")
             params = SubElement(pset, _q(SSV, "Parameters"))
-            for var, value in comp.parameters.items():
+            for var, value in start_values.items():
                 v = files[name].variables[var]
                 p = SubElement(params, _q(SSV, "Parameter"), name=var)
                 kind = {"Enumeration": "Integer"}.get(v.type, v.type)
@@ -114,7 +114,7 @@ def export(config_path, variant=None, output=None, overrides=None):
     """Write the .ssp of one variant; return its path."""
     study = config.load(config_path)
     system = study.system(variant, overrides)
-    files = load_files(system)
+    files = load_fmus(system)
     structure = SystemStructure(system, files)
     output = Path(output) if output else study.path.parent / "build" / f"{study.path.stem}-{system.variant}.ssp"
     sources, archive = {}, {}
@@ -127,13 +127,10 @@ def export(config_path, variant=None, output=None, overrides=None):
     _check_schema(xml)
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
-        fd, partial = tempfile.mkstemp(prefix=output.name, suffix=".part", dir=output.parent)
-        os.close(fd)
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+        with atomic_write(output, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             zf.writestr("SystemStructure.ssd", xml)
             for path, entry in archive.items():
                 zf.write(path, entry)
-        os.replace(partial, output)
     except OSError as exc:
         raise OutputError(f"cannot write {output}: {exc.strerror}; choose another path with -o") from None
     return output
@@ -164,19 +161,20 @@ def main(argv=None):
     p.add_argument("-o", "--output", help="the .ssp to write (default: build/<config>-<variant>.ssp next to it)")
     p.add_argument("--stop", type=float, help="override the stop time [s]")
     p.add_argument("--step", type=float, help="override the communication step [s]")
-    args = p.parse_args(argv)
+    args = add_common_options(p, progress=False).parse_args(argv)
+    return run_command(_export, args, where="during the export", outcome="nothing was written")
+
+
+def _export(args):
     overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step)) if v is not None}
-    try:
-        path = export(args.config, args.variant, args.output, overrides)
-    except CosimError as exc:
-        print(exc.report(), file=sys.stderr)
-        return exc.exit_code
-    except Exception as exc:  # a bug of ours, e.g. an SSD the schema rejects: one line, no traceback
-        print(f"internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
-    print(path)
+    print(export(args.config, args.variant, args.output, overrides))
     return 0
 
 
+def cli():
+    """The command: ``main()``, then leave without finalizing the interpreter (see cosim.cli.leave_process)."""
+    leave_process(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

@@ -32,7 +32,8 @@ class Link:
 
 
 class SystemStructure:
-    """A checked system: links by variable, recorded variables, exchange order and loops."""
+    """A checked system: links by variable, start values by FMU variable name, recorded variables,
+    exchange order and loops.  The system description itself is left as written."""
 
     def __init__(self, system, files):
         self.system = system
@@ -40,7 +41,7 @@ class SystemStructure:
         self.warnings = []
         problems = []
         self.links = self._links(problems)
-        self._check_parameters(problems)
+        self.start_values = self._start_values(problems)   # component -> {FMU variable: value}
         self.recorded = self._recorded(problems)
         if problems:
             raise ConfigError(f"{system.name} [{system.variant}]: {len(problems)} problem(s) with the "
@@ -50,8 +51,9 @@ class SystemStructure:
             connected = {l.target[1] for l in self.inputs[name]}
             for v in f.md.modelVariables:
                 if v.causality == "input" and v.name not in connected:
+                    start = self.start_values[name].get(v.name, v.start)
                     self.warnings.append(f"input {name}.{v.name} is not connected: it keeps its start value "
-                                         f"{v.start if v.start is not None else '(none)'}")
+                                         f"{start if start is not None else '(none)'}")
         self.groups, self.loops = self._exchange_order()
         self.order = [c for g in self.groups for c in g]
 
@@ -144,9 +146,11 @@ class SystemStructure:
         (fs, os_), (ft, ot) = ((b.factor, b.offset) for b in base)
         return fs / ft, (os_ - ot) / ft
 
-    def _check_parameters(self, problems):
+    def _start_values(self, problems):
+        values = {}
         for name, comp in self.system.components.items():
             variables = self.files[name].variables
+            values[name] = {fmu_name(comp.aliases, k): v for k, v in comp.parameters.items()}
             for key, value in comp.parameters.items():
                 where = f"$.components.{name}.parameters.{key}"
                 var = fmu_name(comp.aliases, key)
@@ -158,7 +162,7 @@ class SystemStructure:
                     problems.append(f"{where}: '{var}' is a {v.variability} {v.causality} and cannot be set")
                 elif not _fits(v.type, value):
                     problems.append(f"{where}: '{var}' is {v.type}; got {value!r}")
-            comp.parameters = {fmu_name(comp.aliases, k): v for k, v in comp.parameters.items()}
+        return values
 
     def _recorded(self, problems):
         seen = {}

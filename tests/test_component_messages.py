@@ -5,6 +5,7 @@ import pytest
 
 from cosim import config, execution
 from cosim.component import Component
+from cosim.loader import load_fmus
 from cosim.errors import FmuError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,7 +26,7 @@ def test_messages_of_two_instances_stay_apart():
     system.components["plant"].parameters["m2"] = -1.0
     system.components["observer"].parameters["r"] = -5.0
     components = {}
-    files = execution.load_files(system)
+    files = load_fmus(system)
     for name in ("plant", "observer"):  # both exist before either logs
         components[name] = Component(name, files[name])
         components[name].instantiate(0.0, 0.01)

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim import component
-from cosim.component import FmuFile
+from cosim import loader
+from cosim.loader import FmuFile
 from cosim.errors import FmuError
 
 from errorfmus import cosimerr_builder
@@ -112,9 +112,9 @@ def test_no_simulation_interface(capsys, tmp_path, good):
 
 
 def test_no_binary_for_this_platform(capsys, tmp_path, good):
-    fmu = cosimerr_builder.rewrite(good, tmp_path / "win.fmu", drop=(f"binaries/{component.fmpy.platform}/",))
+    fmu = cosimerr_builder.rewrite(good, tmp_path / "win.fmu", drop=(f"binaries/{loader.fmpy.platform}/",))
     err = validate(capsys, tmp_path, fmu)
-    assert f"no binary for this platform ({component.PLATFORM}: expected binaries/{component.fmpy.platform}/" in err
+    assert f"no binary for this platform ({loader.PLATFORM}: expected binaries/{loader.fmpy.platform}/" in err
     assert "the FMU has ['win64']" in err
 
 
@@ -140,7 +140,7 @@ def test_symbolic_link_entry(capsys, tmp_path, good, scratch):
 
 def test_declared_size_over_the_limit(capsys, tmp_path, scratch, monkeypatch):
     """A zip bomb declares its size: refused from the directory alone (the limit is lowered for the test)."""
-    monkeypatch.setattr(component, "MAX_UNPACKED_BYTES", 10_000)
+    monkeypatch.setattr(loader, "MAX_UNPACKED_BYTES", 10_000)
     fmu = write_zip(tmp_path / "bomb.fmu", {"modelDescription.xml": b"<x/>", "resources/zeros": bytes(50_000)})
     assert fmu.stat().st_size < 1000  # it is small on disk
     err = validate(capsys, tmp_path, fmu)
@@ -149,7 +149,7 @@ def test_declared_size_over_the_limit(capsys, tmp_path, scratch, monkeypatch):
 
 
 def test_too_many_entries(capsys, tmp_path, good, scratch, monkeypatch):
-    monkeypatch.setattr(component, "MAX_ENTRIES", 5)
+    monkeypatch.setattr(loader, "MAX_ENTRIES", 5)
     err = validate(capsys, tmp_path, good)
     assert "archive entries exceed the limit of 5" in err
     assert not any(scratch.iterdir())
@@ -174,7 +174,7 @@ def _lie_about_size(path, name, size):
 def test_entry_lying_about_its_size(tmp_path, scratch, monkeypatch):
     """An entry that declares 100 bytes but inflates to 1 MB: never more than the declared size is
     written, the mismatch is reported as a corrupt archive and the partial extraction is removed."""
-    monkeypatch.setattr(component, "MAX_UNPACKED_BYTES", 10_000)
+    monkeypatch.setattr(loader, "MAX_UNPACKED_BYTES", 10_000)
     fmu = write_zip(tmp_path / "liar.fmu", {"modelDescription.xml": b"<x/>", "resources/zeros": bytes(1 << 20)})
     _lie_about_size(fmu, "resources/zeros", 100)
     with zipfile.ZipFile(fmu) as zf:

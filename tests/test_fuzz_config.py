@@ -20,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim import config
+from cosim.algorithm import ALGORITHMS
 from cosim.errors import ConfigError, CosimError
 
 from errorfmus.cosimerr_harness import ROOT
@@ -113,7 +114,7 @@ def test_loader_raises_only_its_own_errors(folder, data):
         return
     overrides = data.draw(st.fixed_dictionaries({}, optional={
         "stop": st.floats() | st.sampled_from(NUMBERS[:10]), "step": st.floats() | st.sampled_from(NUMBERS[:10]),
-        "algorithm": st.sampled_from(config.ALGORITHMS)}), label="overrides")
+        "algorithm": st.sampled_from(list(ALGORITHMS))}), label="overrides")
     for variant in study.variant_names + [data.draw(st.text(max_size=5), label="variant")]:
         try:
             system = study.system(variant, overrides)

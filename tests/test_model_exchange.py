@@ -10,7 +10,8 @@ import zipfile
 import pytest
 
 from cosim import config, execution
-from cosim.component import Component, FmuFile
+from cosim.component import Component
+from cosim.loader import FmuFile
 from cosim.errors import FmuError
 from cosim.model_exchange import ModelExchangeComponent
 from fmus import build_native

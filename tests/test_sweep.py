@@ -20,6 +20,9 @@ from pathlib import Path
 import pytest
 
 from cosim import master, sweep
+from cosim.sweep import cli as sweep_cli
+from cosim.sweep import executors as sweep_executors
+from cosim.sweep import worker as sweep_worker
 from cosim.errors import ConfigError, OutputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,7 +147,7 @@ def test_bad_sweep_files_are_reported_with_their_place(tmp_path, spec, expected)
 
 def test_command_line_config_error_exits_2_without_traceback(tmp_path, capsys):
     path = write_sweep(tmp_path, parameters={"plant.mu_c": {"grid": "zero"}})
-    assert sweep.main([str(path), "--serial"]) == 2
+    assert sweep_cli.main([str(path), "--serial"]) == 2
     err = capsys.readouterr().err
     assert "$.parameters.plant.mu_c.grid" in err and "Traceback" not in err
 
@@ -153,7 +156,7 @@ def test_validate_counts_the_runs(tmp_path, capsys):
     path = write_sweep(tmp_path, samples=4, parameters={"plant.mu_c": {"grid": [0, 10]},
                                                         "observer.r": {"random": {"normal": [250, 10]}}},
                        variants=["NDO-NTSMC", "NDO-PD"])
-    assert sweep.main([str(path), "--validate"]) == 0
+    assert sweep_cli.main([str(path), "--validate"]) == 0
     assert "16 runs (2 plant.mu_c x 4 samples x 2 variant(s)), 300 steps each" in capsys.readouterr().out
 
 
@@ -243,18 +246,18 @@ def test_workers_use_the_bytes_they_receive_not_the_clients_paths(tmp_path):
     fmus, keys = sweep.bundle(plan)
     for comp in system.components.values():
         comp.fmu = str(tmp_path / "not-here" / "missing.fmu")
-    sweep._WORKER_FILES.clear()
+    sweep_worker._WORKER_FILES.clear()
     got = sweep.run_on_worker(system, keys["NTSMC"], fmus, plan.sweep.analysis)
     assert {k: v for k, v in got.items() if k != "wall_s"} == {k: v for k, v in expected.items() if k != "wall_s"}
     client_paths = {f.path for f in plan.files["NTSMC"].values()}
-    assert not {f.path for f in sweep._WORKER_FILES.values()} & client_paths
+    assert not {f.path for f in sweep_worker._WORKER_FILES.values()} & client_paths
 
 
 def test_a_worker_refuses_a_second_build_of_a_loaded_fmu(tmp_path):
     plan = plan_of(tmp_path, variants=["NTSMC"], parameters={"plant.mu_c": {"grid": [3.0]}})
     fmus, keys = sweep.bundle(plan)
-    sweep._WORKER_FILES.clear()
-    sweep._WORKER_MODELS.clear()
+    sweep_worker._WORKER_FILES.clear()
+    sweep_worker._WORKER_MODELS.clear()
     sweep.worker_files(keys["NTSMC"], fmus)
     plant = keys["NTSMC"]["plant"]
     rebuilt = io.BytesIO()
@@ -349,9 +352,9 @@ def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path):
 
 
 def test_unreachable_scheduler_exits_6_with_a_hint(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "1s")
     path = write_sweep(tmp_path, variants=["NTSMC"], parameters={"plant.mu_c": {"grid": [1]}})
-    assert sweep.main([str(path), "-o", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]) == 6
+    assert sweep_cli.main([str(path), "-o", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]) == 6
     err = capsys.readouterr().err
     assert "cannot reach the dask scheduler at tcp://127.0.0.1:9" in err and "Traceback" not in err
 
@@ -379,7 +382,7 @@ def synthetic_results(plan, fail_every=5):
       "variants": ["NDO-NTSMC", "NDO-PD"]}, ["observer.r.png", "distribution.png"]),
 ])
 def test_figures_are_png_files_per_axis(tmp_path, spec, names):
-    from cosim import sweep_figures
+    from cosim.sweep import figures as sweep_figures
 
     plan = plan_of(tmp_path, **spec)
     made = sweep_figures.all_figures(plan, synthetic_results(plan), tmp_path)

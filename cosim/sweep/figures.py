@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 
-from .figures import COLORS, STYLE  # noqa: E402
+from ..figures import COLORS, STYLE  # noqa: E402
 
 METRICS = {"rms": "RMS error, eq. (34) [rad]", "torque_tv": "torque variation TV($\\tau$) [N.m/s]"}
 

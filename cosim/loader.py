@@ -1,0 +1,217 @@
+"""Where a system's FMUs come from, and the checks every FMU file passes before it is used.
+
+A component's ``fmu`` is a path (relative to the system description) or ``builtin:NAME``.
+Builtin names are not known to the master: installed packages offer them under the entry-point
+group ``cosim.builtin_fmus`` (this project's ``fmus`` package does, see pyproject.toml), each
+entry point naming a provider with ``names()`` and ``paths(names) -> {name: path}``, which may
+build the FMUs on demand.  ``register_provider`` adds one at run time (tests, notebooks).
+
+``load_fmus`` resolves and checks every component's FMU and reports every missing or unusable
+one together, each with its JSON path.  ``FmuFile`` checks and extracts one archive.
+"""
+import atexit
+import shutil
+import tempfile
+import zipfile
+from importlib import metadata
+from pathlib import Path, PurePosixPath
+from xml.etree import ElementTree
+
+import fmpy
+from fmpy import read_model_description
+from fmpy.model_description import ValidationError
+from fmpy.validation import validate_model_description
+
+from .config import BUILTIN_PREFIX, did_you_mean
+from .errors import ConfigError, FmuError
+
+ENTRY_POINT_GROUP = "cosim.builtin_fmus"
+#: Bounds on what an FMU archive may unpack to (a zip bomb is refused, not extracted).
+MAX_UNPACKED_BYTES = 2 * 1024 ** 3
+MAX_ENTRIES = 20_000
+PLATFORM = fmpy.platform + fmpy.sharedLibraryExtension
+_PROVIDERS = []      # registered at run time, searched before the entry points
+
+
+def register_provider(provider):
+    """Offer the builtin FMUs of ``provider`` (``names()``, ``paths(names)``) to every system loaded later."""
+    _PROVIDERS.insert(0, provider)
+
+
+def providers():
+    """Every provider of builtin FMUs: the registered ones, then the installed entry points."""
+    found = list(_PROVIDERS)
+    for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            found.append(entry.load())
+        except Exception as exc:  # noqa: BLE001 - a broken plug-in must not hide the others
+            raise FmuError(f"the builtin FMU provider '{entry.name}' ({entry.value}) cannot be loaded: "
+                           f"{type(exc).__name__}: {exc}; reinstall the package that provides it") from None
+    return found
+
+
+def builtin_names():
+    """name -> provider of every builtin FMU (the first provider of a name wins)."""
+    names = {}
+    for provider in providers():
+        for name in provider.names():
+            names.setdefault(name, provider)
+    return names
+
+
+def load_fmus(system):
+    """{component: FmuFile} of a system; one extraction per distinct file.
+
+    Every component is tried before anything is raised: the error lists each FMU that is
+    missing (ConfigError, exit 2) or cannot be used (FmuError, exit 3); a single problem is
+    raised as it is."""
+    problems, paths = [], {}
+    builtins = {name: spec.builtin for name, spec in system.components.items() if spec.builtin is not None}
+    if builtins:
+        paths.update(_builtin_paths(builtins, problems))
+    for name, spec in system.components.items():
+        if spec.builtin is None:
+            if Path(spec.fmu).is_file():
+                paths[name] = spec.fmu
+            else:
+                problems.append(ConfigError(f"$.components.{name}.fmu: FMU file not found: {spec.fmu} (a relative "
+                                            f"path is taken from the folder of the system description, "
+                                            f"{system.base_dir})"))
+    files, by_path = {}, {}
+    for name in system.components:
+        path = paths.get(name)
+        if path is None:
+            continue
+        if path not in by_path:
+            try:
+                by_path[path] = FmuFile(path)
+            except FmuError as exc:
+                by_path[path] = FmuError(f"component '{name}': {exc}", exc.problems)
+        if isinstance(by_path[path], FmuError):
+            problems.append(by_path[path])
+        else:
+            files[name] = by_path[path]
+    problems = list(dict.fromkeys(problems))   # one unusable file used by several components: once
+    if len(problems) == 1:
+        raise problems[0]
+    if problems:
+        kind = type(problems[0])
+        raise kind(f"{len(problems)} of the system's FMUs cannot be used",
+                   ["\n".join([f"{p.kind}: {p}"] + [f"  - {line}" for line in p.problems]) for p in problems])
+    return files
+
+
+def _builtin_paths(builtins, problems):
+    """{component: path} of the builtin FMUs asked for, each provider asked once for all of its names."""
+    known = builtin_names()
+    wanted = {}
+    for component, name in builtins.items():
+        if name in known:
+            wanted.setdefault(known[name], {})[component] = name
+        else:
+            problems.append(ConfigError(f"$.components.{component}.fmu: no builtin FMU '{name}'"
+                                        f"{did_you_mean(name, known)}; builtin FMUs are "
+                                        f"{', '.join(BUILTIN_PREFIX + n for n in known) or '(none installed)'}"))
+    paths = {}
+    for provider, components in wanted.items():
+        try:
+            provided = provider.paths(sorted(set(components.values())))
+        except Exception as exc:  # noqa: BLE001 - a build that failed: its message, for each component
+            for component, name in components.items():
+                problems.append(FmuError(f"$.components.{component}.fmu: {BUILTIN_PREFIX}{name} cannot be "
+                                         f"provided: {exc}"))
+            continue
+        paths.update({component: str(provided[name]) for component, name in components.items()})
+    return paths
+
+
+class FmuFile:
+    """A checked, extracted FMU archive with its model description."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.unzip_dir = _safe_extract(self.path)
+        atexit.register(shutil.rmtree, self.unzip_dir, True)
+        xml = self.unzip_dir / "modelDescription.xml"
+        version = _fmi_version(self.path, xml)
+        if version != "2.0":
+            raise FmuError(f"{self.path}: FMI version {version} is not supported; "
+                           f"this master runs FMI 2.0 co-simulation FMUs: export the model as FMI 2.0")
+        try:
+            self.md = read_model_description(str(xml))
+        except ValidationError as exc:  # fmpy's XML Schema and consistency checks: one problem per line
+            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", exc.problems) from None
+        except Exception as exc:  # fmpy raises plain exceptions for inconsistent descriptions
+            raise FmuError(f"{self.path}: invalid modelDescription.xml: {exc}") from None
+        problems = validate_model_description(self.md, validate_variable_names=False)
+        if problems:
+            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", problems)
+        interface = self.md.coSimulation or self.md.modelExchange  # model exchange: cosim.model_exchange
+        if interface is None:
+            raise FmuError(f"{self.path}: the FMU has neither a CoSimulation nor a ModelExchange interface; "
+                           f"export it for co-simulation or model exchange")
+        binary = self.unzip_dir / "binaries" / fmpy.platform / (interface.modelIdentifier
+                                                                + fmpy.sharedLibraryExtension)
+        if not binary.exists():
+            found = sorted(p.parent.name for p in (self.unzip_dir / "binaries").glob("*/*")) if (
+                self.unzip_dir / "binaries").exists() else []
+            raise FmuError(f"{self.path}: no binary for this platform ({PLATFORM}: expected "
+                           f"binaries/{fmpy.platform}/{binary.name}); the FMU has {found or 'no binaries'}")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+
+
+def _fmi_version(path, xml):
+    """The fmiVersion attribute, read before anything else so that FMI 1.0 or 3.0 get a clear message."""
+    try:
+        root = ElementTree.parse(xml).getroot()
+    except ElementTree.ParseError as exc:
+        raise FmuError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
+    if root.tag != "fmiModelDescription":
+        raise FmuError(f"{path}: modelDescription.xml has root element <{root.tag}>, not <fmiModelDescription>")
+    return root.get("fmiVersion", "(none given)")
+
+
+def _safe_extract(path):
+    """Extract into a fresh folder, refusing unsafe names and unbounded sizes before writing anything."""
+    if not path.exists():
+        raise FmuError(f"FMU file not found: {path}")
+    if not zipfile.is_zipfile(path):
+        raise FmuError(f"{path}: not an FMU (not a zip archive)")
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        if len(infos) > MAX_ENTRIES:
+            raise FmuError(f"{path}: {len(infos)} archive entries exceed the limit of {MAX_ENTRIES}")
+        for info in infos:
+            name = info.filename
+            parts = PurePosixPath(name).parts
+            if "\\" in name or name.startswith("/") or ":" in name or ".." in parts:
+                raise FmuError(f"{path}: unsafe entry '{name}' would escape the extraction folder; refused")
+            if (info.external_attr >> 16) & 0o170000 == 0o120000:
+                raise FmuError(f"{path}: entry '{name}' is a symbolic link; refused")
+        if "modelDescription.xml" not in {i.filename for i in infos}:
+            raise FmuError(f"{path}: not an FMU (no modelDescription.xml at the archive root)")
+        declared = sum(i.file_size for i in infos)
+        if declared > MAX_UNPACKED_BYTES:
+            raise FmuError(f"{path}: unpacks to {declared} bytes, over the limit of {MAX_UNPACKED_BYTES}")
+        target = Path(tempfile.mkdtemp(prefix=f"cosim_{path.stem}_"))
+        written = 0
+        try:
+            for info in infos:
+                dest = target / info.filename
+                if info.is_dir():
+                    dest.mkdir(parents=True, exist_ok=True)
+                    continue
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                with zf.open(info) as src, open(dest, "wb") as out:
+                    while chunk := src.read(1 << 20):
+                        written += len(chunk)
+                        if written > MAX_UNPACKED_BYTES:
+                            raise FmuError(f"{path}: unpacks to more than {MAX_UNPACKED_BYTES} bytes; refused")
+                        out.write(chunk)
+        except zipfile.BadZipFile as exc:
+            shutil.rmtree(target, True)
+            raise FmuError(f"{path}: corrupt archive: {exc}") from None
+        except FmuError:
+            shutil.rmtree(target, True)
+            raise
+    return target

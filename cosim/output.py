@@ -1,0 +1,48 @@
+"""Writing results: the output folder is checked before anything runs, and a file appears under
+its final name only when it is complete (written to ``<name>.part``, then renamed)."""
+import os
+from contextlib import contextmanager
+from pathlib import Path
+
+from .errors import OutputError
+
+
+def check_writable(folder):
+    """Refuse an output folder that cannot be written, before any run starts."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"cannot write results to {folder}: {exc.strerror}; choose another folder with -o") from None
+
+
+class AtomicFile:
+    """A file written as ``<path>.part`` and renamed to ``path`` by ``commit``; ``discard`` removes it."""
+
+    def __init__(self, path, mode="w", **open_kwargs):
+        self.path = Path(path)
+        self.partial = self.path.with_name(self.path.name + ".part")
+        self.file = open(self.partial, mode, **open_kwargs)
+
+    def commit(self):
+        self.file.close()
+        os.replace(self.partial, self.path)
+
+    def discard(self):
+        self.file.close()
+        self.partial.unlink(missing_ok=True)
+
+
+@contextmanager
+def atomic_write(path, mode="w", **open_kwargs):
+    """``with atomic_write(path) as fh``: ``path`` holds what was written once the block ends without
+    an exception; after one, the earlier file (if any) is left as it was."""
+    target = AtomicFile(path, mode, **open_kwargs)
+    try:
+        yield target.file
+    except BaseException:
+        target.discard()
+        raise
+    target.commit()
