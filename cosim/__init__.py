@@ -1,17 +1,25 @@
-"""Co-simulation master for FMI 2.0 co-simulation FMUs, built on fmpy.
+"""Co-simulation master for FMI 2.0 co-simulation and model-exchange FMUs, built on fmpy.
 
-Modules, one concern each:
-  config     read and check a JSON system description (all problems at once, with JSON paths)
-  component  one FMU instance: every FMI call through one wrapper that names the component
-  system     the system structure: connections checked against model descriptions, dependency order
-  algorithm  how values are exchanged and FMUs stepped (Gauss-Seidel, Jacobi, algebraic loops)
-  execution  one run: initialization, the time grid, observers, failure handling
-  recorder   observers that stream results to CSV and show progress
-  metrics    tracking metrics of the paper (eq. 34) and the observer response
-  figures    the paper's Figures 3-6
-  master     the command line: python -m cosim.master paper.json
+A run flows config -> loader -> system -> algorithm -> execution -> recorder; modules, one
+concern each:
+  config          read and check a JSON system description (all problems at once, with JSON paths)
+  loader          where the FMUs come from (paths, builtin:NAME providers) and the checks of an FMU file
+  component       one FMU instance: every FMI call through one wrapper that names the component
   model_exchange  model-exchange FMUs, integrated by the master (CVODE with events)
-  ssp        SSP 1.0 export of a system description (python -m cosim.ssp)
-  sweep      parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep)
-  bench      benchmarks (python -m cosim.bench)
+  system          the system structure: connections checked against model descriptions, start values,
+                  dependency order, algebraic loops
+  algorithm       the registry of master algorithms (Gauss-Seidel, Jacobi) and how they exchange and step
+  execution       one run: initialization, the time grid, observers, failure handling
+  recorder        observers that stream results to CSV and show progress
+  output          the output folder check and atomic writes
+  progress        the one progress line of the master and the sweep
+  metrics         tracking metrics of the paper (eq. 34) and the observer response: the one list of them
+  figures         the paper's Figures 3-6
+  errors          the errors users see, with their exit codes
+  cli             what every command shares: exit codes, signals, --debug
+  master          python -m cosim.master paper.json
+  ssp             SSP 1.0 export of a system description (python -m cosim.ssp)
+  sweep           parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep), a package
+The master knows nothing of this project's FMUs: they reach it as builtin:NAME through the entry
+point group cosim.builtin_fmus (cosim.loader).
 """

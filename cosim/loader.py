@@ -62,64 +62,61 @@ def builtin_names():
 def load_fmus(system):
     """{component: FmuFile} of a system; one extraction per distinct file.
 
-    Every component is tried before anything is raised: the error lists each FMU that is
-    missing (ConfigError, exit 2) or cannot be used (FmuError, exit 3); a single problem is
-    raised as it is."""
-    problems, paths = [], {}
+    Every component is tried before anything is raised: the error lists, in component order,
+    each FMU that is missing (ConfigError, exit 2) or cannot be used (FmuError, exit 3); a
+    single problem is raised as it is."""
+    problems = {}                     # component -> its error
     builtins = {name: spec.builtin for name, spec in system.components.items() if spec.builtin is not None}
-    if builtins:
-        paths.update(_builtin_paths(builtins, problems))
+    paths = _builtin_paths(builtins, problems) if builtins else {}
+    files, by_path = {}, {}
     for name, spec in system.components.items():
         if spec.builtin is None:
             if Path(spec.fmu).is_file():
                 paths[name] = spec.fmu
             else:
-                problems.append(ConfigError(f"$.components.{name}.fmu: FMU file not found: {spec.fmu} (a relative "
-                                            f"path is taken from the folder of the system description, "
-                                            f"{system.base_dir})"))
-    files, by_path = {}, {}
-    for name in system.components:
-        path = paths.get(name)
-        if path is None:
+                problems[name] = ConfigError(f"$.components.{name}.fmu: FMU file not found: {spec.fmu} (a relative "
+                                             f"path is taken from the folder of the system description, "
+                                             f"{system.base_dir})")
+        if name not in paths:
             continue
-        if path not in by_path:
+        if paths[name] not in by_path:
             try:
-                by_path[path] = FmuFile(path)
+                by_path[paths[name]] = FmuFile(paths[name])
             except FmuError as exc:
-                by_path[path] = FmuError(f"component '{name}': {exc}", exc.problems)
-        if isinstance(by_path[path], FmuError):
-            problems.append(by_path[path])
-        else:
-            files[name] = by_path[path]
-    problems = list(dict.fromkeys(problems))   # one unusable file used by several components: once
-    if len(problems) == 1:
-        raise problems[0]
-    if problems:
-        kind = type(problems[0])
-        raise kind(f"{len(problems)} of the system's FMUs cannot be used",
-                   ["\n".join([f"{p.kind}: {p}"] + [f"  - {line}" for line in p.problems]) for p in problems])
+                problems[name] = by_path[paths[name]] = FmuError(f"component '{name}': {exc}", exc.problems)
+                continue
+        if isinstance(by_path[paths[name]], FmuError):
+            continue                  # the same unusable file for another component: reported once
+        files[name] = by_path[paths[name]]
+    errors = [problems[name] for name in system.components if name in problems]
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise type(errors[0])(f"{len(errors)} of the system's FMUs cannot be used",
+                              ["\n".join([f"{e.kind}: {e}"] + [f"  - {line}" for line in e.problems]) for e in errors])
     return files
 
 
 def _builtin_paths(builtins, problems):
-    """{component: path} of the builtin FMUs asked for, each provider asked once for all of its names."""
+    """{component: path} of the builtin FMUs asked for, each provider asked once for all of its
+    names; the problems go into ``problems`` by component."""
     known = builtin_names()
     wanted = {}
     for component, name in builtins.items():
         if name in known:
             wanted.setdefault(known[name], {})[component] = name
         else:
-            problems.append(ConfigError(f"$.components.{component}.fmu: no builtin FMU '{name}'"
-                                        f"{did_you_mean(name, known)}; builtin FMUs are "
-                                        f"{', '.join(BUILTIN_PREFIX + n for n in known) or '(none installed)'}"))
+            problems[component] = ConfigError(f"$.components.{component}.fmu: no builtin FMU '{name}'"
+                                              f"{did_you_mean(name, known)}; builtin FMUs are "
+                                              f"{', '.join(BUILTIN_PREFIX + n for n in known) or '(none installed)'}")
     paths = {}
     for provider, components in wanted.items():
         try:
             provided = provider.paths(sorted(set(components.values())))
         except Exception as exc:  # noqa: BLE001 - a build that failed: its message, for each component
             for component, name in components.items():
-                problems.append(FmuError(f"$.components.{component}.fmu: {BUILTIN_PREFIX}{name} cannot be "
-                                         f"provided: {exc}"))
+                problems[component] = FmuError(f"$.components.{component}.fmu: {BUILTIN_PREFIX}{name} cannot be "
+                                               f"provided: {exc}")
             continue
         paths.update({component: str(provided[name]) for component, name in components.items()})
     return paths

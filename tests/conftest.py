@@ -2,9 +2,16 @@
 
 The FMUs are loaded with fmpy's ``FMU2Slave`` (the same low-level interface a master uses),
 with a logger callback that records every message, so tests can check what an FMU reports.
+BLAS runs single-threaded: the tests' matrices are tiny, and a thread pool only adds overhead
+(and competes with the FMUs for the two cores of the CI machine).
 """
-import shutil
-import tempfile
+import os
+
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import shutil  # noqa: E402 - after the BLAS settings
+import tempfile  # noqa: E402
 from ctypes import byref
 
 import pytest

@@ -60,6 +60,21 @@ def test_good_fmu_is_valid(capsys, tmp_path, good):
     validate(capsys, tmp_path, good, expected=0)
 
 
+def test_every_unusable_fmu_at_once(capsys, tmp_path):
+    """The loader tries every component before it reports: missing files, unknown builtin names and
+    unusable archives together, each with its JSON path or component (the first one's exit code)."""
+    broken = tmp_path / "text.fmu"
+    broken.write_text("this is not an FMU\n")
+    path = write_system(tmp_path, {"a": {"fmu": "missing.fmu"}, "b": {"fmu": "builtin:plnt"}, "c": {"fmu": str(broken)}})
+    code, out, err = main(capsys, path, "--validate")
+    assert code == 2, out + err
+    lines = err.splitlines()
+    assert lines[0] == "config error: 3 of the system's FMUs cannot be used"
+    assert lines[1].startswith("  - config error: $.components.a.fmu: FMU file not found: ")
+    assert lines[2].startswith("  - config error: $.components.b.fmu: no builtin FMU 'plnt' (did you mean 'plant'?)")
+    assert lines[3] == f"  - FMU error: component 'c': {broken}: not an FMU (not a zip archive)"
+
+
 def test_not_a_zip(capsys, tmp_path):
     fmu = tmp_path / "text.fmu"
     fmu.write_text("this is not an FMU\n")

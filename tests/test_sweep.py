@@ -183,13 +183,15 @@ def test_metrics_equal_the_masters_for_the_same_system(tmp_path, capsys):
     run_serial(plan, tmp_path / "sweep")
     got = rows(tmp_path / "sweep" / "runs.csv")
     assert len(got) == 3 and all(r["status"] == "ok" for r in got)
+    per_run = set(next(iter(expected.values()))) - {"variant", "joint", "paper_rms", "rms_relative_difference"}
+    assert {"rms", "torque_tv", "observer_settling_time", "observer_overshoot_percent"} <= per_run
     for r in got:
         for j in ("1", "2"):
             ref = expected[r["variant"], j]
-            for key in ("rms", "max_error", "torque_tv"):
-                assert float(r[f"{key}[{j}]"]) == pytest.approx(float(ref[key]), rel=1e-12), (r["variant"], key)
-            if r["variant"] != "NTSMC":
-                assert float(r[f"observer_steps[{j}]"]) == float(ref["observer_steps"])
+            for key in per_run:   # every metric of the master's table, in runs.csv as the same text
+                assert r[f"{key}[{j}]"] == ref[key], (r["variant"], key)
+        if r["variant"] != "NTSMC":
+            assert float(r["observer_steps[1]"]) >= 1 and float(r["observer_settling_time[1]"]) > 0
 
 
 def divergent_study(tmp_path):
