@@ -13,7 +13,7 @@ from cosim import config, execution
 from cosim.component import Component, FmuFile
 from cosim.errors import FmuError
 from cosim.model_exchange import ModelExchangeComponent
-from fmus import build_native
+from fmus import toolchain
 from fmus.build import ensure_built
 from fmus.shared import arm
 
@@ -24,7 +24,7 @@ OUTPUTS = ["q[1]", "q[2]", "dq[1]", "dq[2]", "tau_f[1]", "tau_f[2]"]
 
 @pytest.fixture(scope="module")
 def native():
-    if build_native.compiler() is None:
+    if toolchain.compiler() is None:
         pytest.skip("no C compiler (tried $CC, cc, gcc, clang): the native plant FMU cannot be built")
     return FmuFile(ensure_built(["native_plant"])["native_plant"])
 

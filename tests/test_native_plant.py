@@ -14,7 +14,7 @@ from fmpy.validation import validate_fmu
 
 from cosim import config, execution
 from cosim.recorder import Observer
-from fmus import build_native
+from fmus import build_native, toolchain
 from fmus.build import ensure_built
 from fmus.shared import arm, plant
 
@@ -26,7 +26,7 @@ TOLERANCE = 1e-9
 
 @pytest.fixture(scope="module")
 def fmus():
-    if build_native.compiler() is None:
+    if toolchain.compiler() is None:
         pytest.skip(NO_COMPILER)
     return ensure_built(["plant", "native_plant", "native_plant_deg"])
 
@@ -182,6 +182,6 @@ def test_conversion_contradicting_the_unit_definitions(fmus, tmp_path):
 
 
 def test_build_without_compiler_is_a_clear_error(monkeypatch, tmp_path):
-    monkeypatch.setattr(build_native, "compiler", lambda: None)
-    with pytest.raises(build_native.BuildError, match="no C compiler found"):
+    monkeypatch.setattr(toolchain, "compiler", lambda: None)
+    with pytest.raises(toolchain.BuildError, match="no C compiler found"):
         build_native.build("native_plant", tmp_path / "x.fmu")

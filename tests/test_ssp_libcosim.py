@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from fmus import build_native
+from fmus import toolchain
 
 from test_native_plant import ROOT, run
 
@@ -84,7 +84,7 @@ def test_libcosim_runs_ndo_pd_at_the_paper_step(tmp_path):
 
 
 def test_libcosim_runs_the_renamed_native_plant_with_unit_conversions(tmp_path):
-    if build_native.compiler() is None:
+    if toolchain.compiler() is None:
         pytest.skip("no C compiler: the native FMUs cannot be built")
     config = ROOT / "examples" / "native_plant_renamed.json"
     ssp = export(tmp_path, config, "NDO-NTSMC", 1.0, EXACT_STEP)

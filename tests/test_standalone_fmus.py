@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from fmpy import extract, read_model_description
 
-from fmus import build_native
+from fmus import build_native, toolchain
 from fmus.build import FMUS, ensure_built
 
 HERE = Path(__file__).resolve().parent
@@ -39,7 +39,7 @@ def simulate(path, fmi_type="CoSimulation", **options):
 
 @pytest.fixture(scope="module")
 def results():
-    names = PYTHON_FMUS + ([] if build_native.compiler() is None else list(build_native.NATIVE))
+    names = PYTHON_FMUS + ([] if toolchain.compiler() is None else list(build_native.NATIVE))
     paths = ensure_built(names)
     return {name: simulate(paths[name]) for name in names}
 
@@ -80,7 +80,7 @@ def test_plants_agree_standalone(results):
 def test_native_plant_in_fmpys_own_model_exchange_master():
     """fmpy's own ME simulation (CVode, its event handling) finds our state events: the arm
     falling under gravity with no torque, against our CS interface on a 1 ms grid."""
-    if build_native.compiler() is None:
+    if toolchain.compiler() is None:
         pytest.skip("no C compiler: the native FMUs cannot be built")
     path = ensure_built(["native_plant"])["native_plant"]
     me = simulate(path, "ModelExchange", relative_tolerance=1e-10, output_interval=1e-3, record_events=False)
@@ -99,10 +99,10 @@ def libpython():
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
-    if build_native.compiler() is None:
+    if toolchain.compiler() is None:
         pytest.skip("no C compiler: the C host cannot be built")
     exe = tmp_path_factory.mktemp("host") / "fmu_host"
-    subprocess.run([build_native.compiler(), "-std=c99", "-O1", "-I", str(build_native.fmi_headers()),
+    subprocess.run([toolchain.compiler(), "-std=c99", "-O1", "-I", str(toolchain.fmi_headers()),
                     str(HERE / "fmu_host.c"), "-o", str(exe), "-ldl"], check=True)
     return exe
 
