@@ -19,6 +19,7 @@ from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
 from . import toolchain
+from .shared import fmi_xml
 
 SOURCE_DIR = Path(__file__).resolve().parent / "native_plant"
 C_SOURCES = ["arm_plant.c", "fmi2_glue.c"]
@@ -33,11 +34,10 @@ NATIVE = {
                                                     "q0": "phi_start", "dq0": "w_start"}),
 }
 
-SI_UNITS = {"rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-            "kg": {"kg": 1}, "m": {"m": 1}, "m/s2": {"m": 1, "s": -2}, "kg.m2": {"kg": 1, "m": 2},
-            "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}}
 DEG = {"rad": "deg", "rad/s": "deg/s", "rad/s2": "deg/s2"}
 DEG_FACTOR = math.pi / 180.0
+#: Our units, and the degree units of native_plant_deg: deg = (pi/180) rad.
+UNITS = {**fmi_xml.UNITS, **{deg: {**fmi_xml.UNITS[rad], "factor": DEG_FACTOR} for rad, deg in DEG.items()}}
 
 
 def _variables():
@@ -108,14 +108,7 @@ def model_description(name, guid="{GUID}"):
         files = SubElement(iface, "SourceFiles")
         for src in C_SOURCES:
             SubElement(files, "File", name=src)
-    units = SubElement(root, "UnitDefinitions")
-    used = sorted({r[6] for r in rows if r[6]})
-    rad_unit = {v: k for k, v in DEG.items()}
-    for unit in used:
-        attrs = {k: str(v) for k, v in SI_UNITS[rad_unit.get(unit, unit)].items()}
-        if unit in rad_unit:    # deg = (pi/180) rad
-            attrs["factor"] = repr(DEG_FACTOR)
-        SubElement(SubElement(units, "Unit", name=unit), "BaseUnit", attrs)
+    root.append(fmi_xml.unit_definitions({r[6] for r in rows if r[6]}, UNITS))
     SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0", stepSize="0.001")
     variables = SubElement(root, "ModelVariables")
     for (vname, vr, vtype, caus, var, start, unit, text) in rows:
@@ -164,7 +157,7 @@ def model_description(name, guid="{GUID}"):
 
 def sources():
     """Files whose change makes a native FMU stale."""
-    return [SOURCE_DIR / f for f in C_SOURCES + HEADERS] + [Path(__file__).resolve()]
+    return [SOURCE_DIR / f for f in C_SOURCES + HEADERS] + [Path(__file__).resolve(), Path(fmi_xml.__file__)]
 
 
 def build(name, target):

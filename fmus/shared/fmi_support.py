@@ -1,23 +1,15 @@
 """FMI plumbing shared by our pythonfmu slaves.
 
 pythonfmu 0.7 writes no units, no output dependencies and no InitialUnknowns, and saves only
-registered variables in an FMU state.  ``ArmSlave`` adds all three, so that every FMU passes
-``fmpy validate`` and a master sees the true direct feedthrough of each output.
+registered variables in an FMU state.  ``ArmSlave`` adds all three (the first two with
+fmi_xml.complete), so that every FMU passes ``fmpy validate`` and a master sees the true direct
+feedthrough of each output.
 """
-from xml.etree.ElementTree import Element, SubElement
-
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-#: SI base-unit exponents of every unit our FMUs use.
-UNITS = {
-    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-    "s": {"s": 1}, "1/s": {"s": -1}, "kg": {"kg": 1}, "m": {"m": 1}, "m/s2": {"m": 1, "s": -2},
-    "kg.m2": {"kg": 1, "m": 2}, "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
-    "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
-    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}, "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},
-}
+from . import fmi_xml
 
 PARAMETER = Fmi2Causality.parameter
 INPUT = Fmi2Causality.input
@@ -109,36 +101,7 @@ class ArmSlave(Fmi2Slave):
 
     # --- model description ---------------------------------------------------------------
     def to_xml(self, model_options=dict()):
-        root = super().to_xml(model_options)
-        index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
-        used_units = set()
-        for element in root.find("ModelVariables"):
-            unit = self._units.get(element.get("name"))
-            real = element.find("Real")
-            if unit and real is not None:
-                real.set("unit", unit)
-                used_units.add(unit)
-        if used_units:
-            definitions = Element("UnitDefinitions")
-            for unit in sorted(used_units):
-                SubElement(SubElement(definitions, "Unit", name=unit), "BaseUnit",
-                           {k: str(v) for k, v in UNITS[unit].items()})
-            position = list(root).index(root.find("CoSimulation")) + 1
-            root.insert(position, definitions)
-        root.remove(root.find("ModelStructure"))
-        structure = SubElement(root, "ModelStructure")
-        outputs = [v for v in self.vars.values() if v.causality == OUTPUT]
-        parameters = [index[v.name] for v in self.vars.values() if v.causality == PARAMETER]
-        if outputs:
-            out_node = SubElement(structure, "Outputs")
-            init_node = SubElement(structure, "InitialUnknowns")
-            for v in outputs:
-                inputs = sorted(index[name] for name in self._dependencies.get(v.name, ()))
-                SubElement(out_node, "Unknown", index=str(index[v.name]),
-                           dependencies=" ".join(map(str, inputs)))
-                SubElement(init_node, "Unknown", index=str(index[v.name]),
-                           dependencies=" ".join(map(str, sorted(inputs + parameters))))
-        return root
+        return fmi_xml.complete(super().to_xml(model_options), self.vars.values(), self._units, self._dependencies)
 
     # --- FMU state -----------------------------------------------------------------------
     def internal_state(self):

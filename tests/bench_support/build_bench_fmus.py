@@ -12,7 +12,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 DEFAULT_FOLDER = ROOT / "build" / "bench"
 #: Bundled into every pythonfmu benchmark FMU beside its script: module name -> file.
-BUNDLE = {"benchfmu_base.py": HERE / "benchfmu_base.py"}
+BUNDLE = {"benchfmu_base.py": HERE / "benchfmu_base.py",
+          "benchfmu_fmi_xml.py": ROOT / "fmus" / "shared" / "fmi_xml.py"}
 PYTHON_FMUS = {"noop": HERE / "benchfmu_noop.py", "lag": HERE / "benchfmu_lag.py"}
 C_SOURCE = HERE / "benchfmu_noop_c.c"
 C_IDENTIFIER = "BenchNoopC"

@@ -14,7 +14,8 @@ from fmus import toolchain
 
 HERE = Path(__file__).resolve().parent
 #: Bundled into every test FMU beside its script: module name -> file.
-BUNDLE = {"cosimtest_fmi.py": HERE / "cosimtest_fmi.py"}
+BUNDLE = {"cosimtest_fmi.py": HERE / "cosimtest_fmi.py",
+          "cosimtest_fmi_xml.py": HERE.parents[1] / "fmus" / "shared" / "fmi_xml.py"}
 
 #: FMU name -> (script, can get and set its FMU state)
 FMUS = {

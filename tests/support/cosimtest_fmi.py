@@ -3,16 +3,16 @@ and internal attributes kept in the FMU state.
 
 pythonfmu 0.7 writes output dependencies as "unknown" (a master must then assume every
 input feeds through) and saves only registered variables in an FMU state; the master tests
-need both to be exact.  Bundled into every test FMU under this one, globally unique name.
+need both to be exact.  Bundled into every test FMU under this one, globally unique name, with
+fmus/shared/fmi_xml.py as ``cosimtest_fmi_xml`` (tests/support/build_test_fmus.py).
 """
-from xml.etree.ElementTree import Element, SubElement
-
+from cosimtest_fmi_xml import complete
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
-#: unit -> (SI base-unit exponents, factor to the base unit)
-UNITS = {"m": ({"m": 1}, 1.0), "mm": ({"m": 1}, 0.001), "m/s": ({"m": 1, "s": -1}, 1.0),
-         "N": ({"kg": 1, "m": 1, "s": -2}, 1.0), "s": ({"s": 1}, 1.0), "kg": ({"kg": 1}, 1.0),
-         "N/m": ({"kg": 1, "s": -2}, 1.0), "N.s/m": ({"kg": 1, "s": -1}, 1.0)}
+#: unit -> the attributes of its BaseUnit: SI base-unit exponents, and the factor to the base unit
+UNITS = {"m": {"m": 1}, "mm": {"m": 1, "factor": 0.001}, "m/s": {"m": 1, "s": -1},
+         "N": {"kg": 1, "m": 1, "s": -2}, "s": {"s": 1}, "kg": {"kg": 1},
+         "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}}
 
 CAUSALITY = {"parameter": Fmi2Causality.parameter, "input": Fmi2Causality.input,
              "output": Fmi2Causality.output}
@@ -54,35 +54,7 @@ class TestSlave(Fmi2Slave):
             self._dependencies[name] = list(depends)
 
     def to_xml(self, model_options=dict()):
-        root = super().to_xml(model_options)
-        index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
-        for element in root.find("ModelVariables"):
-            unit = self._units.get(element.get("name"))
-            if unit:
-                element.find("Real").set("unit", unit)
-        used = sorted(set(self._units.values()))
-        if used:
-            definitions = Element("UnitDefinitions")
-            for unit in used:
-                exponents, factor = UNITS[unit]
-                attrib = {k: str(v) for k, v in exponents.items()}
-                if factor != 1.0:
-                    attrib["factor"] = repr(factor)
-                SubElement(SubElement(definitions, "Unit", name=unit), "BaseUnit", attrib)
-            root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
-        root.remove(root.find("ModelStructure"))
-        structure = SubElement(root, "ModelStructure")
-        outputs = [v.name for v in self.vars.values() if v.causality == Fmi2Causality.output]
-        parameters = [index[v.name] for v in self.vars.values() if v.causality == Fmi2Causality.parameter]
-        if outputs:
-            out_node = SubElement(structure, "Outputs")
-            init_node = SubElement(structure, "InitialUnknowns")
-            for name in outputs:
-                inputs = sorted(index[i] for i in self._dependencies[name])
-                SubElement(out_node, "Unknown", index=str(index[name]), dependencies=" ".join(map(str, inputs)))
-                SubElement(init_node, "Unknown", index=str(index[name]),
-                           dependencies=" ".join(map(str, sorted(inputs + parameters))))
-        return root
+        return complete(super().to_xml(model_options), self.vars.values(), self._units, self._dependencies, UNITS)
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
