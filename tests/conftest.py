@@ -133,12 +133,19 @@ def fmu_paths():
 
 @pytest.fixture(scope="session")
 def fmu_dirs(fmu_paths):
-    """Each FMU extracted once per session: {name: (unzipdir, model description)}."""
+    """Each FMU extracted once per session, when first asked for: {name: (unzipdir, model description)}.
+    Another FMU of fmus.build than those of ``fmu_paths`` (a native plant) is built and added to it."""
     root = tempfile.mkdtemp(prefix="fmu_tests_")
-    dirs = {}
-    for name, path in fmu_paths.items():
-        dirs[name] = (extract(path, unzipdir=f"{root}/{name}"), read_model_description(path))
-    yield dirs
+
+    class Extracted(dict):
+        def __missing__(self, name):
+            if name not in fmu_paths:
+                fmu_paths[name] = str(build.ensure_built([name])[name])
+            path = fmu_paths[name]
+            self[name] = (extract(path, unzipdir=f"{root}/{name}"), read_model_description(path))
+            return self[name]
+
+    yield Extracted()
     shutil.rmtree(root, ignore_errors=True)
 
 

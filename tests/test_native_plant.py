@@ -9,6 +9,7 @@ import zipfile
 
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
@@ -16,7 +17,7 @@ from cosim import config, execution
 from cosim.recorder import Observer
 from fmus import build_native, toolchain
 from fmus.build import ensure_built
-from fmus.shared import arm, plant
+from fmus.shared import arm, plant, plant_interface
 
 NO_COMPILER = ("no C compiler (tried $CC, cc, gcc, clang): the native plant FMU cannot be built; "
                "install one, e.g. apt-get install gcc")
@@ -61,8 +62,8 @@ def test_same_interface_as_the_python_plant(fmus):
     assert md.coSimulation.modelIdentifier == md.modelExchange.modelIdentifier   # one binary, both interfaces
     for name, v in py.items():
         n = native[name]
-        assert (n.valueReference, n.type, n.causality, n.variability, n.unit) == \
-               (v.valueReference, v.type, v.causality, v.variability, v.unit), name
+        assert (n.valueReference, n.type, n.causality, n.variability, n.unit, n.description) == \
+               (v.valueReference, v.type, v.causality, v.variability, v.unit, v.description), name
         assert (float(n.start) if n.start is not None else None) == \
                (float(v.start) if v.start is not None else None), name
     extra = set(native) - set(py)
@@ -185,3 +186,41 @@ def test_build_without_compiler_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(toolchain, "compiler", lambda: None)
     with pytest.raises(toolchain.BuildError, match="no C compiler found"):
         build_native.build("native_plant", tmp_path / "x.fmu")
+
+
+# --- the same parameter checks --------------------------------------------------------------------
+#: Values on either side of each check of the plant's table: (refused, accepted).
+EDGES = {"> 0": ([0.0, -1.0, math.nan, -math.inf], [5e-324, 1.0]),
+         ">= 0": ([-5e-324, -1.0, math.nan, -math.inf], [0.0, 2.5]),
+         "finite": ([math.inf, -math.inf, math.nan], [-1e300, 0.0]),
+         ">= 1": ([0, -3], [1, 2])}
+PARAMETER_CASES = [(s.name, s.label, s.variable.check, value, refused)
+                   for s in plant_interface.scalars() if s.variable.check
+                   for refused, values in zip((True, False), EDGES[s.variable.check]) for value in values]
+
+
+def test_every_check_has_edge_values():
+    assert set(EDGES) == set(plant_interface.CHECKS)
+
+
+def refusal(fmu, name, value):
+    """The error the FMU logs when fmi2ExitInitializationMode refuses ``name = value``, or None."""
+    try:
+        fmu.initialize({name: value})
+    except FMICallException as exc:
+        assert exc.function == "fmi2ExitInitializationMode"
+        return " ".join(m for status, _, m in fmu.log if status >= 3)
+    return None
+
+
+@pytest.mark.parametrize("name, label, check, value, refused", PARAMETER_CASES,
+                         ids=[f"{c[0]}={c[3]!r}" for c in PARAMETER_CASES])
+def test_python_and_native_plants_refuse_the_same_parameters(open_fmu, name, label, check, value, refused):
+    if toolchain.compiler() is None:
+        pytest.skip(NO_COMPILER)
+    for plant in ("plant", "native_plant"):
+        message = refusal(open_fmu(plant, logging_on=True), name, value)
+        if refused:
+            assert message and f"{label} = " in message and f"must be {check}" in message, (plant, message)
+        else:
+            assert message is None, (plant, message)

@@ -4,7 +4,6 @@
  * docs/equations.md documents the formulas (R6, R7, R9).
  */
 #include <math.h>
-#include <stdio.h>
 #include <string.h>
 
 #include "arm_plant.h"
@@ -15,37 +14,8 @@ static int sign(double x) { return (x > 0.0) - (x < 0.0); }
 
 void plant_defaults(Plant *s) {
     memset(s, 0, sizeof *s);
-    s->p.m1 = 0.5; s->p.m2 = 1.5; s->p.l1 = 1.0; s->p.l2 = 0.8;
-    s->p.J1 = 5.0; s->p.J2 = 5.0; s->p.g = 9.81;
-    for (int i = 0; i < N; i++) {
-        s->p.eta_v[i] = 0.5;
-        s->p.mu_c[i] = 10.0;
-        s->p.q0[i] = 0.5;
-        s->p.dq0[i] = 0.0;
-    }
-    s->p.n_substeps = 1;
+    params_defaults(&s->p);
     plant_initialize(s);
-}
-
-int plant_check(const Plant *s, char *message, int size) {
-    const Params *p = &s->p;
-    int used = 0;
-    message[0] = '\0';
-#define PROBLEM(...) used += snprintf(message + used, used < size ? size - used : 0, __VA_ARGS__)
-    if (!(p->m1 > 0.0)) PROBLEM("parameter m1 = %g must be > 0; ", p->m1);
-    if (!(p->m2 > 0.0)) PROBLEM("parameter m2 = %g must be > 0; ", p->m2);
-    if (!(p->l1 > 0.0)) PROBLEM("parameter l1 = %g must be > 0; ", p->l1);
-    if (!(p->l2 > 0.0)) PROBLEM("parameter l2 = %g must be > 0; ", p->l2);
-    if (!(p->J1 >= 0.0)) PROBLEM("parameter J1 = %g must be >= 0; ", p->J1);
-    if (!(p->J2 >= 0.0)) PROBLEM("parameter J2 = %g must be >= 0; ", p->J2);
-    if (!(p->g >= 0.0)) PROBLEM("parameter g = %g must be >= 0; ", p->g);
-    for (int i = 0; i < N; i++) {
-        if (!(p->eta_v[i] >= 0.0)) PROBLEM("eta_v[%d] = %g must be >= 0; ", i + 1, p->eta_v[i]);
-        if (!(p->mu_c[i] >= 0.0)) PROBLEM("mu_c[%d] = %g must be >= 0; ", i + 1, p->mu_c[i]);
-    }
-    if (p->n_substeps < 1) PROBLEM("n_substeps = %d must be >= 1; ", p->n_substeps);
-#undef PROBLEM
-    return used;
 }
 
 /* --- arm.py ------------------------------------------------------------------------------ */

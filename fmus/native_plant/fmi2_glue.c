@@ -3,7 +3,9 @@
  * Compiled against the fmi2Functions.h that fmpy ships (fmpy/c-code).  The model itself is in
  * arm_plant.c; this file maps value references to model fields, checks the calling sequence
  * where a wrong call would silently give wrong results, logs through the environment's logger
- * and saves/restores the complete state (fmi2GetFMUstate, also serialized).
+ * and saves/restores the complete state (fmi2GetFMUstate, also serialized).  The value
+ * references, parameters and their checks come from plant_interface.h (generated from the
+ * Python plant's table, fmus/shared/plant_interface.py).
  *
  * Build-time macros (set by fmus/build_native.py):
  *   MODEL_GUID    the guid of the modelDescription.xml this binary belongs to
@@ -26,15 +28,6 @@
 #define ANGLE_SCALE 1.0
 #endif
 
-/* Value references: the same numbers as the Python plant (fmus/plant/manipulator_plant.py). */
-enum {
-    VR_TAU = 0, VR_Q = 2, VR_DQ = 4, VR_TAU_F = 6,
-    VR_M1 = 8, VR_M2, VR_L1, VR_L2, VR_J1, VR_J2, VR_G,
-    VR_ETA_V = 15, VR_MU_C = 17, VR_Q0 = 19, VR_DQ0 = 21,
-    VR_N_SUBSTEPS = 23,                 /* Integer */
-    VR_DER_Q = 24, VR_DER_DQ = 26,      /* model exchange: der(q[i]), der(dq[i]) */
-    N_REAL_VR = 28
-};
 #define NX (2 * N_JOINTS)
 #define IN(vr, base) ((fmi2ValueReference)((vr) - (base)) < N_JOINTS)   /* base <= vr < base + 2 */
 
@@ -70,22 +63,13 @@ static fmi2Status fail(Instance *c, const char *fmt, const char *detail) {
 }
 
 /* --- values by reference ------------------------------------------------------------------- */
+/* The Real parameter with value reference vr (NULL if there is none), and the factor from the
+ * model's SI value to the interface's unit. */
 static double *param(Plant *p, fmi2ValueReference vr, double *scale) {
-    *scale = 1.0;
-    switch (vr) {
-    case VR_M1: return &p->p.m1;
-    case VR_M2: return &p->p.m2;
-    case VR_L1: return &p->p.l1;
-    case VR_L2: return &p->p.l2;
-    case VR_J1: return &p->p.J1;
-    case VR_J2: return &p->p.J2;
-    case VR_G: return &p->p.g;
-    case VR_ETA_V: case VR_ETA_V + 1: return &p->p.eta_v[vr - VR_ETA_V];
-    case VR_MU_C: case VR_MU_C + 1: return &p->p.mu_c[vr - VR_MU_C];
-    case VR_Q0: case VR_Q0 + 1: *scale = ANGLE_SCALE; return &p->p.q0[vr - VR_Q0];
-    case VR_DQ0: case VR_DQ0 + 1: *scale = ANGLE_SCALE; return &p->p.dq0[vr - VR_DQ0];
-    default: return NULL;
-    }
+    int angle;
+    double *field = params_real(&p->p, vr, &angle);
+    *scale = angle ? ANGLE_SCALE : 1.0;
+    return field;
 }
 
 static int get_real(Instance *c, fmi2ValueReference vr, double *value) {
@@ -167,7 +151,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *inst = c;
     char problems[1024];
-    if (plant_check(&inst->s.plant, problems, sizeof problems)) {
+    if (params_check(&inst->s.plant.p, problems, sizeof problems)) {
         inst->s.phase = FAILED;
         return fail(inst, "invalid parameters: %s", problems);
     }

@@ -7,32 +7,23 @@ A model with another number of joints drops in by providing the same functions.
 """
 import math
 
-N_JOINTS = 2
+from . import plant_interface
 
-#: Table 1 of the paper (SI units).  ``g`` is the gravitational acceleration.
-TABLE1 = {"m1": 0.5, "m2": 1.5, "l1": 1.0, "l2": 0.8, "J1": 5.0, "J2": 5.0, "g": 9.81}
+N_JOINTS = plant_interface.N_JOINTS
+
+#: Table 1 of the paper (SI units).  ``g`` is the gravitational acceleration.  These and the
+#: friction coefficients are rows of plant_interface, the one table of the plant's variables.
+TABLE1 = {v.name: v.start for v in plant_interface.TABLE1}
+PARAMETER_UNITS = {v.name: v.unit for v in plant_interface.TABLE1}
+PARAMETER_DESCRIPTIONS = {v.name: v.description for v in plant_interface.TABLE1}
 
 #: Friction coefficients of Section 5 (viscous eta_v in N.m.s/rad, Coulomb mu_c in N.m).
-FRICTION = {"eta_v": [0.5, 0.5], "mu_c": [10.0, 10.0]}
-
-PARAMETER_UNITS = {"m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "J1": "kg.m2", "J2": "kg.m2", "g": "m/s2"}
-PARAMETER_DESCRIPTIONS = {
-    "m1": "mass of link 1", "m2": "mass of link 2", "l1": "length of link 1", "l2": "length of link 2",
-    "J1": "moment of inertia of link 1", "J2": "moment of inertia of link 2",
-    "g": "acceleration due to gravity",
-}
+FRICTION = {v.name: list(v.start) for v in plant_interface.FRICTION}
 
 
 def check_parameters(p):
     """Return a list of problems with the physical parameters (empty when they are usable)."""
-    problems = []
-    for name in ("m1", "m2", "l1", "l2"):
-        if not p[name] > 0.0:
-            problems.append(f"parameter {name} = {p[name]!r} must be > 0")
-    for name in ("J1", "J2", "g"):
-        if not p[name] >= 0.0:
-            problems.append(f"parameter {name} = {p[name]!r} must be >= 0")
-    return problems
+    return plant_interface.problems(p, plant_interface.TABLE1)
 
 
 def inertia(q, p):
