@@ -1,8 +1,9 @@
 """The native C plant FMU against the Python plant: same interface, same numbers.
 
 The C code is an independent translation of fmus/shared/plant.py; both are run with the same
-integrator settings (RK4, n_substeps) and must agree to 1e-9 rad (in practice bit for bit),
-open loop through fmpy and closed loop in the paper study.
+integrator settings (RK4, n_substeps) and must agree bit for bit, open loop through fmpy and
+closed loop in the paper study.  Only the plant in degrees differs, by the rounding of the
+deg -> rad round trip.
 """
 import math
 import zipfile
@@ -22,7 +23,7 @@ from fmus.shared import arm, plant, plant_interface
 NO_COMPILER = ("no C compiler (tried $CC, cc, gcc, clang): the native plant FMU cannot be built; "
                "install one, e.g. apt-get install gcc")
 ROOT = build_native.SOURCE_DIR.parent.parent
-TOLERANCE = 1e-9
+DEGREES_TOLERANCE = 1e-9   # the deg -> rad round trip rounds at 1e-16; the NDO-PD loop keeps that size
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +89,8 @@ def test_standard_fmu_without_python(fmus):
 
 
 def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
-    """Drive the native CS plant and plant.step with the same torques (velocity reversals, sticking)."""
+    """Drive the native CS plant and plant.step with the same torques (velocity reversals, sticking):
+    (the native outputs q, dq, tau_f of every step, the same from plant.step, friction mode changes)."""
     md = read_model_description(str(fmu))
     slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="native")
@@ -98,7 +100,7 @@ def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
     slave.setInteger([23], [n_substeps])
     slave.exitInitializationMode()
     q, dq = [0.5, 0.5], [0.0, 0.0]
-    worst, events = 0.0, 0
+    native, python, events = [], [], 0
     for k in range(steps):
         t = k * h
         tau = [60.0 * math.sin(1.3 * t) + 30.0, 25.0 * math.sin(2.1 * t + 1.0) + 10.0 * math.cos(7.0 * t)]
@@ -107,20 +109,24 @@ def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
         before = dq
         q, dq, tau_f = plant.step(q, dq, tau, h, n_substeps, arm.TABLE1, [0.5, 0.5], [10.0, 10.0])
         events += sum(1 for a, b in zip(before, dq) if a * b < 0.0 or (a != 0.0) != (b != 0.0))
-        native = slave.getReal([2, 3, 4, 5, 6, 7])
-        worst = max(worst, max(abs(a - b) for a, b in zip(native, q + dq + tau_f)))
+        native.append(slave.getReal([2, 3, 4, 5, 6, 7]))
+        python.append(q + dq + tau_f)
     slave.terminate()
     slave.freeInstance()
-    return worst, events
+    return native, python, events
+
+
+def max_diff(rows_a, rows_b):
+    return max(abs(a - b) for ra, rb in zip(rows_a, rows_b) for a, b in zip(ra, rb))
 
 
 @pytest.mark.parametrize("n_substeps", [1, 3])
 def test_open_loop_matches_python_plant(fmus, n_substeps):
-    worst, events = open_loop(fmus["native_plant"], n_substeps)
-    print(f"native vs Python plant, open loop, n_substeps={n_substeps}: max |diff| = {worst:.3g} ({events} "
-          f"friction mode changes)")
+    native, python, events = open_loop(fmus["native_plant"], n_substeps)
+    print(f"native vs Python plant, open loop, n_substeps={n_substeps}: max |diff| = {max_diff(native, python):.3g} "
+          f"({events} friction mode changes)")
     assert events >= 3   # the comparison covers stick-slip, not only smooth sliding
-    assert worst <= TOLERANCE
+    assert native == python
 
 
 @pytest.mark.parametrize("variant", ["NDO-NTSMC", "NDO-PD"])
@@ -128,10 +134,10 @@ def test_paper_study_native_matches_python(fmus, variant):
     py = run(ROOT / "paper.json", variant, 3.0)
     native = run(ROOT / "examples" / "native_plant.json", variant, 3.0)
     assert py.columns == native.columns
-    worst = max(abs(a - b) for ra, rb in zip(py.rows, native.rows) for a, b in zip(ra, rb))
-    print(f"native vs Python plant, {variant}, 3 s closed loop: max |diff| over all signals = {worst:.3g}")
+    print(f"native vs Python plant, {variant}, 3 s closed loop: max |diff| over all signals = "
+          f"{max_diff(py.rows, native.rows):.3g}")
     assert len(py.rows) == len(native.rows) == 3001
-    assert worst <= TOLERANCE
+    assert py.rows == native.rows
 
 
 def test_renamed_plant_in_degrees(fmus):
@@ -149,7 +155,7 @@ def test_renamed_plant_in_degrees(fmus):
         phi = deg.column(f"plant.phi[{i}]")
         worst = max(worst, max(abs(a - b * math.pi / 180.0) for a, b in zip(q, phi)))
     print(f"renamed plant in degrees vs Python plant: max |q diff| = {worst:.3g} rad")
-    assert worst <= TOLERANCE
+    assert worst <= DEGREES_TOLERANCE
 
 
 def test_unit_mismatch_without_conversion_names_both_ends(fmus, tmp_path):

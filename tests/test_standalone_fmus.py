@@ -67,12 +67,13 @@ def test_trajectory_is_the_sine_of_its_parameters(results):
 
 
 def test_plants_agree_standalone(results):
-    """With no torque the arm falls, slides and sticks: the Python, native and degree plants agree."""
+    """With no torque the arm falls, slides and sticks: the Python and native plants agree to the bit,
+    the plant in degrees to the rounding of the deg -> rad round trip."""
     if "native_plant" not in results:
         pytest.skip("no C compiler: the native FMUs cannot be built")
     py, native, deg = results["plant"], results["native_plant"], results["native_plant_deg"]
     for i in (1, 2):
-        assert max(abs(a - b) for a, b in zip(py[f"q[{i}]"], native[f"q[{i}]"])) <= 1e-9
+        assert py[f"q[{i}]"] == native[f"q[{i}]"]      # bit for bit (tests/test_native_plant.py)
         assert max(abs(a - b * math.pi / 180.0) for a, b in zip(py[f"q[{i}]"], deg[f"phi[{i}]"])) <= 1e-9
     assert py["q[1]"][-1] < 0.0      # it fell from 0.5 rad
 
