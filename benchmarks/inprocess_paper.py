@@ -3,7 +3,7 @@
 The loop calls the same functions of fmus/shared that the four FMUs call, with the same
 parameter values (from the system description), in the order and with the data flow of the
 Gauss-Seidel master: per step plant, observer, trajectory, controller, each reading the
-freshest outputs.  It therefore computes the co-simulation's numbers (cosim.bench checks that
+freshest outputs.  It therefore computes the co-simulation's numbers (the benchmark checks that
 every recorded value is equal) and its time is the cost of the equations alone: the
 co-simulation's time above it is what FMI, pythonfmu and the master cost.
 Only the paper topology is supported (trajectory, plant, controller, optional observer).

@@ -1,7 +1,8 @@
-"""One timed co-simulation in a fresh process, for cosim.bench's comparison with libcosim.
+"""One timed co-simulation in a fresh process, for the benchmark's comparison with libcosim
+(benchmarks/libcosim.py), run from the repository root:
 
-    python benchmarks/timed_run.py libcosim SYSTEM.ssp STEP_NS N_STEPS
-    python benchmarks/timed_run.py ours CONFIG.json VARIANT STOP STEP ALGORITHM
+    python -m benchmarks.timed_run libcosim SYSTEM.ssp STEP_NS N_STEPS
+    python -m benchmarks.timed_run ours CONFIG.json VARIANT STOP STEP ALGORITHM
 
 Prints one JSON line: the wall and CPU time of the stepping (loading the FMUs is not timed), the number
 of steps and the final value of every Real output.  Both run without recording: libcosim with
@@ -12,10 +13,6 @@ from_ssp_file and its first step; ours in execute, which the clock starts after.
 import json
 import sys
 import time
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def libcosim(ssp, step_ns, n_steps):

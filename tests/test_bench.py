@@ -1,4 +1,4 @@
-"""Smoke test of the benchmark: ``python -m cosim.bench --quick`` runs and prints every section.
+"""Smoke test of the benchmark: ``python -m benchmarks --quick`` runs and prints every section.
 
 No figure is checked (timings are printed, never asserted).  What is checked can fail for a
 reason: a section missing or crashing, and the in-process loop of benchmarks/inprocess_paper.py
@@ -20,7 +20,7 @@ def section(out, title):
 
 
 def test_quick_benchmark_prints_every_section():
-    done = subprocess.run([sys.executable, "-m", "cosim.bench", "--quick"], cwd=ROOT, capture_output=True,
+    done = subprocess.run([sys.executable, "-m", "benchmarks", "--quick"], cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "Traceback" not in done.stderr

@@ -3,7 +3,7 @@
 pythonfmu 0.7 writes output dependencies as "unknown" (a master must then assume that every
 input feeds through, and a ring of FMUs would be an algebraic loop).  Bundled into each
 benchmark FMU under this globally unique module name, with fmus/shared/fmi_xml.py as
-``benchfmu_fmi_xml`` (build_bench_fmus.py).
+``benchfmu_fmi_xml`` (benchmarks/bench_fmus/__init__.py).
 """
 from benchfmu_fmi_xml import complete
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real

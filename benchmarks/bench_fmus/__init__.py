@@ -1,15 +1,16 @@
-"""Build the benchmark FMUs into a folder (default build/bench/), when missing or stale.
+"""The benchmark's own FMUs: a no-op FMU (pythonfmu and C) and a small lag, built into a folder
+(default build/bench/) when missing or stale.
 
 ``ensure_built(folder) -> {name: path}``: "noop" and "lag" are pythonfmu FMUs, "noop_c" is
 compiled with the system C compiler and is left out (None) where there is none; fmus.toolchain
-builds them.
+builds them.  The C FMU takes its unsupported FMI functions from tests/fmi2_stubs.h.
 """
 from pathlib import Path
 
 from fmus import toolchain
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent.parent
+ROOT = HERE.parents[1]
 DEFAULT_FOLDER = ROOT / "build" / "bench"
 #: Bundled into every pythonfmu benchmark FMU beside its script: module name -> file.
 BUNDLE = {"benchfmu_base.py": HERE / "benchfmu_base.py",
@@ -20,7 +21,7 @@ C_IDENTIFIER = "BenchNoopC"
 C_XML = f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{C_IDENTIFIER}" guid="{{b3c40000-0000-4000-8000-000000000001}}"
                      description="no-op FMU in C for the benchmark: the FMI call floor"
-                     generationTool="tests/bench_support/build_bench_fmus.py" variableNamingConvention="flat">
+                     generationTool="benchmarks/bench_fmus" variableNamingConvention="flat">
   <CoSimulation modelIdentifier="{C_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"/>
   <ModelVariables>
     <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous">
@@ -48,6 +49,6 @@ def ensure_built(folder=DEFAULT_FOLDER):
     if toolchain.compiler() is None:
         paths["noop_c"] = None
     elif toolchain.stale(paths["noop_c"], [C_SOURCE, Path(__file__).resolve()]):
-        toolchain.build_c_fmu(paths["noop_c"], C_IDENTIFIER, C_XML, {C_SOURCE.name: C_SOURCE}, include=[HERE.parent],
+        toolchain.build_c_fmu(paths["noop_c"], C_IDENTIFIER, C_XML, {C_SOURCE.name: C_SOURCE}, include=[ROOT / "tests"],
                               flags=["-O2"])
     return paths

@@ -1,6 +1,6 @@
 /* Benchmark FMU in C: does nothing.  Input u (vr 0) is stored, output y (vr 1) is 0.
  * Its FMI calls cost only what fmpy and ctypes add: the call floor of the master itself.
- * Built by build_bench_fmus.py with the FMI 2.0 headers that fmpy ships. */
+ * Built by benchmarks/bench_fmus/__init__.py with the FMI 2.0 headers that fmpy ships. */
 #include <stdlib.h>
 #include "fmi2Functions.h"
 

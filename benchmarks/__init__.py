@@ -1,0 +1,23 @@
+"""Benchmarks of the master and the FMUs: ``python -m benchmarks [--quick]``, from the repository root.
+
+Not part of the installed product (pyproject installs cosim, fmus and studies only).  Prints, from
+one run so that the figures are comparable (docs/performance.md explains each):
+  paper study       wall time of each controller run and of the whole study, with CSV recording;
+                    the same equations in one Python loop without FMI (inprocess_paper.py),
+                    whose results must be identical, and the ratio co-simulation / in-process
+  per-step split    where a step of NDO-NTSMC goes: each FMU's doStep, setReal and getReal, the
+                    master's copying of values, recording, and the rest of the master
+  call floor        the same FMI calls made by a bare loop over fmpy, with no master around them,
+                    for the paper FMUs and for chains of no-op FMUs (C and pythonfmu): the master's
+                    overhead per FMU per step is ours minus that floor
+  scaling           chains of 1..30 small FMUs, runs of 1e3..1e5 steps: cost per FMU and per step
+  memory            resident memory along a long recorded run (results stream to disk)
+  libcosim          the same FMUs and step in libcosim (libcosimpy, from our SSP export), against
+                    our Jacobi master, each in a fresh process on the same core
+  targets           the figures above next to the targets of issues 3 and 6
+One module per section; timing.py has the machine description, the timing helpers and the
+workloads, bench_fmus/ the benchmark's own FMUs.  Every timing is the best of --repeat runs,
+measurement and reference interleaved; the process pins itself to one core (--cpu, default 0) so
+that all figures share the same conditions.  Nothing about time is asserted: the figures are
+printed.
+"""

@@ -1,0 +1,46 @@
+"""Section "targets": the figures of the other sections next to the targets of issues 3 and 6."""
+from .timing import Section
+
+
+def report(args, summary):
+    s = Section("targets (issues 3 and 6)")
+    s.line(f"{'figure':62s} {'wall':>7s} {'CPU':>7s} {'target':>7s}  wall / CPU")
+
+    def row(what, wall, cpu, target, ok):
+        verdict = " / ".join("met" if ok(v) else "NOT met" for v in (wall, cpu) if v is not None)
+        cells = [f"{v:7.2f}" if v is not None else f"{'':7s}" for v in (wall, cpu)]
+        s.line(f"{what:62s} {cells[0]} {cells[1]} {target:>7s}  {verdict}")
+
+    floor = summary.get("floor", {})
+    for label, what in ((next((k for k in floor if k.startswith("paper")), None), "paper FMUs"),
+                        (next((k for k in reversed(list(floor)) if k.startswith("ring of no-op (C)")), None),
+                         "largest C no-op ring")):
+        if label:
+            f = floor[label]
+            row(f"master overhead above the fmpy floor, {what} [us/FMU/step]", f["overhead"], f["overhead_cpu"],
+                "<= 10", lambda v: v <= 10)
+    if "libcosim" in summary:
+        r = summary["libcosim"]["ratio"]
+        row("ours / libcosim, same FMUs and step, one core", r.wall, r.cpu, "<= 0.8", lambda v: v <= 0.8)
+    study = summary["study"]
+    r = study["cosim"] / study["inprocess"]
+    row("co-simulated study / in-process loop of the same equations", r.wall, r.cpu, "<= 1.5", lambda v: v <= 1.5)
+    if "floor_vs_inprocess" in summary:
+        s.line(f"{'  (the FMI call floor alone, no master, no recording: bare loop / in-process)':62s} "
+               f"{'':7s} {summary['floor_vs_inprocess']:7.2f}")
+    full = study["steps"] == 30_000
+    row(f"whole study, co-simulation time [s]{'' if full else ' (shorter: --stop)'}", study["cosim"].wall,
+        study["cosim"].cpu, "< 5", lambda v: v < 5)
+    if "scaling" in summary:
+        sc = summary["scaling"]
+        row("linear in FMUs: marginal cost per FMU, last / first increment", None, sc["fmus"], "~ 1",
+            lambda v: 0.7 <= v <= 1.3)
+        row("linear in steps: marginal cost per step, last / first increment", None, sc["steps"], "~ 1",
+            lambda v: 0.7 <= v <= 1.3)
+    if "memory" in summary:
+        g = summary["memory"]["growth_mib"]
+        row(f"flat memory: RSS growth over {summary['memory']['steps']} recorded steps [MiB]", None, g, "~ 0",
+            lambda v: abs(v) < 2.0)
+    s.line("'~ 1' is counted as met within 30 %, '~ 0' within 2 MiB.  Wall time is what the targets name; on")
+    s.line("a machine loaded by other work it exceeds the CPU time, which then is the figure to trust")
+    s.line("(docs/performance.md)")
