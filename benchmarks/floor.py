@@ -81,7 +81,7 @@ def measure(args, runs, bench_fmus, tmp, summary):
     variant = next(iter(runs))
     run, _ = runs[variant]
     t_bare, t_ours, (t_loop,) = compare(f"paper {variant}", run, len(run.system.components),
-                                        lambda: timed(inprocess_paper.run, run.system))
+                                        lambda: timed(inprocess_paper.run, run))
     n = run.system.experiment.n_steps
     s.line(f"  the same equations in-process, no recording: {us(t_loop.cpu, n):.1f} us/step CPU; bare / in-process "
            f"= {t_bare.cpu / t_loop.cpu:.2f}, ours / in-process = {t_ours.cpu / t_loop.cpu:.2f} (CPU):")

@@ -1,54 +1,41 @@
 """The paper study's closed loop with no FMI at all: the FMUs' model code called in one Python loop.
 
 The loop calls the same functions of fmus/shared that the four FMUs call, with the same
-parameter values (from the system description), in the order and with the data flow of the
-Gauss-Seidel master: per step plant, observer, trajectory, controller, each reading the
-freshest outputs.  It therefore computes the co-simulation's numbers (the benchmark checks that
-every recorded value is equal) and its time is the cost of the equations alone: the
-co-simulation's time above it is what FMI, pythonfmu and the master cost.
-Only the paper topology is supported (trajectory, plant, controller, optional observer).
+parameter values (the system description's, over the FMUs' own start values), in the order and
+with the data flow of the Gauss-Seidel master: per step plant, observer, trajectory, controller,
+each reading the freshest outputs.  It therefore computes the co-simulation's numbers (the
+benchmark checks that the CSV it writes is the co-simulation's, byte for byte) and its time is
+the cost of the equations alone: the co-simulation's time above it is what FMI, pythonfmu and the
+master cost.  Only the paper topology is supported (trajectory, plant, controller, optional observer).
 """
 import csv
 
 from fmus.shared import arm, control, ndo, plant, trajectory
 
-INTEGER = {"law", "beta", "alpha", "pd_compensation", "n_substeps"}
 COLUMNS = (["trajectory." + f"{v}[{i}]" for v in ("qd", "dqd", "ddqd") for i in (1, 2)]
            + ["plant." + f"{v}[{i}]" for v in ("q", "dq", "tau_f") for i in (1, 2)])
 
 
-def _parameters(component, defaults):
-    """Parameter name -> value (vectors as lists, Kff as rows), typed as the FMU's variables are."""
-    values = dict(defaults)
-    for name, value in component.parameters.items():
-        base, _, index = name.partition("[")
-        value = int(value) if base in INTEGER else float(value)
-        if not index:
-            values[base] = value
-        elif "," in index:
-            i, j = (int(x) - 1 for x in index[:-1].split(","))
-            values[base][i][j] = value
+def parameters(prepared, name):
+    """Parameter name -> value of component ``name`` of a prepared run (cosim.execution.Run): the
+    start values of its FMU's model description, with the system description's values over them;
+    vectors as lists, matrices as lists of rows, typed as the FMU's variables."""
+    variables = prepared.files[name].variables
+    given = {v.name: v.start for v in variables.values() if v.causality == "parameter"}
+    given.update(prepared.system.components[name].parameters)
+    values, elements = {}, {}
+    for vname, value in given.items():
+        value = int(value) if variables[vname].type == "Integer" else float(value)
+        base, _, index = vname.partition("[")
+        if index:
+            elements.setdefault(base, {})[tuple(int(i) - 1 for i in index[:-1].split(","))] = value
         else:
-            values[base][int(index[:-1]) - 1] = value
+            values[base] = value
+    for base, items in elements.items():
+        shape = [1 + max(key[d] for key in items) for d in range(len(next(iter(items))))]
+        values[base] = ([items[(i,)] for i in range(shape[0])] if len(shape) == 1 else
+                        [[items[(i, j)] for j in range(shape[1])] for i in range(shape[0])])
     return values
-
-
-def prepare(system):
-    """Everything the loop needs from a cosim.config.System of the paper study."""
-    comps = system.components
-    physics = {k: float(v) for k, v in arm.TABLE1.items()}
-    traj = _parameters(comps["trajectory"], {"amplitude": [1.0] * 2, "omega": [0.0] * 2, "phase": [0.0] * 2,
-                                             "offset": [0.0] * 2})
-    pl = _parameters(comps["plant"], {**physics, "eta_v": [0.5, 0.5], "mu_c": [10.0, 10.0], "q0": [0.5, 0.5],
-                                      "dq0": [0.0, 0.0], "n_substeps": 1})
-    ctl = _parameters(comps["controller"], {**physics, "law": 0, "c1": [0.9, 0.9], "beta": 5, "alpha": 3,
-                                            "chi0": 10.0, "chi1": 20.0, "chi2": 30.0, "u2_eps": 1e-3,
-                                            "u2_phi": 0.0, "kp": 400.0, "kd": 100.0, "pd_compensation": 0,
-                                            "Kff": [[1.0, 0.0], [0.0, 1.0]]})
-    obs = None
-    if "observer" in comps:
-        obs = _parameters(comps["observer"], {**physics, "r": 250.0, "f_hat0": [0.0, 0.0], "n_substeps": 1})
-    return traj, pl, ctl, obs
 
 
 def _torque(c, q, dq, qd, dqd, ddqd, f_hat):
@@ -61,12 +48,13 @@ def _torque(c, q, dq, qd, dqd, ddqd, f_hat):
     return control.feedforward(tau, c["Kff"], f_hat)
 
 
-def run(system, out=None):
-    """Run the loop over the system's time grid; write the CSV rows to the open file ``out`` (or
-    keep none) and return the last row.  Columns: time, the trajectory and plant outputs, then
-    observer.f_hat[i] when there is an observer, then controller.tau[i]."""
-    exp = system.experiment
-    traj, pl, ctl, obs = prepare(system)
+def run(prepared, out=None):
+    """Run the loop of a prepared run (cosim.execution.Run) over its time grid; write the CSV rows
+    to the open file ``out`` (or keep none) and return the last row.  Columns: time, the trajectory
+    and plant outputs, then observer.f_hat[i] when there is an observer, then controller.tau[i]."""
+    exp = prepared.system.experiment
+    traj, pl, ctl = (parameters(prepared, name) for name in ("trajectory", "plant", "controller"))
+    obs = parameters(prepared, "observer") if "observer" in prepared.system.components else None
     tp = {name: pl[name] for name in arm.TABLE1}
     op = {name: obs[name] for name in arm.TABLE1} if obs else None
     start, h, n = exp.start, exp.step, exp.n_steps

@@ -26,7 +26,7 @@ def measure(args, tmp, summary):
 
         def in_process():
             with open(loop_csv, "w", newline="", encoding="utf-8") as out:
-                return timed(inprocess_paper.run, system, out)
+                return timed(inprocess_paper.run, run, out)
 
         t_cosim, t_loop = best_of(args.repeat, recorded(run, ours_csv), in_process)
         same = "identical" if ours_csv.read_bytes() == loop_csv.read_bytes() else "DIFFERENT"
