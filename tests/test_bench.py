@@ -3,7 +3,8 @@
 No figure is checked (timings are printed, never asserted).  What is checked can fail for a
 reason: a section missing or crashing, and the in-process loop of benchmarks/inprocess_paper.py
 computing other numbers than the co-simulation (it must write the same CSV, byte for byte: when
-an FMU's equations or the master's initialization change on purpose, that loop must follow).
+an FMU's equations or the master's initialization change on purpose, that loop must follow),
+also where it takes every parameter from the FMUs' defaults.
 """
 import subprocess
 import sys
@@ -38,3 +39,32 @@ def test_quick_benchmark_prints_every_section():
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
                    "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory"):
         assert figure in table, figure
+
+
+DEFAULTS = """
+import json, pathlib, sys
+from cosim import config, execution, recorder
+from benchmarks import inprocess_paper
+
+folder = pathlib.Path(sys.argv[1])
+data = json.loads(pathlib.Path("paper.json").read_text())
+for component in data["components"].values():
+    component["parameters"] = {}
+(folder / "defaults.json").write_text(json.dumps(data))
+study = config.load(folder / "defaults.json")
+for variant in study.variant_names:
+    run = execution.Run(study.system(variant, {"stop": 0.2}))
+    run.execute([recorder.CsvRecorder(folder / "cosim.csv")])
+    with open(folder / "loop.csv", "w", newline="", encoding="utf-8") as out:
+        inprocess_paper.run(run, out)
+    same = (folder / "cosim.csv").read_bytes() == (folder / "loop.csv").read_bytes()
+    print(variant, "identical" if same else "DIFFERENT")
+"""
+
+
+def test_inprocess_loop_takes_the_defaults_of_the_fmus(tmp_path):
+    """With no parameter set in the system description, the loop runs on the FMUs' own defaults."""
+    done = subprocess.run([sys.executable, "-c", DEFAULTS, str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.split() == ["NDO-NTSMC", "identical", "NTSMC", "identical", "NDO-PD", "identical"]
