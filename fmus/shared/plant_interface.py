@@ -13,8 +13,8 @@ from collections import namedtuple
 
 N_JOINTS = 2
 
-#: One variable.  ``joints``: one element per joint (name[1], name[2]), else a scalar; ``start``: a
-#: tuple per joint for vectors, None for outputs; ``check``: a key of CHECKS, or None.
+#: One variable.  ``joints``: one element per joint (name[1], name[2]), else a scalar; ``start``: the
+#: start value (for a vector a tuple, one per joint; None for outputs); ``check``: a key of CHECKS, or None.
 Variable = namedtuple("Variable", "name causality type joints unit start check description")
 
 #: How a parameter must be: the words of the message -> (the Python test, the same test in C of ``{x}``).
