@@ -8,13 +8,14 @@ builds them.  The C FMU takes its unsupported FMI functions from tests/fmi2_stub
 from pathlib import Path
 
 from fmus import toolchain
+from fmus.shared import fmi_xml
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 DEFAULT_FOLDER = ROOT / "build" / "bench"
 #: Bundled into every pythonfmu benchmark FMU beside its script: module name -> file.
 BUNDLE = {"benchfmu_base.py": HERE / "benchfmu_base.py",
-          "benchfmu_fmi_xml.py": ROOT / "fmus" / "shared" / "fmi_xml.py"}
+          "benchfmu_fmi_xml.py": Path(fmi_xml.__file__)}
 PYTHON_FMUS = {"noop": HERE / "benchfmu_noop.py", "lag": HERE / "benchfmu_lag.py"}
 C_SOURCE = HERE / "benchfmu_noop_c.c"
 C_IDENTIFIER = "BenchNoopC"

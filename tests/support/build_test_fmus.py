@@ -11,11 +11,12 @@ import tempfile
 from pathlib import Path
 
 from fmus import toolchain
+from fmus.shared import fmi_xml
 
 HERE = Path(__file__).resolve().parent
 #: Bundled into every test FMU beside its script: module name -> file.
 BUNDLE = {"cosimtest_fmi.py": HERE / "cosimtest_fmi.py",
-          "cosimtest_fmi_xml.py": HERE.parents[1] / "fmus" / "shared" / "fmi_xml.py"}
+          "cosimtest_fmi_xml.py": Path(fmi_xml.__file__)}
 
 #: FMU name -> (script, can get and set its FMU state)
 FMUS = {
