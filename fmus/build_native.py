@@ -3,8 +3,10 @@
 The model (fmus/native_plant/arm_plant.c) and its FMI 2.0 glue (fmi2_glue.c) are compiled
 against the FMI 2.0 headers that fmpy ships (fmpy/c-code) into one shared library that serves
 both co-simulation and model exchange, as OpenModelica and Dymola exports do.  The
-modelDescription.xml is generated here from one variable table; the archive also carries the
-C sources under sources/, as exporters do.
+modelDescription.xml and the C header plant_interface.h (value references, parameters, start
+values, parameter checks) are generated here from the Python plant's table,
+fmus/shared/plant_interface.py; the archive also carries the C sources under sources/, as
+exporters do.  fmus/toolchain.py compiles and zips.
 
 Two FMUs come from the same code:
   native_plant      the Python plant's variables, value references, units and parameters
@@ -14,27 +16,19 @@ Two FMUs come from the same code:
 """
 import hashlib
 import math
-import os
-import shutil
-import subprocess
-import sys
-import tempfile
+import re
 import uuid
-import zipfile
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
-import fmpy
+from . import toolchain
+from .shared import fmi_xml, plant_interface
+from .shared.plant_interface import Variable
 
 SOURCE_DIR = Path(__file__).resolve().parent / "native_plant"
 C_SOURCES = ["arm_plant.c", "fmi2_glue.c"]
 HEADERS = ["arm_plant.h"]
-FMI_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
-CFLAGS = ["-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra"]
-
-
-class BuildError(Exception):
-    """A native FMU cannot be built here (no C compiler, or the compiler failed)."""
+CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra"]
 
 
 #: name -> (modelIdentifier, degrees?, variable renaming)
@@ -44,43 +38,72 @@ NATIVE = {
                                                     "q0": "phi_start", "dq0": "w_start"}),
 }
 
-SI_UNITS = {"rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-            "kg": {"kg": 1}, "m": {"m": 1}, "m/s2": {"m": 1, "s": -2}, "kg.m2": {"kg": 1, "m": 2},
-            "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1}}
 DEG = {"rad": "deg", "rad/s": "deg/s", "rad/s2": "deg/s2"}
 DEG_FACTOR = math.pi / 180.0
+#: Our units, and the degree units of native_plant_deg: deg = (pi/180) rad.
+UNITS = {**fmi_xml.UNITS, **{deg: {**fmi_xml.UNITS[rad], "factor": DEG_FACTOR} for rad, deg in DEG.items()}}
+
+
+#: Model exchange adds the state derivatives, as local variables after the plant's table.
+DERIVATIVES = (
+    Variable("der(q)", "local", "Real", True, "rad/s", None, None, "joint angular velocity (state derivative)"),
+    Variable("der(dq)", "local", "Real", True, "rad/s2", None, None, "joint angular acceleration (state derivative)"),
+)
+TABLE = plant_interface.VARIABLES + DERIVATIVES
 
 
 def _variables():
-    """(name, vr, type, causality, variability, start, unit, description) in value-reference order.
+    """(name, vr, type, causality, variability, start, unit, description) in value-reference order:
+    the Python plant's variables (fmus/shared/plant_interface.py), then DERIVATIVES."""
+    return [(s.name, s.vr, s.variable.type, s.variable.causality,
+             "fixed" if s.variable.causality == "parameter" else "continuous", s.start, s.variable.unit, s.description)
+            for s in plant_interface.scalars(TABLE)]
 
-    Names, value references, units and start values are those of the Python plant; the
-    model-exchange derivatives der(q[i]), der(dq[i]) are added as local variables.
-    """
-    rows = []
-    vec = lambda base, vr, caus, var, start, unit, text: [
-        (f"{base}[{i + 1}]", vr + i, "Real", caus, var, start[i] if start else None, unit, f"{text}, joint {i + 1}")
-        for i in range(2)]
-    rows += vec("tau", 0, "input", "continuous", [0.0, 0.0], "N.m", "applied joint torque")
-    rows += vec("q", 2, "output", "continuous", None, "rad", "joint angle")
-    rows += vec("dq", 4, "output", "continuous", None, "rad/s", "joint angular velocity")
-    rows += vec("tau_f", 6, "output", "continuous", None, "N.m",
-                "friction torque acting on the joint at the end of the last step (f of eq. 2; -rho of eq. 31)")
-    for k, (name, value, unit, text) in enumerate([
-            ("m1", 0.5, "kg", "mass of link 1"), ("m2", 1.5, "kg", "mass of link 2"),
-            ("l1", 1.0, "m", "length of link 1"), ("l2", 0.8, "m", "length of link 2"),
-            ("J1", 5.0, "kg.m2", "moment of inertia of link 1"), ("J2", 5.0, "kg.m2", "moment of inertia of link 2"),
-            ("g", 9.81, "m/s2", "acceleration due to gravity")]):
-        rows.append((name, 8 + k, "Real", "parameter", "fixed", value, unit, text))
-    rows += vec("eta_v", 15, "parameter", "fixed", [0.5, 0.5], "N.m.s/rad", "viscous friction coefficient (31)")
-    rows += vec("mu_c", 17, "parameter", "fixed", [10.0, 10.0], "N.m",
-                "Coulomb friction torque (31), also the break-away torque")
-    rows += vec("q0", 19, "parameter", "fixed", [0.5, 0.5], "rad", "initial joint angle")
-    rows += vec("dq0", 21, "parameter", "fixed", [0.0, 0.0], "rad/s", "initial joint angular velocity")
-    rows.append(("n_substeps", 23, "Integer", "parameter", "fixed", 1, None, "RK4 sub-steps per communication step"))
-    rows += vec("der(q)", 24, "local", "continuous", None, "rad/s", "joint angular velocity (state derivative)")
-    rows += vec("der(dq)", 26, "local", "continuous", None, "rad/s2", "joint angular acceleration (state derivative)")
-    return rows
+
+def c_header():
+    """plant_interface.h, the plant's table in C for arm_plant.c and fmi2_glue.c: N_JOINTS, the value
+    references (VR_<NAME>), the Params struct, params_defaults, params_real and params_check."""
+    def c_name(name):
+        return re.sub(r"\W+", "_", name).strip("_").upper()
+
+    def field(s):
+        return s.variable.name + ("" if s.index is None else f"[{s.index}]")
+
+    elements = list(plant_interface.scalars(TABLE))
+    params = [s for s in elements if s.variable.causality == "parameter"]
+    lines = ["/* Generated by fmus/build_native.py from fmus/shared/plant_interface.py, the one table of the",
+             " * plant's variables: do not edit. */",
+             "#ifndef PLANT_INTERFACE_H", "#define PLANT_INTERFACE_H", "", "#include <math.h>", "#include <stdio.h>", "",
+             f"#define N_JOINTS {plant_interface.N_JOINTS}", "",
+             "/* Value references: the same numbers as the Python plant's. */", "enum {"]
+    lines += [f"    VR_{c_name(s.variable.name)} = {s.vr},   /* {s.variable.causality}"
+              f"{', one per joint' if s.variable.joints else ''} */" for s in elements if s.index in (None, 0)]
+    lines += ["};", "", "typedef struct {"]
+    lines += [f"    {'int' if v.type == 'Integer' else 'double'} {v.name}{'[N_JOINTS]' if v.joints else ''};"
+              f"   /* {v.description}{f' [{v.unit}]' if v.unit else ''} */" for v in plant_interface.PARAMETERS]
+    lines += ["} Params;", "", "/* The start values of the parameters. */",
+              "static inline void params_defaults(Params *p) {"]
+    lines += [f"    p->{field(s)} = {s.start!r};" for s in params]
+    lines += ["}", "", "/* The Real parameter with value reference vr, or NULL; *angle = 1 for an angle or an angular",
+              " * velocity, which the interface scales by ANGLE_SCALE. */",
+              "static inline double *params_real(Params *p, unsigned int vr, int *angle) {",
+              "    *angle = 0;", "    switch (vr) {"]
+    lines += [f"    case VR_{c_name(s.variable.name)}{f' + {s.index}' if s.index else ''}: "
+              f"{'*angle = 1; ' if s.variable.unit in DEG else ''}return &p->{field(s)};"
+              for s in params if s.variable.type == "Real"]
+    lines += ["    default: return NULL;", "    }", "}", "",
+              "/* The parameter checks: the problems as one message, and its length (0 when the parameters are usable). */",
+              "static inline int params_check(const Params *p, char *message, int size) {",
+              "    int used = 0;", "    message[0] = '\\0';",
+              "#define PROBLEM(...) used += snprintf(message + used, used < size ? size - used : 0, __VA_ARGS__)"]
+    for s in params:
+        if s.variable.check:
+            x = f"p->{field(s)}"
+            lines.append(f"    if (!({plant_interface.CHECKS[s.variable.check][1].format(x=x)})) "
+                         f"PROBLEM(\"{s.label} = {'%d' if s.variable.type == 'Integer' else '%g'} must be "
+                         f"{s.variable.check}; \", {x});")
+    lines += ["#undef PROBLEM", "    return used;", "}", "", "#endif", ""]
+    return "\n".join(lines)
 
 
 def _renamed(name, renaming):
@@ -119,14 +142,7 @@ def model_description(name, guid="{GUID}"):
         files = SubElement(iface, "SourceFiles")
         for src in C_SOURCES:
             SubElement(files, "File", name=src)
-    units = SubElement(root, "UnitDefinitions")
-    used = sorted({r[6] for r in rows if r[6]})
-    rad_unit = {v: k for k, v in DEG.items()}
-    for unit in used:
-        attrs = {k: str(v) for k, v in SI_UNITS[rad_unit.get(unit, unit)].items()}
-        if unit in rad_unit:    # deg = (pi/180) rad
-            attrs["factor"] = repr(DEG_FACTOR)
-        SubElement(SubElement(units, "Unit", name=unit), "BaseUnit", attrs)
+    root.append(fmi_xml.unit_definitions({r[6] for r in rows if r[6]}, UNITS))
     SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0", stepSize="0.001")
     variables = SubElement(root, "ModelVariables")
     for (vname, vr, vtype, caus, var, start, unit, text) in rows:
@@ -175,64 +191,25 @@ def model_description(name, guid="{GUID}"):
 
 def sources():
     """Files whose change makes a native FMU stale."""
-    return [SOURCE_DIR / f for f in C_SOURCES + HEADERS] + [Path(__file__).resolve()]
-
-
-def compiler():
-    """The C compiler to use ($CC, else cc, gcc or clang on the PATH), or None."""
-    for candidate in [os.environ.get("CC"), "cc", "gcc", "clang"]:
-        if candidate and shutil.which(candidate):
-            return shutil.which(candidate)
-    return None
-
-
-def fmi_headers():
-    folder = Path(fmpy.__file__).resolve().parent / "c-code"
-    missing = [h for h in FMI_HEADERS if not (folder / h).exists()]
-    if missing:
-        raise BuildError(f"fmpy at {folder.parent} ships no FMI 2.0 headers ({', '.join(missing)} missing in "
-                         f"{folder}); reinstall fmpy")
-    return folder
+    generators = [Path(__file__), Path(fmi_xml.__file__), Path(plant_interface.__file__)]
+    return [SOURCE_DIR / f for f in C_SOURCES + HEADERS] + [path.resolve() for path in generators]
 
 
 def build(name, target):
     """Compile the native FMU ``name`` into the file ``target``; return ``target``."""
-    cc = compiler()
-    if cc is None:
-        raise BuildError(f"cannot build the native FMU '{name}': no C compiler found (tried $CC, cc, gcc, clang); "
-                         f"install one, e.g. `apt-get install gcc`")
     model_id, degrees, _ = NATIVE[name]
+    files = {f: SOURCE_DIR / f for f in C_SOURCES + HEADERS}
+    header = c_header()
     digest = hashlib.sha256(model_description(name).encode())
-    for src in sources()[:-1]:
-        digest.update(src.read_bytes())
+    for path in files.values():
+        digest.update(path.read_bytes())
+    digest.update(header.encode())
     guid = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
-    headers = fmi_headers()
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as stage:
-        stage = Path(stage)
-        src_dir = stage / "sources"
-        src_dir.mkdir()
-        for f in C_SOURCES + HEADERS:
-            shutil.copy2(SOURCE_DIR / f, src_dir / f)
-        for f in FMI_HEADERS:
-            shutil.copy2(headers / f, src_dir / f)
-        (src_dir / "fmu_config.h").write_text(
-            "/* Generated by fmus/build_native.py for this FMU. */\n"
-            f'#define MODEL_GUID "{guid}"\n#define ANGLE_SCALE {repr(180.0 / math.pi) if degrees else "1.0"}\n')
-        binary = stage / "binaries" / fmpy.platform / (model_id + fmpy.sharedLibraryExtension)
-        binary.parent.mkdir(parents=True)
-        command = [cc, *CFLAGS, "-I", str(src_dir),
-                   *[str(src_dir / f) for f in C_SOURCES], "-o", str(binary), "-lm"]
-        result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise BuildError(f"compiling the native FMU '{name}' failed ({' '.join(command)}):\n{result.stderr}")
-        if result.stderr.strip():   # clean with gcc 12 -Wall -Wextra; another compiler may still warn
-            print(f"fmus.build: {name}: compiler warnings:\n{result.stderr}", file=sys.stderr)
-        (stage / "modelDescription.xml").write_text(model_description(name, guid), encoding="utf-8")
-        partial = target.with_suffix(".fmu.part")   # never a half-written FMU under the final name
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
-            for path in sorted(p for p in stage.rglob("*") if p.is_file()):
-                zf.write(path, path.relative_to(stage).as_posix())
-        os.replace(partial, target)
-    return target
+    headers = toolchain.fmi_headers()
+    files.update({f: headers / f for f in toolchain.FMI_HEADERS})
+    files["plant_interface.h"] = header
+    files["fmu_config.h"] = ("/* Generated by fmus/build_native.py for this FMU. */\n"
+                             f'#define MODEL_GUID "{guid}"\n'
+                             f'#define ANGLE_SCALE {repr(180.0 / math.pi) if degrees else "1.0"}\n')
+    return toolchain.build_c_fmu(target, model_id, model_description(name, guid), files, flags=CFLAGS, libs=["-lm"],
+                                 ship_sources=True)

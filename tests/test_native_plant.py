@@ -1,32 +1,34 @@
 """The native C plant FMU against the Python plant: same interface, same numbers.
 
 The C code is an independent translation of fmus/shared/plant.py; both are run with the same
-integrator settings (RK4, n_substeps) and must agree to 1e-9 rad (in practice bit for bit),
-open loop through fmpy and closed loop in the paper study.
+integrator settings (RK4, n_substeps) and must agree bit for bit, open loop through fmpy and
+closed loop in the paper study.  Only the plant in degrees differs, by the rounding of the
+deg -> rad round trip.
 """
 import math
 import zipfile
 
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from cosim import config, execution
 from cosim.recorder import Observer
-from fmus import build_native
+from fmus import build_native, toolchain
 from fmus.build import ensure_built
-from fmus.shared import arm, plant
+from fmus.shared import arm, plant, plant_interface
 
 NO_COMPILER = ("no C compiler (tried $CC, cc, gcc, clang): the native plant FMU cannot be built; "
                "install one, e.g. apt-get install gcc")
 ROOT = build_native.SOURCE_DIR.parent.parent
-TOLERANCE = 1e-9
+DEGREES_TOLERANCE = 1e-9   # the deg -> rad round trip rounds at 1e-16; the NDO-PD loop keeps that size
 
 
 @pytest.fixture(scope="module")
 def fmus():
-    if build_native.compiler() is None:
+    if toolchain.compiler() is None:
         pytest.skip(NO_COMPILER)
     return ensure_built(["plant", "native_plant", "native_plant_deg"])
 
@@ -61,8 +63,8 @@ def test_same_interface_as_the_python_plant(fmus):
     assert md.coSimulation.modelIdentifier == md.modelExchange.modelIdentifier   # one binary, both interfaces
     for name, v in py.items():
         n = native[name]
-        assert (n.valueReference, n.type, n.causality, n.variability, n.unit) == \
-               (v.valueReference, v.type, v.causality, v.variability, v.unit), name
+        assert (n.valueReference, n.type, n.causality, n.variability, n.unit, n.description) == \
+               (v.valueReference, v.type, v.causality, v.variability, v.unit, v.description), name
         assert (float(n.start) if n.start is not None else None) == \
                (float(v.start) if v.start is not None else None), name
     extra = set(native) - set(py)
@@ -87,7 +89,8 @@ def test_standard_fmu_without_python(fmus):
 
 
 def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
-    """Drive the native CS plant and plant.step with the same torques (velocity reversals, sticking)."""
+    """Drive the native CS plant and plant.step with the same torques (velocity reversals, sticking):
+    (the native outputs q, dq, tau_f of every step, the same from plant.step, friction mode changes)."""
     md = read_model_description(str(fmu))
     slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="native")
@@ -97,7 +100,7 @@ def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
     slave.setInteger([23], [n_substeps])
     slave.exitInitializationMode()
     q, dq = [0.5, 0.5], [0.0, 0.0]
-    worst, events = 0.0, 0
+    native, python, events = [], [], 0
     for k in range(steps):
         t = k * h
         tau = [60.0 * math.sin(1.3 * t) + 30.0, 25.0 * math.sin(2.1 * t + 1.0) + 10.0 * math.cos(7.0 * t)]
@@ -106,20 +109,24 @@ def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
         before = dq
         q, dq, tau_f = plant.step(q, dq, tau, h, n_substeps, arm.TABLE1, [0.5, 0.5], [10.0, 10.0])
         events += sum(1 for a, b in zip(before, dq) if a * b < 0.0 or (a != 0.0) != (b != 0.0))
-        native = slave.getReal([2, 3, 4, 5, 6, 7])
-        worst = max(worst, max(abs(a - b) for a, b in zip(native, q + dq + tau_f)))
+        native.append(slave.getReal([2, 3, 4, 5, 6, 7]))
+        python.append(q + dq + tau_f)
     slave.terminate()
     slave.freeInstance()
-    return worst, events
+    return native, python, events
+
+
+def max_diff(rows_a, rows_b):
+    return max(abs(a - b) for ra, rb in zip(rows_a, rows_b) for a, b in zip(ra, rb))
 
 
 @pytest.mark.parametrize("n_substeps", [1, 3])
 def test_open_loop_matches_python_plant(fmus, n_substeps):
-    worst, events = open_loop(fmus["native_plant"], n_substeps)
-    print(f"native vs Python plant, open loop, n_substeps={n_substeps}: max |diff| = {worst:.3g} ({events} "
-          f"friction mode changes)")
+    native, python, events = open_loop(fmus["native_plant"], n_substeps)
+    print(f"native vs Python plant, open loop, n_substeps={n_substeps}: max |diff| = {max_diff(native, python):.3g} "
+          f"({events} friction mode changes)")
     assert events >= 3   # the comparison covers stick-slip, not only smooth sliding
-    assert worst <= TOLERANCE
+    assert native == python
 
 
 @pytest.mark.parametrize("variant", ["NDO-NTSMC", "NDO-PD"])
@@ -127,10 +134,10 @@ def test_paper_study_native_matches_python(fmus, variant):
     py = run(ROOT / "paper.json", variant, 3.0)
     native = run(ROOT / "examples" / "native_plant.json", variant, 3.0)
     assert py.columns == native.columns
-    worst = max(abs(a - b) for ra, rb in zip(py.rows, native.rows) for a, b in zip(ra, rb))
-    print(f"native vs Python plant, {variant}, 3 s closed loop: max |diff| over all signals = {worst:.3g}")
+    print(f"native vs Python plant, {variant}, 3 s closed loop: max |diff| over all signals = "
+          f"{max_diff(py.rows, native.rows):.3g}")
     assert len(py.rows) == len(native.rows) == 3001
-    assert worst <= TOLERANCE
+    assert py.rows == native.rows
 
 
 def test_renamed_plant_in_degrees(fmus):
@@ -148,7 +155,7 @@ def test_renamed_plant_in_degrees(fmus):
         phi = deg.column(f"plant.phi[{i}]")
         worst = max(worst, max(abs(a - b * math.pi / 180.0) for a, b in zip(q, phi)))
     print(f"renamed plant in degrees vs Python plant: max |q diff| = {worst:.3g} rad")
-    assert worst <= TOLERANCE
+    assert worst <= DEGREES_TOLERANCE
 
 
 def test_unit_mismatch_without_conversion_names_both_ends(fmus, tmp_path):
@@ -182,6 +189,44 @@ def test_conversion_contradicting_the_unit_definitions(fmus, tmp_path):
 
 
 def test_build_without_compiler_is_a_clear_error(monkeypatch, tmp_path):
-    monkeypatch.setattr(build_native, "compiler", lambda: None)
-    with pytest.raises(build_native.BuildError, match="no C compiler found"):
+    monkeypatch.setattr(toolchain, "compiler", lambda: None)
+    with pytest.raises(toolchain.BuildError, match="no C compiler found"):
         build_native.build("native_plant", tmp_path / "x.fmu")
+
+
+# --- the same parameter checks --------------------------------------------------------------------
+#: Values on either side of each check of the plant's table: (refused, accepted).
+EDGES = {"> 0": ([0.0, -1.0, math.nan, -math.inf], [5e-324, 1.0]),
+         ">= 0": ([-5e-324, -1.0, math.nan, -math.inf], [0.0, 2.5]),
+         "finite": ([math.inf, -math.inf, math.nan], [-1e300, 0.0]),
+         ">= 1": ([0, -3], [1, 2])}
+PARAMETER_CASES = [(s.name, s.label, s.variable.check, value, refused)
+                   for s in plant_interface.scalars() if s.variable.check
+                   for refused, values in zip((True, False), EDGES[s.variable.check]) for value in values]
+
+
+def test_every_check_has_edge_values():
+    assert set(EDGES) == set(plant_interface.CHECKS)
+
+
+def refusal(fmu, name, value):
+    """The error the FMU logs when fmi2ExitInitializationMode refuses ``name = value``, or None."""
+    try:
+        fmu.initialize({name: value})
+    except FMICallException as exc:
+        assert exc.function == "fmi2ExitInitializationMode"
+        return " ".join(m for status, _, m in fmu.log if status >= 3)
+    return None
+
+
+@pytest.mark.parametrize("name, label, check, value, refused", PARAMETER_CASES,
+                         ids=[f"{c[0]}={c[3]!r}" for c in PARAMETER_CASES])
+def test_python_and_native_plants_refuse_the_same_parameters(open_fmu, name, label, check, value, refused):
+    if toolchain.compiler() is None:
+        pytest.skip(NO_COMPILER)
+    for plant in ("plant", "native_plant"):
+        message = refusal(open_fmu(plant, logging_on=True), name, value)
+        if refused:
+            assert message and f"{label} = " in message and f"must be {check}" in message, (plant, message)
+        else:
+            assert message is None, (plant, message)
