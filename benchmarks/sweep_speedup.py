@@ -1,5 +1,5 @@
 """Speed-up of a dask LocalCluster over serial runs for a sweep of 64 short runs, next to the
-machine's own parallel capacity: ``python benchmarks/sweep_speedup.py [--runs 64] [--stop 1.0]``.
+machine's own parallel capacity: ``python -m benchmarks.sweep_speedup [--runs 64] [--stop 1.0]``.
 
 Three measurements, printed, nothing asserted:
   capacity   one CPU-bound Python process alone, then two at once: 2 t(one) / t(two) is the most
@@ -20,10 +20,9 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from cosim import sweep
 
-from cosim import sweep  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 BUSY = "import time\nt = time.perf_counter()\nx = 0\nfor i in range({n}):\n    x += i * i\n"
 
