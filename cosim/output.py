@@ -46,3 +46,17 @@ def atomic_write(path, mode="w", **open_kwargs):
         target.discard()
         raise
     target.commit()
+
+
+@contextmanager
+def atomic_path(path):
+    """``with atomic_path(path) as partial``: the same for a tool that writes a file by name (a
+    compiler, zipfile): ``partial`` becomes ``path`` only if the block completes."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".part")
+    try:
+        yield partial
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)

@@ -54,12 +54,14 @@ def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
               f"{', '.join(build_native.NATIVE)}", file=sys.stderr)
         names = [n for n in FMUS if n not in build_native.NATIVE]
     names = list(names or FMUS)
-    todo = [n for n in names if force or toolchain.stale(fmu_path(n, build_dir), sources(n))]
-    toolchain.build_pythonfmus([toolchain.PythonFmu(FMUS[n], fmu_path(n, build_dir), {f"{FMUS[n].stem}_lib": SHARED})
-                                for n in todo if n not in build_native.NATIVE])
-    for name in todo:
-        if name in build_native.NATIVE:
-            build_native.build(name, fmu_path(name, build_dir))
+    with toolchain.build_lock(build_dir):
+        todo = [n for n in names if force or toolchain.stale(fmu_path(n, build_dir), sources(n))]
+        toolchain.build_pythonfmus([toolchain.PythonFmu(FMUS[n], fmu_path(n, build_dir),
+                                                        {f"{FMUS[n].stem}_lib": SHARED})
+                                    for n in todo if n not in build_native.NATIVE])
+        for name in todo:
+            if name in build_native.NATIVE:
+                build_native.build(name, fmu_path(name, build_dir))
     return {name: fmu_path(name, build_dir) for name in names}
 
 

@@ -5,8 +5,9 @@
                     has no binaries to put into a new FMU
   build_c_fmu       a C FMU: one shared library built by the C compiler that ``compiler()`` finds,
                     the modelDescription.xml and, optionally, the sources, in one zip archive
-  atomic_write      an FMU is written to ``<name>.part`` and renamed when complete, so a failed
-                    build never leaves a half-written FMU under the final name
+  (cosim.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
+   failed build never leaves a half-written FMU under the final name)
+  build_lock        one build at a time per build folder, across processes
   stale             a build output that is missing or older than one of its sources
 
 Only the standard library at import: fmpy and pythonfmu are imported where they are used.
@@ -21,6 +22,8 @@ import zipfile
 from collections import namedtuple
 from contextlib import contextmanager
 from pathlib import Path
+
+from cosim.output import atomic_path
 
 #: The folder that holds this package: the child interpreter imports this module from there.
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,16 +43,23 @@ PythonFmu = namedtuple("PythonFmu", "script target bundle state", defaults=(None
 
 
 @contextmanager
-def atomic_write(target):
-    """Yield the path to write ``target`` to; it becomes ``target`` only if the block completes."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    partial = target.with_name(target.name + ".part")
+def build_lock(folder):
+    """Hold the build folder's lock: two processes that build at once (two runs started together on
+    a fresh checkout, parallel test workers) build one after the other instead of writing the same
+    files.  POSIX only; elsewhere (Windows) builds are not serialized."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
     try:
-        yield partial
-        os.replace(partial, target)
-    finally:
-        partial.unlink(missing_ok=True)
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    with open(folder / ".build.lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def stale(target, sources):
@@ -121,7 +131,7 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
         (stage / "modelDescription.xml").write_text(model_description, encoding="utf-8")
         if not ship_sources:
             shutil.rmtree(src)
-        with atomic_write(target) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
+        with atomic_path(target) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(p for p in stage.rglob("*") if p.is_file()):
                 zf.write(path, path.relative_to(stage).as_posix())
     return target
@@ -158,7 +168,7 @@ def _build_pythonfmu(script, target, bundle, state):
             built = FmuBuilder.build_FMU(stage / script.name, dest=stage / target.name,
                                          project_files=[stage / name for name in bundle],
                                          canGetAndSetFMUstate=state, canSerializeFMUstate=state)
-            with atomic_write(target) as partial:
+            with atomic_path(target) as partial:
                 shutil.copyfile(built, partial)
         finally:   # the next FMU may bundle other modules under the same names: it imports them afresh
             for name, module in list(sys.modules.items()):
