@@ -132,6 +132,36 @@ class Fmu:
                 self.fmu.fmi2FreeInstance(self.fmu.component)  # corrupts the heap of a live pythonfmu
 
 
+#: The shared run of the paper study (``paper_study``): every variant, 3 s, as a user runs it.
+PAPER_STOP = 3.0
+
+
+@pytest.fixture(scope="session")
+def paper_study(tmp_path_factory):
+    """``python -m cosim.master paper.json --stop 3`` once per session, in a child process (with
+    the metrics and figures): (the completed process, the output folder).  Tests that need the
+    paper study's own results read them from here instead of running it again."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = tmp_path_factory.mktemp("paper_study")
+    done = subprocess.run([sys.executable, "-m", "cosim.master", "paper.json", "-o", str(out), "-q",
+                           "--stop", str(PAPER_STOP)], cwd=Path(__file__).resolve().parent.parent,
+                          capture_output=True, text=True, timeout=300)
+    return done, out
+
+
+def read_rows(path):
+    """A results CSV as (columns, rows of floats): the values exactly as recorded (repr round-trips)."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        columns = next(reader)
+        return columns, [[float(x) for x in row] for row in reader]
+
+
 @pytest.fixture(scope="session")
 def fmu_paths():
     """{name: path} of every FMU, built (if stale) once per session."""

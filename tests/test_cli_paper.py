@@ -1,4 +1,5 @@
-"""The paper study end to end through the command line, in a subprocess, shortened to 3 s.
+"""The paper study end to end through the command line, in a subprocess, shortened to 3 s (the
+session's shared run, conftest.paper_study).
 
 Checks what a user gets: exit code 0, one CSV per variant with the expected columns on the exact
 time grid and no NaN, a metrics table with finite RMS for every variant and joint, and the
@@ -13,9 +14,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import PAPER_STOP
 
 ROOT = Path(__file__).resolve().parents[1]
-STOP, STEP = 3.0, 1e-3
+STOP, STEP = PAPER_STOP, 1e-3
 N = 3000
 VARIANTS = ("NDO-NTSMC", "NTSMC", "NDO-PD")
 FIGURES = ("fig3_observer.png", "fig4_torque.png", "fig5_tracking.png", "fig6_error.png")
@@ -40,10 +42,9 @@ EXPECTED["NDO-PD"] = EXPECTED["NDO-NTSMC"]
 
 
 @pytest.fixture(scope="module")
-def paper_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("paper")
-    done = cli("paper.json", "-o", str(out), "-q", "--stop", str(STOP))
-    return done, out
+def paper_run(paper_study):
+    """The session's shared run of the paper study (conftest.paper_study, 3 s)."""
+    return paper_study
 
 
 def test_paper_study_exits_cleanly(paper_run):

@@ -15,6 +15,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from cosim import config, execution
+from conftest import PAPER_STOP, read_rows
 from cosim.recorder import Observer
 from fmus import build_native, toolchain
 from fmus.build import ensure_built
@@ -129,10 +130,19 @@ def test_open_loop_matches_python_plant(fmus, n_substeps):
     assert native == python
 
 
+def python_plant_study(paper_study, variant):
+    """The Python plant's paper study (the session's shared 3 s run), as Rows."""
+    done, out = paper_study
+    assert done.returncode == 0, done.stderr
+    rows = Rows()
+    rows.columns, rows.rows = read_rows(out / f"{variant}.csv")
+    return rows
+
+
 @pytest.mark.parametrize("variant", ["NDO-NTSMC", "NDO-PD"])
-def test_paper_study_native_matches_python(fmus, variant):
-    py = run(ROOT / "paper.json", variant, 3.0)
-    native = run(ROOT / "examples" / "native_plant.json", variant, 3.0)
+def test_paper_study_native_matches_python(fmus, paper_study, variant):
+    py = python_plant_study(paper_study, variant)
+    native = run(ROOT / "examples" / "native_plant.json", variant, PAPER_STOP)
     assert py.columns == native.columns
     print(f"native vs Python plant, {variant}, 3 s closed loop: max |diff| over all signals = "
           f"{max_diff(py.rows, native.rows):.3g}")
@@ -140,15 +150,15 @@ def test_paper_study_native_matches_python(fmus, variant):
     assert py.rows == native.rows
 
 
-def test_renamed_plant_in_degrees(fmus):
+def test_renamed_plant_in_degrees(fmus, paper_study):
     """An 'exported' plant with other names and angles in degrees, mapped by the config.
 
     The deg -> rad round trip rounds at the 1e-16 level.  The PD loop keeps that size; the NTSMC
     loop amplifies any such perturbation (even of q0 by 1e-15 rad) to ~1e-4 rad at friction and
     sliding-mode switches (docs/interop.md), so the bit-level comparison runs NDO-PD.
     """
-    py = run(ROOT / "paper.json", "NDO-PD", 3.0)
-    deg = run(ROOT / "examples" / "native_plant_renamed.json", "NDO-PD", 3.0)
+    py = python_plant_study(paper_study, "NDO-PD")
+    deg = run(ROOT / "examples" / "native_plant_renamed.json", "NDO-PD", PAPER_STOP)
     worst = 0.0
     for i in (1, 2):
         q = py.column(f"plant.q[{i}]")
