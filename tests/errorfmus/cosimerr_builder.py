@@ -32,15 +32,17 @@ def build(stem):
     return _BUILT[stem]
 
 
-def build_c(stem, model_identifier):
-    """The FMU of ``<stem>.c`` and ``<stem>.xml``, compiled once per process (with tests/fmi2_stubs.h);
-    None when there is no C compiler."""
+def build_c(stem, model_identifier, source_dir=HERE):
+    """The FMU of ``<stem>.c`` and ``<stem>.xml`` in ``source_dir``, compiled once per process (with
+    tests/fmi2_stubs.h); None when there is no C compiler."""
     if stem not in _BUILT:
         if toolchain.compiler() is None:
             return None
+        source_dir = Path(source_dir)
         _BUILT[stem] = toolchain.build_c_fmu(_folder(f"{stem}_") / f"{stem}.fmu", model_identifier,
-                                             (HERE / f"{stem}.xml").read_text(encoding="utf-8"),
-                                             {f"{stem}.c": HERE / f"{stem}.c"}, include=[HERE.parent], flags=["-O1"])
+                                             (source_dir / f"{stem}.xml").read_text(encoding="utf-8"),
+                                             {f"{stem}.c": source_dir / f"{stem}.c"}, include=[HERE.parent],
+                                             flags=["-O1"], libs=["-lm"])
     return _BUILT[stem]
 
 
