@@ -6,8 +6,8 @@ them consistent at every t_k.
                           inputs from the freshest outputs, so a chain of direct feedthrough
                           sees no delay.  An algebraic loop (a cycle of direct feedthrough) is
                           iterated to a fixed point, rolling the FMUs of the loop back to t_k
-                          (getFMUstate/setFMUstate) until its inputs change by less than the
-                          loop tolerance.
+                          (getFMUstate/setFMUstate), by Gauss-Seidel passes with Aitken
+                          acceleration (cosim.loops).
   jacobi                  every FMU takes its inputs from the outputs at t_k, then all step;
                           each direct-feedthrough hop is delayed by one step, so there are no
                           loops to solve.  An output that feeds through is read after the step
@@ -18,24 +18,55 @@ Before the first step, outputs are propagated in dependency order (loops iterate
 import math
 
 from .errors import SimulationError
+from .loops import Loop
+from .signals import TYPES
 
 
 class Port:
-    """One component's exchange buffers: inputs it reads, outputs it provides."""
+    """One component's exchange buffers: the inputs it reads, the outputs it provides.
+
+    Real signals have buffers of their own, wired once (one FMI call each way per step: the path
+    a compiled kernel can take over); the other value types of cosim.signals have one buffer per
+    type, on a generic path that only components with such signals take."""
 
     def __init__(self, component, inputs, outputs):
         self.component = component
-        self.input_names = [t for t, _ in inputs]
-        self.output_names = outputs
+        typeof = {name: component.variables[name].type for name in [t for t, _ in inputs] + list(outputs)}
+        self.sources = [(t, l) for t, l in inputs if typeof[t] == "Real"]   # (target name, link) per Real input
+        self.input_names = [t for t, _ in self.sources]
+        self.output_names = [o for o in outputs if typeof[o] == "Real"]
+        self.columns = list(outputs)
         self.in_vrs, self.in_values, self.n_in = component.real_buffer(self.input_names)
-        self.out_vrs, self.out_values, self.n_out = component.real_buffer(outputs)
-        self.sources = inputs          # (target name, link)
-        self.plan = []                 # per input: (source port, index in its outputs, factor, offset)
+        self.out_vrs, self.out_values, self.n_out = component.real_buffer(self.output_names)
+        self.plan = []                 # per Real input: (source buffer, index in it, factor, offset)
+        self.typed_in = [(TYPES[k], [(t, l) for t, l in inputs if typeof[t] == k])
+                         for k in TYPES if k != "Real" and any(typeof[t] == k for t, _ in inputs)]
+        self.typed_in = [(vtype, sources, *component.buffer(vtype, [t for t, _ in sources]), [])
+                         for vtype, sources in self.typed_in]
+        self.typed_out = [(TYPES[k], *component.buffer(TYPES[k], names), names) for k in TYPES if k != "Real"
+                          for names in [[o for o in outputs if typeof[o] == k]] if names]
+        if self.typed_in:
+            self.fill, self.push = self._fill_typed, self._push_typed
+        if self.typed_out:
+            self.pull = self._pull_typed
+            where = {name: (self.out_values, j, None) for j, name in enumerate(self.output_names)}
+            where.update({name: (values, j, vtype.sample) for vtype, _, values, _, names in self.typed_out
+                          for j, name in enumerate(names)})
+            self._sampled = [where[name] for name in self.columns]
+
+    def source(self, name):
+        """(buffer, index) of output ``name``, for the plans of the ports it feeds."""
+        if name in self.output_names:
+            return self.out_values, self.output_names.index(name)
+        for _, _, values, _, names in self.typed_out:
+            if name in names:
+                return values, names.index(name)
+        raise KeyError(name)
 
     def fill(self):
         values = self.in_values
-        for i, (port, j, factor, offset) in enumerate(self.plan):
-            values[i] = port.out_values[j] * factor + offset
+        for i, (source, j, factor, offset) in enumerate(self.plan):
+            values[i] = source[j] * factor + offset
 
     def push(self):
         if self.n_in:
@@ -46,6 +77,26 @@ class Port:
             self.component.get_real(self.out_vrs, self.out_values, self.n_out)
             if not math.isfinite(sum(self.out_values)):
                 self._non_finite()
+
+    def sample(self):
+        """The recorded values of this port, in column order (cosim.signals: what a sample holds)."""
+        return [values[j] if convert is None else convert(values[j]) for values, j, convert in self._sampled]
+
+    def _fill_typed(self):
+        Port.fill(self)
+        for _, _, _, values, _, plan in self.typed_in:
+            for i, (source, j) in enumerate(plan):
+                values[i] = source[j]
+
+    def _push_typed(self):
+        Port.push(self)
+        for vtype, _, vrs, values, n, _ in self.typed_in:
+            self.component.set_values(vtype, vrs, values, n)
+
+    def _pull_typed(self):
+        Port.pull(self)
+        for vtype, vrs, values, n, _ in self.typed_out:
+            self.component.get_values(vtype, vrs, values, n)
 
     def _non_finite(self):
         for name, value in zip(self.output_names, self.out_values):
@@ -67,16 +118,17 @@ class Exchange:
         links = {name: [(l.target[1], l) for l in structure.inputs[name]] for name in outputs}
         self.ports = {name: Port(components[name], links[name], outputs[name]) for name in outputs}
         for port in self.ports.values():
-            port.plan = [(self.ports[l.source[0]], self.ports[l.source[0]].output_names.index(l.source[1]),
-                          l.factor, l.offset) for _, l in port.sources]
+            port.plan = [(*self.ports[l.source[0]].source(l.source[1]), l.factor, l.offset) for _, l in port.sources]
+            for _, sources, _, _, _, plan in port.typed_in:
+                plan[:] = [self.ports[l.source[0]].source(l.source[1]) for _, l in sources]
 
     def columns(self):
-        return [f"{name}.{var}" for name, port in self.ports.items() for var in port.output_names]
+        return [f"{name}.{var}" for name, port in self.ports.items() for var in port.columns]
 
     def row(self, t):
         row = [t]
         for port in self.ports.values():
-            row += port.out_values[:]
+            row += port.sample() if port.typed_out else port.out_values[:]
         return row
 
 
@@ -102,10 +154,9 @@ class Algorithm:
     def __init__(self, structure, exchange, experiment):
         self.ports = list(exchange.ports.values())
         self.groups = [[exchange.ports[c] for c in group] for group in structure.groups]
-        self.loops = {id(g[0]): structure.loop_variables(names)
+        self.loops = {id(g[0]): Loop(g, structure.loop_variables(names), experiment.loop_tolerance,
+                                     experiment.loop_max_iterations)
                       for g, names in zip(self.groups, structure.groups) if names in structure.loops}
-        self.tolerance = experiment.loop_tolerance
-        self.max_iterations = experiment.loop_max_iterations
 
     def initialize(self, t):
         """Make all outputs consistent at t_0, in dependency order."""
@@ -113,7 +164,7 @@ class Algorithm:
             port.pull()
         for group in self.groups:
             if id(group[0]) in self.loops:
-                self._solve(group, t, None)
+                self.loops[id(group[0])].solve(t, None)
             else:
                 port = group[0]
                 port.fill()
@@ -122,37 +173,6 @@ class Algorithm:
 
     def step(self, t, h):
         raise NotImplementedError
-
-    def _solve(self, group, t, h):
-        """Fixed-point iteration of one algebraic loop; with h, each pass repeats the step from t."""
-        states = [p.component.save_state() for p in group] if h is not None else []
-        previous, change = None, float("inf")
-        try:
-            for _ in range(self.max_iterations + 1):
-                for port in group:
-                    port.fill()
-                current = [v for port in group for v in port.in_values]
-                if previous is not None:
-                    change = max((abs(a - b) / (1.0 + abs(a)) for a, b in zip(current, previous)), default=0.0)
-                    if change <= self.tolerance:
-                        return
-                    for port, state in zip(group, states):
-                        port.component.restore_state(state)
-                previous = current
-                for port in group:
-                    port.push()
-                if h is not None:
-                    for port in group:
-                        port.component.do_step(t, h)
-                for port in group:
-                    port.pull()
-        finally:
-            for port, state in zip(group, states):
-                port.component.free_state(state)
-        raise SimulationError(f"algebraic loop did not converge at t = {t:.9g} s after {self.max_iterations} "
-                              f"iterations (relative change {change:.3g} > loop_tolerance {self.tolerance:g}); "
-                              f"raise loop_max_iterations or loop_tolerance, or break the loop",
-                              self.loops[id(group[0])])
 
 
 class GaussSeidel(Algorithm):
@@ -163,7 +183,7 @@ class GaussSeidel(Algorithm):
     def step(self, t, h):
         for group in self.groups:
             if id(group[0]) in self.loops:
-                self._solve(group, t, h)
+                self.loops[id(group[0])].solve(t, h)
                 continue
             port = group[0]
             port.fill()

@@ -15,6 +15,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from .errors import FmuError, SimulationError
+from .signals import REAL, TYPES
 
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _CALLBACKS_KEPT = []  # FMUs may hold the callback pointers until the process ends: never free them
@@ -112,29 +113,34 @@ class Component:
         self.time = start
 
     def set_start_values(self, values):
-        """Set parameters and start values by variable name, each with its FMI type."""
+        """Set parameters and start values by variable name, each with its FMI type (cosim.signals)."""
         for name, value in values.items():
             v = self.variables[name]
-            if v.type == "Real":
-                self._call("setReal", [v.valueReference], [float(value)], error=FmuError)
-            elif v.type in ("Integer", "Enumeration"):
-                self._call("setInteger", [v.valueReference], [int(value)], error=FmuError)
-            elif v.type == "Boolean":
-                self._call("setBoolean", [v.valueReference], [bool(value)], error=FmuError)
-            else:
-                self._call("setString", [v.valueReference], [str(value)], error=FmuError)
+            vtype = TYPES[v.type]
+            vrs, buffer, n = self.buffer(vtype, [name])
+            buffer[0] = vtype.to_fmi(value)
+            self._call(vtype.set, self.fmu.component, vrs, n, buffer, error=FmuError)
 
-    def real_buffer(self, names):
-        """Value references and a value array for exchanging these Real variables in one call."""
+    def buffer(self, vtype, names):
+        """Value references and a value array for exchanging these variables of one type in one call."""
         n = len(names)
         vrs = (ctypes.c_uint * n)(*[self.variables[v].valueReference for v in names])
-        return vrs, (ctypes.c_double * n)(), n
+        return vrs, vtype.buffer(n), n
+
+    def real_buffer(self, names):
+        return self.buffer(REAL, names)
 
     def get_real(self, vrs, values, n):
         self._call("fmi2GetReal", self.fmu.component, vrs, n, values)
 
     def set_real(self, vrs, values, n):
         self._call("fmi2SetReal", self.fmu.component, vrs, n, values)
+
+    def get_values(self, vtype, vrs, values, n):
+        self._call(vtype.get, self.fmu.component, vrs, n, values)
+
+    def set_values(self, vtype, vrs, values, n):
+        self._call(vtype.set, self.fmu.component, vrs, n, values)
 
     def do_step(self, t, h):
         self.time = t

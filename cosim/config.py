@@ -30,6 +30,7 @@ class Experiment:
     algorithm: str = DEFAULT_ALGORITHM
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 50
+    order: list = None            # component names: Gauss-Seidel order where the dependencies leave a choice
 
     @classmethod
     def from_settings(cls, settings):
@@ -232,6 +233,7 @@ def _semantic_problems(data):
     variants = data.get("variants") or {}
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
+    problems += _order_problems(data["experiment"], "$.experiment.order", components)
     for name, v in variants.items():
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):
@@ -246,9 +248,15 @@ def _semantic_problems(data):
         if v.get("experiment"):
             problems += _experiment_problems(merged, f"{where}.experiment")
         known = (components | set(v.get("components", {}))) - set(v.get("remove", []))
+        problems += _order_problems(v.get("experiment", {}), f"{where}.experiment.order", known | components)
         for j, c in enumerate(v.get("connections", [])):
             problems += _reference_problems(c, f"{where}.connections[{j}]", known)
     return problems
+
+
+def _order_problems(experiment, where, components):
+    return [f"{where}[{i}]: no component '{c}'{did_you_mean(c, components)}"
+            for i, c in enumerate(experiment.get("order") or []) if c not in components]
 
 
 def _reference_problems(connection, where, components):

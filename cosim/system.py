@@ -4,14 +4,18 @@ the order in which values must be exchanged.
 All problems are collected and reported at once; a connection problem names both ends.
 The exchange order comes from the declared output dependencies: an edge A -> B exists when an
 output of A feeds an input of B that some output of B depends on directly.  Strongly connected
-groups of such edges are algebraic loops.
+groups of such edges are algebraic loops.  Where the dependencies leave the order open, the
+explicit ``experiment.order`` decides, then the order in which the description declares the
+components.
 """
+import heapq
 import math
 import re
 from dataclasses import dataclass
 
 from . import config
 from .errors import ConfigError
+from .signals import TYPES, can_feed
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>[0-9, ]+)\]$")
 SOURCE_CAUSALITIES = ("output", "parameter", "calculatedParameter")
@@ -108,10 +112,11 @@ class SystemStructure:
                             f"swap 'from' and 'to' if it was meant the other way")
         if tv.causality != "input":
             problems.append(f"{what}: the target is an {tv.causality}, not an input")
-        if sv.type != tv.type:
-            problems.append(f"{what}: type mismatch, {sv.type} -> {tv.type}")
-        elif sv.type != "Real":
-            problems.append(f"{what}: only Real signals can be connected (this is {sv.type})")
+        if not can_feed(sv.type, tv.type):
+            problems.append(f"{what}: type mismatch, {sv.type} -> {tv.type}; {_feeds(sv.type)}")
+        elif tv.type != "Real" and (link.factor != 1.0 or link.offset != 0.0):
+            problems.append(f"{what}: \"factor\" and \"offset\" convert only into a Real input (this is "
+                            f"{tv.type}); remove them")
         su, tu = sv.unit or "", tv.unit or ""
         converted = link.factor != 1.0 or link.offset != 0.0
         if su != tu and su and tu:
@@ -160,7 +165,7 @@ class SystemStructure:
                 v = variables[var]
                 if v.causality not in SETTABLE_CAUSALITIES or v.variability == "constant":
                     problems.append(f"{where}: '{var}' is a {v.variability} {v.causality} and cannot be set")
-                elif not _fits(v.type, value):
+                elif not TYPES[v.type].accepts(value):
                     problems.append(f"{where}: '{var}' is {v.type}; got {value!r}")
         return values
 
@@ -170,11 +175,7 @@ class SystemStructure:
             seen.setdefault(link.source, None)
         for i, ref in enumerate(self.system.record):
             for var in self.resolve(ref, f"$.outputs.variables[{i}]", problems):
-                v = self.files[var[0]].variables[var[1]]
-                if v.type != "Real":
-                    problems.append(f"$.outputs.variables[{i}]: only Real variables are recorded ({ref} is {v.type})")
-                else:
-                    seen.setdefault(var, None)
+                seen.setdefault(var, None)
         return list(seen)
 
     # --- dependency order ------------------------------------------------------------------
@@ -190,14 +191,29 @@ class SystemStructure:
         return through
 
     def _exchange_order(self):
+        """Groups (loops or single components) in dependency order; where the dependencies leave a
+        choice, the explicit ``experiment.order`` decides, then the declaration order."""
         names = list(self.system.components)
         through = {c: self.feedthrough(c) for c in names}
         edges = {c: set() for c in names}
         for link in self.links:
             if link.target[1] in through[link.target[0]]:
                 edges[link.source[0]].add(link.target[0])
-        groups = _strongly_connected(names, edges)
+        explicit = [c for c in (self.system.experiment.order or []) if c in edges]
+        rank = {c: i for i, c in enumerate(explicit + [c for c in names if c not in explicit])}
+        groups = [sorted(g, key=rank.get) for g in _strongly_connected(names, edges)]
+        groups = _topological(groups, edges, rank)
         loops = [g for g in groups if len(g) > 1 or g[0] in edges[g[0]]]
+        order = [c for g in groups for c in g]
+        for first, second in zip(explicit, explicit[1:]):
+            if order.index(first) > order.index(second):
+                direct = [l.label for l in self.links if l.source[0] == second and l.target[0] == first
+                          and l.target[1] in through[first]]
+                raise ConfigError(f"$.experiment.order puts '{first}' before '{second}', but '{first}' takes "
+                                  f"outputs of '{second}' through direct feedthrough "
+                                  f"({direct[0] if direct else 'via other components'}), so '{second}' must step "
+                                  f"first; change the order (or use \"algorithm\": \"jacobi\", where it does "
+                                  f"not matter)")
         return groups, loops
 
     def loop_variables(self, group):
@@ -218,14 +234,10 @@ def fmu_name(aliases, name):
     return name
 
 
-def _fits(fmi_type, value):
-    if isinstance(value, bool):
-        return fmi_type == "Boolean"
-    if fmi_type == "Real":
-        return isinstance(value, (int, float))
-    if fmi_type in ("Integer", "Enumeration"):
-        return isinstance(value, int)
-    return fmi_type == "String" and isinstance(value, str)
+def _feeds(source):
+    """What an output of type ``source`` may feed, for the type-mismatch message."""
+    targets = [source, *sorted(TYPES[source].feeds)]
+    return f"a {source} output feeds {', '.join(targets)} inputs (docs/interop.md: typed signals)"
 
 
 def _element_key(name):
@@ -233,7 +245,7 @@ def _element_key(name):
 
 
 def _strongly_connected(nodes, edges):
-    """Tarjan's algorithm; groups come out in topological order (sources first), members in config order."""
+    """Tarjan's algorithm: the strongly connected groups, members in config order."""
     index, low, stack, on_stack, groups = {}, {}, [], set(), []
     counter = [0]
 
@@ -262,3 +274,26 @@ def _strongly_connected(nodes, edges):
         if v not in index:
             visit(v)
     return groups[::-1]
+
+
+def _topological(groups, edges, rank):
+    """The groups in dependency order; of the groups that are ready, the best ranked goes first."""
+    of = {c: i for i, g in enumerate(groups) for c in g}
+    after = [set() for _ in groups]
+    for a, targets in edges.items():
+        after[of[a]] |= {of[b] for b in targets if of[b] != of[a]}
+    waiting = [0] * len(groups)
+    for targets in after:
+        for j in targets:
+            waiting[j] += 1
+    ready = [(min(rank[c] for c in g), i) for i, g in enumerate(groups) if not waiting[i]]
+    heapq.heapify(ready)
+    ordered = []
+    while ready:
+        _, i = heapq.heappop(ready)
+        ordered.append(groups[i])
+        for j in after[i]:
+            waiting[j] -= 1
+            if not waiting[j]:
+                heapq.heappush(ready, (min(rank[c] for c in groups[j]), j))
+    return ordered

@@ -229,9 +229,18 @@ def test_input_with_two_sources(capsys, tmp_path):
 
 
 def test_type_mismatch(capsys, tmp_path):
-    data = base()
-    data["connections"][3] = {"from": "plant.n_substeps", "to": "controller.q[1]"}
-    check(capsys, tmp_path, data, "(plant.n_substeps -> controller.q[1]): type mismatch, Integer -> Real")
+    """A Real never feeds an Integer input (no silent rounding), a String only a String; an Integer
+    widening into a Real input is fine (tests/test_typed_signals.py)."""
+    from conformance.build import fmu
+
+    cs = str(fmu("cs"))
+    data = {"components": {"a": {"fmu": cs}, "b": {"fmu": cs}}, "experiment": BASE["experiment"],
+            "connections": [{"from": "a.y", "to": "b.ui"}, {"from": "a.s", "to": "b.ub"},
+                            {"from": "a.n", "to": "b.u", "factor": 0.5}]}
+    err = check(capsys, tmp_path, data, "2 problem(s)",
+                "$.connections[0] (a.y -> b.ui): type mismatch, Real -> Integer; a Real output feeds Real inputs",
+                "$.connections[1] (a.s -> b.ub): type mismatch, String -> Boolean; a String output feeds String inputs")
+    assert "connections[2]" not in err
 
 
 def test_vector_length_mismatch(capsys, tmp_path):

@@ -126,8 +126,9 @@ def test_non_finite_value_of_a_connected_output(fmus, tmp_path, capsys):
 
 # --- an algebraic loop does not converge -------------------------------------------------------
 def loop(fmus, tmp_path, k):
-    """a.y = k b.y + 1, b.y = k a.y: the fixed point a.y = 1 / (1 - k^2) exists, but is reached
-    by iteration only for |k| < 1."""
+    """a.y = k b.y + 1, b.y = k a.y: the fixed point a.y = 1 / (1 - k^2) exists for |k| != 1 (plain
+    fixed-point iteration reaches it only for |k| < 1, the accelerated passes for any such k); for
+    k = 1 there is none."""
     gain = str(fmus / "cosimerr_gain.fmu")
     return write_system(tmp_path, {"a": {"fmu": gain, "parameters": {"k": k, "c": 1.0}},
                                    "b": {"fmu": gain, "parameters": {"k": k}}},
@@ -135,19 +136,22 @@ def loop(fmus, tmp_path, k):
 
 
 def test_loop_that_does_not_converge(fmus, tmp_path, capsys):
-    code, out, err = main(capsys, loop(fmus, tmp_path, 2.0), "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, loop(fmus, tmp_path, 1.0), "-q", "-o", tmp_path / "out")
     assert code == SIMULATION
     assert "simulation error: algebraic loop did not converge at t = 0 s after 50 iterations (relative change " in err
     assert "raise loop_max_iterations or loop_tolerance, or break the loop\n  - a.y -> b.u\n  - b.y -> a.u\n" in err
 
 
 def test_loop_that_converges(fmus, tmp_path, capsys):
-    """The same loop with |k| < 1 runs: the failure above is the divergence, not the set-up."""
-    code, out, err = main(capsys, loop(fmus, tmp_path, 0.5), "-q", "-o", tmp_path / "out")
-    assert code == 0, err
-    header, rows = read_csv(tmp_path / "out" / "base.csv")
-    assert header == ["time", "a.y", "b.y"]
-    assert rows[-1][1] == pytest.approx(1 / 0.75, rel=1e-9) and rows[-1][2] == pytest.approx(0.5 / 0.75, rel=1e-9)
+    """The same loop with |k| != 1 runs, also for k = 2 where plain iteration diverges: the failure
+    above is the missing fixed point, not the set-up."""
+    for k in (0.5, 2.0):
+        code, out, err = main(capsys, loop(fmus, tmp_path, k), "-q", "-o", tmp_path / "out")
+        assert code == 0, err
+        header, rows = read_csv(tmp_path / "out" / "base.csv")
+        assert header == ["time", "a.y", "b.y"]
+        fixed = 1 / (1 - k * k)
+        assert rows[-1][1] == pytest.approx(fixed, rel=1e-9) and rows[-1][2] == pytest.approx(k * fixed, rel=1e-9)
 
 
 # --- signals -----------------------------------------------------------------------------------

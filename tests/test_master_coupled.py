@@ -201,8 +201,16 @@ def test_loop_answer_needs_the_state_rollback(tmp_path, monkeypatch):
     assert result.status == "failed" and "did not converge at t = 0 s" in str(result.error)
 
 
-def test_diverging_loop_is_a_simulation_error_naming_the_loop(tmp_path):
-    result, memory, _ = run(tmp_path, loop_description(a=2.0, c=0.9))   # |a c| = 1.8
+def test_loop_with_gain_above_one_is_solved(tmp_path):
+    """|a c| = 1.8: plain fixed-point iteration diverges; the accelerated passes find the fixed point."""
+    result, memory, _ = run(tmp_path, loop_description(a=2.0, c=0.9))
+    assert result.status == "ok", result.error and result.error.report()
+    y_a, _ = fixed_point(memory["time"], a=2.0, c=0.9)
+    assert np.all(np.abs(memory["A.y"] - y_a) <= 10 * TOLERANCE * (1 + np.abs(y_a)))
+
+
+def test_loop_without_a_fixed_point_is_a_simulation_error_naming_the_loop(tmp_path):
+    result, memory, _ = run(tmp_path, loop_description(a=2.0, c=0.5))   # a c = 1: y_A = y_A + 2 d + b, no solution
     assert result.status == "failed"
     assert isinstance(result.error, SimulationError)
     report = result.error.report()
