@@ -12,12 +12,14 @@ from collections import deque
 import fmpy
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Terminated)
 
-from .errors import FmuError, SimulationError
+from .errors import FmuError, SimulationError, Terminated
 from .signals import REAL, TYPES
 
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+#: The log categories FMI 2.0 recommends for failed calls: kept on when logging is off.
+ERROR_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal")
 _CALLBACKS_KEPT = []  # FMUs may hold the callback pointers until the process ends: never free them
 _LOG_TARGETS = {}     # componentEnvironment number -> Component._log of a live component
 _LOG_NUMBERS = itertools.count(1)
@@ -95,14 +97,23 @@ class Component:
             raise self.failure(exc, error) from None
 
     # --- life cycle ------------------------------------------------------------------------
-    def instantiate(self, start, stop, logging=True):
+    def instantiate(self, start, stop, logging=False, tolerance=None):
+        """fmi2Instantiate and fmi2SetupExperiment (with the tolerance, when given, and the stop time).
+
+        FMU logging is off unless asked for: exporters that log every call slow a run down.  The
+        error categories an FMU declares (FMI 2.0's logStatusError, ...) stay on, so a failing call
+        still comes with the FMU's message."""
         try:
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
         except Exception:
             raise FmuError(f"component '{self.name}': fmi2Instantiate failed for {self.file.path} (wrong GUID, "
                            f"missing resources or a library the binary needs)", list(self.messages)) from None
         self._instantiated = True
-        self._call("setupExperiment", None, start, stop, error=FmuError)
+        declared = {c.name for c in self.md.logCategories}
+        errors = [c for c in ERROR_CATEGORIES if c in declared]
+        if not logging and errors:
+            self._call("setDebugLogging", True, errors, error=FmuError)
+        self._call("setupExperiment", tolerance, start, stop, error=FmuError)
         self.time = None
 
     def enter_initialization(self):
@@ -144,8 +155,22 @@ class Component:
 
     def do_step(self, t, h):
         self.time = t
-        self._call("fmi2DoStep", self.fmu.component, t, h, 1)
+        try:
+            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
+        except FMICallException as exc:
+            if getattr(exc, "status", None) == 2 and self._asks_to_terminate():
+                raise Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} s "
+                                 f"(fmi2DoStep: discard, fmi2Terminated)") from None
+            self.worst = max(self.worst, getattr(exc, "status", 4))
+            raise self.failure(exc) from None
         self.time = t + h
+
+    def _asks_to_terminate(self):
+        """fmi2GetBooleanStatus(fmi2Terminated) after a discarded step: the FMU wants the run to end."""
+        try:
+            return self.fmu.getBooleanStatus(fmi2Terminated)
+        except Exception:  # noqa: BLE001 - an FMU without status functions does not ask
+            return False
 
     def save_state(self):
         return self._call("getFMUstate")

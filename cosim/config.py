@@ -43,8 +43,20 @@ class Experiment:
         return int(round((self.stop - self.start) / self.step))
 
     def time(self, k):
-        """t_k = t_0 + k h: never accumulated."""
-        return self.start + k * self.step
+        """t_k = t_0 + k h: never accumulated; t_n is the stop time itself."""
+        return self.start + k * self.step if k != self.n_steps else self.stop
+
+    @property
+    def last_step(self):
+        """The last step: h, or the step from t_n-1 that lands exactly on stop where t_n-1 + h rounds
+        past it (or short of it), as strict FMUs require (never past fmi2SetupExperiment's stop time)."""
+        t = self.time(self.n_steps - 1)
+        h = self.step if t + self.step == self.stop else self.stop - t
+        while t + h > self.stop:
+            h = math.nextafter(h, 0.0)
+        while t + h < self.stop:
+            h = math.nextafter(h, math.inf)
+        return h
 
 
 @dataclass
@@ -55,7 +67,8 @@ class ComponentSpec:
     parameters: dict = field(default_factory=dict)   # FMU variable name -> value
     aliases: dict = field(default_factory=dict)      # name used in the config -> FMU variable name
     interface: str = None         # "model-exchange": integrated by the master (cosim.model_exchange)
-    tolerance: float = None       # relative tolerance of that integration
+    tolerance: float = None       # relative tolerance: of CVODE (model exchange), fmi2SetupExperiment (co-simulation)
+    logging: bool = None          # FMU logging on (default off; cosim.component)
 
     @property
     def builtin(self):
@@ -309,7 +322,7 @@ def _component(name, spec, base_dir):
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
-                     spec.get("tolerance"))
+                         spec.get("tolerance"), spec.get("logging"))
 
 
 def _build_system(study, variant_name, variant, overrides):

@@ -39,6 +39,14 @@ class SimulationError(CosimError):
     kind = "simulation error"
 
 
+class Terminated(CosimError):
+    """An FMU asked to end the simulation (fmi2Terminated, terminateSimulation): the run ends there
+    normally, with every communication point before it recorded."""
+
+    exit_code = 0
+    kind = "terminated"
+
+
 class OutputError(CosimError):
     """Results cannot be written where asked."""
 

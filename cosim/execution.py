@@ -9,7 +9,7 @@ import signal
 from dataclasses import dataclass, field
 
 from . import algorithm as algorithms
-from .errors import ConfigError, CosimError, Interrupted
+from .errors import ConfigError, CosimError, Interrupted, Terminated
 from .loader import load_fmus
 from .model_exchange import can_save_state, make_component
 from .system import SystemStructure
@@ -45,7 +45,7 @@ class _Signals:
 @dataclass
 class RunResult:
     variant: str
-    status: str                    # "ok", "failed", "interrupted"
+    status: str                    # "ok", "terminated" (an FMU asked to end it), "failed", "interrupted"
     steps: int                     # communication steps completed
     error: CosimError = None       # or Interrupted
     warnings: list = field(default_factory=list)
@@ -78,7 +78,8 @@ class Run:
             for name in system.components:
                 components[name] = make_component(name, self.files[name], system.components[name])
             for name, comp in components.items():
-                comp.instantiate(exp.start, exp.stop)
+                spec = system.components[name]
+                comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging), tolerance=spec.tolerance)
                 comp.enter_initialization()
                 comp.set_start_values(self.structure.start_values[name])
             exchange = algorithms.Exchange(self.structure, components)
@@ -94,13 +95,14 @@ class Run:
             for obs in observers:
                 obs.sample(0, exchange.row(exp.start))
             start, h, step = exp.start, exp.step, algo.step
+            last, stop = exp.last_step, exp.stop      # the last step lands exactly on stop
             samples = [(obs.sample) for obs in observers]
             signals.check()
             for k in range(1, n + 1):
-                step(start + (k - 1) * h, h)
+                step(start + (k - 1) * h, h if k != n else last)
                 done = k
                 if k % dec == 0:
-                    row = exchange.row(start + k * h)
+                    row = exchange.row(start + k * h if k != n else stop)
                     for sample in samples:
                         sample(k // dec, row)
                 if signals.received:
@@ -108,6 +110,9 @@ class Run:
             status = "ok"
         except Interrupted as exc:
             status, error = "interrupted", exc
+        except Terminated as exc:         # an FMU asked to end the run: a normal end at t_done
+            status, error = "terminated", Terminated(f"{exc}; the run ends at t = {exp.time(done):.9g} s, "
+                                                     f"every communication point before is recorded")
         except CosimError as exc:
             error = exc
         finally:

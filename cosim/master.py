@@ -31,6 +31,7 @@ def parse_args(argv):
     p.add_argument("--algorithm", choices=list(ALGORITHMS), help="override the master algorithm")
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
     return add_common_options(p).parse_args(argv)
 
 
@@ -43,7 +44,10 @@ def run_study(args):
     overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
                  if v is not None}
     variants = args.variant or study.variant_names
-    runs = [execution.Run(study.system(v, overrides)) for v in variants]
+    systems = [study.system(v, overrides) for v in variants]
+    for spec in (s for system in systems for s in system.components.values()):
+        spec.logging = spec.logging or args.fmu_logging
+    runs = [execution.Run(system) for system in systems]
     warnings = sorted({w for r in runs for w in r.structure.warnings})
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)

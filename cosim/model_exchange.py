@@ -28,11 +28,15 @@ step with a tolerance keeps the results of an exported model independent of the
 communication step (a fixed-step RK4 would only reproduce our co-simulation plant's own
 discretization error).
 """
+import ctypes
+import math
+
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model
 
 from .component import Component
-from .errors import FmuError, SimulationError
+from .errors import FmuError, SimulationError, Terminated
+from .signals import REAL
 
 DEFAULT_TOLERANCE = 1e-8
 MAX_EVENTS_PER_STEP = 1000
@@ -75,26 +79,55 @@ class ModelExchangeComponent(Component):
         self.nx = self.md.numberOfContinuousStates
         self.nz = self.md.numberOfEventIndicators
         self.needs_completed_step = self.md.modelExchange.needsCompletedIntegratorStep
+        self.discrete_inputs = {v.valueReference for v in self.md.modelVariables
+                                if v.causality == "input" and v.type == "Real" and v.variability == "discrete"}
         self.events = 0           # event iterations so far (communication points included)
         self.state_events = 0     # of which roots of the event indicators
+        self.restarts = 0         # CVODE (re)starts
         self._solver = None
-        self._max_step = None
         self._error = None
         self._next_event = None   # a time event announced by the FMU
+        self._mode = "instantiated"
+        self._inputs = {}         # id(value references) -> the values set last
+        self._jumped = True       # an input changed since the last step: t is an event
+        self._restart = True      # CVODE must start afresh (inputs jumped, an event, a rollback)
+        self._terminate = None    # a terminate request: ends the run at the next step (or now, mid-step)
+
+    # --- inputs: a change is an event; a discrete one is set in event mode (FMI 2.0) ------------
+    def set_real(self, vrs, values, n):
+        self._set(REAL, vrs, values, n)
+
+    def set_values(self, vtype, vrs, values, n):
+        self._set(vtype, vrs, values, n)
+
+    def _set(self, vtype, vrs, values, n):
+        now = values[:]
+        if self._inputs.get(id(vrs)) == now:
+            return                            # unchanged: no jump, CVODE goes on
+        self._inputs[id(vrs)] = now
+        self._jumped = True
+        if self._mode == "continuous" and (vtype is not REAL or any(vr in self.discrete_inputs for vr in vrs)):
+            self._call("enterEventMode")
+            self._mode = "event"
+        self._call(vtype.set, self.fmu.component, vrs, n, values)
 
     # --- event mode --------------------------------------------------------------------------
     def _event_iteration(self, t):
         """Event mode at t: iterate fmi2NewDiscreteStates, then back to continuous-time mode."""
-        self._call("enterEventMode")
+        if self._mode != "event":
+            self._call("enterEventMode")
+            self._mode = "event"
         self._discrete_states(t)
         self._call("enterContinuousTimeMode")
+        self._mode = "continuous"
+        self._restart = True
 
     def _discrete_states(self, t):
         for _ in range(MAX_EVENTS_PER_STEP):
             needed, terminate, _, _, defined, next_time = self._call("newDiscreteStates")
             if terminate:
-                raise SimulationError(f"component '{self.name}': the FMU asked to terminate the simulation at "
-                                      f"t = {t:.9g} s (fmi2NewDiscreteStates); the FMU's log:", list(self.messages))
+                self._terminate = Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} "
+                                             f"s (fmi2NewDiscreteStates: terminateSimulation)")
             if not needed:
                 self._next_event = next_time if defined else None
                 self.events += 1
@@ -103,12 +136,39 @@ class ModelExchangeComponent(Component):
                               f"{MAX_EVENTS_PER_STEP} rounds of fmi2NewDiscreteStates", list(self.messages))
 
     # --- life cycle ------------------------------------------------------------------------
+    def instantiate(self, start, stop, logging=False, tolerance=None):
+        super().instantiate(start, stop, logging, None)   # the tolerance is CVODE's, not the FMU's
+        self.start, self.stop = start, stop
+        self._mode = "instantiated"
+
+    def enter_initialization(self):
+        super().enter_initialization()
+        self._mode = "initialization"
+
     def exit_initialization(self, start):
         self._call("exitInitializationMode", error=FmuError)
+        self._mode = "event"
         self._discrete_states(start)            # the initial event iteration, still in event mode
         self._call("enterContinuousTimeMode", error=FmuError)
+        self._mode = "continuous"
         self.time = start
         self._solver = self._make_solver(start)
+        self._jumped = True                     # the first step starts with an event iteration
+
+    def save_state(self):
+        """The FMU state (a rollback repeats the step from it: with an event iteration and a fresh
+        CVODE each time, so that every repetition computes the same)."""
+        self._jumped = self._restart = True
+        return super().save_state(), self._next_event, self.time
+
+    def restore_state(self, state):
+        super().restore_state(state[0])
+        self._next_event, self.time = state[1], state[2]
+        self._inputs.clear()                    # the FMU holds the inputs of the saved state again
+        self._jumped = self._restart = True
+
+    def free_state(self, state):
+        super().free_state(state[0])
 
     def _make_solver(self, start):
         from fmpy.sundials import CVodeSolver
@@ -125,11 +185,13 @@ class ModelExchangeComponent(Component):
                 return component._guard(CVodeSolver.g, self, t, y, gout, user_data)
 
         slave = self.fmu
-        return Solver(nx=self.nx, nz=self.nz, get_x=slave.getContinuousStates, set_x=slave.setContinuousStates,
-                      get_dx=slave.getDerivatives, get_z=slave.getEventIndicators,
-                      get_nominals=slave.getNominalsOfContinuousStates, set_time=slave.setTime, input=_NoInput(),
-                      startTime=start, maxStep=float("inf"), relativeTolerance=self.tolerance,
-                      maxNumSteps=100_000)
+        solver = Solver(nx=self.nx, nz=self.nz, get_x=slave.getContinuousStates, set_x=slave.setContinuousStates,
+                        get_dx=slave.getDerivatives, get_z=slave.getEventIndicators,
+                        get_nominals=slave.getNominalsOfContinuousStates, set_time=slave.setTime, input=_NoInput(),
+                        startTime=start, maxStep=(self.stop - start) / 50, relativeTolerance=self.tolerance,
+                        maxNumSteps=100_000)
+        _quiet(solver)
+        return solver
 
     def _guard(self, function, *args):
         try:
@@ -138,48 +200,92 @@ class ModelExchangeComponent(Component):
             self._error = exc
             return _STOP
 
-    def do_step(self, t, h):
-        self.time = t
+    def grid_end(self, t, h):
+        """The end of the step [t, t+h]: the grid point t_0 + k h (never t + h rounded off it), or the
+        stop time itself at the end, so that the FMU's time never slips from the master's grid."""
         end = t + h
-        self._call("setTime", t)
-        self._event_iteration(t)                # the inputs jumped at t
-        if h != self._max_step:
-            from fmpy.sundials import CVodeSetMaxStep
-            CVodeSetMaxStep(self._solver.cvode_mem, h)
-            self._max_step = h
+        k = round((end - self.start) / h)
+        on_grid = self.start + k * h
+        if abs(on_grid - end) <= 4 * math.ulp(end):
+            end = on_grid
+        return self.stop if abs(self.stop - end) <= 4 * math.ulp(self.stop) else end
+
+    def do_step(self, t, h):
+        if self._terminate is not None:         # asked at the end of the last step, or at t_0
+            raise self._terminate
+        self.time = t
+        end = self.grid_end(t, h)
+        if self._jumped:                        # an input changed at t: an event
+            self._call("setTime", t)
+            self._event_iteration(t)
+            self._jumped = False
         for _ in range(MAX_EVENTS_PER_STEP):
-            stop = end if self._next_event is None or self._next_event >= end else self._next_event
-            self._solver.reset(self.time)   # restart from the FMU's states: the right-hand side jumped
-            self._error = None
-            try:
-                state_event, _, reached = self._solver.step(self.time, stop)
-            except RuntimeError as exc:
-                if self._error is not None:
-                    raise self.failure(self._error) from None
-                raise SimulationError(f"component '{self.name}': CVODE failed between t = {self.time:.9g} s and "
-                                      f"{stop:.9g} s: {exc}; try a tighter or looser \"tolerance\", or check the "
-                                      f"model", list(self.messages)) from None
-            if self._error is not None:
-                raise self.failure(self._error)
+            time_event = self._next_event is not None and self._next_event <= end
+            stop = self._next_event if time_event else end
+            if stop - self.time > 4 * math.ulp(stop):
+                reached, state_event = self._integrate(stop, time_event)
+            else:                               # already there (an event within rounding of the end)
+                reached, state_event = stop, False
             self.time = reached
             self._call("setTime", reached)
             step_event = False
             if self.needs_completed_step:
                 step_event, terminate = self._call("completedIntegratorStep")
                 if terminate:
-                    raise SimulationError(f"component '{self.name}': the FMU asked to terminate at "
-                                          f"t = {reached:.9g} s", list(self.messages))
-            time_event = self._next_event is not None and reached >= self._next_event
+                    raise Terminated(f"component '{self.name}' asked to end the simulation at t = {reached:.9g} s "
+                                     f"(fmi2CompletedIntegratorStep)")
             if state_event:
                 self.state_events += 1
-            if state_event or time_event or step_event:
+            if state_event or step_event or (time_event and reached >= self._next_event):
                 self._event_iteration(reached)
+            if self._terminate is not None and reached < end:
+                raise self._terminate
             if reached >= end:
                 self.time = end
                 return
         raise SimulationError(f"component '{self.name}': more than {MAX_EVENTS_PER_STEP} events between "
                               f"t = {t:.9g} s and {end:.9g} s (chattering); check the model or its inputs",
                               list(self.messages))
+
+    def _integrate(self, stop, exactly):
+        """CVODE from self.time towards stop (not past it when ``exactly``: a time event); restarted only
+        where the right-hand side jumped, else it goes on with its history -> (time reached, root found)."""
+        solver = self._solver
+        if self._restart:
+            solver.reset(self.time)
+            self.restarts += 1
+            self._restart = False
+        if exactly:
+            _set_stop_time(solver.cvode_mem, stop)
+        self._error = None
+        try:
+            state_event, _, reached = solver.step(self.time, stop)
+        except RuntimeError as exc:
+            if self._error is not None:
+                raise self.failure(self._error) from None
+            raise SimulationError(f"component '{self.name}': CVODE failed between t = {self.time:.9g} s and "
+                                  f"{stop:.9g} s: {solver.error_info[3] if solver.error_info else exc}; try a "
+                                  f"tighter or looser \"tolerance\", or check the model", list(self.messages)) from None
+        if self._error is not None:
+            raise self.failure(self._error)
+        return min(reached, stop), state_event
+
+
+def _quiet(solver):
+    """SUNDIALS 7 prints every error to stderr besides fmpy's handler: keep only fmpy's (the master
+    reports the error itself)."""
+    from fmpy.sundials.sundials_context import SUNContext_PushErrHandler, sundials_core
+
+    sundials_core.SUNContext_ClearErrHandlers(solver.sunctx)
+    SUNContext_PushErrHandler(solver.sunctx, solver.ehfun_, None)
+
+
+def _set_stop_time(cvode_mem, stop):
+    from fmpy.sundials.libraries import sundials_cvode
+
+    function = sundials_cvode.CVodeSetStopTime
+    function.argtypes, function.restype = [ctypes.c_void_p, ctypes.c_double], ctypes.c_int
+    function(cvode_mem, stop)
 
 
 class _NoInput:
