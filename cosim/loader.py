@@ -29,7 +29,6 @@ ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 #: Bounds on what an FMU archive may unpack to (a zip bomb is refused, not extracted).
 MAX_UNPACKED_BYTES = 2 * 1024 ** 3
 MAX_ENTRIES = 20_000
-PLATFORM = fmpy.platform + fmpy.sharedLibraryExtension
 _PROVIDERS = []      # registered at run time, searched before the entry points
 
 
@@ -127,13 +126,13 @@ class FmuFile:
 
     def __init__(self, path):
         self.path = Path(path)
-        self.unzip_dir = _safe_extract(self.path)
+        self.unzip_dir = safe_extract(self.path)
         atexit.register(shutil.rmtree, self.unzip_dir, True)
         xml = self.unzip_dir / "modelDescription.xml"
         version = _fmi_version(self.path, xml)
         if version != "2.0":
-            raise FmuError(f"{self.path}: FMI version {version} is not supported; "
-                           f"this master runs FMI 2.0 co-simulation FMUs: export the model as FMI 2.0")
+            raise FmuError(f"{self.path}: FMI version {version} is not supported; this master runs FMI 2.0 "
+                           f"co-simulation and model-exchange FMUs: export the model as FMI 2.0")
         try:
             self.md = read_model_description(str(xml))
         except ValidationError as exc:  # fmpy's XML Schema and consistency checks: one problem per line
@@ -150,11 +149,21 @@ class FmuFile:
         binary = self.unzip_dir / "binaries" / fmpy.platform / (interface.modelIdentifier
                                                                 + fmpy.sharedLibraryExtension)
         if not binary.exists():
-            found = sorted(p.parent.name for p in (self.unzip_dir / "binaries").glob("*/*")) if (
-                self.unzip_dir / "binaries").exists() else []
-            raise FmuError(f"{self.path}: no binary for this platform ({PLATFORM}: expected "
-                           f"binaries/{fmpy.platform}/{binary.name}); the FMU has {found or 'no binaries'}")
+            raise FmuError(f"{self.path}: no binary for this platform ({fmpy.platform}: expected "
+                           f"binaries/{fmpy.platform}/{binary.name}); {self._binaries_advice()}")
         self.variables = {v.name: v for v in self.md.modelVariables}
+
+
+    def _binaries_advice(self):
+        """What the FMU has instead, and how to get a binary for this platform."""
+        folder = self.unzip_dir / "binaries"
+        platforms = sorted({p.parent.name for p in folder.glob("*/*")}) if folder.exists() else []
+        has = f"the FMU has binaries for {', '.join(platforms)} only" if platforms else "the FMU has no binaries"
+        if any((self.unzip_dir / "sources").glob("*.c")):
+            return (f"{has}, but it ships its C sources: build the {fmpy.platform} binary into it with fmpy, "
+                    f"python -c \"from fmpy.util import compile_platform_binary; "
+                    f"compile_platform_binary('{self.path}')\"")
+        return f"{has} and no sources; export it for {fmpy.platform}"
 
 
 def _fmi_version(path, xml):
@@ -168,12 +177,14 @@ def _fmi_version(path, xml):
     return root.get("fmiVersion", "(none given)")
 
 
-def _safe_extract(path):
-    """Extract into a fresh folder, refusing unsafe names and unbounded sizes before writing anything."""
+def safe_extract(path, required="modelDescription.xml", what="an FMU"):
+    """Extract an archive (an FMU, an SSP) into a fresh folder, refusing unsafe names and unbounded
+    sizes before writing anything."""
+    path = Path(path)
     if not path.exists():
-        raise FmuError(f"FMU file not found: {path}")
+        raise FmuError(f"{what[3:] if what.startswith('an ') else what} file not found: {path}")
     if not zipfile.is_zipfile(path):
-        raise FmuError(f"{path}: not an FMU (not a zip archive)")
+        raise FmuError(f"{path}: not {what} (not a zip archive)")
     with zipfile.ZipFile(path) as zf:
         infos = zf.infolist()
         if len(infos) > MAX_ENTRIES:
@@ -185,8 +196,8 @@ def _safe_extract(path):
                 raise FmuError(f"{path}: unsafe entry '{name}' would escape the extraction folder; refused")
             if (info.external_attr >> 16) & 0o170000 == 0o120000:
                 raise FmuError(f"{path}: entry '{name}' is a symbolic link; refused")
-        if "modelDescription.xml" not in {i.filename for i in infos}:
-            raise FmuError(f"{path}: not an FMU (no modelDescription.xml at the archive root)")
+        if required not in {i.filename for i in infos}:
+            raise FmuError(f"{path}: not {what} (no {required} at the archive root)")
         declared = sum(i.file_size for i in infos)
         if declared > MAX_UNPACKED_BYTES:
             raise FmuError(f"{path}: unpacks to {declared} bytes, over the limit of {MAX_UNPACKED_BYTES}")

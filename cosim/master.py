@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import config, execution, metrics
+from . import config, execution, metrics, ssp_import
 from .algorithm import ALGORITHMS
 from .cli import add_common_options, leave_process, run_command
 from .output import atomic_write, check_writable
@@ -23,7 +23,8 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
                                 epilog="Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, "
                                        "4 simulation failure, 5 output not writable, 130 SIGINT, 143 SIGTERM.")
-    p.add_argument("config", help="JSON system description (see cosim/schema/system.schema.json)")
+    p.add_argument("config", help="JSON system description (see cosim/schema/system.schema.json), or an SSP: "
+                                  "a .ssp, or a folder with SystemStructure.ssd and resources/")
     p.add_argument("-o", "--output", help="output folder (default: results/<config name>/ next to the config)")
     p.add_argument("-v", "--variant", action="append", help="run only this variant (repeatable)")
     p.add_argument("--stop", type=float, help="override the stop time [s]")
@@ -40,7 +41,7 @@ def main(argv=None):
 
 
 def run_study(args):
-    study = config.load(args.config)
+    study = (ssp_import.load if ssp_import.is_ssp(args.config) else config.load)(args.config)
     overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
                  if v is not None}
     variants = args.variant or study.variant_names

@@ -3,11 +3,14 @@
     python -m cosim.ssp paper.json -v NDO-NTSMC -o build/paper.ssp
 
 The .ssp (a zip) holds SystemStructure.ssd and the FMUs under resources/.  The SSD lists every
-component with its input and output connectors (type and unit), binds the parameters of the
-description inline (ssv:ParameterSet), and writes each connection element by element (vector
-shorthand and name aliases resolved), with an ssc:LinearTransformation where the description
-declares a unit conversion.  DefaultExperiment carries start and stop, and the fixed step as
-the Open Simulation Platform annotation that libcosim reads.  The written SSD is checked
+component with its input and output connectors (type and unit) and its interface
+(``implementation``), binds the parameters of the description inline in one parameter set named
+after the system (Ecos applies a set by name), and writes each connection element by element
+(vector shorthand and name aliases resolved), with an ssc:LinearTransformation where the
+description declares a unit conversion.  DefaultExperiment carries start and stop, the fixed
+step as the Open Simulation Platform annotation that libcosim reads, and what SSP 1.0 has no
+element for (algorithm, loop settings, order, recorded variables; a component's tolerance and
+logging) as annotations of this master, which cosim.ssp_import reads back.  The written SSD is checked
 against the SSP 1.0 schema that fmpy ships before the archive is written.
 
 Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, 5 output not writable.
@@ -22,16 +25,19 @@ from .cli import add_common_options, leave_process, run_command
 from .errors import OutputError
 from .loader import load_fmus
 from .output import atomic_write
+from .signals import TYPES
 from .system import SystemStructure
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
+COSIM = "urn:cosim:ssp-annotations"           # this master's settings that SSP 1.0 has no element for
+for prefix, uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP), ("cosim", COSIM)):
     register_namespace(prefix, uri)
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 KINDS = {"input": "input", "output": "output"}
+IMPLEMENTATIONS = {"co-simulation": "CoSimulation", "model-exchange": "ModelExchange"}
 
 
 def _q(ns, tag):
@@ -42,12 +48,14 @@ def system_structure(system, files, structure, sources):
     """The SystemStructure.ssd element; ``sources`` maps component -> path inside the archive."""
     root = Element(_q(SSD, "SystemStructureDescription"), version="1.0", name=system.name[:200],
                    generationTool="cosim.ssp")
-    ssd_system = SubElement(root, _q(SSD, "System"), name=_system_name(system))
+    parameter_set = _system_name(system)      # one set for the whole system: a master applies it by name
+    ssd_system = SubElement(root, _q(SSD, "System"), name=parameter_set)
     elements = SubElement(ssd_system, _q(SSD, "Elements"))
     units = {}
     for name, comp in system.components.items():
         md = files[name].md
-        element = SubElement(elements, _q(SSD, "Component"), name=name, type=FMU_TYPE, source=sources[name])
+        element = SubElement(elements, _q(SSD, "Component"), name=name, type=FMU_TYPE, source=sources[name],
+                             **({"implementation": IMPLEMENTATIONS[comp.interface]} if comp.interface else {}))
         connectors = SubElement(element, _q(SSD, "Connectors"))
         for v in md.modelVariables:
             if v.causality not in KINDS:
@@ -62,15 +70,16 @@ def system_structure(system, files, structure, sources):
         if start_values:
             bindings = SubElement(element, _q(SSD, "ParameterBindings"))
             values = SubElement(SubElement(bindings, _q(SSD, "ParameterBinding")), _q(SSD, "ParameterValues"))
-            pset = SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=f"{name}_parameters")
+            pset = SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=parameter_set)
             params = SubElement(pset, _q(SSV, "Parameters"))
             for var, value in start_values.items():
                 v = files[name].variables[var]
                 p = SubElement(params, _q(SSV, "Parameter"), name=var)
-                kind = {"Enumeration": "Integer"}.get(v.type, v.type)
-                text = {"Real": lambda x: repr(float(x)), "Integer": lambda x: str(int(x)),
-                        "Boolean": lambda x: "true" if x else "false", "String": str}[kind](value)
-                SubElement(p, _q(SSV, kind), value=text)
+                SubElement(p, _q(SSV, {"Enumeration": "Integer"}.get(v.type, v.type)), value=TYPES[v.type].text(value))
+        settings = {k: repr(v) for k, v in (("tolerance", comp.tolerance), ("logging", comp.logging)) if v is not None}
+        if settings:
+            SubElement(SubElement(SubElement(element, _q(SSD, "Annotations")), _q(SSC, "Annotation"), type=COSIM),
+                       _q(COSIM, "Component"), settings)
     connections = SubElement(ssd_system, _q(SSD, "Connections"))
     for link in structure.links:
         c = SubElement(connections, _q(SSD, "Connection"), startElement=link.source[0],
@@ -87,6 +96,11 @@ def system_structure(system, files, structure, sources):
                             type="com.opensimulationplatform")
     algorithm = SubElement(annotation, _q(OSP, "Algorithm"))
     SubElement(algorithm, _q(OSP, "FixedStepAlgorithm"), baseStepSize=repr(exp.step))
+    ours = {"algorithm": exp.algorithm, "loop_tolerance": repr(exp.loop_tolerance),
+            "loop_max_iterations": str(exp.loop_max_iterations), "decimation": str(system.decimation),
+            **({"order": " ".join(exp.order)} if exp.order else {}),
+            **({"record": " ".join(system.record)} if system.record else {})}
+    SubElement(SubElement(default[0], _q(SSC, "Annotation"), type=COSIM), _q(COSIM, "Experiment"), ours)
     indent(root, "  ")
     return root
 

@@ -117,7 +117,8 @@ def test_fmi_version_not_supported(capsys, tmp_path, good, version):
     fmu = cosimerr_builder.rewrite(good, tmp_path / f"fmi{version}.fmu",
                                    xml=lambda x: x.replace('fmiVersion="2.0"', f'fmiVersion="{version}"'))
     err = validate(capsys, tmp_path, fmu)
-    assert f"FMI version {version} is not supported; this master runs FMI 2.0 co-simulation FMUs" in err
+    assert (f"FMI version {version} is not supported; this master runs FMI 2.0 co-simulation and model-exchange "
+            f"FMUs: export the model as FMI 2.0") in err
 
 
 def test_no_simulation_interface(capsys, tmp_path, good):
@@ -127,10 +128,18 @@ def test_no_simulation_interface(capsys, tmp_path, good):
 
 
 def test_no_binary_for_this_platform(capsys, tmp_path, good):
-    fmu = cosimerr_builder.rewrite(good, tmp_path / "win.fmu", drop=(f"binaries/{loader.fmpy.platform}/",))
+    """The platform once, each platform the FMU has once, and the way out when it ships its sources."""
+    platform = loader.fmpy.platform
+    fmu = cosimerr_builder.rewrite(good, tmp_path / "win.fmu", drop=(f"binaries/{platform}/",),
+                                   add={"binaries/win64/helper.dll": b"", "binaries/win64/more.dll": b""})
     err = validate(capsys, tmp_path, fmu)
-    assert f"no binary for this platform ({loader.PLATFORM}: expected binaries/{loader.fmpy.platform}/" in err
-    assert "the FMU has ['win64']" in err
+    assert f"no binary for this platform ({platform}: expected binaries/{platform}/CosimErrNanOutput.so); " in err
+    assert err.rstrip().endswith(f"the FMU has binaries for win64 only and no sources; export it for {platform}")
+    with_sources = cosimerr_builder.rewrite(fmu, tmp_path / "src.fmu", add={"sources/model.c": b"int x;"})
+    err = validate(capsys, tmp_path, with_sources)
+    assert (f"the FMU has binaries for win64 only, but it ships its C sources: build the {platform} binary into it "
+            f"with fmpy, python -c \"from fmpy.util import compile_platform_binary; "
+            f"compile_platform_binary('{with_sources}')\"") in err
 
 
 @pytest.mark.parametrize("name", ["../escaped.txt", "resources/../../escaped.txt", "/tmp/escaped_abs.txt",
