@@ -128,7 +128,9 @@ class _Reader:
         decimation = self._settings(self.tree.find(_q(SSD, "DefaultExperiment")), "Experiment").get("decimation")
         if decimation:
             data["outputs"]["decimation"] = int(decimation)
-        problems = config.schema_problems({k: v for k, v in data.items() if k != "_where"}, config.system_schema())
+        checked = {k: v for k, v in data.items() if k != "_where"}   # stop and step may come from the command line:
+        checked["experiment"] = {"stop": 1.0, "step": 1.0, **data["experiment"]}   # SspStudy.system checks them
+        problems = config.schema_problems(checked, config.system_schema())
         if problems:
             raise ConfigError(f"{self.origin}: {self.ssd.name}: {len(problems)} problem(s) in the system it "
                               f"describes", problems)
@@ -195,7 +197,7 @@ class _Reader:
         self._system_values(edges)
         for start in [s for s in edges if self._is_component(s[0])]:
             for end, (factor, offset), c in self._follow(start, edges, 0):
-                where = (f"{self.ssd.name}: <Connection> {_label(start)} -> {_label(end)}")
+                where = f"{self.ssd.name}: <Connection {_label(start)} -> {_label(end)}>"
                 yield (f"{'_'.join(start[0])}.{start[1]}", f"{'_'.join(end[0])}.{end[1]}", factor, offset, where)
 
     def _follow(self, start, edges, depth):
@@ -213,14 +215,17 @@ class _Reader:
         return "_".join(path) in self.components
 
     def _transformation(self, path, c):
+        """(factor, offset) of a connection: its LinearTransformation, then the conversion from the start
+        connector's unit to the end connector's unless suppressUnitConversion (SSP 1.0: "in addition")."""
         linear = c.find(_q(SSC, "LinearTransformation"))
-        if linear is not None:
-            return float(linear.get("factor", 1.0)), float(linear.get("offset", 0.0))
-        if c.get("suppressUnitConversion") == "true":
-            return 1.0, 0.0
+        factor, offset = (float(linear.get("factor", 1.0)), float(linear.get("offset", 0.0))) if linear is not None \
+            else (1.0, 0.0)
         start = self._unit(path, c.get("startElement"), c.get("startConnector"))
         end = self._unit(path, c.get("endElement"), c.get("endConnector"))
-        return self._conversion(start, end, c) if start and end and start != end else (1.0, 0.0)
+        if c.get("suppressUnitConversion") in ("true", "1") or not (start and end and start != end):
+            return factor, offset
+        f, o = self._conversion(start, end, c)
+        return (f * factor, f * offset + o) if linear is not None else (f, o)
 
     def _unit(self, path, element, connector):
         """The unit of a component's connector, or of a nested system's (element is the system)."""

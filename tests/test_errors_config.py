@@ -365,8 +365,8 @@ def test_catalogue_names_every_error_test():
     import ast
     import re
 
-    files = ["test_errors_config.py", "test_errors_fmu.py", "test_errors_runtime.py", "test_fuzz_config.py"]
-    tests = {node.name for f in files for node in ast.walk(ast.parse((ROOT / "tests" / f).read_text()))
+    files = sorted((ROOT / "tests").glob("test_errors_*.py")) + [ROOT / "tests" / "test_fuzz_config.py"]
+    tests = {node.name for f in files for node in ast.walk(ast.parse(f.read_text()))
              if isinstance(node, ast.FunctionDef) and node.name.startswith("test_")}
     documented = set(re.findall(r"`(test_\w+)`", (ROOT / "docs" / "errors.md").read_text(encoding="utf-8")))
     assert sorted(tests - documented) == [], "tests missing from docs/errors.md"
