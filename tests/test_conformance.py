@@ -173,6 +173,24 @@ def test_fmu_logging_is_off_by_default_and_on_per_component(cs, tmp_path):
     assert logged[None] == 0 and logged[True] > 20
 
 
+def test_fmu_logging_flag_turns_on_every_component(cs, tmp_path, capsys, monkeypatch):
+    from cosim import component as component_module
+    from errorfmus.cosimerr_harness import main
+
+    asked = []
+    instantiate = component_module.Component.instantiate
+    monkeypatch.setattr(component_module.Component, "instantiate",
+                        lambda self, *a, **kw: (asked.append(kw["logging"]), instantiate(self, *a, **kw))[1])
+    path = tmp_path / "two.json"
+    path.write_text(json.dumps({"components": {"a": {"fmu": cs}, "b": {"fmu": cs, "logging": False}},
+                                "experiment": experiment(0.2, 0.1)}))
+    for flag, expected in (((), [False, False]), (("--fmu-logging",), [True, True])):
+        asked.clear()
+        code, _, err = main(capsys, path, "-q", "-o", tmp_path / "out", *flag)
+        assert code == 0, err
+        assert asked == expected
+
+
 def test_error_messages_are_shown_with_logging_off(cs, tmp_path, monkeypatch):
     """The failing call's own message comes through although routine logging is off."""
     from cosim.component import Component
@@ -189,3 +207,46 @@ def test_unconnected_input_warning_shows_the_value_the_run_uses(cs, tmp_path):
     result, memory = run(tmp_path, {"c": {"fmu": cs, "parameters": {"u": 1.5, "gain": 2.0}}}, record=["c.y"])
     assert "input c.u is not connected: it keeps its start value 1.5" in result.warnings
     assert memory["c.y"][-1] == 3.0
+
+
+# --- algebraic loops -------------------------------------------------------------------------------
+def loop_system(cs, gain, algorithm, **experiment_settings):
+    """A.y = gain_A A.u + 1 + 0.7 t, B.y = B.u + 0.3 (C FMUs with FMU state): A.u = B.y, B.u = A.y."""
+    components = {"A": {"fmu": cs, "parameters": {"gain": gain, "bias": 1.0, "slope": 0.7}},
+                  "B": {"fmu": cs, "parameters": {"gain": 1.0, "bias": 0.3}}}
+    return components, [{"from": "A.y", "to": "B.u"}, {"from": "B.y", "to": "A.u"}], \
+        experiment(1.0, 0.1, algorithm=algorithm, **experiment_settings)
+
+
+@pytest.mark.parametrize("gain", [0.5, 0.9])
+def test_loop_converges_with_the_default_settings_to_its_fixed_point(cs, tmp_path, gain):
+    """Loop gain 0.5 and 0.9: before, plain fixed-point iteration of all members at once needed 38 and 200
+    passes at t0 (default limit 50); Gauss-Seidel passes with Aitken relaxation need a handful."""
+    for algorithm in ("gauss-seidel", "jacobi"):           # Jacobi solves the loop at t0 only
+        prepared = prepare(tmp_path, *loop_system(cs, gain, algorithm), record=["A.y", "B.y"])
+        from support.harness import Memory
+        memory = Memory()
+        result = prepared.execute([memory])
+        assert result.status == "ok", result.error and result.error.report()
+        y_a = (gain * 0.3 + 1.0 + 0.7 * memory["time"]) / (1.0 - gain)
+        solved = slice(None) if algorithm == "gauss-seidel" else slice(0, 1)
+        assert np.all(np.abs(memory["A.y"][solved] - y_a[solved]) <= 1e-10 * (1 + np.abs(y_a[solved])))
+
+
+def test_loop_passes_per_solve(cs, tmp_path, monkeypatch):
+    """The passes each solve takes (the closing note's figures): at most 4 for these linear loops."""
+    from cosim import loops
+
+    solves = []
+    solve = loops.Loop.solve
+
+    def counted(self, t, h):
+        before = self.passes
+        solve(self, t, h)
+        solves.append(self.passes - before)
+    monkeypatch.setattr(loops.Loop, "solve", counted)
+    for gain in (0.5, 0.9, 0.99):
+        solves.clear()
+        assert prepare(tmp_path, *loop_system(cs, gain, "gauss-seidel")).execute().status == "ok"
+        print(f"loop gain {gain}: passes per solve {solves}")
+        assert max(solves) <= 4

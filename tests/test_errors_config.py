@@ -388,3 +388,32 @@ def test_internal_error_is_one_line_and_debug_shows_the_traceback(capsys, tmp_pa
     assert master.main([str(path), "--debug"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("Traceback (most recent call last):") and 'raise RuntimeError("simulated bug")' in err
+
+
+def test_unknown_component_in_order(capsys, tmp_path):
+    data = base()
+    data["experiment"]["order"] = ["plnt", "controller"]
+    check(capsys, tmp_path, data, "$.experiment.order[0]: no component 'plnt' (did you mean 'plant'?)")
+
+
+def test_order_contradicting_the_dependencies(capsys, tmp_path):
+    """experiment.order decides only where the dependencies leave a choice."""
+    data = base()
+    data["experiment"]["order"] = ["controller", "trajectory"]
+    check(capsys, tmp_path, data, "config error: $.experiment.order puts 'controller' before 'trajectory', but "
+          "'controller' takes outputs of 'trajectory' through direct feedthrough (trajectory.qd[1] -> "
+          "controller.qd[1]), so 'trajectory' must step first; change the order (or use \"algorithm\": \"jacobi\", "
+          "where it does not matter)")
+    data["experiment"]["order"] = ["plant", "trajectory"]     # no dependency between them: honoured
+    code, out, err = main(capsys, write(tmp_path, data), "--validate")
+    assert code == 0 and "order plant -> trajectory -> controller" in out, err
+
+
+def test_conversion_into_a_non_real_input(capsys, tmp_path):
+    from conformance.build import fmu
+
+    cs = str(fmu("cs"))
+    data = {"components": {"a": {"fmu": cs}, "b": {"fmu": cs}}, "experiment": BASE["experiment"],
+            "connections": [{"from": "a.n", "to": "b.ui", "factor": 2.0}]}
+    check(capsys, tmp_path, data, "$.connections[0] (a.n -> b.ui): \"factor\" and \"offset\" convert only into a "
+          "Real input (this is Integer); remove them")

@@ -124,6 +124,22 @@ def test_non_finite_value_of_a_connected_output(fmus, tmp_path, capsys):
     assert "simulation error: n.y = nan at t = 0.1 s" in err
 
 
+# --- an FMU asks to end the run ------------------------------------------------------------------
+def test_terminate_request_ends_the_run_normally(tmp_path, capsys):
+    """fmi2Discard with fmi2Terminated (the C test FMU at t_terminate): exit 0, every point before kept."""
+    from conformance.build import fmu
+
+    path = write_system(tmp_path, {"c": {"fmu": str(fmu("cs")), "parameters": {"t_terminate": 0.5}}},
+                        experiment=CLOCK, outputs={"variables": ["c.x"]})
+    code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
+    assert code == 0, err
+    assert ("terminated: component 'c' asked to end the simulation at t = 0.5 s (fmi2DoStep: discard, "
+            "fmi2Terminated); the run ends at t = 0.5 s, every communication point before is recorded") in err
+    assert "base         terminated   5 steps" in out
+    header, rows = read_csv(tmp_path / "out" / "base.csv")
+    assert_on_grid(rows, 0.0, 0.1) and len(rows) == 6
+
+
 # --- an algebraic loop does not converge -------------------------------------------------------
 def loop(fmus, tmp_path, k):
     """a.y = k b.y + 1, b.y = k a.y: the fixed point a.y = 1 / (1 - k^2) exists for |k| != 1 (plain
