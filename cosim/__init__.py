@@ -6,9 +6,11 @@ concern each:
   loader          where the FMUs come from (paths, builtin:NAME providers) and the checks of an FMU file
   component       one FMU instance: every FMI call through one wrapper that names the component
   model_exchange  model-exchange FMUs, integrated by the master (CVODE with events)
+  signals         the value types of signals (Real, Integer, Boolean, String): one table all parts read
   system          the system structure: connections checked against model descriptions, start values,
                   dependency order, algebraic loops
   algorithm       the registry of master algorithms (Gauss-Seidel, Jacobi) and how they exchange and step
+  loops           algebraic loops: Gauss-Seidel passes with Aitken acceleration
   execution       one run: initialization, the time grid, observers, failure handling
   recorder        observers that stream results to CSV and show progress
   output          the output folder check and atomic writes
@@ -19,6 +21,7 @@ concern each:
   cli             what every command shares: exit codes, signals, --debug
   master          python -m cosim.master paper.json
   ssp             SSP 1.0 export of a system description (python -m cosim.ssp)
+  ssp_import      SSP 1.0 import: a .ssp or a folder read as a system description
   sweep           parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep), a package
 The master knows nothing of this project's FMUs: they reach it as builtin:NAME through the entry
 point group cosim.builtin_fmus (cosim.loader).

@@ -2,25 +2,23 @@
 
 Many Modelica tools export FMI 2.0 model exchange only.  ``ModelExchangeComponent`` has the
 interface of ``component.Component`` (the algorithms cannot tell the difference) and does one
-communication step [t, t+h] like this:
+communication step [t_k, t_k+1] like this:
 
-  1. The inputs set for the step are piecewise constant, so t is an event: event mode, event
-     iteration (fmi2NewDiscreteStates until no new discrete states are needed), continuous-time
-     mode.  The plant of this project settles its friction modes here, as its co-simulation
+  1. If an input changed since the last step, t_k is an event (the inputs are piecewise
+     constant): event mode, event iteration (fmi2NewDiscreteStates until no new discrete states
+     are needed), continuous-time mode.  A discrete input is set in event mode, as FMI 2.0
+     requires; the plant of this project settles its friction modes here, as its co-simulation
      step does at the start of each sub-step.
   2. CVODE (SUNDIALS, through fmpy.sundials: BDF, Newton with a dense finite-difference
      Jacobian, relative tolerance ``tolerance``, absolute tolerance ``tolerance`` times the
-     states' nominal values, internal steps at most h) is restarted at t and integrates
-     towards t+h with root finding on the event indicators.
-  3. At a root (a state event, e.g. a joint's velocity reversing or a stuck joint breaking
-     away) the step stops there, does the event iteration, restarts CVODE and goes on; the
-     same at a time event the FMU announced, and when fmi2CompletedIntegratorStep asks.
-  4. At t+h the outputs are read like those of a co-simulation FMU.
-
-CVODE is restarted at every communication point and event because the right-hand side jumps
-there; its multistep history would be wrong across the jump.  Hence the FMU state saved by
-``save_state`` is all there is to roll back (algebraic loops), and ``restore_state`` needs no
-solver state.
+     states' nominal values) integrates towards the grid point t_k+1 (exactly: never t_k + h,
+     which can round off the grid) with root finding on the event indicators.  It is restarted
+     only where the right-hand side jumped (an input changed, an event, a rollback): otherwise
+     it keeps its history, and the error does not grow as the communication step shrinks.
+  3. At a root, at a time event the FMU announced (CVODE's stop time is set there), and when
+     fmi2CompletedIntegratorStep asks, the step stops there, does the event iteration and goes
+     on.  A terminate request ends the run normally (errors.Terminated).
+  4. At t_k+1 the outputs are read like those of a co-simulation FMU.
 
 Why CVODE: it ships with fmpy (no extra dependency), it is the integrator of fmpy's own
 model-exchange simulation, it locates roots of the event indicators exactly, and a variable
