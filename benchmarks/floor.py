@@ -38,7 +38,7 @@ class BareLoop:
             for group in algo.groups:
                 (port,) = group
                 slave = port.component.fmu
-                copies = [(i, src.out_values, j) for i, (src, j, _, _) in enumerate(port.plan)]
+                copies = [(i, source, j) for i, (source, j, _, _) in enumerate(port.plan)]
                 plan.append((slave.fmi2SetReal, slave.fmi2DoStep, slave.fmi2GetReal, slave.component,
                              port.in_vrs, port.in_values, port.n_in, port.out_vrs, port.out_values, port.n_out,
                              copies))

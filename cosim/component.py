@@ -74,10 +74,12 @@ class Component:
         _CALLBACKS_KEPT.append(self._callbacks)   # holds no reference to this component
         self._instantiated = False
         self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
+        self.errors_logged = 0   # messages of status error or fatal the FMU sent
 
     def _log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
         self.messages.append(f"[{STATUS.get(status, status)}] {text}")
+        self.errors_logged += status >= 3
 
     # --- the one wrapper ---------------------------------------------------------------
     def failure(self, exc, error=SimulationError, when=None):
@@ -103,14 +105,14 @@ class Component:
         FMU logging is off unless asked for: exporters that log every call slow a run down.  The
         error categories an FMU declares (FMI 2.0's logStatusError, ...) stay on, so a failing call
         still comes with the FMU's message."""
+        declared = {c.name for c in self.md.logCategories}
+        errors = [c for c in ERROR_CATEGORIES if c in declared]
         try:
             self.fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
         except Exception:
             raise FmuError(f"component '{self.name}': fmi2Instantiate failed for {self.file.path} (wrong GUID, "
                            f"missing resources or a library the binary needs)", list(self.messages)) from None
         self._instantiated = True
-        declared = {c.name for c in self.md.logCategories}
-        errors = [c for c in ERROR_CATEGORIES if c in declared]
         if not logging and errors:
             self._call("setDebugLogging", True, errors, error=FmuError)
         self._call("setupExperiment", tolerance, start, stop, error=FmuError)
@@ -155,10 +157,11 @@ class Component:
 
     def do_step(self, t, h):
         self.time = t
+        errors = self.errors_logged
         try:
             self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
         except FMICallException as exc:
-            if getattr(exc, "status", None) == 2 and self._asks_to_terminate():
+            if getattr(exc, "status", None) == 2 and errors == self.errors_logged and self._asks_to_terminate():
                 raise Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} s "
                                  f"(fmi2DoStep: discard, fmi2Terminated)") from None
             self.worst = max(self.worst, getattr(exc, "status", 4))
@@ -166,7 +169,9 @@ class Component:
         self.time = t + h
 
     def _asks_to_terminate(self):
-        """fmi2GetBooleanStatus(fmi2Terminated) after a discarded step: the FMU wants the run to end."""
+        """fmi2GetBooleanStatus(fmi2Terminated) after a discarded step that logged no error: the FMU
+        wants the run to end (pythonfmu says fmi2Terminated after any discard; with its error message
+        that is a failure)."""
         try:
             return self.fmu.getBooleanStatus(fmi2Terminated)
         except Exception:  # noqa: BLE001 - an FMU without status functions does not ask

@@ -40,8 +40,12 @@ KINDS = {"input": "input", "output": "output"}
 IMPLEMENTATIONS = {"co-simulation": "CoSimulation", "model-exchange": "ModelExchange"}
 
 
-def _q(ns, tag):
+def qualified(ns, tag):
+    """An ElementTree tag in a namespace: {ns}tag."""
     return f"{{{ns}}}{tag}"
+
+
+_q = qualified
 
 
 def system_structure(system, files, structure, sources):

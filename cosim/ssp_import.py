@@ -23,7 +23,7 @@ from . import config
 from .errors import ConfigError, FmuError
 from .loader import safe_extract
 from .signals import TYPES
-from .ssp import COSIM, IMPLEMENTATIONS, OSP, SSC, SSD, SSV
+from .ssp import COSIM, IMPLEMENTATIONS, OSP, SSC, SSD, SSV, qualified as _q
 
 SSM = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
 DEFAULT_SSD = "SystemStructure.ssd"
@@ -81,8 +81,11 @@ class SspStudy(config.Study):
             raise ConfigError(f"{self.path}: the SSP gives no {' and no '.join(missing)} (ssd:DefaultExperiment "
                               f"stopTime; osp:FixedStepAlgorithm baseStepSize); give "
                               f"{' and '.join('--' + k for k in missing)}")
-        study = config.Study(self.path, {**data, "experiment": {**data["experiment"], **(overrides or {})}})
-        system = study.system(None, None)
+        experiment = {**data["experiment"], **(overrides or {})}
+        problems = config._experiment_problems(experiment, "ssd:DefaultExperiment (with command-line overrides)")
+        if problems:
+            raise ConfigError(f"{self.path}: {problems[0]}")
+        system = config.Study(self.path, {**data, "experiment": experiment}).system(None, None)
         system.variant = name
         for connection, where in zip(system.connections, data["_where"]):
             connection.where = where
@@ -97,7 +100,6 @@ class _Reader:
         self.tree = _parse(ssd, f"{origin}: {ssd.name}")
         self.units = {u.get("name"): u.find(_q(SSC, "BaseUnit")) for u in self.tree.iter(_q(SSC, "Unit"))}
         self.components, self.parameters, self.system_values = {}, {}, []
-        self.ends = {}        # (system path, element or None, connector) -> connections leaving it
         self.kinds = {}       # (system path, element or None, connector) -> (kind, type, unit)
 
     def fail(self, element, problem):
@@ -138,14 +140,13 @@ class _Reader:
 
     # --- systems and their elements -------------------------------------------------------------
     def _system(self, system, path, connections):
-        prefix = "_".join(path)
         self._connectors(system, path, None)
         for element in _children(system, "Elements"):
             tag = _local(element.tag)
             if tag == "System":
                 self._system(element, path + (element.get("name"),), connections)
             elif tag == "Component":
-                self._component(element, path, prefix)
+                self._component(element, path)
             else:
                 self.fail(element, "is not supported (only FMU components and nested systems are)")
         for child in system:
@@ -154,7 +155,7 @@ class _Reader:
         connections += [(path, c) for c in _children(system, "Connections")]
         self._bindings(system, path, None)
 
-    def _component(self, element, path, prefix):
+    def _component(self, element, path):
         name = "_".join(path + (element.get("name"),))
         if element.get("type", "application/x-fmu-sharedlibrary") != "application/x-fmu-sharedlibrary":
             self.fail(element, f"has type '{element.get('type')}'; only FMUs (application/x-fmu-sharedlibrary) "
@@ -392,10 +393,6 @@ def _children(element, tag):
 
 def _local(tag):
     return tag.rsplit("}", 1)[-1]
-
-
-def _q(ns, tag):
-    return f"{{{ns}}}{tag}"
 
 
 def _label(end):

@@ -53,15 +53,18 @@ def one_component(fmus, tmp_path, stem, parameters, variable="y", experiment=CLO
 
 
 # --- an FMU's step fails -----------------------------------------------------------------------
-@pytest.mark.parametrize("mode, status, log", [
-    (0, "discard", ["  - [error] cosimerr: deliberate failure at t = 0.5"]),
+@pytest.mark.parametrize("mode, status, log, flags", [
+    (0, "discard", ["  - [error] cosimerr: deliberate failure at t = 0.5"], ()),
+    (1, "fatal", ["  - [error] cosimerr: deliberate failure at t = 0.5"], ()),
     (1, "fatal", ["  - [error] cosimerr: deliberate failure at t = 0.5",
-                  "  - [fatal] Fatal py exception encountered: [doStep] PyObject_CallMethod"]),
+                  "  - [fatal] Fatal py exception encountered: [doStep] PyObject_CallMethod"], ("--fmu-logging",)),
 ])
-def test_failing_step_keeps_results_and_reports_the_fmu_log(fmus, tmp_path, mode, status, log):
-    """do_step returns False (pythonfmu: discard) or raises (pythonfmu: fatal) at t = 0.5 s."""
+def test_failing_step_keeps_results_and_reports_the_fmu_log(fmus, tmp_path, mode, status, log, flags):
+    """do_step returns False (pythonfmu: discard, and fmi2Terminated, but with an error logged: a failure)
+    or raises (pythonfmu: fatal) at t = 0.5 s.  The model's error message is shown with logging off;
+    pythonfmu's own line about the exception (category none) only with --fmu-logging."""
     path = one_component(fmus, tmp_path, "cosimerr_failing_step", {"mode": mode, "fail_time": 0.5})
-    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out", *flags)
     assert code == SIMULATION, err
     assert f"simulation error: component 'f': fmi2DoStep returned {status} at t = 0.5 s" in err
     lines = err.splitlines()

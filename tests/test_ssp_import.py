@@ -12,7 +12,7 @@ import pytest
 
 from conformance.build import fmu
 from errorfmus.cosimerr_harness import main
-from fmus import build_native
+from fmus import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent
 HANDWRITTEN = ROOT / "tests" / "data" / "ssp_handwritten"
@@ -38,7 +38,7 @@ def csv_of(capsys, tmp_path, source, name, *args):
 def test_round_trip_export_import_is_bit_identical(capsys, tmp_path, config, variant):
     """Export, import, run: the CSV is byte for byte the JSON run's (parameters, connections, the
     interface and tolerance of a model-exchange plant, the algorithm and the recorded variables)."""
-    if "native" in config and build_native.compiler() is None:
+    if "native" in config and toolchain.compiler() is None:
         pytest.skip("no C compiler: the native plant cannot be built")
     ssp = export(tmp_path, ROOT / config, variant, "--stop", "0.5")
     ours = csv_of(capsys, tmp_path, ROOT / config, "json", "-v", variant, "--stop", "0.5")
