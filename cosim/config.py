@@ -241,7 +241,7 @@ def _parameter_hint(error, where):
 
 def _semantic_problems(data):
     problems = []
-    problems += _experiment_problems(data["experiment"], "$.experiment")
+    problems += experiment_problems(data["experiment"], "$.experiment")
     components = set(data["components"])
     variants = data.get("variants") or {}
     for i, c in enumerate(data.get("connections") or []):
@@ -259,7 +259,7 @@ def _semantic_problems(data):
                 problems.append(f"{where}.parameters.{comp}: component '{comp}' is removed by this variant")
         merged = {**data["experiment"], **v.get("experiment", {})}
         if v.get("experiment"):
-            problems += _experiment_problems(merged, f"{where}.experiment")
+            problems += experiment_problems(merged, f"{where}.experiment")
         known = (components | set(v.get("components", {}))) - set(v.get("remove", []))
         problems += _order_problems(v.get("experiment", {}), f"{where}.experiment.order", known | components)
         for j, c in enumerate(v.get("connections", [])):
@@ -281,7 +281,7 @@ def _reference_problems(connection, where, components):
     return problems
 
 
-def _experiment_problems(exp, where):
+def experiment_problems(exp, where):
     try:
         start, stop, step = float(exp.get("start", 0.0)), float(exp["stop"]), float(exp["step"])
     except (TypeError, ValueError, OverflowError):
@@ -346,7 +346,7 @@ def _build_system(study, variant_name, variant, overrides):
             connections.append(Connection(c["from"], c["to"], c.get("factor", 1.0), c.get("offset", 0.0),
                                           f"{where}[{i}]"))
     exp = {**data["experiment"], **variant.get("experiment", {}), **overrides}
-    problems = _experiment_problems(exp, "experiment (with command-line overrides)") if overrides else []
+    problems = experiment_problems(exp, "experiment (with command-line overrides)") if overrides else []
     if problems:
         raise ConfigError(problems[0])
     experiment = Experiment.from_settings(exp)

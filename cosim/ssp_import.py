@@ -82,7 +82,7 @@ class SspStudy(config.Study):
                               f"stopTime; osp:FixedStepAlgorithm baseStepSize); give "
                               f"{' and '.join('--' + k for k in missing)}")
         experiment = {**data["experiment"], **(overrides or {})}
-        problems = config._experiment_problems(experiment, "ssd:DefaultExperiment (with command-line overrides)")
+        problems = config.experiment_problems(experiment, "ssd:DefaultExperiment (with command-line overrides)")
         if problems:
             raise ConfigError(f"{self.path}: {problems[0]}")
         system = config.Study(self.path, {**data, "experiment": experiment}).system(None, None)
