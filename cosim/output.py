@@ -18,12 +18,17 @@ def check_writable(folder):
         raise OutputError(f"cannot write results to {folder}: {exc.strerror}; choose another folder with -o") from None
 
 
+def partial_path(path):
+    """Where ``path`` is written until it is complete."""
+    return path.with_name(path.name + ".part")
+
+
 class AtomicFile:
     """A file written as ``<path>.part`` and renamed to ``path`` by ``commit``; ``discard`` removes it."""
 
     def __init__(self, path, mode="w", **open_kwargs):
         self.path = Path(path)
-        self.partial = self.path.with_name(self.path.name + ".part")
+        self.partial = partial_path(self.path)
         self.file = open(self.partial, mode, **open_kwargs)
 
     def commit(self):
@@ -39,13 +44,8 @@ class AtomicFile:
 def atomic_write(path, mode="w", **open_kwargs):
     """``with atomic_write(path) as fh``: ``path`` holds what was written once the block ends without
     an exception; after one, the earlier file (if any) is left as it was."""
-    target = AtomicFile(path, mode, **open_kwargs)
-    try:
-        yield target.file
-    except BaseException:
-        target.discard()
-        raise
-    target.commit()
+    with atomic_path(path) as partial, open(partial, mode, **open_kwargs) as fh:
+        yield fh
 
 
 @contextmanager
@@ -54,7 +54,7 @@ def atomic_path(path):
     compiler, zipfile): ``partial`` becomes ``path`` only if the block completes."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(path.name + ".part")
+    partial = partial_path(path)
     try:
         yield partial
         os.replace(partial, path)
