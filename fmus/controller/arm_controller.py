@@ -3,18 +3,25 @@
 Inputs: joint angles and velocities, the reference and its derivatives, the disturbance
 estimate.  Output: the applied torque tau = tau_law - Kff f_hat, computed from the current
 inputs whenever it is read (direct feedthrough from every input).  An unconnected f_hat (0) or
-Kff = 0 gives plain NTSMC.  ``arm_controller_lib`` is fmus/shared, bundled under a unique name.
+Kff = 0 gives plain NTSMC.  Built for an arm description (fmus/arm_build.py), its nominal model is
+the bundled arm (chain.Chain, n joints) instead of the Table 1 parameters.  ``<module>_lib`` is
+fmus/shared, bundled under a name unique to this FMU.
 """
-from arm_controller_lib import arm, control, linalg
-from arm_controller_lib.fmi_support import INPUT, OUTPUT, PARAMETER, ArmSlave
+from importlib import import_module
+
+arm, chain, control, linalg, fmi_support = (import_module(f"{__name__}_lib.{m}") for m in
+                                            ("arm", "chain", "control", "linalg", "fmi_support"))
+INPUT, OUTPUT, PARAMETER = fmi_support.INPUT, fmi_support.OUTPUT, fmi_support.PARAMETER
 
 
-class ArmController(ArmSlave):
+class ArmController(fmi_support.ArmSlave):
     description = "NTSMC / PD joint-torque controller with disturbance feed-forward (Guo et al., Sections 3.2, 5)"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        n = arm.N_JOINTS
+        self._chain = chain.bundled(self.resources)
+        self._nominal = arm.TABLE1 if self._chain is None else {}
+        n = arm.N_JOINTS if self._chain is None else self._chain.n
         self.q, self.dq, self.qd, self.dqd, self.ddqd, self.f_hat = ([0.0] * n for _ in range(6))
         self._tau = None
         self._initialized = False
@@ -27,7 +34,7 @@ class ArmController(ArmSlave):
         self.kp, self.kd = 400.0, 100.0
         self.pd_compensation = 0
         self.Kff = linalg.identity(n)
-        for name, value in arm.TABLE1.items():
+        for name, value in self._nominal.items():
             setattr(self, name, value)
 
         inputs = (self.vector("q", INPUT, "rad", "measured joint angle")
@@ -53,7 +60,7 @@ class ArmController(ArmSlave):
         self.scalar("pd_compensation", PARAMETER, None, "model terms added to PD: 0 none (as printed), "
                                                         "1 gravity G, 2 full C + G + M ddqd", integer=True)
         self.matrix("Kff", PARAMETER, None, "observer feed-forward gain (identity in the paper)")
-        for name in arm.TABLE1:
+        for name in self._nominal:
             self.scalar(name, PARAMETER, arm.PARAMETER_UNITS[name], "nominal model: " + arm.PARAMETER_DESCRIPTIONS[name])
 
     def inputs_changed(self):
@@ -63,7 +70,7 @@ class ArmController(ArmSlave):
         if not self._initialized:  # read in initialization mode: refuse bad parameters with the same message
             self._check()
         if self._tau is None:
-            p = {name: getattr(self, name) for name in arm.TABLE1}
+            p = self._chain or {name: getattr(self, name) for name in arm.TABLE1}
             if self.law == control.PD:
                 tau = control.pd(self.q, self.dq, self.qd, self.dqd, self.ddqd, p, self.kp, self.kd,
                                  self.pd_compensation)
@@ -78,7 +85,7 @@ class ArmController(ArmSlave):
         self._initialized = True
 
     def _check(self):
-        problems = arm.check_parameters({name: getattr(self, name) for name in arm.TABLE1})
+        problems = arm.check_parameters({name: getattr(self, name) for name in arm.TABLE1}) if not self._chain else []
         problems += control.check_gains(self.law, self.beta, self.alpha, self.c1, self.pd_compensation,
                                         self.u2_eps, self.u2_phi, self.kp, self.kd,
                                         (self.chi0, self.chi1, self.chi2), self.Kff)

@@ -2,24 +2,30 @@
 
 Inputs: joint angles, velocities and the applied torque.  Output: the estimate f_hat of the
 disturbance torque f of eq. (2), which feeds through directly from the joint velocities
-(f_hat = z + r dq).  ``disturbance_observer_lib`` is fmus/shared, bundled under a unique name.
+(f_hat = z + r dq).  Built for an arm description (fmus/arm_build.py), its nominal model is the
+bundled arm (chain.Chain, n joints) instead of the Table 1 parameters.  ``<module>_lib`` is
+fmus/shared, bundled under a name unique to this FMU.
 """
-from disturbance_observer_lib import arm, ndo
-from disturbance_observer_lib.fmi_support import INPUT, OUTPUT, PARAMETER, ArmSlave
+from importlib import import_module
+
+arm, chain, ndo, fmi_support = (import_module(f"{__name__}_lib.{m}") for m in ("arm", "chain", "ndo", "fmi_support"))
+INPUT, OUTPUT, PARAMETER = fmi_support.INPUT, fmi_support.OUTPUT, fmi_support.PARAMETER
 
 
-class DisturbanceObserver(ArmSlave):
+class DisturbanceObserver(fmi_support.ArmSlave):
     description = "Nonlinear disturbance observer, L = r M(q)^-1, p = r dq (Guo et al., eqs. 5-10)"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        n = arm.N_JOINTS
+        self._chain = chain.bundled(self.resources)
+        self._nominal = arm.TABLE1 if self._chain is None else {}
+        n = arm.N_JOINTS if self._chain is None else self._chain.n
         self.q, self.dq, self.tau = [0.0] * n, [0.0] * n, [0.0] * n
         self.f_hat0 = [0.0] * n
         self.z = None  # observer state of eq. (7); set when initialization ends
         self.r = 250.0
         self.n_substeps = 1
-        for name, value in arm.TABLE1.items():
+        for name, value in self._nominal.items():
             setattr(self, name, value)
 
         inputs = (self.vector("q", INPUT, "rad", "measured joint angle")
@@ -30,12 +36,12 @@ class DisturbanceObserver(ArmSlave):
         self.depends(outputs, [name for name in inputs if name.startswith("dq[")])
         self.scalar("r", PARAMETER, "kg.m2/s", "observer gain r of eqs. (9)-(10)")
         self.vector("f_hat0", PARAMETER, "N.m", "initial disturbance estimate")
-        for name in arm.TABLE1:
+        for name in self._nominal:
             self.scalar(name, PARAMETER, arm.PARAMETER_UNITS[name], "nominal model: " + arm.PARAMETER_DESCRIPTIONS[name])
         self.scalar("n_substeps", PARAMETER, None, "RK4 sub-steps per communication step", integer=True)
 
     def _parameters(self):
-        return {name: getattr(self, name) for name in arm.TABLE1}
+        return self._chain or {name: getattr(self, name) for name in arm.TABLE1}
 
     def _estimate(self, i):
         if self.z is None:  # initialization mode: the initial estimate
@@ -43,7 +49,7 @@ class DisturbanceObserver(ArmSlave):
         return self.z[i] + self.r * self.dq[i]
 
     def exit_initialization_mode(self):
-        problems = arm.check_parameters(self._parameters())
+        problems = [] if self._chain else arm.check_parameters(self._parameters())
         if not self.r > 0.0:
             problems.append(f"r = {self.r} must be > 0")
         if self.n_substeps < 1:

@@ -3,11 +3,12 @@
 Every formula here is documented, with the paper's number and the resolution of its misprints,
 in docs/equations.md.  Sign convention of eq. (2):  M(q) q'' + C(q, q') + G(q) = tau + f,
 where f is the disturbance torque that acts on the joints (here: friction, f = -rho(q')).
-A model with another number of joints drops in by providing the same functions.
+``ClosedForm`` binds these formulas to one set of parameters as the model interface that plant.py,
+ndo.py and control.py call; chain.Chain is the same interface for any serial revolute chain.
 """
 import math
 
-from . import plant_interface
+from . import linalg, plant_interface
 
 N_JOINTS = plant_interface.N_JOINTS
 
@@ -70,3 +71,42 @@ def sliding_friction(dq, direction, eta_v, mu_c):
     Coulomb term does not chatter at velocity reversals (docs/equations.md, R9).
     """
     return [-e * v - m * s for v, s, e, m in zip(dq, direction, eta_v, mu_c)]
+
+
+class ClosedForm:
+    """The model interface (as chain.Chain) over the closed-form formulas and Table 1 parameters ``p``.
+
+    Each method performs the operations the formulas did before the interface existed, in the same
+    order, so that the 2-DOF FMUs keep their results to the bit (tests/test_bit_identical.py).
+    """
+
+    def __init__(self, p):
+        self.p = p
+
+    def inertia(self, q):
+        return inertia(q, self.p)
+
+    def coriolis(self, q, dq):
+        return coriolis(q, dq, self.p)
+
+    def gravity(self, q):
+        return gravity(q, self.p)
+
+    def bias(self, q, dq):
+        """C + G."""
+        c, g = coriolis(q, dq, self.p), gravity(q, self.p)
+        return [c[i] + g[i] for i in range(len(c))]
+
+    def mass_and_rest(self, q, dq, tau):
+        """M and tau - C - G."""
+        m, c, g = inertia(q, self.p), coriolis(q, dq, self.p), gravity(q, self.p)
+        return m, [tau[i] - c[i] - g[i] for i in range(len(q))]
+
+    solve = staticmethod(linalg.solve)
+    inverse = staticmethod(linalg.inverse)
+
+
+def model(p):
+    """The dynamics to use: ``p`` itself when it is a model (chain.Chain, ClosedForm), else the closed
+    form with the Table 1 parameters ``p``."""
+    return ClosedForm(p) if isinstance(p, dict) else p

@@ -49,20 +49,22 @@ def sliding_surface(e, de, c1, ratio):
 
 
 def ntsmc(q, dq, qd, dqd, ddqd, p, c1, beta, alpha, chi, u2_eps, u2_phi):
-    """tau = tau0 + u1 + u2, eqs. (23)-(26), with u2 regularized by u2_eps and u2_phi (R4)."""
+    """tau = tau0 + u1 + u2, eqs. (23)-(26), with u2 regularized by u2_eps and u2_phi (R4).
+
+    ``p``: the model (arm.ClosedForm, chain.Chain) or the Table 1 parameters of the closed form."""
     n = len(q)
     ratio = beta / alpha
     e = [q[i] - qd[i] for i in range(n)]
     de = [dq[i] - dqd[i] for i in range(n)]
     s = sliding_surface(e, de, c1, ratio)
-    m = arm.inertia(q, p)
-    c = arm.coriolis(q, dq, p)
-    g = arm.gravity(q, p)
+    model = arm.model(p)
+    m = model.inertia(q)
+    bias = model.bias(q, dq)
     m_ddqd = linalg.matvec(m, ddqd)
-    tau0 = [c[i] + g[i] + m_ddqd[i] for i in range(n)]
+    tau0 = [bias[i] + m_ddqd[i] for i in range(n)]
     u1 = linalg.matvec(m, [-(alpha / beta) / c1[i] * signed_power(de[i], 2.0 - ratio) for i in range(n)])
     # A = C1 diag(|de|^(beta/alpha - 1)) M^-1 and w = (s^T A)^T, eq. (26)
-    m_inv = linalg.inverse(m)
+    m_inv = model.inverse(m)
     d = [c1[i] * abs(de[i]) ** (ratio - 1.0) for i in range(n)]
     a = [[d[i] * m_inv[i][j] for j in range(n)] for i in range(n)]
     w = linalg.vecmat(s, a)
@@ -82,12 +84,13 @@ def pd(q, dq, qd, dqd, ddqd, p, kp, kd, compensation):
     """tau = -kP e - kD de (eq. 33 with negative feedback, R5) plus optional model compensation (R8)."""
     n = len(q)
     tau = [-kp * (q[i] - qd[i]) - kd * (dq[i] - dqd[i]) for i in range(n)]
+    model = arm.model(p)
     if compensation >= 1:
-        g = arm.gravity(q, p)
+        g = model.gravity(q)
         tau = [tau[i] + g[i] for i in range(n)]
     if compensation == 2:
-        c = arm.coriolis(q, dq, p)
-        m_ddqd = linalg.matvec(arm.inertia(q, p), ddqd)
+        c = model.coriolis(q, dq)
+        m_ddqd = linalg.matvec(model.inertia(q), ddqd)
         tau = [tau[i] + c[i] + m_ddqd[i] for i in range(n)]
     return tau
 

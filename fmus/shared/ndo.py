@@ -18,12 +18,13 @@ def estimate(z, dq, r):
 
 
 def step(z, q, dq, tau, h, n_substeps, p, r):
-    """Advance the observer state z over one step with q, dq and tau held."""
+    """Advance the observer state z over one step with q, dq and tau held (``p``: the model, or
+    the Table 1 parameters of the closed form)."""
     n = len(z)
-    gain = [[r * x for x in row] for row in linalg.inverse(arm.inertia(q, p))]
-    c = arm.coriolis(q, dq, p)
-    g = arm.gravity(q, p)
-    b = [c[i] + g[i] - tau[i] - r * dq[i] for i in range(n)]
+    model = arm.model(p)
+    gain = [[r * x for x in row] for row in model.inverse(model.inertia(q))]
+    bias = model.bias(q, dq)
+    b = [bias[i] - tau[i] - r * dq[i] for i in range(n)]
 
     def f(zz):
         return linalg.matvec(gain, [b[i] - zz[i] for i in range(n)])

@@ -9,7 +9,7 @@ regula falsi on the RK4 solution; its mode is then decided again (stick, or slid
 Break-away of a stuck joint is decided at sub-step boundaries.  This avoids both the chattering
 of a fixed step through sgn(dq) and the stalling of adaptive solvers at the velocity reversals.
 """
-from . import arm, linalg
+from . import arm
 
 MAX_EVENTS_PER_SUBSTEP = 8
 CROSSING_ITERATIONS = 30
@@ -20,18 +20,18 @@ def _sign(x):
 
 
 def accelerations(q, dq, mode, tau, p, eta_v, mu_c):
-    """Joint accelerations and the friction torque acting, for fixed friction modes."""
-    m = arm.inertia(q, p)
-    c = arm.coriolis(q, dq, p)
-    g = arm.gravity(q, p)
+    """Joint accelerations and the friction torque acting, for fixed friction modes.
+
+    ``p``: the model (arm.ClosedForm, chain.Chain) or the Table 1 parameters of the closed form."""
+    model = arm.model(p)
+    m, rest = model.mass_and_rest(q, dq, tau)
     n = len(q)
-    rest = [tau[i] - c[i] - g[i] for i in range(n)]
     friction = arm.sliding_friction(dq, mode, eta_v, mu_c)
     free = [i for i in range(n) if mode[i] != 0]
     ddq = [0.0] * n
     if free:
-        a_ff = [[m[i][j] for j in free] for i in free]
-        sol = linalg.solve(a_ff, [rest[i] + friction[i] for i in free])
+        a_ff = m if len(free) == n else [[m[i][j] for j in free] for i in free]
+        sol = model.solve(a_ff, [rest[i] + friction[i] for i in free])
         for k, i in enumerate(free):
             ddq[i] = sol[k]
     for i in range(n):
@@ -108,10 +108,14 @@ def _substep(q, dq, tau, h, p, eta_v, mu_c):
 def step(q, dq, tau, h, n_substeps, p, eta_v, mu_c):
     """Advance (q, dq) over one communication step with the torque ``tau`` held constant.
 
-    Returns the new (q, dq) and the friction torque acting at the end of the step.
+    Returns the new (q, dq) and the friction torque acting at the end of the step.  ``p``: the
+    model or the Table 1 parameters, as for ``accelerations``.
     """
+    p = arm.model(p)
     hs = h / n_substeps
     for _ in range(n_substeps):
         q, dq = _substep(q, dq, tau, hs, p, eta_v, mu_c)
     mode = settle_modes(q, dq, tau, p, eta_v, mu_c)
+    if 0 not in mode:                       # every joint slides: the friction needs no dynamics
+        return q, dq, arm.sliding_friction(dq, mode, eta_v, mu_c)
     return q, dq, accelerations(q, dq, mode, tau, p, eta_v, mu_c)[1]

@@ -60,36 +60,39 @@ INITIAL_STATE_AND_SOLVER = (
 #: Every variable of the plant, in value-reference order.
 VARIABLES = SIGNALS + TABLE1 + FRICTION + INITIAL_STATE_AND_SOLVER
 PARAMETERS = TABLE1 + FRICTION + INITIAL_STATE_AND_SOLVER
+#: The plant of an arm description (fmus/arms.py): its model is the bundled arm, so no Table 1.
+CHAIN_VARIABLES = SIGNALS + FRICTION + INITIAL_STATE_AND_SOLVER
+CHAIN_PARAMETERS = FRICTION + INITIAL_STATE_AND_SOLVER
 
 #: One scalar FMI variable: an element of ``variable`` (``index`` None for a scalar), with its value
 #: reference, its own description and start value, and its name in messages.
 Scalar = namedtuple("Scalar", "name vr index variable description start label")
 
 
-def scalars(table=VARIABLES):
-    """The scalar variables of ``table``, numbered in order: their value references.
+def scalars(table=VARIABLES, joints=N_JOINTS):
+    """The scalar variables of ``table`` for ``joints`` joints, numbered in order: their value references.
 
     A vector's elements are name[1], name[2], ..., described "<description>, joint i".  Table 1
     parameters are called "parameter m1" in messages, as the observer and the controller call them.
     """
     vr = 0
     for v in table:
-        for index in range(N_JOINTS) if v.joints else [None]:
+        for index in range(joints) if v.joints else [None]:
             if index is None:
                 yield Scalar(v.name, vr, None, v, v.description, v.start,
                              f"parameter {v.name}" if v in TABLE1 else v.name)
             else:
                 name = f"{v.name}[{index + 1}]"
                 yield Scalar(name, vr, index, v, f"{v.description}, joint {index + 1}",
-                             None if v.start is None else v.start[index], name)
+                             None if v.start is None or index >= len(v.start) else v.start[index], name)
             vr += 1
 
 
-def problems(values, variables=PARAMETERS):
+def problems(values, variables=PARAMETERS, joints=N_JOINTS):
     """What is wrong with the parameter values {name: value, or a list per joint} of ``variables``:
     one message per bad element, in table order (empty when they are usable)."""
     found = []
-    for s in scalars():
+    for s in scalars(joints=joints):
         if s.variable in variables and s.variable.check:
             value = values[s.variable.name] if s.index is None else values[s.variable.name][s.index]
             if not CHECKS[s.variable.check][0](value):

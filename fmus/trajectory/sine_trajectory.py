@@ -1,16 +1,22 @@
-"""Trajectory FMU: the reference q_d(t) of eq. (32) and its first two derivatives, per joint."""
+"""Trajectory FMU: the reference q_d(t) of eq. (32) and its first two derivatives, per joint.
+
+Two joints, or as many as the arm it was built for (fmus/arm_build.py bundles the arm).
+"""
 import math
+from importlib import import_module
 
-from sine_trajectory_lib import arm, trajectory
-from sine_trajectory_lib.fmi_support import OUTPUT, PARAMETER, ArmSlave
+arm, chain, trajectory, fmi_support = (import_module(f"{__name__}_lib.{m}") for m in
+                                       ("arm", "chain", "trajectory", "fmi_support"))
+OUTPUT, PARAMETER = fmi_support.OUTPUT, fmi_support.PARAMETER
 
 
-class SineTrajectory(ArmSlave):
+class SineTrajectory(fmi_support.ArmSlave):
     description = "Sinusoidal joint reference q_d = offset + amplitude sin(omega t + phase) (Guo et al., eq. 32)"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        n = arm.N_JOINTS
+        bundled = chain.bundled(self.resources)
+        n = arm.N_JOINTS if bundled is None else bundled.n
         self.amplitude = [1.0] * n
         self.omega = [0.2 * math.pi] * n
         self.phase = [0.0] * n

@@ -1,0 +1,136 @@
+"""Arm descriptions: a JSON file (Denavit-Hartenberg, schema fmus/schema/arm.schema.json) or a URDF
+(fmus/urdf.py), made into the normalized chain that the FMUs bundle and chain.Chain runs.
+
+Normalized form (docs/equations.md section 9): joint i turns body i about the body's z axis;
+``rotation`` E_i and ``translation`` p_i place the unturned body i in body i-1 (the base for the
+first joint); ``mass``, ``com`` and ``inertia`` (about the centre of mass) are in body i's frame.
+``load`` reports every problem of a file at once (ConfigError, exit code 2), each with its JSON
+path; ``digest`` is the content hash that the arm's FMUs are cached by.
+"""
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from cosim.config import read_json, schema_problems
+from cosim.errors import ConfigError
+
+SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "arm.schema.json"
+#: Joint angles at which M(q) must be positive definite (besides q = 0): a fixed, reproducible sample.
+_SAMPLES = 16
+
+
+def load(path):
+    """The normalized chain of an arm description (.json) or a URDF (.urdf); ConfigError with every problem."""
+    path = Path(path)
+    if path.suffix.lower() == ".urdf":
+        from . import urdf
+
+        normalized, problems = urdf.read(path)
+    else:
+        data, problems = read_json(path, "arm description")
+        problems += schema_problems(data, json.loads(SCHEMA_PATH.read_text(encoding="utf-8")))
+        normalized = None if problems else from_dh(data)
+    if normalized is not None:
+        problems += physical_problems(normalized)
+    if problems:
+        raise ConfigError(f"{path}: {len(problems)} problem(s) in the arm description", problems)
+    return normalized
+
+
+def digest(normalized):
+    """Content hash of a normalized chain (its canonical JSON)."""
+    return hashlib.sha256(json.dumps(normalized, sort_keys=True).encode()).hexdigest()
+
+
+# --- homogeneous transforms (host side: numpy) -----------------------------------------------
+def rot_x(angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_z(angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def transform(rotation=None, translation=(0.0, 0.0, 0.0)):
+    t = np.eye(4)
+    if rotation is not None:
+        t[:3, :3] = rotation
+    t[:3, 3] = translation
+    return t
+
+
+def body(name, fixed, mass, com, inertia, motor=0.0, viscous=0.0, coulomb=0.0):
+    """One joint and its body in the normalized form (``fixed``: 4x4 from the parent body)."""
+    return {"name": name, "rotation": fixed[:3, :3].tolist(), "translation": fixed[:3, 3].tolist(),
+            "mass": float(mass), "com": [float(x) for x in com], "inertia": np.asarray(inertia, float).tolist(),
+            "motor_inertia": float(motor), "viscous": float(viscous), "coulomb": float(coulomb)}
+
+
+def inertia_matrix(values):
+    """The symmetric tensor of {"xx", "yy", "zz", "xy", "xz", "yz"} (products default 0)."""
+    g = {k: float(values.get(k, 0.0)) for k in ("xx", "yy", "zz", "xy", "xz", "yz")}
+    return np.array([[g["xx"], g["xy"], g["xz"]], [g["xy"], g["yy"], g["yz"]], [g["xz"], g["yz"], g["zz"]]])
+
+
+def from_dh(data):
+    """Normalize a checked DH description.
+
+    Standard: body i is frame i-1 turned by theta_i; frame i = body i . Tz(d) Tx(a) Rx(alpha), so the
+    link's parameters (given in frame i) move into body i through that transform, and the next
+    joint's fixed transform starts with it.  Modified: body i is frame i itself, reached from frame
+    i-1 by Rx(alpha) Tx(a) Tz(d) Rz(offset) before the joint turns it.
+    """
+    joints, out = data["joints"], []
+    distal = np.eye(4)                      # standard DH: frame i-1 in body i-1 (identity for the base)
+    for i, j in enumerate(joints):
+        offset = transform(rot_z(j.get("offset", 0.0)))
+        ic = inertia_matrix(j.get("inertia", {}))
+        com = np.array(j.get("com", [0.0, 0.0, 0.0]), float)
+        if data["dh"] == "standard":
+            fixed = distal @ offset
+            distal = transform(None, (0.0, 0.0, j["d"])) @ transform(None, (j["a"], 0.0, 0.0)) @ transform(
+                rot_x(j["alpha"]))
+            rd = distal[:3, :3]
+            com, ic = rd @ com + distal[:3, 3], rd @ ic @ rd.T
+        else:
+            fixed = (transform(rot_x(j["alpha"])) @ transform(None, (j["a"], 0.0, 0.0))
+                     @ transform(None, (0.0, 0.0, j["d"])) @ offset)
+        out.append(body(j.get("name", f"joint{i + 1}"), fixed, j["mass"], com, ic, j.get("motor_inertia", 0.0),
+                        j.get("viscous", 0.0), j.get("coulomb", 0.0)))
+    return {"name": data["name"], "source": data.get("source", ""), "gravity": [float(g) for g in data["gravity"]],
+            "joints": out}
+
+
+# --- physical checks -------------------------------------------------------------------------
+def physical_problems(normalized):
+    """Inertia tensors with a negative principal moment, and an M(q) that is not positive definite (a
+    joint that moves no inertia).  The triangle inequality of the moments is not required: published
+    sets such as the PUMA 560's give only the moments that enter the dynamics."""
+    from .shared import chain
+
+    problems = []
+    for i, j in enumerate(normalized["joints"]):
+        moments = np.linalg.eigvalsh(np.array(j["inertia"]))
+        scale = max(1e-12, float(np.max(np.abs(moments))))
+        if moments[0] < -1e-9 * scale:
+            problems.append(f"joint {i + 1} ({j['name']}): the inertia tensor's principal moments "
+                            f"{', '.join(f'{m:.6g}' for m in moments)} kg.m2 must be >= 0")
+    if problems:
+        return problems
+    arm = chain.Chain(normalized)
+    rng = np.random.default_rng(0)
+    for q in [np.zeros(arm.n)] + [rng.uniform(-math.pi, math.pi, arm.n) for _ in range(_SAMPLES)]:
+        m = np.array(arm.inertia(list(q)))
+        if np.min(np.linalg.eigvalsh(m)) <= 1e-12 * max(1.0, float(np.max(np.abs(m)))):
+            stuck = [k + 1 for k in range(arm.n) if m[k, k] <= 1e-12 * max(1.0, float(np.max(np.abs(m))))]
+            problems.append(f"M(q) is not positive definite at q = {np.round(q, 3).tolist()}"
+                            + (f": joint(s) {stuck} move no inertia; give a later link a mass or inertia, or the "
+                               f"joint a motor_inertia" if stuck else
+                               ": the joint axes are dependent there; check the DH parameters"))
+            break
+    return problems
