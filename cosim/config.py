@@ -19,6 +19,9 @@ from .errors import ConfigError
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
 SCHEMA_ID = "system.schema.json"   # its $id: other schemas (the sweep's) refer to its definitions by it
 BUILTIN_PREFIX = "builtin:"
+#: Component keys that are build options of a builtin FMU: paths, taken from the description's folder,
+#: handed to the FMU's provider (cosim.loader) unread.
+BUILD_OPTIONS = ("arm",)
 
 
 @dataclass
@@ -69,6 +72,7 @@ class ComponentSpec:
     interface: str = None         # "model-exchange": integrated by the master (cosim.model_exchange)
     tolerance: float = None       # relative tolerance: of CVODE (model exchange), fmi2SetupExperiment (co-simulation)
     logging: bool = None          # FMU logging on (default off; cosim.component)
+    options: dict = field(default_factory=dict)      # build options of a builtin FMU, passed to its provider
 
     @property
     def builtin(self):
@@ -244,6 +248,11 @@ def _semantic_problems(data):
     problems += experiment_problems(data["experiment"], "$.experiment")
     components = set(data["components"])
     variants = data.get("variants") or {}
+    specs = [(f"$.components.{n}", c) for n, c in data["components"].items()]
+    specs += [(f"$.variants.{v}.components.{n}", c) for v, d in variants.items() for n, c in d.get("components", {}).items()]
+    for where, spec in specs:
+        problems += [f"{where}.{key}: only a builtin FMU takes build options; '{spec['fmu']}' is a file"
+                     for key in BUILD_OPTIONS if key in spec and not spec["fmu"].startswith(BUILTIN_PREFIX)]
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
@@ -321,8 +330,9 @@ def _component(name, spec, base_dir):
     params = {}
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))
+    options = {key: str((base_dir / spec[key]).resolve()) for key in BUILD_OPTIONS if key in spec}
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
-                         spec.get("tolerance"), spec.get("logging"))
+                         spec.get("tolerance"), spec.get("logging"), options)
 
 
 def _build_system(study, variant_name, variant, overrides):

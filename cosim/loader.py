@@ -3,13 +3,18 @@
 A component's ``fmu`` is a path (relative to the system description) or ``builtin:NAME``.
 Builtin names are not known to the master: installed packages offer them under the entry-point
 group ``cosim.builtin_fmus`` (this project's ``fmus`` package does, see pyproject.toml), each
-entry point naming a provider with ``names()`` and ``paths(names) -> {name: path}``, which may
-build the FMUs on demand.  ``register_provider`` adds one at run time (tests, notebooks).
+entry point naming a provider with ``names()`` and ``paths(requests)``, which may build the FMUs
+on demand.  A request is a pair (name, options): the component's build options (``arm``), which
+the master passes on without knowing them.  ``paths`` returns one result per request, in order: a
+path, or the exception that says why there is none (a ValueError or a ConfigError: the request is
+wrong, exit 2; anything else: the FMU cannot be made, exit 3).  ``register_provider`` adds a
+provider at run time (tests, notebooks).
 
 ``load_fmus`` resolves and checks every component's FMU and reports every missing or unusable
 one together, each with its JSON path.  ``FmuFile`` checks and extracts one archive.
 """
 import atexit
+import json
 import shutil
 import tempfile
 import zipfile
@@ -23,7 +28,7 @@ from fmpy.model_description import ValidationError
 from fmpy.validation import validate_model_description
 
 from .config import BUILTIN_PREFIX, did_you_mean
-from .errors import ConfigError, FmuError
+from .errors import ConfigError, CosimError, FmuError
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 #: Bounds on what an FMU archive may unpack to (a zip bomb is refused, not extracted).
@@ -65,7 +70,8 @@ def load_fmus(system):
     each FMU that is missing (ConfigError, exit 2) or cannot be used (FmuError, exit 3); a
     single problem is raised as it is."""
     problems = {}                     # component -> its error
-    builtins = {name: spec.builtin for name, spec in system.components.items() if spec.builtin is not None}
+    builtins = {name: (spec.builtin, spec.options) for name, spec in system.components.items()
+                if spec.builtin is not None}
     paths = _builtin_paths(builtins, problems) if builtins else {}
     files, by_path = {}, {}
     for name, spec in system.components.items():
@@ -97,28 +103,39 @@ def load_fmus(system):
 
 
 def _builtin_paths(builtins, problems):
-    """{component: path} of the builtin FMUs asked for, each provider asked once for all of its
-    names; the problems go into ``problems`` by component."""
+    """{component: path} of the builtin FMUs asked for ({component: (name, options)}), each provider
+    asked once for all of its requests; the problems go into ``problems`` by component."""
     known = builtin_names()
     wanted = {}
-    for component, name in builtins.items():
+    for component, (name, options) in builtins.items():
         if name in known:
-            wanted.setdefault(known[name], {})[component] = name
+            wanted.setdefault(known[name], {})[component] = (name, options)
         else:
             problems[component] = ConfigError(f"$.components.{component}.fmu: no builtin FMU '{name}'"
                                               f"{did_you_mean(name, known)}; builtin FMUs are "
                                               f"{', '.join(BUILTIN_PREFIX + n for n in known) or '(none installed)'}")
     paths = {}
     for provider, components in wanted.items():
+        keys = {c: (name, json.dumps(options, sort_keys=True)) for c, (name, options) in components.items()}
+        requests = sorted(set(keys.values()))
         try:
-            provided = provider.paths(sorted(set(components.values())))
+            provided = dict(zip(requests, provider.paths([(name, json.loads(o)) for name, o in requests])))
         except Exception as exc:  # noqa: BLE001 - a build that failed: its message, for each component
-            for component, name in components.items():
-                problems[component] = FmuError(f"$.components.{component}.fmu: {BUILTIN_PREFIX}{name} cannot be "
-                                               f"provided: {exc}")
-            continue
-        paths.update({component: str(provided[name]) for component, name in components.items()})
+            provided = dict.fromkeys(requests, exc)
+        for component, key in keys.items():
+            result = provided.get(key, FmuError(f"the provider returned no path for {BUILTIN_PREFIX}{key[0]}"))
+            if isinstance(result, BaseException):
+                problems[component] = _provider_problem(component, key[0], result)
+            else:
+                paths[component] = str(result)
     return paths
+
+
+def _provider_problem(component, name, exc):
+    """The error of a request that a provider could not serve, kept as its kind (config or FMU error)."""
+    kind = type(exc) if isinstance(exc, CosimError) else ConfigError if isinstance(exc, ValueError) else FmuError
+    return kind(f"$.components.{component}: {BUILTIN_PREFIX}{name} cannot be provided: {exc}",
+                getattr(exc, "problems", None))
 
 
 class FmuFile:

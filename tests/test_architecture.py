@@ -154,9 +154,9 @@ class _Provider:
     def names(self):
         return ["gain_block"]
 
-    def paths(self, names):
-        self.asked.append(list(names))
-        return {n: self.path for n in names}
+    def paths(self, requests):
+        self.asked.append(list(requests))
+        return [self.path for _ in requests]
 
 
 def test_a_registered_provider_offers_builtin_names(tmp_path, fmu_paths):
@@ -167,7 +167,7 @@ def test_a_registered_provider_offers_builtin_names(tmp_path, fmu_paths):
         data["components"]["trajectory"]["fmu"] = "builtin:gain_block"
         system = config.load(write(tmp_path / "system.json", data)).system("NDO-PD")
         files = loader.load_fmus(system)
-        assert provider.asked == [["gain_block"]]          # asked once, for all of its names
+        assert provider.asked == [[("gain_block", {})]]    # asked once, for all of its requests
         assert files["trajectory"].path == Path(fmu_paths["trajectory"])
         assert "gain_block" in loader.builtin_names() and "plant" in loader.builtin_names()
     finally:

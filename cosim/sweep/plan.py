@@ -192,6 +192,7 @@ def run_id(system, parameters=None):
         "variant": system.variant,
         "components": {n: [c.fmu if c.builtin is not None else Path(c.fmu).name,
                            sorted({**c.parameters, **parameters.get(n, {})}.items()), sorted(c.aliases.items())]
+                          + ([sorted((k, Path(v).name) for k, v in c.options.items())] if c.options else [])
                        for n, c in sorted(system.components.items())},
         "connections": [[c.source, c.target, c.factor, c.offset] for c in system.connections],
         "experiment": asdict(exp),

@@ -1,0 +1,60 @@
+"""FMUs for a given arm: plant, observer, controller and trajectory with n joints, built from an arm
+description or a URDF (fmus/arms.py) and cached by the arm's content.
+
+The FMUs are those of fmus/build.py (the same four scripts and fmus/shared), plus the normalized
+arm bundled as resources/arm.json, which makes each script run chain.Chain with the arm's n joints.
+They go to ``build/arms/<digest>/<name>.fmu``, where the digest is the hash of the normalized arm:
+an edited arm file gets new FMUs, an unchanged one (or a copy, or a URDF of the same chain) reuses
+them; they are rebuilt, as all FMUs, when a source is newer.  Each script is built under a module
+name of its own, ``<script>_<digest>`` (pythonfmu imports every script by its module name into the
+host's interpreter: FMUs of two arms in one process must not share one), with its shared code as
+``<script>_<digest>_lib``.
+"""
+import json
+import shutil
+
+from . import arms, build, toolchain
+from .shared import chain
+
+#: The builtin FMUs that take an arm, and the only build option they take.
+ARM_FMUS = ("plant", "observer", "controller", "trajectory")
+OPTION = "arm"
+DIGEST_CHARS = 16
+
+
+def refusal(name):
+    """Why the builtin FMU ``name`` cannot be built for an arm."""
+    return (f"builtin:{name} takes no '{OPTION}' build option: only {', '.join('builtin:' + n for n in ARM_FMUS)} "
+            f"are built for an arm" + ("; the native plant is the paper's 2-DOF arm only" if "native" in name else ""))
+
+
+def folder(normalized, build_dir=build.BUILD_DIR):
+    return build.Path(build_dir) / "arms" / arms.digest(normalized)[:DIGEST_CHARS]
+
+
+def ensure_built(names, arm_path, build_dir=build.BUILD_DIR, force=False):
+    """{name: path} of the named FMUs for the arm file ``arm_path``, built where missing or stale.
+
+    Raises cosim's ConfigError (every problem of the arm file at once) or BuildError."""
+    for name in names:
+        if name not in ARM_FMUS:
+            raise ValueError(refusal(name))
+    normalized = arms.load(arm_path)
+    target_dir = folder(normalized, build_dir)
+    target_dir.mkdir(parents=True, exist_ok=True)
+    arm_file = target_dir / chain.ARM_FILE
+    text = json.dumps(normalized, indent=1, sort_keys=True)
+    if not arm_file.exists() or arm_file.read_text(encoding="utf-8") != text:
+        arm_file.write_text(text, encoding="utf-8")
+    suffix = target_dir.name
+    jobs, paths = [], {}
+    for name in names:
+        script = build.FMUS[name]
+        copy = target_dir / f"{script.stem}_{suffix}.py"
+        target = target_dir / f"{name}.fmu"
+        paths[name] = target
+        if force or toolchain.stale(target, build.sources(name)) or not copy.exists():
+            shutil.copy2(script, copy)
+            jobs.append(toolchain.PythonFmu(copy, target, {f"{copy.stem}_lib": build.SHARED, chain.ARM_FILE: arm_file}))
+    toolchain.build_pythonfmus(jobs)
+    return paths
