@@ -118,32 +118,31 @@ class Chain:
         """M(q) by the composite-rigid-body algorithm, reflected motor inertias on the diagonal."""
         n = self.n
         rot = self.rotations(q)
-        comp = [list(b) for b in self._body]        # composite mass, first moment, inertia about the origin
-        for i in range(n - 1, 0, -1):
+        m, hx, hy, hz, ixx, iyy, izz, ixy, ixz, iyz = self._body[n - 1]
+        columns = [None] * n                        # per composite: what its column of M needs
+        columns[n - 1] = (hx, hy, izz, ixz, iyz)
+        for i in range(n - 1, 0, -1):               # composite i (locals) into body i-1, plus body i-1
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot[i]
             px, py, pz = self._fixed[i][1]
-            m, hx, hy, hz, ixx, iyy, izz, ixy, ixz, iyz = comp[i]
             y0, y1, y2 = r00 * hx + r01 * hy + r02 * hz, r10 * hx + r11 * hy + r12 * hz, r20 * hx + r21 * hy + r22 * hz
-            # T = R I, then R I R^T (symmetric: six entries)
             t00, t01, t02 = r00 * ixx + r01 * ixy + r02 * ixz, r00 * ixy + r01 * iyy + r02 * iyz, r00 * ixz + r01 * iyz + r02 * izz
             t10, t11, t12 = r10 * ixx + r11 * ixy + r12 * ixz, r10 * ixy + r11 * iyy + r12 * iyz, r10 * ixz + r11 * iyz + r12 * izz
             t20, t21, t22 = r20 * ixx + r21 * ixy + r22 * ixz, r20 * ixy + r21 * iyy + r22 * iyz, r20 * ixz + r21 * iyz + r22 * izz
-            pp, py_ = px * px + py * py + pz * pz, px * y0 + py * y1 + pz * y2
-            diag = m * pp + 2.0 * py_
-            parent = comp[i - 1]
-            parent[0] += m
-            parent[1] += y0 + m * px
-            parent[2] += y1 + m * py
-            parent[3] += y2 + m * pz
-            parent[4] += t00 * r00 + t01 * r01 + t02 * r02 + diag - m * px * px - 2.0 * px * y0
-            parent[5] += t10 * r10 + t11 * r11 + t12 * r12 + diag - m * py * py - 2.0 * py * y1
-            parent[6] += t20 * r20 + t21 * r21 + t22 * r22 + diag - m * pz * pz - 2.0 * pz * y2
-            parent[7] += t00 * r10 + t01 * r11 + t02 * r12 - m * px * py - px * y1 - py * y0
-            parent[8] += t00 * r20 + t01 * r21 + t02 * r22 - m * px * pz - px * y2 - pz * y0
-            parent[9] += t10 * r20 + t11 * r21 + t12 * r22 - m * py * pz - py * y2 - pz * y1
+            diag = m * (px * px + py * py + pz * pz) + 2.0 * (px * y0 + py * y1 + pz * y2)
+            bm, bhx, bhy, bhz, bxx, byy, bzz, bxy, bxz, byz = self._body[i - 1]
+            # R I R^T + m (|p|^2 1 - p p^T) + 2 (p.y) 1 - y p^T - p y^T, with y = R h (docs/equations.md 9)
+            ixx = bxx + (t00 * r00 + t01 * r01 + t02 * r02 + diag - m * px * px - 2.0 * px * y0)
+            iyy = byy + (t10 * r10 + t11 * r11 + t12 * r12 + diag - m * py * py - 2.0 * py * y1)
+            izz = bzz + (t20 * r20 + t21 * r21 + t22 * r22 + diag - m * pz * pz - 2.0 * pz * y2)
+            ixy = bxy + (t00 * r10 + t01 * r11 + t02 * r12 - m * px * py - px * y1 - py * y0)
+            ixz = bxz + (t00 * r20 + t01 * r21 + t02 * r22 - m * px * pz - px * y2 - pz * y0)
+            iyz = byz + (t10 * r20 + t11 * r21 + t12 * r22 - m * py * pz - py * y2 - pz * y1)
+            hx, hy, hz = bhx + (y0 + m * px), bhy + (y1 + m * py), bhz + (y2 + m * pz)
+            m = bm + m
+            columns[i - 1] = (hx, hy, izz, ixz, iyz)
         mm = [[0.0] * n for _ in range(n)]
         for j in range(n):
-            _, hx, hy, _, _, _, izz, _, ixz, iyz = comp[j]
+            hx, hy, izz, ixz, iyz = columns[j]
             f0, f1, f2, n0, n1, n2 = -hy, hx, 0.0, ixz, iyz, izz   # z x h and I z: unit acceleration of joint j
             mm[j][j] = n2 + self.motor[j]
             for i in range(j - 1, -1, -1):

@@ -55,12 +55,14 @@ def settle_modes(q, dq, tau, p, eta_v, mu_c):
     return mode
 
 
-def _rk4(q, dq, mode, tau, h, p, eta_v, mu_c):
+def _rk4(q, dq, mode, tau, h, p, eta_v, mu_c, k1v=None):
+    """One RK4 step of length h; ``k1v``: the accelerations at (q, dq), when already known (the
+    crossing search repeats steps from one start)."""
     def f(qq, vv):
         return vv, accelerations(qq, vv, mode, tau, p, eta_v, mu_c)[0]
 
     n = len(q)
-    k1q, k1v = f(q, dq)
+    k1q, k1v = (dq, k1v) if k1v is not None else f(q, dq)
     k2q, k2v = f([q[i] + 0.5 * h * k1q[i] for i in range(n)], [dq[i] + 0.5 * h * k1v[i] for i in range(n)])
     k3q, k3v = f([q[i] + 0.5 * h * k2q[i] for i in range(n)], [dq[i] + 0.5 * h * k2v[i] for i in range(n)])
     k4q, k4v = f([q[i] + h * k3q[i] for i in range(n)], [dq[i] + h * k3v[i] for i in range(n)])
@@ -86,9 +88,10 @@ def _substep(q, dq, tau, h, p, eta_v, mu_c):
         # Earliest zero crossing of a sliding velocity: regula falsi (Illinois) on the step length.
         i = min(crossing, key=lambda j: dq[j] / (dq[j] - v1[j]))
         a, fa, b, fb = 0.0, dq[i], remaining, v1[i]
+        k1v = accelerations(q, dq, mode, tau, p, eta_v, mu_c)[0]
         for _ in range(CROSSING_ITERATIONS):
             t = (a * fb - b * fa) / (fb - fa)
-            qc, vc = _rk4(q, dq, mode, tau, t, p, eta_v, mu_c)
+            qc, vc = _rk4(q, dq, mode, tau, t, p, eta_v, mu_c, k1v)
             ft = vc[i]
             if abs(ft) <= 1e-13 * abs(dq[i]):
                 break
