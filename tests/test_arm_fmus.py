@@ -1,0 +1,162 @@
+"""FMUs built for an arm (fmus/arm_build.py) and how a system description asks for them.
+
+n-joint variables, true output dependencies and a clean ``fmpy validate``; the FMUs give the shared
+code's numbers; the observer's error decays as the matrix exponential for n = 3 and 6; the paper's
+arm through the n-joint code agrees with the closed-form FMUs (NDO-PD over 10 s); FMUs are cached
+by the arm's content; a bad arm, an arm on a file or on the native plant are config errors, all at once.
+"""
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.validation import validate_fmu
+from scipy.linalg import expm
+
+from conftest import Fmu
+from cosim import config, execution, loader
+from cosim.errors import ConfigError
+from fmus import arm_build, arms
+from fmus.shared import chain, plant
+
+ROOT = Path(__file__).resolve().parent.parent
+ARMS = ROOT / "examples" / "arms"
+NAMES = arm_build.ARM_FMUS
+
+
+@pytest.fixture(scope="module")
+def built():
+    """{arm: {name: (path, unzipdir, model description)}} for planar3 and the PUMA 560."""
+    found = {}
+    for name in ("planar3", "puma560"):
+        paths = arm_build.ensure_built(NAMES, ARMS / f"{name}.json")
+        found[name] = {k: (p, extract(str(p)), read_model_description(str(p))) for k, p in paths.items()}
+    return found
+
+
+def instance(built, arm, name):
+    path, unzipdir, md = built[arm][name]
+    return Fmu(path, unzipdir, md, f"{arm}_{name}")
+
+
+@pytest.mark.parametrize("arm", ["planar3", "puma560"])
+def test_fmpy_validate_and_n_joint_variables_with_true_dependencies(built, arm):
+    n = {"planar3": 3, "puma560": 6}[arm]
+    for name in NAMES:
+        path, _, md = built[arm][name]
+        assert validate_fmu(str(path)) == [], name
+        names = [v.name for v in md.modelVariables]
+        assert not {"m1", "l1", "J1", "g"} & set(names), name          # the model is the bundled arm
+        deps = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md.outputs}
+        if name == "plant":
+            assert sorted(deps) == sorted(f"{v}[{i}]" for v in ("q", "dq", "tau_f") for i in range(1, n + 1))
+            assert all(d == [] for d in deps.values()) and f"tau[{n}]" in names and f"mu_c[{n}]" in names
+        if name == "observer":
+            assert deps == {f"f_hat[{i}]": [f"dq[{i2}]" for i2 in sorted(range(1, n + 1), key=str)]
+                            for i in range(1, n + 1)}
+        if name == "controller":
+            assert len(deps) == n and all(len(d) == 6 * n for d in deps.values()) and f"Kff[{n},{n}]" in names
+        if name == "trajectory":
+            assert sorted(deps) == sorted(f"{v}[{i}]" for v in ("qd", "dqd", "ddqd") for i in range(1, n + 1))
+
+
+def test_the_plant_fmu_runs_the_shared_code_to_the_bit(built):
+    model = chain.Chain(arms.load(ARMS / "puma560.json"))
+    fmu = instance(built, "puma560", "plant")
+    q0, tau = [0.1 * i for i in range(6)], [3.0, -20.0, 5.0, 0.5, -0.3, 0.2]
+    fmu.initialize({**{f"q0[{i + 1}]": v for i, v in enumerate(q0)}, **{f"tau[{i + 1}]": v for i, v in enumerate(tau)}})
+    q, dq = list(q0), [0.0] * 6
+    for _ in range(50):
+        fmu.step(1e-3)
+        q, dq, _ = plant.step(q, dq, tau, 1e-3, 1, model, model.viscous, model.coulomb)
+    assert fmu.get_vector("q", 6) == q and fmu.get_vector("dq", 6) == dq
+    fmu.close()
+
+
+@pytest.mark.parametrize("arm", ["planar3", "puma560"])
+def test_observer_error_decays_as_the_matrix_exponential(built, arm):
+    """At rest (dq = 0) with a constant tau the disturbance is f = G - tau; zeta(t) = expm(-r M^-1 t) zeta(0)
+    (40 RK4 sub-steps per step: r / lambda_min(M) is up to 2000 1/s here, and RK4 is then exact to 1e-9)."""
+    model = chain.Chain(arms.load(ARMS / f"{arm}.json"))
+    n, r, h = model.n, 250.0, 1e-3
+    q = [0.4 - 0.15 * i for i in range(n)]
+    f = np.array([2.0 * (-1) ** i for i in range(n)])
+    tau = np.array(model.gravity(q)) - f
+    fmu = instance(built, arm, "observer")
+    fmu.initialize({"r": r, "n_substeps": 40, **{f"q[{i + 1}]": v for i, v in enumerate(q)},
+                    **{f"tau[{i + 1}]": v for i, v in enumerate(tau)}})
+    lam = expm(-r * np.linalg.inv(np.array(model.inertia(q))) * h)
+    zeta = f.copy()                                   # f_hat(0) = 0
+    for _ in range(200):
+        fmu.step(h)
+        zeta = lam @ zeta
+        np.testing.assert_allclose(f - np.array(fmu.get_vector("f_hat", n)), zeta, atol=1e-6 * np.max(np.abs(f)))
+    assert np.max(np.abs(zeta)) < 1e-3 * np.max(np.abs(f))   # it did decay over the 0.2 s
+    fmu.close()
+
+
+def paper_with_arm(tmp_path):
+    data = json.loads((ROOT / "paper.json").read_text())
+    for component in data["components"].values():
+        component["arm"] = str(ARMS / "paper2.json")
+    for name in ("m1", "m2", "l1", "l2", "J1", "J2", "g"):
+        del data["components"]["plant"]["parameters"][name]
+    path = tmp_path / "paper_arm.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def joint_angles(path, variant, stop):
+    """plant.q of every communication point of one run, (steps + 1) x 2."""
+    from cosim.recorder import MemoryRecorder
+
+    rec = MemoryRecorder()
+    result = execution.Run(config.load(path).system(variant, {"stop": stop})).execute([rec])
+    assert result.status == "ok"
+    return rec.frame()[["plant.q[1]", "plant.q[2]"]].to_numpy()
+
+
+def test_the_paper_arm_through_the_n_joint_code_agrees_with_the_closed_form_fmus(tmp_path):
+    closed = joint_angles(ROOT / "paper.json", "NDO-PD", 10.0)
+    general = joint_angles(paper_with_arm(tmp_path), "NDO-PD", 10.0)
+    assert closed.shape == (10001, 2) and np.max(np.abs(closed - general)) < 1e-12
+
+
+def test_fmus_are_cached_by_the_arms_content(tmp_path):
+    copy = tmp_path / "copy.json"
+    shutil.copy(ARMS / "planar3.json", copy)
+    first = arm_build.ensure_built(["trajectory"], ARMS / "planar3.json")["trajectory"]
+    assert arm_build.ensure_built(["trajectory"], copy)["trajectory"] == first
+    data = json.loads(copy.read_text())
+    data["joints"][0]["mass"] = 4.5
+    copy.write_text(json.dumps(data))
+    assert arm_build.ensure_built(["trajectory"], copy)["trajectory"].parent != first.parent
+
+
+def test_arm_problems_are_config_errors_reported_together(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"name": "x", "dh": "craig", "gravity": [0, 0], "joints": []}))
+    system = {"components": {"plant": {"fmu": "builtin:plant", "arm": "bad.json"},
+                             "native": {"fmu": "builtin:native_plant", "arm": str(ARMS / "planar3.json")},
+                             "missing": {"fmu": "builtin:observer", "arm": "nowhere.json"}},
+              "experiment": {"stop": 1.0, "step": 0.001}}
+    path = tmp_path / "system.json"
+    path.write_text(json.dumps(system))
+    with pytest.raises(ConfigError) as info:
+        loader.load_fmus(config.load(path).system())
+    text = info.value.report()
+    assert "3 of the system's FMUs cannot be used" in text
+    assert "$.components.plant: builtin:plant cannot be provided" in text and "$.dh: 'craig' is not one of" in text
+    assert "builtin:native_plant takes no 'arm' build option" in text
+    assert "$.components.missing: builtin:observer cannot be provided: cannot read the arm description" in text
+
+
+def test_an_arm_on_an_fmu_file_is_a_config_error(tmp_path):
+    path = tmp_path / "system.json"
+    path.write_text(json.dumps({"components": {"p": {"fmu": "plant.fmu", "arm": "a.json"}},
+                                "experiment": {"stop": 1.0, "step": 0.001}}))
+    with pytest.raises(ConfigError) as info:
+        config.load(path)
+    assert info.value.problems == ["$.components.p.arm: only a builtin FMU takes build options; 'plant.fmu' is a file"]
