@@ -14,7 +14,9 @@ one run so that the figures are comparable (docs/performance.md explains each):
   memory            resident memory along a long recorded run (results stream to disk)
   libcosim          the same FMUs and step in libcosim (libcosimpy, from our SSP export), against
                     our Jacobi master, each in a fresh process on the same core
-  targets           the figures above next to the targets of issues 3 and 6
+  arms              FMUs built for an arm: plant, observer and controller step cost for n = 2, 3, 6,
+                    and the time of the 6-DOF study (examples/puma560.json)
+  targets           the figures above next to the targets of issues 3, 6 and 14
 One module per section; timing.py has the machine description, the timing helpers and the
 workloads, bench_fmus/ the benchmark's own FMUs.  Every timing is the best of --repeat runs,
 measurement and reference interleaved; the process pins itself to one core (--cpu, default 0) so

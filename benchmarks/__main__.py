@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cosim.cli import leave_process
 
-from . import __doc__ as DOC, floor, libcosim, memory, paper, scaling, split, targets
+from . import __doc__ as DOC, arms, floor, libcosim, memory, paper, scaling, split, targets
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
 
@@ -20,7 +20,7 @@ def parse_args(argv):
     p.add_argument("--repeat", type=int, help="runs per timing, the best is kept (default 3, --quick 1)")
     p.add_argument("--cpu", type=int, default=0, help="the core to pin this process (and its children) to")
     p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
-    p.add_argument("--skip", action="append", default=[], choices=["split", "floor", "scaling", "memory", "libcosim"],
+    p.add_argument("--skip", action="append", default=[], choices=["split", "floor", "scaling", "memory", "libcosim", "arms"],
                    help="leave out a section (repeatable)")
     args = p.parse_args(argv)
     args.stop = args.stop or (0.2 if args.quick else 10.0)
@@ -59,6 +59,8 @@ def main(argv=None):
             memory.measure(args, tmp, summary)
         if "libcosim" not in args.skip:
             libcosim.measure(args, tmp, summary)
+        if "arms" not in args.skip:
+            arms.measure(args, tmp, summary)
         targets.report(args, summary)
     return 0
 

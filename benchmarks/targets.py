@@ -3,7 +3,7 @@ from .timing import Section
 
 
 def report(args, summary):
-    s = Section("targets (issues 3 and 6)")
+    s = Section("targets (issues 3, 6 and 14)")
     s.line(f"{'figure':62s} {'wall':>7s} {'CPU':>7s} {'target':>7s}  wall / CPU")
 
     def row(what, wall, cpu, target, ok):
@@ -31,6 +31,10 @@ def report(args, summary):
     full = study["steps"] == 30_000
     row(f"whole study, co-simulation time [s]{'' if full else ' (shorter: --stop)'}", study["cosim"].wall,
         study["cosim"].cpu, "< 5", lambda v: v < 5)
+    if "arm_study" in summary:
+        t, full = summary["arm_study"]["timing"], summary["arm_study"]["steps"] == 30_000
+        row(f"6-DOF study (examples/puma560.json) [s]{'' if full else ' (shorter: --stop)'}", t.wall, t.cpu, "< 30",
+            lambda v: v < 30)
     if "scaling" in summary:
         sc = summary["scaling"]
         row("linear in FMUs: marginal cost per FMU, last / first increment", None, sc["fmus"], "~ 1",

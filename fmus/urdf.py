@@ -18,7 +18,7 @@ from xml.parsers import expat
 
 import numpy as np
 
-from .arms import body, transform
+from .frames import body, transform
 
 GRAVITY = [0.0, 0.0, -9.81]
 MOVING = ("revolute", "continuous")

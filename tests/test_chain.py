@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cosim.errors import ConfigError
-from fmus import arms, urdf
+from fmus import arms, frames, urdf
 from fmus.shared import arm, chain, plant
 
 rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python (the test extra) is the oracle")
@@ -103,7 +103,7 @@ def positions(normalized, q):
     t, found = np.eye(4), []
     for j, qi in zip(normalized["joints"], q):
         step = np.eye(4)
-        step[:3, :3] = np.array(j["rotation"]) @ arms.rot_z(qi)
+        step[:3, :3] = np.array(j["rotation"]) @ frames.rot_z(qi)
         step[:3, 3] = j["translation"]
         t = t @ step
         found.append(t[:3, :3] @ np.array(j["com"]) + t[:3, 3])

@@ -417,3 +417,35 @@ def test_conversion_into_a_non_real_input(capsys, tmp_path):
             "connections": [{"from": "a.n", "to": "b.ui", "factor": 2.0}]}
     check(capsys, tmp_path, data, "$.connections[0] (a.n -> b.ui): \"factor\" and \"offset\" convert only into a "
           "Real input (this is Integer); remove them")
+
+
+# --- arms: builtin FMUs built for an arm description or a URDF ----------------------------------
+def arm_system(tmp_path, arm, fmu="builtin:plant"):
+    data = base()
+    data["components"]["plant"] = {"fmu": fmu, "arm": arm}
+    return data
+
+
+def test_arm_description_problems_all_at_once(capsys, tmp_path):
+    write(tmp_path, {"name": "x", "dh": "craig", "gravity": [0, 0], "joints": [{"a": 1, "alpha": 0, "d": 0, "mass": -1}]},
+          "arm.json")
+    check(capsys, tmp_path, arm_system(tmp_path, "arm.json"),
+          f"config error: $.components.plant: builtin:plant cannot be provided: {tmp_path}/arm.json: 3 problem(s) in "
+          f"the arm description", "  - $.dh: 'craig' is not one of ['standard', 'modified']",
+          "  - $.gravity: [0, 0] is too short", "  - $.joints[0].mass: -1 is less than the minimum of 0")
+
+
+def test_urdf_that_is_not_a_serial_revolute_chain(capsys, tmp_path):
+    write(tmp_path, '<robot name="r"><link name="a"/><link name="b"/><joint name="slide" type="prismatic">'
+                    '<parent link="a"/><child link="b"/></joint></robot>', "arm.urdf")
+    check(capsys, tmp_path, arm_system(tmp_path, "arm.urdf"),
+          '  - <joint name="slide" type="prismatic">: only revolute, continuous and fixed joints are supported')
+
+
+def test_arm_on_an_fmu_file_or_the_native_plant(capsys, tmp_path):
+    arm = str(ROOT / "examples" / "arms" / "planar3.json")
+    check(capsys, tmp_path, arm_system(tmp_path, arm, "plant.fmu"),
+          "  - $.components.plant.arm: only a builtin FMU takes build options; 'plant.fmu' is a file")
+    check(capsys, tmp_path, arm_system(tmp_path, arm, "builtin:native_plant"),
+          "config error: $.components.plant: builtin:native_plant cannot be provided: builtin:native_plant takes no "
+          "'arm' build option")

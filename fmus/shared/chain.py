@@ -45,6 +45,7 @@ class Chain:
             self._body.append((m, m * c[0], m * c[1], m * c[2],
                                io[0][0], io[1][1], io[2][2], io[0][1], io[0][2], io[1][2]))
         self._cache = (None, None)
+        self._state = [None, None, None, None]
 
     # --- kinematics --------------------------------------------------------------------------
     def rotations(self, q):
@@ -171,13 +172,23 @@ class Chain:
         return self.rnea(q, dq, ddq)
 
     def mass_and_rest(self, q, dq, tau):
-        """M(q) and tau - C(q, dq) dq - G(q): what forward dynamics solves M ddq = rest + f with."""
-        m = self.inertia(q)
-        h = self.rnea(q, dq, None)
+        """M(q) and tau - C(q, dq) dq - G(q): what forward dynamics solves M ddq = rest + f with.
+
+        M and C dq + G of the last state are kept (with M's Cholesky factor, once ``solve`` made it):
+        the plant asks for one state several times (mode selection, the first RK4 stage, the end of a
+        step and the start of the next), with different torques."""
+        key = (tuple(q), tuple(dq))
+        if self._state[0] != key:
+            self._state = [key, self.inertia(q), self.rnea(q, dq, None), None]
+        m, h = self._state[1], self._state[2]
         return m, [t - x for t, x in zip(tau, h)]
 
-    @staticmethod
-    def solve(a, b):
+    def solve(self, a, b):
+        """x with a x = b (a symmetric positive definite); M of the last state reuses its factor."""
+        if a is self._state[1]:
+            if self._state[3] is None:
+                self._state[3] = cholesky(a)
+            return cho_solve(self._state[3], b)
         return cho_solve(cholesky(a), b)
 
     @staticmethod
