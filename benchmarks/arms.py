@@ -7,28 +7,16 @@
   6-DOF study every variant of examples/puma560.json, co-simulated, wall and CPU time (goal: < 30 s
               for 3 runs x 10 s at 1 ms, issue 14)
 """
-import json
 from pathlib import Path
 
 from cosim import config, execution, recorder
+from studies.arm_studies import paper_with_arm
 
 from .split import instrumented, wrapper_cost
 from .timing import ROOT, Section, best_of, cosim, us
 
 STUDIES = {"planar3": ROOT / "examples" / "planar3.json", "puma560": ROOT / "examples" / "puma560.json"}
 BLOCKS = ("plant", "observer", "controller")
-
-
-def paper_through_the_arm_code(tmp):
-    """paper.json with every FMU built for examples/arms/paper2.json (the n-joint code, n = 2)."""
-    data = json.loads((ROOT / "paper.json").read_text())
-    for component in data["components"].values():
-        component["arm"] = str(ROOT / "examples" / "arms" / "paper2.json")
-    for name in ("m1", "m2", "l1", "l2", "J1", "J2", "g"):
-        del data["components"]["plant"]["parameters"][name]
-    path = Path(tmp) / "paper_arm.json"
-    path.write_text(json.dumps(data))
-    return path
 
 
 def step_costs(path, variant, stop, tmp):
@@ -47,7 +35,7 @@ def measure(args, tmp, summary):
     stop = min(args.stop, 1.0)
     s = Section(f"arms: FMU step cost for n = 2, 3, 6 (one instrumented run of {stop:g} s each, CPU time)")
     s.line(f"{'arm':28s} {'n':>2s} {'variant':10s} " + " ".join(f"{b:>10s}" for b in BLOCKS) + "  [us per step]")
-    cases = [("paper, closed form", 2, ROOT / "paper.json"), ("paper arm, n-joint code", 2, paper_through_the_arm_code(tmp)),
+    cases = [("paper, closed form", 2, ROOT / "paper.json"), ("paper arm, n-joint code", 2, paper_with_arm(Path(tmp))),
              ("3-link planar", 3, STUDIES["planar3"]), ("PUMA 560", 6, STUDIES["puma560"])]
     costs = {}
     for label, n, path in cases:

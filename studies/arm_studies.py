@@ -40,6 +40,7 @@ def run(path, variant, stop, csv_path, q0_shift=0.0):
 
 
 def paper_with_arm(folder):
+    """paper.json with every FMU built for examples/arms/paper2.json (the n-joint code, n = 2), in ``folder``."""
     data = json.loads((ROOT / "paper.json").read_text())
     for component in data["components"].values():
         component["arm"] = str(ROOT / "examples" / "arms" / "paper2.json")

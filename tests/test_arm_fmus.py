@@ -20,6 +20,7 @@ from cosim import config, execution, loader
 from cosim.errors import ConfigError
 from fmus import arm_build, arms
 from fmus.shared import chain, plant
+from studies.arm_studies import paper_with_arm
 
 ROOT = Path(__file__).resolve().parent.parent
 ARMS = ROOT / "examples" / "arms"
@@ -95,17 +96,6 @@ def test_observer_error_decays_as_the_matrix_exponential(built, arm):
         np.testing.assert_allclose(f - np.array(fmu.get_vector("f_hat", n)), zeta, atol=1e-6 * np.max(np.abs(f)))
     assert np.max(np.abs(zeta)) < 1e-3 * np.max(np.abs(f))   # it did decay over the 0.2 s
     fmu.close()
-
-
-def paper_with_arm(tmp_path):
-    data = json.loads((ROOT / "paper.json").read_text())
-    for component in data["components"].values():
-        component["arm"] = str(ARMS / "paper2.json")
-    for name in ("m1", "m2", "l1", "l2", "J1", "J2", "g"):
-        del data["components"]["plant"]["parameters"][name]
-    path = tmp_path / "paper_arm.json"
-    path.write_text(json.dumps(data))
-    return path
 
 
 def joint_angles(path, variant, stop):
