@@ -41,20 +41,19 @@ def ensure_built(names, arm_path, build_dir=build.BUILD_DIR, force=False):
             raise ValueError(refusal(name))
     normalized = arms.load(arm_path)
     target_dir = folder(normalized, build_dir)
-    target_dir.mkdir(parents=True, exist_ok=True)
-    arm_file = target_dir / chain.ARM_FILE
-    text = json.dumps(normalized, indent=1, sort_keys=True)
-    if not arm_file.exists() or arm_file.read_text(encoding="utf-8") != text:
-        arm_file.write_text(text, encoding="utf-8")
-    suffix = target_dir.name
-    jobs, paths = [], {}
-    for name in names:
-        script = build.FMUS[name]
-        copy = target_dir / f"{script.stem}_{suffix}.py"
-        target = target_dir / f"{name}.fmu"
-        paths[name] = target
-        if force or toolchain.stale(target, build.sources(name)) or not copy.exists():
-            shutil.copy2(script, copy)
-            jobs.append(toolchain.PythonFmu(copy, target, {f"{copy.stem}_lib": build.SHARED, chain.ARM_FILE: arm_file}))
-    toolchain.build_pythonfmus(jobs)
+    with toolchain.build_lock(target_dir):
+        arm_file = target_dir / chain.ARM_FILE
+        text = json.dumps(normalized, indent=1, sort_keys=True)
+        if not arm_file.exists() or arm_file.read_text(encoding="utf-8") != text:
+            arm_file.write_text(text, encoding="utf-8")
+        jobs, paths = [], {}
+        for name in names:
+            script = build.FMUS[name]
+            copy = target_dir / f"{script.stem}_{target_dir.name}.py"
+            paths[name] = target = target_dir / f"{name}.fmu"
+            if force or toolchain.stale(target, build.sources(name)) or not copy.exists():
+                shutil.copy2(script, copy)
+                jobs.append(toolchain.PythonFmu(copy, target, {f"{copy.stem}_lib": build.SHARED,
+                                                               chain.ARM_FILE: arm_file}))
+        toolchain.build_pythonfmus(jobs)
     return paths
