@@ -211,7 +211,11 @@ def test_signal_outside_a_run(tmp_path, capsys, monkeypatch, signum, code, name)
     exit code and one line."""
     def loading(system, files=None):
         os.kill(os.getpid(), signum)
-        time.sleep(5)  # the handler raises before this ends
+        # The kernel may deliver a process-directed signal to any thread (libcosim and dask leave
+        # threads in this process); Python then raises in the main thread at its next check, which
+        # one long sleep would postpone past the end of this function: short sleeps, 5 s in all.
+        for _ in range(500):
+            time.sleep(0.01)
         raise AssertionError("the signal was not handled")
 
     monkeypatch.setattr(execution.Run, "__init__", loading)
