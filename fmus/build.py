@@ -40,7 +40,7 @@ def fmu_path(name, build_dir=BUILD_DIR):
 def sources(name):
     if name in build_native.NATIVE:
         return build_native.sources()
-    return [FMUS[name]] + sorted(SHARED.glob("*.py"))
+    return [FMUS[name], *sorted(SHARED.glob("*.py")), *toolchain.PYTHONFMU_SOURCES]
 
 
 def ensure_built(names=None, build_dir=BUILD_DIR, force=False):

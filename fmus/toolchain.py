@@ -2,7 +2,8 @@
 
   build_pythonfmus  pythonfmu FMUs, always in a child interpreter: once an FMU has run in a process,
                     ``import pythonfmu`` can resolve to the copy inside that FMU's resources, which
-                    has no binaries to put into a new FMU
+                    has no binaries to put into a new FMU; then each gets fmus/pyloader as its Linux
+                    binary, so that it runs in any FMI host (docs/interop.md)
   build_c_fmu       a C FMU: one shared library built by the C compiler that ``compiler()`` finds,
                     the modelDescription.xml and, optionally, the sources, in one zip archive
   (cosim.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
@@ -17,8 +18,10 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
+import xml.etree.ElementTree as ET
 from collections import namedtuple
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,6 +32,11 @@ from cosim.output import atomic_path
 ROOT = Path(__file__).resolve().parent.parent
 NO_COMPILER = "no C compiler found (tried $CC, cc, gcc, clang)"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: The Linux binary of every pythonfmu FMU we build; pythonfmu's own binary goes beside it, unchanged.
+PYLOADER = ROOT / "fmus" / "pyloader" / "pyloader.c"
+PYTHONFMU_BINARY = "libpythonfmu-export.so"
+#: What every pythonfmu FMU is built from besides its own files (a change makes it stale).
+PYTHONFMU_SOURCES = (PYLOADER,)
 
 
 class BuildError(Exception):
@@ -93,6 +101,28 @@ def fmi_headers():
     return folder
 
 
+def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None):
+    """Write ``sources`` ({file name: Path or text}) into ``folder`` and compile its .c files into the
+    shared library ``binary``; warnings are printed on stderr, errors raise BuildError."""
+    what = what or Path(binary).name
+    cc = compiler()
+    if cc is None:
+        raise BuildError(f"cannot build {what}: {NO_COMPILER}; install one, e.g. `apt-get install gcc`")
+    for name, content in sources.items():
+        if isinstance(content, Path):
+            shutil.copy2(content, folder / name)
+        else:
+            (folder / name).write_text(content, encoding="utf-8")
+    command = [cc, "-shared", "-fPIC", *flags, *[f"-I{d}" for d in (folder, *include, fmi_headers())],
+               *[str(folder / name) for name in sources if name.endswith(".c")], "-o", str(binary), *libs]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise BuildError(f"compiling {what} failed ({' '.join(command)}):\n{done.stderr}")
+    if done.stderr.strip():
+        print(f"{what}: compiler warnings:\n{done.stderr}", file=sys.stderr)
+    return binary
+
+
 def build_c_fmu(target, model_identifier, model_description, sources, include=(), flags=(), libs=(),
                 ship_sources=False):
     """Compile a C FMU into the file ``target`` and return ``target``.
@@ -107,27 +137,13 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
     import fmpy
 
     target = Path(target)
-    cc = compiler()
-    if cc is None:
-        raise BuildError(f"cannot build {target.name}: {NO_COMPILER}; install one, e.g. `apt-get install gcc`")
     with tempfile.TemporaryDirectory(prefix=f"build_{target.stem}_") as stage:
         stage = Path(stage)
         src = stage / "sources"
         src.mkdir()
-        for name, content in sources.items():
-            if isinstance(content, Path):
-                shutil.copy2(content, src / name)
-            else:
-                (src / name).write_text(content, encoding="utf-8")
         binary = stage / "binaries" / fmpy.platform / (model_identifier + fmpy.sharedLibraryExtension)
         binary.parent.mkdir(parents=True)
-        command = [cc, "-shared", "-fPIC", *flags, *[f"-I{d}" for d in (src, *include, fmi_headers())],
-                   *[str(src / name) for name in sources if name.endswith(".c")], "-o", str(binary), *libs]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise BuildError(f"compiling {target.name} failed ({' '.join(command)}):\n{done.stderr}")
-        if done.stderr.strip():
-            print(f"{target.name}: compiler warnings:\n{done.stderr}", file=sys.stderr)
+        _compile(src, sources, binary, include, flags, libs, what=target.name)
         (stage / "modelDescription.xml").write_text(model_description, encoding="utf-8")
         if not ship_sources:
             shutil.rmtree(src)
@@ -139,16 +155,78 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
 
 # --- pythonfmu -------------------------------------------------------------------------------------
 def build_pythonfmus(fmus):
-    """Build the PythonFmu list ``fmus``, in one child interpreter; BuildError with its stderr on failure."""
-    jobs = [{"script": str(f.script), "target": str(f.target), "state": f.state,
-             "bundle": {name: str(path) for name, path in (f.bundle or {}).items()}} for f in fmus]
-    if not jobs:
+    """Build the PythonFmu list ``fmus`` (in one child interpreter), each with fmus/pyloader as its
+    Linux binary; BuildError with the child's stderr on failure.  Where the loader cannot be compiled
+    (no C compiler, no Python headers), the FMUs keep pythonfmu's binary and a note says so."""
+    if not fmus:
         return
-    done = subprocess.run([sys.executable, "-m", "fmus.toolchain"], input=json.dumps(jobs), cwd=ROOT,
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        names = ", ".join(Path(f.target).name for f in fmus)
-        raise BuildError(f"building {names} failed:\n{done.stderr.strip()}")
+    with tempfile.TemporaryDirectory(prefix="pythonfmus_") as stage:
+        stage = Path(stage)
+        built = [stage / str(i) / Path(f.target).name for i, f in enumerate(fmus)]
+        jobs = [{"script": str(f.script), "target": str(b), "state": f.state,
+                 "bundle": {name: str(path) for name, path in (f.bundle or {}).items()}} for f, b in zip(fmus, built)]
+        done = subprocess.run([sys.executable, "-m", "fmus.toolchain"], input=json.dumps(jobs), cwd=ROOT,
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            names = ", ".join(Path(f.target).name for f in fmus)
+            raise BuildError(f"building {names} failed:\n{done.stderr.strip()}")
+        loader, why_not = build_pyloader(stage / "pyloader.so")
+        if loader is None:
+            print(f"fmus.toolchain: {why_not}: the pythonfmu FMUs keep pythonfmu's own Linux binary, which runs "
+                  f"only in Python hosts (docs/interop.md)", file=sys.stderr)
+        for f, b in zip(fmus, built):
+            with atomic_path(f.target) as partial:
+                if loader is None:
+                    shutil.copyfile(b, partial)
+                else:
+                    embed_pyloader(b, partial, loader)
+
+
+def pyloader_config(home=None):
+    """The C header that tells fmus/pyloader which Python built it: the prefix ``home`` (default: this
+    interpreter's base prefix), the libpython file name and the multiarch folder."""
+    values = {"PYLOADER_HOME": home or sys.base_prefix,
+              "PYLOADER_SONAME": sysconfig.get_config_var("INSTSONAME") or "",
+              "PYLOADER_MULTIARCH": sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu"}
+    return "".join(f"#define {k} {json.dumps(v)}\n" for k, v in values.items())
+
+
+def build_pyloader(binary, home=None):
+    """Compile fmus/pyloader into ``binary`` for this interpreter's Python (or the prefix ``home``):
+    (binary, None), or (None, why) where this machine cannot compile it (no C compiler, no Python.h).
+    ``-z defs`` makes any direct use of the Python C API a link error: it is looked up at run time."""
+    include = Path(sysconfig.get_paths()["include"])
+    if compiler() is None:
+        return None, NO_COMPILER
+    if not (include / "Python.h").exists():
+        return None, f"no Python.h in {include} (Debian: apt-get install python3-dev)"
+    if sys.platform != "linux":
+        return None, f"fmus/pyloader is for Linux, not {sys.platform}"
+    with tempfile.TemporaryDirectory(prefix="pyloader_") as folder:
+        _compile(Path(folder), {PYLOADER.name: PYLOADER, "pyloader_config.h": pyloader_config(home)}, binary,
+                 include=[include], flags=["-O2", "-std=gnu11", "-fvisibility=hidden", "-Wall", "-Wextra",
+                                           "-Wl,-z,defs"], libs=["-ldl", "-lpthread"], what="fmus/pyloader")
+    return binary, None
+
+
+def embed_pyloader(fmu, target, loader):
+    """Write the pythonfmu FMU ``fmu`` to ``target`` with ``loader`` as its Linux binary and
+    pythonfmu's binary beside it as PYTHONFMU_BINARY; every other entry is copied as it is."""
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
+        model = ET.fromstring(zin.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
+        binary = f"binaries/linux64/{model}.so"
+        for entry in zin.infolist():
+            if entry.filename == binary:
+                zout.writestr(_renamed(entry, f"binaries/linux64/{PYTHONFMU_BINARY}"), zin.read(entry))
+                zout.writestr(_renamed(entry, binary), Path(loader).read_bytes())
+            else:
+                zout.writestr(entry, zin.read(entry))
+
+
+def _renamed(entry, name):
+    info = zipfile.ZipInfo(name, entry.date_time)
+    info.external_attr, info.compress_type = entry.external_attr, zipfile.ZIP_DEFLATED
+    return info
 
 
 def _build_pythonfmu(script, target, bundle, state):

@@ -46,7 +46,7 @@ def ensure_built(folder=DEFAULT_FOLDER):
     paths = {name: folder / f"{name}.fmu" for name in [*PYTHON_FMUS, "noop_c"]}
     toolchain.build_pythonfmus([toolchain.PythonFmu(script, paths[name], BUNDLE, state=False)
                                 for name, script in PYTHON_FMUS.items()
-                                if toolchain.stale(paths[name], [script, *BUNDLE.values()])])
+                                if toolchain.stale(paths[name], [script, *BUNDLE.values(), *toolchain.PYTHONFMU_SOURCES])])
     if toolchain.compiler() is None:
         paths["noop_c"] = None
     elif toolchain.stale(paths["noop_c"], [C_SOURCE, Path(__file__).resolve()]):
