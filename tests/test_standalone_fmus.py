@@ -1,25 +1,20 @@
 """Each of our FMUs on its own, outside our master: fmpy.simulate_fmu with the FMU's default
-experiment, and a host written in C (tests/fmu_host.c) with no Python of its own.
+experiment (a host written in C, with no Python of its own: tests/test_c_host.py).
 
 simulate_fmu runs in a child process: it unloads the FMU's library when done, which a pythonfmu
 binary does not survive inside a process that goes on using Python (see cosim/component.py).
 """
 import json
 import math
-import os
-import shutil
 import subprocess
 import sys
-import sysconfig
-from pathlib import Path
 
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 
 from fmus import build_native, toolchain
 from fmus.build import FMUS, ensure_built
 
-HERE = Path(__file__).resolve().parent
 SIMULATE = """
 import json, sys, fmpy
 result = fmpy.simulate_fmu(sys.argv[1], fmi_type=sys.argv[2], **json.loads(sys.argv[3]))
@@ -90,53 +85,3 @@ def test_native_plant_in_fmpys_own_model_exchange_master():
     worst = max(abs(a - b) for i in (1, 2) for a, b in zip(me[f"q[{i}]"], cs[f"q[{i}]"]))
     print(f"fmpy ME (CVode rtol 1e-10) vs CS (RK4, 1 ms), 10 s falling arm: max |q diff| = {worst:.2e} rad")
     assert worst < 1e-6
-
-
-# --- a host that is not Python -------------------------------------------------------------------
-def libpython():
-    path = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("LDLIBRARY") or "")
-    return path if path.suffix == ".so" or ".so." in path.name else None
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory):
-    if toolchain.compiler() is None:
-        pytest.skip("no C compiler: the C host cannot be built")
-    exe = tmp_path_factory.mktemp("host") / "fmu_host"
-    subprocess.run([toolchain.compiler(), "-std=c99", "-O1", "-I", str(toolchain.fmi_headers()),
-                    str(HERE / "fmu_host.c"), "-o", str(exe), "-ldl"], check=True)
-    return exe
-
-
-def run_host(host, name, env=None):
-    path = ensure_built([name])[name]
-    md = read_model_description(str(path))
-    unzip = extract(str(path))
-    try:
-        args = [str(host), unzip, md.coSimulation.modelIdentifier, md.guid, "500", "0.001", "0", "60",
-                "2", "3", "4", "5", "6", "7"]
-        return subprocess.run(args, capture_output=True, text=True, env=env, timeout=120)
-    finally:
-        shutil.rmtree(unzip, ignore_errors=True)
-
-
-def test_c_host_runs_the_native_plant_without_python(host):
-    done = run_host(host, "native_plant", env={"PATH": "/usr/bin:/bin"})
-    assert done.returncode == 0, done.stderr
-    values = [float(x) for x in done.stdout.split()]
-    assert values[0] == 0.5 and all(math.isfinite(v) for v in values)
-
-
-def test_c_host_needs_libpython_for_a_pythonfmu_fmu(host):
-    """The pythonfmu binary leaves the Python C API undefined (no DT_NEEDED on libpython):
-    the host must load libpython globally first, and Python must find its standard library."""
-    bare = run_host(host, "plant", env={"PATH": "/usr/bin:/bin"})
-    assert bare.returncode == 2 and "undefined symbol" in bare.stderr and "Py" in bare.stderr
-    lib = libpython()
-    if lib is None or not lib.exists():
-        pytest.skip("this Python has no shared libpython to preload")
-    with_python = run_host(host, "plant", env={"PATH": "/usr/bin:/bin", "LD_PRELOAD": str(lib),
-                                               "PYTHONHOME": sys.base_prefix})
-    assert with_python.returncode == 0, with_python.stderr
-    native = run_host(host, "native_plant", env={"PATH": "/usr/bin:/bin"})
-    assert with_python.stdout == native.stdout      # the same 17 digits from both plants
