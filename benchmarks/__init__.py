@@ -10,13 +10,16 @@ one run so that the figures are comparable (docs/performance.md explains each):
   call floor        the same FMI calls made by a bare loop over fmpy, with no master around them,
                     for the paper FMUs and for chains of no-op FMUs (C and pythonfmu): the master's
                     overhead per FMU per step is ours minus that floor
+  C host            our FMUs in a host that is not Python (tests/fmu_host.c) against fmpy, per FMU
+                    and step, from its main thread and a worker thread, and with pythonfmu's own
+                    binary (before fmus/pyloader)
   scaling           chains of 1..30 small FMUs, runs of 1e3..1e5 steps: cost per FMU and per step
   memory            resident memory along a long recorded run (results stream to disk)
   libcosim          the same FMUs and step in libcosim (libcosimpy, from our SSP export), against
                     our Jacobi master, each in a fresh process on the same core
   arms              FMUs built for an arm: plant, observer and controller step cost for n = 2, 3, 6,
                     and the time of the 6-DOF study (examples/puma560.json)
-  targets           the figures above next to the targets of issues 3, 6 and 14
+  targets           the figures above next to the targets of issues 3, 6, 13 and 14
 One module per section; timing.py has the machine description, the timing helpers and the
 workloads, bench_fmus/ the benchmark's own FMUs.  Every timing is the best of --repeat runs,
 measurement and reference interleaved; the process pins itself to one core (--cpu, default 0) so

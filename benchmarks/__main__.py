@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cosim.cli import leave_process
 
-from . import __doc__ as DOC, arms, floor, libcosim, memory, paper, scaling, split, targets
+from . import __doc__ as DOC, arms, c_host, floor, libcosim, memory, paper, scaling, split, targets
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
 
@@ -20,7 +20,8 @@ def parse_args(argv):
     p.add_argument("--repeat", type=int, help="runs per timing, the best is kept (default 3, --quick 1)")
     p.add_argument("--cpu", type=int, default=0, help="the core to pin this process (and its children) to")
     p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
-    p.add_argument("--skip", action="append", default=[], choices=["split", "floor", "scaling", "memory", "libcosim", "arms"],
+    p.add_argument("--skip", action="append", default=[],
+                   choices=["split", "floor", "c_host", "scaling", "memory", "libcosim", "arms"],
                    help="leave out a section (repeatable)")
     args = p.parse_args(argv)
     args.stop = args.stop or (0.2 if args.quick else 10.0)
@@ -53,6 +54,8 @@ def main(argv=None):
             split.measure(args, runs, tmp, summary)
         if "floor" not in args.skip:
             floor.measure(args, runs, bench_fmus, tmp, summary)
+        if "c_host" not in args.skip:
+            c_host.measure(args, runs, tmp, summary)
         if "scaling" not in args.skip:
             scaling.measure(args, bench_fmus, tmp, summary)
         if "memory" not in args.skip:

@@ -1,12 +1,18 @@
 """Section "libcosim": the same FMUs and step in libcosim (libcosimpy, from our SSP export) and in
-our Jacobi master, each in a fresh process (timed_run.py) on the same core."""
+our Jacobi master, each in a fresh process (timed_run.py) on the same core; and libcosim with the
+FMUs' Linux binary as pythonfmu builds it (before fmus/pyloader), whose calls from libcosim's worker
+threads each created and destroyed a Python thread state."""
+import io
 import json
 import math
 import os
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
+import zipfile
 
 from cosim import config, ssp
+from fmus.toolchain import PYTHONFMU_BINARY
 
 from .timing import ROOT, Section, Timing, best_of, us
 
@@ -36,14 +42,18 @@ def measure(args, tmp, summary):
             return Timing(results[kind]["seconds"], results[kind]["cpu_seconds"])
         return go
 
-    t_ours, t_them = best_of(args.repeat, child("ours", args.config, variant, args.stop, h, "jacobi"),
-                             child("libcosim", archive, round(h * 1e9), n))
+    before = with_pythonfmus_binary(archive, tmp / f"{variant}_pythonfmu.ssp")
+    t_ours, t_them, t_before = best_of(args.repeat, child("ours", args.config, variant, args.stop, h, "jacobi"),
+                                       child("libcosim", archive, round(h * 1e9), n),
+                                       child("libcosim", before, round(h * 1e9), n))
     final_ours, final_them = results["ours"]["final"], results["libcosim"]["final"]
     angles = [k for k in final_them if k.startswith("plant.q[") and k in final_ours]
     diff = max(abs(final_ours[k] - final_them[k]) for k in angles) if angles else math.nan
     s.line(f"{'master':10s} {'wall [s]':>9s} {'us/step':>8s} {'CPU [s]':>8s}")
     for name, t in (("ours", t_ours), ("libcosim", t_them)):
         s.line(f"{name:10s} {t.wall:9.3f} {us(t.wall, n):8.1f} {t.cpu:8.3f}")
+    s.line(f"libcosim with pythonfmu's binary alone (before fmus/pyloader): {t_before.wall:.3f} s, CPU "
+           f"{t_before.cpu:.3f} s, {(t_before / t_them).cpu:.2f} x the CPU time of now")
     r = t_ours / t_them
     s.line(f"ours / libcosim = {r.wall:.2f} in wall time, {r.cpu:.2f} in CPU time; final joint angles differ by "
            f"{diff:.2g} rad")
@@ -51,4 +61,26 @@ def measure(args, tmp, summary):
     s.line("see tests/test_ssp_libcosim.py, which checks both masters agree to 1e-9 at an exact step)")
     s.line("libcosim runs its fixed-step algorithm with its default worker threads, here all on one core;")
     s.line("pythonfmu FMUs hold the interpreter lock while they step, so they cannot step in parallel anyway")
-    summary["libcosim"] = {"ours": t_ours, "libcosim": t_them, "ratio": r}
+    summary["libcosim"] = {"ours": t_ours, "libcosim": t_them, "ratio": r, "before": t_ours / t_before}
+
+
+def with_pythonfmus_binary(ssp, target):
+    """A copy of the archive ``ssp`` whose pythonfmu FMUs have pythonfmu's binary back as their Linux
+    binary, as pythonfmu builds them (fmus.toolchain.embed_pyloader undone)."""
+    def undo(fmu):
+        out = io.BytesIO()
+        with zipfile.ZipFile(io.BytesIO(fmu)) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+            inner = f"binaries/linux64/{PYTHONFMU_BINARY}"
+            if inner not in zin.namelist():
+                return fmu
+            model = ET.fromstring(zin.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
+            for name in zin.namelist():
+                if name != f"binaries/linux64/{model}.so":
+                    zout.writestr(f"binaries/linux64/{model}.so" if name == inner else name, zin.read(name))
+        return out.getvalue()
+
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
+        for name in zin.namelist():
+            data = zin.read(name)
+            zout.writestr(name, undo(data) if name.endswith(".fmu") else data)
+    return target

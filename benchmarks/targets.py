@@ -1,9 +1,9 @@
-"""Section "targets": the figures of the other sections next to the targets of issues 3 and 6."""
+"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13 and 14."""
 from .timing import Section
 
 
 def report(args, summary):
-    s = Section("targets (issues 3, 6 and 14)")
+    s = Section("targets (issues 3, 6, 13 and 14)")
     s.line(f"{'figure':62s} {'wall':>7s} {'CPU':>7s} {'target':>7s}  wall / CPU")
 
     def row(what, wall, cpu, target, ok):
@@ -19,9 +19,16 @@ def report(args, summary):
             f = floor[label]
             row(f"master overhead above the fmpy floor, {what} [us/FMU/step]", f["overhead"], f["overhead_cpu"],
                 "<= 10", lambda v: v <= 10)
+    if "c_host" in summary:
+        r = summary["c_host"]["ratio"]
+        row("C host (main thread) / fmpy, per FMU step, paper FMUs (issue 13)", r.wall, r.cpu, "<= 2",
+            lambda v: v <= 2)
     if "libcosim" in summary:
         r = summary["libcosim"]["ratio"]
         row("ours / libcosim, same FMUs and step, one core", r.wall, r.cpu, "<= 0.8", lambda v: v <= 0.8)
+        b = summary["libcosim"]["before"]
+        what = "  (the same, before fmus/pyloader sped up libcosim's worker threads)"
+        s.line(f"{what:62s} {b.wall:7.2f} {b.cpu:7.2f}")
     study = summary["study"]
     r = study["cosim"] / study["inprocess"]
     row("co-simulated study / in-process loop of the same equations", r.wall, r.cpu, "<= 1.5", lambda v: v <= 1.5)

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== scaling",
+SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== scaling",
             "== memory", "== libcosim", "== targets"]
 
 
@@ -37,7 +37,8 @@ def test_quick_benchmark_prints_every_section():
         assert f"\n  {name} " in section(out, "per-step split"), name
     table = section(out, "targets")
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
-                   "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory"):
+                   "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory",
+                   "C host (main thread) / fmpy"):
         assert figure in table, figure
 
 

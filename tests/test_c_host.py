@@ -116,6 +116,18 @@ def test_fifty_process_runs_all_exit_cleanly(host, fmus, tmp_path):
     assert len({r.stdout for r in runs}) == 1 and not any(r.stderr for r in runs)
 
 
+def test_no_invalid_memory_access_up_to_exit(host, fmus, tmp_path):
+    """valgrind over a short run and the exit: with pythonfmu's binary alone, its interpreter holder is
+    released again at exit after its static destructor freed it (pythonfmu issues 228, 229; valgrind
+    reported 3 invalid reads in finalizePythonInterpreter from _dl_fini in this run)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind is not installed")
+    done = subprocess.run([valgrind, "-q", "--error-exitcode=9", str(host), str(plan(tmp_path, fmus, stop=0.002)),
+                           "--print", "none"], capture_output=True, text=True, env={}, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
 def expect_no_python(done, *words):
     """One log message naming what was looked for, a NULL instance, an orderly exit."""
     assert done.returncode == 3, (done.returncode, done.stderr)
