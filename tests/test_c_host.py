@@ -14,6 +14,7 @@ import struct
 import subprocess
 import sys
 import sysconfig
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -111,7 +112,8 @@ def test_ten_load_unload_cycles_in_one_process(host, fmus, paper_study, tmp_path
 def test_fifty_process_runs_all_exit_cleanly(host, fmus, tmp_path):
     """pythonfmu's interpreter holder, destroyed twice at exit, used to abort ('free(): corrupted ...')."""
     path = plan(tmp_path, fmus, stop=0.01)
-    runs = [c_host.run(host, path, "--print", "last") for _ in range(50)]
+    with ThreadPoolExecutor(2) as pool:     # two at a time: CI has two cores
+        runs = list(pool.map(lambda _: c_host.run(host, path, "--print", "last"), range(50)))
     assert [r.returncode for r in runs] == [0] * 50, next(r.stderr for r in runs if r.returncode)[-2000:]
     assert len({r.stdout for r in runs}) == 1 and not any(r.stderr for r in runs)
 

@@ -81,12 +81,12 @@ static int same_version(const char *python) {
 }
 
 /* --- 1. a Python already in the process -------------------------------------------------------- */
-struct loaded { char names[256][1024]; int n; };
+struct loaded { char names[128][512]; int n; };
 
 static int list_object(struct dl_phdr_info *info, size_t size, void *data) {
     struct loaded *l = data;
     (void)size;
-    if (info->dlpi_name && info->dlpi_name[0] && l->n < 256)
+    if (info->dlpi_name && info->dlpi_name[0] && l->n < 128)
         snprintf(l->names[l->n++], sizeof l->names[0], "%s", info->dlpi_name);
     return 0;
 }
@@ -120,9 +120,9 @@ static int python_in_process(void **python, char *where, size_t size) {
 }
 
 /* --- 2. the CPython these FMUs were built for -------------------------------------------------- */
-static int exists(const char *path, int directory) {
+static int exists(const char *path) {
     struct stat st;
-    return stat(path, &st) == 0 && (directory ? S_ISDIR(st.st_mode) : S_ISREG(st.st_mode));
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
 }
 
 static void *load_python(const char *home, const char *origin, char *where, size_t size) {
@@ -131,7 +131,7 @@ static void *load_python(const char *home, const char *origin, char *where, size
     int found = -1;
     for (int i = 0; i < 3; i++) {
         snprintf(tried[i], sizeof tried[i], "%s/%s/%s", home, folders[i], PYLOADER_SONAME);
-        if (found < 0 && exists(tried[i], 0)) found = i;
+        if (found < 0 && exists(tried[i])) found = i;
     }
     if (found < 0) {
         snprintf(looked, sizeof looked, "%s, %s, %s", tried[0], tried[1], tried[2]);
@@ -148,11 +148,12 @@ static void *load_python(const char *home, const char *origin, char *where, size
              origin, home, PYLOADER_SONAME, looked, others);
         return NULL;
     }
-    char landmark[1200];
-    snprintf(landmark, sizeof landmark, "%s/lib/" STDLIB "/os.py", home);
-    if (!exists(landmark, 0)) {
-        fail("no usable Python: %s is %s, which has %s but no standard library (looked for %s); set " SETTING
-             " to the prefix of a complete " PYTHON_NAME, origin, home, tried[found], landmark);
+    char stdlib[2][1200]; /* Python's own landmark, under lib or (platlibdir) lib64 */
+    snprintf(stdlib[0], sizeof stdlib[0], "%s/lib/" STDLIB "/os.py", home);
+    snprintf(stdlib[1], sizeof stdlib[1], "%s/lib64/" STDLIB "/os.py", home);
+    if (!exists(stdlib[0]) && !exists(stdlib[1])) {
+        fail("no usable Python: %s is %s, which has %s but no standard library (looked for %s and %s); set "
+             SETTING " to the prefix of a complete " PYTHON_NAME, origin, home, tried[found], stdlib[0], stdlib[1]);
         return NULL;
     }
     snprintf(where, size, "%s", tried[found]);
