@@ -261,9 +261,9 @@ def test_python_hosts_keep_their_interpreter(host, fmus):
 
 def test_pythonfmus_binaries_ship_unchanged(fmus):
     """The loader is the Linux binary; pythonfmu's Linux and Windows binaries are in the FMU as pythonfmu ships them."""
-    import pythonfmu
+    from importlib.metadata import distribution      # not ``import pythonfmu``: an FMU's copy may be on sys.path
 
-    shipped = Path(pythonfmu.__file__).parent / "resources" / "binaries"
+    shipped = Path(distribution("pythonfmu").locate_file("pythonfmu")) / "resources" / "binaries"
     for name in PYTHON_FMUS:
         d, md = fmus[name]
         linux = d / "binaries" / "linux64"
