@@ -119,14 +119,16 @@ def test_fifty_process_runs_all_exit_cleanly(host, fmus, tmp_path):
 
 
 def test_no_invalid_memory_access_up_to_exit(host, fmus, tmp_path):
-    """valgrind over a short run and the exit: with pythonfmu's binary alone, its interpreter holder is
-    released again at exit after its static destructor freed it (pythonfmu issues 228, 229; valgrind
-    reported 3 invalid reads in finalizePythonInterpreter from _dl_fini in this run)."""
+    """valgrind over two short load/run/unload cycles stepped by worker threads (whose thread states
+    are released when they exit), and the exit: with pythonfmu's binary alone, its interpreter holder
+    is released again at exit after its static destructor freed it (pythonfmu issues 228, 229; valgrind
+    reported 3 invalid reads in finalizePythonInterpreter from _dl_fini in such a run)."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind is not installed")
     done = subprocess.run([valgrind, "-q", "--error-exitcode=9", str(host), str(plan(tmp_path, fmus, stop=0.002)),
-                           "--print", "none"], capture_output=True, text=True, env={}, timeout=300)
+                           "--print", "none", "--cycles", "2", "--thread", "worker"], capture_output=True, text=True,
+                          env={}, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
 
 
