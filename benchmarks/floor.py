@@ -3,7 +3,7 @@ around them, against the master's step loop; the difference is the master's over
 import time
 
 from cosim import algorithm, config, execution
-from cosim.model_exchange import make_component
+from cosim.interfaces import make_component
 
 from . import inprocess_paper
 from .timing import Section, Timing, best_of, chain_config, pc, stepping, timed, us

@@ -19,32 +19,33 @@ import math
 
 from .errors import SimulationError
 from .loops import Loop
-from .signals import TYPES
+from .signals import REAL, TYPES, VALUE_TYPES
 
 
 class Port:
     """One component's exchange buffers: the inputs it reads, the outputs it provides.
 
-    Real signals have buffers of their own, wired once (one FMI call each way per step: the path
-    a compiled kernel can take over); the other value types of cosim.signals have one buffer per
-    type, on a generic path that only components with such signals take."""
+    Real signals (FMI 3.0: Float64) have buffers of their own, wired once (one FMI call each way
+    per step: the path a compiled kernel can take over); the other value types of cosim.signals
+    have one buffer per type, on a generic path that only components with such signals take."""
 
     def __init__(self, component, inputs, outputs):
         self.component = component
-        typeof = {name: component.variables[name].type for name in [t for t, _ in inputs] + list(outputs)}
-        self.sources = [(t, l) for t, l in inputs if typeof[t] == "Real"]   # (target name, link) per Real input
+        typeof = {name: TYPES[component.variables[name].type] for name in [t for t, _ in inputs] + list(outputs)}
+        self.sources = [(t, l) for t, l in inputs if typeof[t] is REAL]   # (target name, link) per Real input
         self.input_names = [t for t, _ in self.sources]
-        self.output_names = [o for o in outputs if typeof[o] == "Real"]
+        self.output_names = [o for o in outputs if typeof[o] is REAL]
         self.columns = list(outputs)
         self.in_vrs, self.in_values, self.n_in = component.real_buffer(self.input_names)
         self.out_vrs, self.out_values, self.n_out = component.real_buffer(self.output_names)
         self.plan = []                 # per Real input: (source buffer, index in it, factor, offset)
-        self.typed_in = [(TYPES[k], [(t, l) for t, l in inputs if typeof[t] == k])
-                         for k in TYPES if k != "Real" and any(typeof[t] == k for t, _ in inputs)]
+        typed = [vtype for vtype in VALUE_TYPES if vtype is not REAL]
+        self.typed_in = [(vtype, [(t, l) for t, l in inputs if typeof[t] is vtype])
+                         for vtype in typed if any(typeof[t] is vtype for t, _ in inputs)]
         self.typed_in = [(vtype, sources, *component.buffer(vtype, [t for t, _ in sources]), [])
                          for vtype, sources in self.typed_in]
-        self.typed_out = [(TYPES[k], *component.buffer(TYPES[k], names), names) for k in TYPES if k != "Real"
-                          for names in [[o for o in outputs if typeof[o] == k]] if names]
+        self.typed_out = [(vtype, *component.buffer(vtype, names), names) for vtype in typed
+                          for names in [[o for o in outputs if typeof[o] is vtype]] if names]
         if self.typed_in:
             self.fill, self.push = self._fill_typed, self._push_typed
         if self.typed_out:

@@ -51,6 +51,7 @@ class Component:
 
     interface = "coSimulation"    # the interface driven; cosim.model_exchange overrides both
     fmpy_class = FMU2Slave
+    fmi = 2                       # the FMI version: which binding of cosim.signals exchanges values
 
     def __init__(self, name, fmu_file, log_limit=200):
         self.name = name
@@ -64,17 +65,20 @@ class Component:
         #: the fmpy object of this instance, for tools that call FMI functions directly (benchmarks, kernels)
         self.fmu = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
                                       modelIdentifier=interface.modelIdentifier, instanceName=name)
-        self._callbacks = fmi2CallbackFunctions()
-        self._log_number = next(_LOG_NUMBERS)
+        self._log_number = next(_LOG_NUMBERS)    # the componentEnvironment: routes the FMU's log messages
         _LOG_TARGETS[self._log_number] = self._log
+        self._make_callbacks()
+        self._instantiated = False
+        self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
+        self.errors_logged = 0   # messages of status error or fatal the FMU sent
+
+    def _make_callbacks(self):
+        self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = _formatting_logger()
         self._callbacks.componentEnvironment = self._log_number
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         _CALLBACKS_KEPT.append(self._callbacks)   # holds no reference to this component
-        self._instantiated = False
-        self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
-        self.errors_logged = 0   # messages of status error or fatal the FMU sent
 
     def _log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
@@ -132,13 +136,13 @@ class Component:
             vtype = TYPES[v.type]
             vrs, buffer, n = self.buffer(vtype, [name])
             buffer[0] = vtype.to_fmi(value)
-            self._call(vtype.set, self.fmu.component, vrs, n, buffer, error=FmuError)
+            self._call(vtype.fmi[2].set, self.fmu.component, vrs, n, buffer, error=FmuError)
 
     def buffer(self, vtype, names):
         """Value references and a value array for exchanging these variables of one type in one call."""
         n = len(names)
         vrs = (ctypes.c_uint * n)(*[self.variables[v].valueReference for v in names])
-        return vrs, vtype.buffer(n), n
+        return vrs, vtype.buffer(n, 2), n
 
     def real_buffer(self, names):
         return self.buffer(REAL, names)
@@ -150,10 +154,10 @@ class Component:
         self._call("fmi2SetReal", self.fmu.component, vrs, n, values)
 
     def get_values(self, vtype, vrs, values, n):
-        self._call(vtype.get, self.fmu.component, vrs, n, values)
+        self._call(vtype.fmi[2].get, self.fmu.component, vrs, n, values)
 
     def set_values(self, vtype, vrs, values, n):
-        self._call(vtype.set, self.fmu.component, vrs, n, values)
+        self._call(vtype.fmi[2].set, self.fmu.component, vrs, n, values)
 
     def do_step(self, t, h):
         self.time = t
@@ -199,7 +203,7 @@ class Component:
                 except Exception:
                     pass
             try:  # fmi2FreeInstance only: unloading a pythonfmu library while its interpreter objects
-                self.fmu.fmi2FreeInstance(self.fmu.component)  # live on corrupts the heap at exit
+                getattr(self.fmu, f"fmi{self.fmi}FreeInstance")(self.fmu.component)  # live on corrupts the heap
             except Exception:
                 pass
         _LOG_TARGETS.pop(self._log_number, None)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from . import algorithm as algorithms
 from .errors import ConfigError, CosimError, Interrupted, Terminated
 from .loader import load_fmus
-from .model_exchange import can_save_state, make_component
+from .interfaces import can_save_state, make_component
 from .system import SystemStructure
 
 
@@ -76,7 +76,7 @@ class Run:
         started = False
         try:
             for name in system.components:
-                components[name] = make_component(name, self.files[name], system.components[name])
+                components[name] = make_component(name, self.structure.files[name], system.components[name])
             for name, comp in components.items():
                 spec = system.components[name]
                 comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging), tolerance=spec.tolerance)

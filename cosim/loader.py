@@ -14,6 +14,7 @@ provider at run time (tests, notebooks).
 one together, each with its JSON path.  ``FmuFile`` checks and extracts one archive.
 """
 import atexit
+import copy
 import json
 import shutil
 import tempfile
@@ -27,6 +28,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ValidationError
 from fmpy.validation import validate_model_description
 
+from . import fmi3_model
 from .config import BUILTIN_PREFIX, did_you_mean
 from .errors import ConfigError, CosimError, FmuError
 
@@ -147,9 +149,10 @@ class FmuFile:
         atexit.register(shutil.rmtree, self.unzip_dir, True)
         xml = self.unzip_dir / "modelDescription.xml"
         version = _fmi_version(self.path, xml)
-        if version != "2.0":
-            raise FmuError(f"{self.path}: FMI version {version} is not supported; this master runs FMI 2.0 "
-                           f"co-simulation and model-exchange FMUs: export the model as FMI 2.0")
+        if version not in ("2.0", "3.0"):
+            raise FmuError(f"{self.path}: FMI version {version} is not supported; this master runs FMI 2.0 and 3.0 "
+                           f"co-simulation and model-exchange FMUs: export the model as FMI 2.0 or 3.0")
+        self.fmi = int(version[0])
         try:
             self.md = read_model_description(str(xml))
         except ValidationError as exc:  # fmpy's XML Schema and consistency checks: one problem per line
@@ -159,32 +162,58 @@ class FmuFile:
         problems = validate_model_description(self.md, validate_variable_names=False)
         if problems:
             raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", problems)
+        if self.fmi == 3:
+            fmi3_model.refuse_clocks(self.md, self.path)
         interface = self.md.coSimulation or self.md.modelExchange  # model exchange: cosim.model_exchange
         if interface is None:
             raise FmuError(f"{self.path}: the FMU has neither a CoSimulation nor a ModelExchange interface; "
                            f"export it for co-simulation or model exchange")
-        binary = self.unzip_dir / "binaries" / fmpy.platform / (interface.modelIdentifier
-                                                                + fmpy.sharedLibraryExtension)
+        platform = fmpy.platform if self.fmi == 2 else fmpy.platform_tuple
+        binary = self.unzip_dir / "binaries" / platform / (interface.modelIdentifier + fmpy.sharedLibraryExtension)
         if not binary.exists():
-            raise FmuError(f"{self.path}: no binary for this platform ({fmpy.platform}: expected "
-                           f"binaries/{fmpy.platform}/{binary.name}); {self._binaries_advice()}")
-        self.variables = {v.name: v for v in self.md.modelVariables}
+            raise FmuError(f"{self.path}: no binary for this platform ({platform}: expected "
+                           f"binaries/{platform}/{binary.name}); {self._binaries_advice(platform)}")
+        #: name -> variable (FMI 3.0: arrays as their elements, cosim.fmi3_model)
+        self.variables = {v.name: v for v in self.md.modelVariables} if self.fmi == 2 else fmi3_model.elements(self.md)
+        self.structural = {}      # FMI 3.0 structural parameters set in Configuration Mode (configured)
+
+    def configured(self, structural, where=""):
+        """This FMU with the FMI 3.0 structural parameters ``structural`` ({name: value}) set: its arrays
+        take the dimensions these values give (the same file, extracted once); itself when there are none."""
+        if not structural:
+            return self
+        view = copy.copy(self)
+        view.structural = dict(structural)
+        view.variables = fmi3_model.elements(self.md, view.structural, where)
+        return view
+
+    def feedthrough(self):
+        """Names of the inputs that some output depends on directly (all inputs when undeclared)."""
+        if self.fmi == 3:
+            return fmi3_model.feedthrough(self.md, self.variables)
+        inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
+        through = set()
+        for unknown in self.md.outputs:
+            if unknown.dependencies is None:
+                return inputs
+            through |= {v.name for v in unknown.dependencies if v.name in inputs}
+        return through
 
 
-    def _binaries_advice(self):
+    def _binaries_advice(self, platform):
         """What the FMU has instead, and how to get a binary for this platform."""
         folder = self.unzip_dir / "binaries"
         platforms = sorted({p.parent.name for p in folder.glob("*/*")}) if folder.exists() else []
         has = f"the FMU has binaries for {', '.join(platforms)} only" if platforms else "the FMU has no binaries"
         if any((self.unzip_dir / "sources").glob("*.c")):
-            return (f"{has}, but it ships its C sources: build the {fmpy.platform} binary into it with fmpy, "
+            return (f"{has}, but it ships its C sources: build the {platform} binary into it with fmpy, "
                     f"python -c \"from fmpy.util import compile_platform_binary; "
                     f"compile_platform_binary('{self.path}')\"")
-        return f"{has} and no sources; export it for {fmpy.platform}"
+        return f"{has} and no sources; export it for {platform}"
 
 
 def _fmi_version(path, xml):
-    """The fmiVersion attribute, read before anything else so that FMI 1.0 or 3.0 get a clear message."""
+    """The fmiVersion attribute, read before anything else so that other versions get a clear message."""
     try:
         root = ElementTree.parse(xml).getroot()
     except ElementTree.ParseError as exc:

@@ -19,6 +19,7 @@ communication step [t_k, t_k+1] like this:
      fmi2CompletedIntegratorStep asks, the step stops there, does the event iteration and goes
      on.  A terminate request ends the run normally (errors.Terminated).
   4. At t_k+1 the outputs are read like those of a co-simulation FMU.
+FMI 3.0 model exchange (cosim.fmi3_component) runs the same steps with its own names for the calls.
 
 Why CVODE: it ships with fmpy (no extra dependency), it is the integrator of fmpy's own
 model-exchange simulation, it locates roots of the event indicators exactly, and a variable
@@ -34,7 +35,7 @@ from fmpy.fmi2 import FMU2Model
 
 from .component import Component
 from .errors import FmuError, SimulationError, Terminated
-from .signals import REAL
+from .signals import REAL, TYPES
 
 DEFAULT_TOLERANCE = 1e-8
 MAX_EVENTS_PER_STEP = 1000
@@ -43,33 +44,13 @@ MAX_EVENTS_PER_STEP = 1000
 _STOP = -1
 
 
-def make_component(name, fmu_file, spec=None):
-    """The component for one system member: model exchange when the FMU has no co-simulation
-    interface or the description asks for it ("interface": "model-exchange")."""
-    interface = getattr(spec, "interface", None)
-    if interface == "co-simulation" and fmu_file.md.coSimulation is None:
-        raise FmuError(f"component '{name}': the description asks for co-simulation, but {fmu_file.path} has "
-                       f"no CoSimulation interface; remove \"interface\" to integrate it as model exchange")
-    if interface == "model-exchange" or fmu_file.md.coSimulation is None:
-        if fmu_file.md.modelExchange is None:
-            raise FmuError(f"component '{name}': the description asks for model exchange, but {fmu_file.path} "
-                           f"has no ModelExchange interface; remove \"interface\" to use co-simulation")
-        return ModelExchangeComponent(name, fmu_file, tolerance=getattr(spec, "tolerance", None))
-    return Component(name, fmu_file)
-
-
-def can_save_state(fmu_file, spec=None):
-    """Whether the interface this member runs through can save and restore its state."""
-    use_me = getattr(spec, "interface", None) == "model-exchange" or fmu_file.md.coSimulation is None
-    interface = fmu_file.md.modelExchange if use_me else fmu_file.md.coSimulation
-    return bool(interface is not None and interface.canGetAndSetFMUstate)
-
-
 class ModelExchangeComponent(Component):
     """An FMI 2.0 model-exchange FMU stepped like a co-simulation component."""
 
     interface = "modelExchange"
     fmpy_class = FMU2Model
+    discrete_update = "newDiscreteStates"      # the FMI calls whose names differ between versions
+    derivatives = "getDerivatives"
 
     def __init__(self, name, fmu_file, tolerance=None, log_limit=200):
         super().__init__(name, fmu_file, log_limit)
@@ -77,8 +58,8 @@ class ModelExchangeComponent(Component):
         self.nx = self.md.numberOfContinuousStates
         self.nz = self.md.numberOfEventIndicators
         self.needs_completed_step = self.md.modelExchange.needsCompletedIntegratorStep
-        self.discrete_inputs = {v.valueReference for v in self.md.modelVariables
-                                if v.causality == "input" and v.type == "Real" and v.variability == "discrete"}
+        self.discrete_inputs = {v.valueReference for v in self.variables.values()
+                                if v.causality == "input" and TYPES[v.type] is REAL and v.variability == "discrete"}
         self.events = 0           # event iterations so far (communication points included)
         self.state_events = 0     # of which roots of the event indicators
         self.restarts = 0         # CVODE (re)starts
@@ -107,7 +88,7 @@ class ModelExchangeComponent(Component):
         if self._mode == "continuous" and (vtype is not REAL or any(vr in self.discrete_inputs for vr in vrs)):
             self._call("enterEventMode")
             self._mode = "event"
-        self._call(vtype.set, self.fmu.component, vrs, n, values)
+        super().set_values(vtype, vrs, values, n)
 
     # --- event mode --------------------------------------------------------------------------
     def _event_iteration(self, t):
@@ -122,16 +103,17 @@ class ModelExchangeComponent(Component):
 
     def _discrete_states(self, t):
         for _ in range(MAX_EVENTS_PER_STEP):
-            needed, terminate, _, _, defined, next_time = self._call("newDiscreteStates")
+            needed, terminate, _, _, defined, next_time = self._call(self.discrete_update)
             if terminate:
                 self._terminate = Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} "
-                                             f"s (fmi2NewDiscreteStates: terminateSimulation)")
+                                             f"s (fmi{self.fmi}{self.discrete_update[0].upper()}"
+                                             f"{self.discrete_update[1:]}: terminateSimulation)")
             if not needed:
                 self._next_event = next_time if defined else None
                 self.events += 1
                 return
         raise SimulationError(f"component '{self.name}': the event iteration at t = {t:.9g} s did not settle after "
-                              f"{MAX_EVENTS_PER_STEP} rounds of fmi2NewDiscreteStates", list(self.messages))
+                              f"{MAX_EVENTS_PER_STEP} rounds of {self.discrete_update}", list(self.messages))
 
     # --- life cycle ------------------------------------------------------------------------
     def instantiate(self, start, stop, logging=False, tolerance=None):
@@ -184,7 +166,7 @@ class ModelExchangeComponent(Component):
 
         slave = self.fmu
         solver = Solver(nx=self.nx, nz=self.nz, get_x=slave.getContinuousStates, set_x=slave.setContinuousStates,
-                        get_dx=slave.getDerivatives, get_z=slave.getEventIndicators,
+                        get_dx=getattr(slave, self.derivatives), get_z=slave.getEventIndicators,
                         get_nominals=slave.getNominalsOfContinuousStates, set_time=slave.setTime, input=_NoInput(),
                         startTime=start, maxStep=(self.stop - start) / 50, relativeTolerance=self.tolerance,
                         maxNumSteps=100_000)
@@ -231,7 +213,7 @@ class ModelExchangeComponent(Component):
                 step_event, terminate = self._call("completedIntegratorStep")
                 if terminate:
                     raise Terminated(f"component '{self.name}' asked to end the simulation at t = {reached:.9g} s "
-                                     f"(fmi2CompletedIntegratorStep)")
+                                     f"(fmi{self.fmi}CompletedIntegratorStep)")
             if state_event:
                 self.state_events += 1
             if state_event or step_event or (time_event and reached >= self._next_event):

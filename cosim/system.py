@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 from . import config
 from .errors import ConfigError
-from .signals import TYPES, can_feed
+from .signals import REAL, TYPES, can_feed, feeds
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>[0-9, ]+)\]$")
-SOURCE_CAUSALITIES = ("output", "parameter", "calculatedParameter")
-SETTABLE_CAUSALITIES = ("parameter", "input")
+SOURCE_CAUSALITIES = ("output", "parameter", "calculatedParameter", "structuralParameter")
+SETTABLE_CAUSALITIES = ("parameter", "input", "structuralParameter")
 
 
 @dataclass(frozen=True)
@@ -41,9 +41,11 @@ class SystemStructure:
 
     def __init__(self, system, files):
         self.system = system
-        self.files = files              # component name -> FmuFile
         self.warnings = []
         problems = []
+        #: component name -> FmuFile, FMI 3.0 arrays sized by the structural parameters the description sets
+        self.files = {name: f.configured(self._structural(name, f), f"$.components.{name}: ")
+                      for name, f in files.items()}
         self.links = self._links(problems)
         self.start_values = self._start_values(problems)   # component -> {FMU variable: value}
         self.recorded = self._recorded(problems)
@@ -51,15 +53,26 @@ class SystemStructure:
             raise ConfigError(f"{system.name} [{system.variant}]: {len(problems)} problem(s) with the "
                               f"components and connections", problems)
         self.inputs = {c: [l for l in self.links if l.target[0] == c] for c in system.components}
-        for name, f in files.items():
+        for name, f in self.files.items():
             connected = {l.target[1] for l in self.inputs[name]}
-            for v in f.md.modelVariables:
+            for v in f.variables.values():
                 if v.causality == "input" and v.name not in connected:
                     start = self.start_values[name].get(v.name, v.start)
                     self.warnings.append(f"input {name}.{v.name} is not connected: it keeps its start value "
                                          f"{start if start is not None else '(none)'}")
         self.groups, self.loops = self._exchange_order()
         self.order = [c for g in self.groups for c in g]
+
+    def _structural(self, name, fmu_file):
+        """The structural parameters (FMI 3.0) the description sets for a component, as FMU names; a value
+        of the wrong type is left out here and reported with the other start values."""
+        comp = self.system.components[name]
+        values = {}
+        for key, value in comp.parameters.items():
+            v = fmu_file.variables.get(fmu_name(comp.aliases, key))
+            if v is not None and v.causality == "structuralParameter" and TYPES[v.type].accepts(value):
+                values[v.name] = value
+        return values
 
     # --- names --------------------------------------------------------------------------
     def resolve(self, ref, where, problems):
@@ -114,9 +127,9 @@ class SystemStructure:
             problems.append(f"{what}: the target is an {tv.causality}, not an input")
         if not can_feed(sv.type, tv.type):
             problems.append(f"{what}: type mismatch, {sv.type} -> {tv.type}; {_feeds(sv.type)}")
-        elif tv.type != "Real" and (link.factor != 1.0 or link.offset != 0.0):
-            problems.append(f"{what}: \"factor\" and \"offset\" convert only into a Real input (this is "
-                            f"{tv.type}); remove them")
+        elif TYPES[tv.type] is not REAL and (link.factor != 1.0 or link.offset != 0.0):
+            problems.append(f"{what}: \"factor\" and \"offset\" convert only into a Real (Float64) input "
+                            f"(this is {tv.type}); remove them")
         su, tu = sv.unit or "", tv.unit or ""
         converted = link.factor != 1.0 or link.offset != 0.0
         if su != tu and su and tu:
@@ -181,14 +194,7 @@ class SystemStructure:
     # --- dependency order ------------------------------------------------------------------
     def feedthrough(self, comp):
         """Inputs of ``comp`` that some output depends on directly (all inputs when undeclared)."""
-        md = self.files[comp].md
-        inputs = {v.name for v in md.modelVariables if v.causality == "input"}
-        through = set()
-        for unknown in md.outputs:
-            if unknown.dependencies is None:
-                return inputs
-            through |= {v.name for v in unknown.dependencies if v.name in inputs}
-        return through
+        return self.files[comp].feedthrough()
 
     def _exchange_order(self):
         """Groups (loops or single components) in dependency order; where the dependencies leave a
@@ -236,8 +242,7 @@ def fmu_name(aliases, name):
 
 def _feeds(source):
     """What an output of type ``source`` may feed, for the type-mismatch message."""
-    targets = [source, *sorted(TYPES[source].feeds)]
-    return f"a {source} output feeds {', '.join(targets)} inputs (docs/interop.md: typed signals)"
+    return f"a {source} output feeds {', '.join(feeds(source))} inputs (docs/interop.md: typed signals)"
 
 
 def _element_key(name):

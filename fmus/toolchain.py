@@ -31,7 +31,9 @@ from cosim.output import atomic_path
 #: The folder that holds this package: the child interpreter imports this module from there.
 ROOT = Path(__file__).resolve().parent.parent
 NO_COMPILER = "no C compiler found (tried $CC, cc, gcc, clang)"
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: The headers of each FMI version that fmpy ships (in fmpy/c-code).
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 #: The Linux binary of every pythonfmu FMU we build; pythonfmu's own binary goes beside it, unchanged.
 PYLOADER = ROOT / "fmus" / "pyloader" / "pyloader.c"
 PYTHONFMU_BINARY = "libpythonfmu-export.so"
@@ -89,19 +91,19 @@ def compiler():
     return None
 
 
-def fmi_headers():
-    """The folder of the FMI 2.0 headers that fmpy ships."""
+def fmi_headers(fmi=2):
+    """The folder of the FMI 2.0 (or 3.0) headers that fmpy ships."""
     import fmpy
 
     folder = Path(fmpy.__file__).resolve().parent / "c-code"
-    missing = [h for h in FMI_HEADERS if not (folder / h).exists()]
+    missing = [h for h in FMI_HEADERS[fmi] if not (folder / h).exists()]
     if missing:
-        raise BuildError(f"fmpy at {folder.parent} ships no FMI 2.0 headers ({', '.join(missing)} missing in "
+        raise BuildError(f"fmpy at {folder.parent} ships no FMI {fmi}.0 headers ({', '.join(missing)} missing in "
                          f"{folder}); reinstall fmpy")
     return folder
 
 
-def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None):
+def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None, fmi=2):
     """Write ``sources`` ({file name: Path or text}) into ``folder`` and compile its .c files into the
     shared library ``binary``; warnings are printed on stderr, errors raise BuildError."""
     what = what or Path(binary).name
@@ -113,7 +115,7 @@ def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None):
             shutil.copy2(content, folder / name)
         else:
             (folder / name).write_text(content, encoding="utf-8")
-    command = [cc, "-shared", "-fPIC", *flags, *[f"-I{d}" for d in (folder, *include, fmi_headers())],
+    command = [cc, "-shared", "-fPIC", *flags, *[f"-I{d}" for d in (folder, *include, fmi_headers(fmi))],
                *[str(folder / name) for name in sources if name.endswith(".c")], "-o", str(binary), *libs]
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
@@ -124,14 +126,14 @@ def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None):
 
 
 def build_c_fmu(target, model_identifier, model_description, sources, include=(), flags=(), libs=(),
-                ship_sources=False):
+                ship_sources=False, fmi=2):
     """Compile a C FMU into the file ``target`` and return ``target``.
 
     ``sources`` maps file names to a Path or to text: they are written to one folder and every .c
     file among them is compiled into one shared library, with that folder, ``include`` and fmpy's
-    FMI 2.0 headers on the include path.  ``flags`` come after ``-shared -fPIC``, ``libs`` after the
+    FMI 2.0 (``fmi=3``: 3.0) headers on the include path.  ``flags`` come after ``-shared -fPIC``, ``libs`` after the
     sources.  The archive holds modelDescription.xml (the text ``model_description``), the library
-    as binaries/<platform>/<model_identifier>, and with ``ship_sources`` the sources under sources/,
+    as binaries/<platform>/<model_identifier> (FMI 3.0: binaries/<platform tuple>/), and with ``ship_sources`` the sources under sources/,
     as exporting tools ship them.  Compiler warnings are printed on stderr, errors raise BuildError.
     """
     import fmpy
@@ -141,9 +143,10 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
         stage = Path(stage)
         src = stage / "sources"
         src.mkdir()
-        binary = stage / "binaries" / fmpy.platform / (model_identifier + fmpy.sharedLibraryExtension)
+        platform = fmpy.platform if fmi == 2 else fmpy.platform_tuple
+        binary = stage / "binaries" / platform / (model_identifier + fmpy.sharedLibraryExtension)
         binary.parent.mkdir(parents=True)
-        _compile(src, sources, binary, include, flags, libs, what=target.name)
+        _compile(src, sources, binary, include, flags, libs, what=target.name, fmi=fmi)
         (stage / "modelDescription.xml").write_text(model_description, encoding="utf-8")
         if not ship_sources:
             shutil.rmtree(src)

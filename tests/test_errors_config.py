@@ -238,7 +238,7 @@ def test_type_mismatch(capsys, tmp_path):
             "connections": [{"from": "a.y", "to": "b.ui"}, {"from": "a.s", "to": "b.ub"},
                             {"from": "a.n", "to": "b.u", "factor": 0.5}]}
     err = check(capsys, tmp_path, data, "2 problem(s)",
-                "$.connections[0] (a.y -> b.ui): type mismatch, Real -> Integer; a Real output feeds Real inputs",
+                "$.connections[0] (a.y -> b.ui): type mismatch, Real -> Integer; a Real output feeds Real, Float64 inputs",
                 "$.connections[1] (a.s -> b.ub): type mismatch, String -> Boolean; a String output feeds String inputs")
     assert "connections[2]" not in err
 
@@ -416,7 +416,7 @@ def test_conversion_into_a_non_real_input(capsys, tmp_path):
     data = {"components": {"a": {"fmu": cs}, "b": {"fmu": cs}}, "experiment": BASE["experiment"],
             "connections": [{"from": "a.n", "to": "b.ui", "factor": 2.0}]}
     check(capsys, tmp_path, data, "$.connections[0] (a.n -> b.ui): \"factor\" and \"offset\" convert only into a "
-          "Real input (this is Integer); remove them")
+          "Real (Float64) input (this is Integer); remove them")
 
 
 # --- arms: builtin FMUs built for an arm description or a URDF ----------------------------------

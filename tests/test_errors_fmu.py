@@ -112,13 +112,13 @@ def test_model_description_semantics(capsys, tmp_path, good):
     assert 'The unit "furlong" of variable "y" (line' in err and "is not defined." in err
 
 
-@pytest.mark.parametrize("version", ["1.0", "3.0", "4.2"])
+@pytest.mark.parametrize("version", ["1.0", "3.1", "4.2"])
 def test_fmi_version_not_supported(capsys, tmp_path, good, version):
     fmu = cosimerr_builder.rewrite(good, tmp_path / f"fmi{version}.fmu",
                                    xml=lambda x: x.replace('fmiVersion="2.0"', f'fmiVersion="{version}"'))
     err = validate(capsys, tmp_path, fmu)
-    assert (f"FMI version {version} is not supported; this master runs FMI 2.0 co-simulation and model-exchange "
-            f"FMUs: export the model as FMI 2.0") in err
+    assert (f"FMI version {version} is not supported; this master runs FMI 2.0 and 3.0 co-simulation and "
+            f"model-exchange FMUs: export the model as FMI 2.0 or 3.0") in err
 
 
 def test_no_simulation_interface(capsys, tmp_path, good):

@@ -1,0 +1,32 @@
+"""Build the FMI 3.0 test FMUs of this folder (C, with the FMI 3.0 headers that fmpy ships)."""
+import atexit
+import shutil
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from fmus import toolchain
+
+HERE = Path(__file__).resolve().parent
+MODEL_IDENTIFIER = "Cosim3Types"
+_BUILT = {}
+
+
+def fmu(name="types"):
+    """Path of test FMU ``name`` (built once per process): ``types``, or ``clock``, the same binary with a
+    Clock output declared; the test is skipped without a C compiler."""
+    if name not in _BUILT:
+        if toolchain.compiler() is None:
+            pytest.skip("no C compiler for the FMI 3.0 test FMUs")
+        folder = Path(tempfile.mkdtemp(prefix=f"cosim3_{name}_"))
+        atexit.register(shutil.rmtree, folder, True)
+        xml = (HERE / "cosim3_types.xml").read_text(encoding="utf-8")
+        if name == "clock":
+            xml = xml.replace('  </ModelVariables>', '    <Clock name="tick" valueReference="40" causality="output" '
+                                                      'intervalVariability="constant" intervalDecimal="0.1"/>\n'
+                                                      '  </ModelVariables>')
+        _BUILT[name] = toolchain.build_c_fmu(folder / f"cosim3_{name}.fmu", MODEL_IDENTIFIER, xml,
+                                             {"cosim3_types.c": HERE / "cosim3_types.c"}, flags=["-O1"],
+                                             libs=["-lm"], fmi=3)
+    return _BUILT[name]
