@@ -1,9 +1,11 @@
-"""Build every FMU of this project into ``build/``: ``python -m fmus.build [--force]``.
+"""Build every FMU of this project into ``build/``: ``python -m fmus.build [--force] [--fmi 3]``.
 
 Each FMU script ``fmus/<block>/<script>.py`` imports the shared model code as the package
 ``<script>_lib``: the build bundles a copy of ``fmus/shared`` under that name beside the script,
 so every FMU carries its own copy and no two FMUs share a module name in one interpreter.
-An FMU is rebuilt when it is missing or older than any of its sources.  fmus/toolchain.py does
+The same scripts build as FMI 3.0 FMUs with array ports (pythonfmu3): ``NAME_fmi3``, run under the
+module name ``<script>_fmi3`` with the package ``<script>_fmi3_lib`` (fmus/toolchain.py stages the
+script so).  An FMU is rebuilt when it is missing or older than any of its sources.  fmus/toolchain.py does
 the building (pythonfmu FMUs in a child interpreter, C FMUs with the system C compiler).
 
 The native plant FMUs (C, no Python inside; fmus/build_native.py) need a C compiler; without one,
@@ -22,13 +24,18 @@ BUILD_DIR = ROOT / "build"
 SHARED = HERE / "shared"
 
 #: FMU name (as used in system descriptions) -> script.  The FMU file is build/<name>.fmu.
-FMUS = {
+PYTHON_FMUS = {
     "plant": HERE / "plant" / "manipulator_plant.py",
     "observer": HERE / "observer" / "disturbance_observer.py",
     "controller": HERE / "controller" / "arm_controller.py",
     "trajectory": HERE / "trajectory" / "sine_trajectory.py",
-    **{name: build_native.SOURCE_DIR for name in build_native.NATIVE},
 }
+#: The FMI 3.0 builds of the same scripts: NAME + FMI3 (builtin:plant_fmi3, build/plant_fmi3.fmu).
+FMI3 = "_fmi3"
+FMUS = {**PYTHON_FMUS, **{name + FMI3: script for name, script in PYTHON_FMUS.items()},
+        **{name: build_native.SOURCE_DIR for name in build_native.NATIVE}}
+#: What ``python -m fmus.build`` builds by FMI version (2: with the native plants where a C compiler is).
+BY_VERSION = {2: [n for n in FMUS if not n.endswith(FMI3)], 3: [n for n in FMUS if n.endswith(FMI3)]}
 
 __all__ = ["FMUS", "BuildError", "ensure_built", "fmu_path", "main"]
 
@@ -44,7 +51,7 @@ def sources(name):
 
 
 def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
-    """Build the named FMUs (default: all) that are missing or stale; return {name: path}.
+    """Build the named FMUs (default: the FMI 2.0 ones) that are missing or stale; return {name: path}.
 
     With the default, native FMUs are left out (with a message on stderr) where there is no C
     compiler; a native FMU named explicitly raises BuildError instead.
@@ -52,27 +59,35 @@ def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
     if names is None and toolchain.compiler() is None:
         print(f"fmus.build: {toolchain.NO_COMPILER}: skipping the native FMUs "
               f"{', '.join(build_native.NATIVE)}", file=sys.stderr)
-        names = [n for n in FMUS if n not in build_native.NATIVE]
-    names = list(names or FMUS)
+        names = [n for n in BY_VERSION[2] if n not in build_native.NATIVE]
+    names = list(names or BY_VERSION[2])
     with toolchain.build_lock(build_dir):
         todo = [n for n in names if force or toolchain.stale(fmu_path(n, build_dir), sources(n))]
-        toolchain.build_pythonfmus([toolchain.PythonFmu(FMUS[n], fmu_path(n, build_dir),
-                                                        {f"{FMUS[n].stem}_lib": SHARED})
-                                    for n in todo if n not in build_native.NATIVE])
+        toolchain.build_pythonfmus([_pythonfmu(n, build_dir) for n in todo if n not in build_native.NATIVE])
         for name in todo:
             if name in build_native.NATIVE:
                 build_native.build(name, fmu_path(name, build_dir))
     return {name: fmu_path(name, build_dir) for name in names}
 
 
+def _pythonfmu(name, build_dir):
+    """The build job of a pythonfmu FMU; NAME_fmi3 builds the same script with pythonfmu3 under its own names."""
+    script = FMUS[name]
+    fmi = 3 if name.endswith(FMI3) else 2
+    module = script.stem + (FMI3 if fmi == 3 else "")
+    return toolchain.PythonFmu(script, fmu_path(name, build_dir), {f"{module}_lib": SHARED}, fmi=fmi, module=module)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", choices=[[], *FMUS], metavar="NAME", help=f"FMUs to build {list(FMUS)}")
     parser.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    parser.add_argument("--fmi", type=int, choices=sorted(BY_VERSION),
+                        help="build this FMI version's FMUs (default 2; 3: the pythonfmu3 builds NAME_fmi3)")
     parser.add_argument("--dest", default=str(BUILD_DIR), help="output folder (default: build/)")
     args = parser.parse_args(argv)
     try:
-        built = ensure_built(args.names or None, args.dest, args.force)
+        built = ensure_built(args.names or (BY_VERSION[args.fmi] if args.fmi else None), args.dest, args.force)
     except BuildError as exc:
         print(f"fmus.build: {exc}", file=sys.stderr)
         return 1

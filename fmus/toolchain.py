@@ -1,9 +1,10 @@
 """How FMUs are built: one recipe per job, for fmus.build, the test FMUs and the benchmark's FMUs.
 
-  build_pythonfmus  pythonfmu FMUs, always in a child interpreter: once an FMU has run in a process,
-                    ``import pythonfmu`` can resolve to the copy inside that FMU's resources, which
-                    has no binaries to put into a new FMU; then each gets fmus/pyloader as its Linux
-                    binary, so that it runs in any FMI host (docs/interop.md)
+  build_pythonfmus  pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0) FMUs, always in a child interpreter:
+                    once an FMU has run in a process, ``import pythonfmu`` can resolve to the copy
+                    inside that FMU's resources, which has no binaries to put into a new FMU; then
+                    each FMI 2.0 one gets fmus/pyloader as its Linux binary, so that it runs in any
+                    FMI host (docs/interop.md); the FMI 3.0 ones keep pythonfmu3's binary
   build_c_fmu       a C FMU: one shared library built by the C compiler that ``compiler()`` finds,
                     the modelDescription.xml and, optionally, the sources, in one zip archive
   (cosim.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
@@ -15,6 +16,7 @@ Only the standard library at import: fmpy and pythonfmu are imported where they 
 """
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -48,9 +50,10 @@ class BuildError(Exception):
 #: A pythonfmu FMU to build.  ``script``: its Python script, whose module name must be globally
 #: unique (pythonfmu imports it by that name into the host's interpreter).  ``bundle``: {name: file
 #: or folder} copied beside the script into the FMU's resources, importable under that name.
-#: ``state``: canGetAndSetFMUstate and canSerializeFMUstate.
-PythonFmu = namedtuple("PythonFmu", "script target bundle state", defaults=(None, True))
-
+#: ``state``: canGetAndSetFMUstate and canSerializeFMUstate.  ``fmi``: 2 (pythonfmu) or 3 (pythonfmu3).
+#: ``module``: the module name the script runs under in the FMU (default: its own), for one script
+#: built twice (our scripts import their package as ``<module>_lib``).
+PythonFmu = namedtuple("PythonFmu", "script target bundle state fmi module", defaults=(None, True, 2, None))
 
 @contextmanager
 def build_lock(folder):
@@ -158,28 +161,28 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
 
 # --- pythonfmu -------------------------------------------------------------------------------------
 def build_pythonfmus(fmus):
-    """Build the PythonFmu list ``fmus`` (in one child interpreter), each with fmus/pyloader as its
-    Linux binary; BuildError with the child's stderr on failure.  Where the loader cannot be compiled
+    """Build the PythonFmu list ``fmus`` (in one child interpreter), each FMI 2.0 one with fmus/pyloader
+    as its Linux binary; BuildError with the child's stderr on failure.  Where the loader cannot be compiled
     (no C compiler, no Python headers), the FMUs keep pythonfmu's binary and a note says so."""
     if not fmus:
         return
     with tempfile.TemporaryDirectory(prefix="pythonfmus_") as stage:
         stage = Path(stage)
         built = [stage / str(i) / Path(f.target).name for i, f in enumerate(fmus)]
-        jobs = [{"script": str(f.script), "target": str(b), "state": f.state,
+        jobs = [{"script": str(f.script), "target": str(b), "state": f.state, "fmi": f.fmi, "module": f.module,
                  "bundle": {name: str(path) for name, path in (f.bundle or {}).items()}} for f, b in zip(fmus, built)]
         done = subprocess.run([sys.executable, "-m", "fmus.toolchain"], input=json.dumps(jobs), cwd=ROOT,
                               capture_output=True, text=True)
         if done.returncode != 0:
             names = ", ".join(Path(f.target).name for f in fmus)
             raise BuildError(f"building {names} failed:\n{done.stderr.strip()}")
-        loader, why_not = build_pyloader(stage / "pyloader.so")
-        if loader is None:
+        loader, why_not = build_pyloader(stage / "pyloader.so") if any(f.fmi == 2 for f in fmus) else (None, None)
+        if loader is None and why_not:
             print(f"fmus.toolchain: {why_not}: the pythonfmu FMUs keep pythonfmu's own Linux binary, which runs "
                   f"only in Python hosts (docs/interop.md)", file=sys.stderr)
         for f, b in zip(fmus, built):
             with atomic_path(f.target) as partial:
-                if loader is None:
+                if loader is None or f.fmi == 3:     # fmus/pyloader fronts pythonfmu's FMI 2.0 binary only
                     shutil.copyfile(b, partial)
                 else:
                     embed_pyloader(b, partial, loader)
@@ -232,28 +235,52 @@ def _renamed(entry, name):
     return info
 
 
-def _build_pythonfmu(script, target, bundle, state):
-    """Build one pythonfmu FMU in this interpreter (the child of build_pythonfmus)."""
-    from pythonfmu.builder import FmuBuilder
+def staged_script(script, fmi):
+    """The text of ``script`` as it is built (its package is ``<module>_lib`` whatever its module name:
+    our scripts import it by their own name); for FMI 3.0 with the package's fmi3_support in place of
+    fmi_support, and the line by which pythonfmu3 finds the slave class (it searches the script for
+    ``class X(...Fmi3Slave...)``)."""
+    text = Path(script).read_text(encoding="utf-8")
+    if fmi == 3:
+        text = re.sub(r"\bfmi_support\b", "fmi3_support", text)
+        name = re.search(r"^class (\w+)\(", text, re.M).group(1)
+        text += (f"\n\nfrom pythonfmu3 import Fmi3Slave  # noqa: E402 - added by fmus.toolchain for pythonfmu3\n\n\n"
+                 f"class {name}({name}, Fmi3Slave):\n    \"\"\"{name} as an FMI 3.0 FMU.\"\"\"\n")
+    return text
+
+
+def _build_pythonfmu(script, target, bundle, state, fmi=2, module=None):
+    """Build one pythonfmu (or pythonfmu3) FMU in this interpreter (the child of build_pythonfmus)."""
+    if fmi == 3:
+        from pythonfmu3.builder import FmuBuilder
+        options = {"canGetAndSetFMUState": state, "canSerializeFMUState": state,   # pythonfmu3 writes false here:
+                   "canHandleVariableCommunicationStepSize": True}                  # our FMUs take any step
+    else:
+        from pythonfmu.builder import FmuBuilder
+        options = {"canGetAndSetFMUstate": state, "canSerializeFMUstate": state}
 
     script, target = Path(script), Path(target)
+    module = module or script.stem
     with tempfile.TemporaryDirectory(prefix=f"build_{target.stem}_") as stage:
         stage = Path(stage)
-        shutil.copy2(script, stage / script.name)
+        staged = stage / f"{module}.py"
+        if fmi == 2:
+            shutil.copy2(script, staged)
+        else:
+            staged.write_text(staged_script(script, fmi), encoding="utf-8")
         for name, source in bundle.items():
             if Path(source).is_dir():
                 shutil.copytree(source, stage / name, ignore=shutil.ignore_patterns("__pycache__"))
             else:
                 shutil.copy2(source, stage / name)
         try:
-            built = FmuBuilder.build_FMU(stage / script.name, dest=stage / target.name,
-                                         project_files=[stage / name for name in bundle],
-                                         canGetAndSetFMUstate=state, canSerializeFMUstate=state)
+            built = FmuBuilder.build_FMU(staged, dest=stage / target.name, project_files=[stage / name for name in bundle],
+                                         **options)
             with atomic_path(target) as partial:
                 shutil.copyfile(built, partial)
         finally:   # the next FMU may bundle other modules under the same names: it imports them afresh
-            for name, module in list(sys.modules.items()):
-                if str(getattr(module, "__file__", None) or "").startswith(str(stage)):
+            for name, loaded in list(sys.modules.items()):
+                if str(getattr(loaded, "__file__", None) or "").startswith(str(stage)):
                     del sys.modules[name]
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))

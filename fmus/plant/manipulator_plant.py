@@ -9,8 +9,6 @@ parameters.  ``<module>_lib`` is fmus/shared, bundled under a name unique to thi
 """
 from importlib import import_module
 
-from pythonfmu import Fmi2Causality
-
 arm, chain, plant, plant_interface, fmi_support = (import_module(f"{__name__}_lib.{m}") for m in
                                                    ("arm", "chain", "plant", "plant_interface", "fmi_support"))
 
@@ -32,7 +30,7 @@ class ManipulatorPlant(fmi_support.ArmSlave):
             self.eta_v, self.mu_c = list(self._chain.viscous), list(self._chain.coulomb)
         self.q, self.dq, self.tau_f = list(self.q0), list(self.dq0), [0.0] * n
         for v in self._table:
-            causality = Fmi2Causality[v.causality]
+            causality = fmi_support.CAUSALITY[v.causality]
             if not v.joints:
                 self.scalar(v.name, causality, v.unit, v.description, integer=v.type == "Integer")
             elif v.causality == "output":

@@ -1,36 +1,28 @@
-"""FMI plumbing shared by our pythonfmu slaves.
+"""FMI 2.0 plumbing shared by our pythonfmu slaves (fmi3_support is FMI 3.0's, with pythonfmu3).
 
 pythonfmu 0.7 writes no units, no output dependencies and no InitialUnknowns, and saves only
 registered variables in an FMU state.  ``ArmSlave`` adds all three (the first two with
-fmi_xml.complete), so that every FMU passes ``fmpy validate`` and a master sees the true direct
-feedthrough of each output.
+fmi_xml.complete, the state with slave_common), so that every FMU passes ``fmpy validate`` and
+a master sees the true direct feedthrough of each output.
 """
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
 from . import fmi_xml
+from .slave_common import SlaveCommon
 
 PARAMETER = Fmi2Causality.parameter
 INPUT = Fmi2Causality.input
 OUTPUT = Fmi2Causality.output
+CAUSALITY = Fmi2Causality          # by name: CAUSALITY["input"]
 
 
-class FmuParameterError(ValueError):
-    """A parameter value the model cannot run with."""
-
-
-class ArmSlave(Fmi2Slave):
+class ArmSlave(SlaveCommon, Fmi2Slave):
     """Base of our FMUs: vector variables with units, true ModelStructure, complete FMU state."""
 
-    author = "NDO-NTSMC FMU project"
-    license = "MIT"
+    ERROR = Fmi2Status.error
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self._units = {}
-        self._dependencies = {}
 
     # --- variables -----------------------------------------------------------------------
     def scalar(self, name, causality, unit, description, integer=False):
@@ -72,10 +64,6 @@ class ArmSlave(Fmi2Slave):
                                        nested=False)
                 self._units[vname] = unit
 
-    def _set(self, name, value):
-        setattr(self, name, value)
-        self.inputs_changed()
-
     def _set_item(self, name, i, value):
         getattr(self, name)[i] = value
         self.inputs_changed()
@@ -84,40 +72,6 @@ class ArmSlave(Fmi2Slave):
         getattr(self, name)[i][j] = value
         self.inputs_changed()
 
-    def inputs_changed(self):
-        """Hook: an input or parameter was set (outputs that feed through must be recomputed)."""
-
-    def depends(self, outputs, inputs):
-        """Declare that ``outputs`` feed through directly from ``inputs`` (and from nothing else)."""
-        for o in outputs:
-            self._dependencies[o] = list(inputs)
-
-    def require(self, problems):
-        """Stop initialization with one clear message when the parameters cannot be used."""
-        if problems:
-            message = f"{self.instance_name}: " + "; ".join(problems)
-            self.log(message, Fmi2Status.error)
-            raise FmuParameterError(message)
-
     # --- model description ---------------------------------------------------------------
     def to_xml(self, model_options=dict()):
         return fmi_xml.complete(super().to_xml(model_options), self.vars.values(), self._units, self._dependencies)
-
-    # --- FMU state -----------------------------------------------------------------------
-    def internal_state(self):
-        """State that is not an FMI variable, as JSON-serializable values."""
-        return {}
-
-    def restore_internal_state(self, state):
-        pass
-
-    def _get_fmu_state(self):
-        state = super()._get_fmu_state()
-        state["__internal__"] = self.internal_state()
-        return state
-
-    def _set_fmu_state(self, state):
-        state = dict(state)
-        internal = state.pop("__internal__", {})
-        super()._set_fmu_state(state)
-        self.restore_internal_state(internal)

@@ -1,11 +1,13 @@
-"""The parts of a modelDescription.xml that pythonfmu 0.7 does not write: units, UnitDefinitions and
-the true ModelStructure (every output's direct feedthrough, and its InitialUnknowns).
+"""The parts of a modelDescription.xml that pythonfmu 0.7 (FMI 2.0) and pythonfmu3 (FMI 3.0) do not
+write: units, UnitDefinitions and the true ModelStructure (every output's direct feedthrough, and
+its InitialUnknowns).
 
 Without declared dependencies a master must assume that every input feeds through to every
 output, so a ring of FMUs would be an algebraic loop.  Our FMUs (fmi_support.ArmSlave), the test
-FMUs and the benchmark FMUs all complete their descriptions with ``complete``; the native plant's
-build writes its UnitDefinitions with ``unit_definitions``.  Standard library only, and no
-imports from this package, so that this file can also be bundled alone under another name.
+FMUs and the benchmark FMUs all complete their descriptions with ``complete`` (FMI 3.0:
+``complete3``, for fmi3_support.ArmSlave); the native plant's build writes its UnitDefinitions
+with ``unit_definitions``.  Standard library only, and no imports from this package, so that
+this file can also be bundled alone under another name.
 """
 from xml.etree.ElementTree import Element, SubElement
 
@@ -58,4 +60,34 @@ def complete(root, variables, units, dependencies, table=UNITS):
             SubElement(out_node, "Unknown", index=str(index[name]), dependencies=" ".join(map(str, inputs)))
             SubElement(init_node, "Unknown", index=str(index[name]),
                        dependencies=" ".join(map(str, sorted(inputs + parameters))))
+    return root
+
+
+def array_name(name):
+    """The FMI 3.0 array variable of an element name: ``q[2]`` -> ``q``."""
+    return name.split("[", 1)[0]
+
+
+def complete3(root, variables, units, dependencies, table=UNITS):
+    """``complete`` for pythonfmu3's FMI 3.0 description: units on the Float64 variables, UnitDefinitions,
+    and a ModelStructure of value references (``dependencies``: {output: names of the inputs it feeds
+    through from}; InitialUnknowns: those inputs and every parameter)."""
+    vr = {v.name: v.value_reference for v in variables}
+    used = set()
+    for element in root.find("ModelVariables"):
+        unit = units.get(element.get("name"))
+        if unit and element.tag == "Float64":
+            element.set("unit", unit)
+            used.add(unit)
+    if used:
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, unit_definitions(used, table))
+    root.remove(root.find("ModelStructure"))
+    structure = SubElement(root, "ModelStructure")
+    outputs = [v.name for v in variables if v.causality.name == "output"]
+    parameters = [vr[v.name] for v in variables if v.causality.name == "parameter"]
+    for kind in ("Output", "InitialUnknown"):
+        for name in outputs:
+            inputs = sorted(vr[i] for i in dependencies.get(name, ()))
+            known = inputs if kind == "Output" else sorted(inputs + parameters)
+            SubElement(structure, kind, valueReference=str(vr[name]), dependencies=" ".join(map(str, known)))
     return root

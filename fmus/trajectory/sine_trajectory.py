@@ -43,7 +43,7 @@ class SineTrajectory(fmi_support.ArmSlave):
     def inputs_changed(self):
         self._cache = None
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):   # FMI 3.0 passes the start only
         self.time = start_time
 
     def do_step(self, current_time, step_size):

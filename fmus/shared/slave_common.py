@@ -1,0 +1,60 @@
+"""What our slaves share whatever their FMI version: the input-change hook, declared output
+dependencies, one clear message for unusable parameters, and an FMU state that includes the
+model's internal state.  fmi_support (pythonfmu, FMI 2.0) and fmi3_support (pythonfmu3, FMI 3.0)
+put it in front of their library's slave class.  Standard library only.
+"""
+
+
+class FmuParameterError(ValueError):
+    """A parameter value the model cannot run with."""
+
+
+class SlaveCommon:
+    """Mixin before Fmi2Slave or Fmi3Slave; ``ERROR`` is the library's error status."""
+
+    author = "NDO-NTSMC FMU project"
+    license = "MIT"
+    ERROR = None
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._units = {}
+        self._dependencies = {}
+
+    def _set(self, name, value):
+        setattr(self, name, value)
+        self.inputs_changed()
+
+    def inputs_changed(self):
+        """Hook: an input or parameter was set (outputs that feed through must be recomputed)."""
+
+    def depends(self, outputs, inputs):
+        """Declare that ``outputs`` feed through directly from ``inputs`` (and from nothing else)."""
+        for o in outputs:
+            self._dependencies[o] = list(inputs)
+
+    def require(self, problems):
+        """Stop initialization with one clear message when the parameters cannot be used."""
+        if problems:
+            message = f"{self.instance_name}: " + "; ".join(problems)
+            self.log(message, self.ERROR)
+            raise FmuParameterError(message)
+
+    # --- FMU state -----------------------------------------------------------------------
+    def internal_state(self):
+        """State that is not an FMI variable, as JSON-serializable values."""
+        return {}
+
+    def restore_internal_state(self, state):
+        pass
+
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        state["__internal__"] = self.internal_state()
+        return state
+
+    def _set_fmu_state(self, state):
+        state = dict(state)
+        internal = state.pop("__internal__", {})
+        super()._set_fmu_state(state)
+        self.restore_internal_state(internal)
