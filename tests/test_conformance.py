@@ -40,7 +40,7 @@ def run(tmp_path, components, connections=(), exp=None, record=(), observers=())
 def fmpy_simulate(path, **options):
     """fmpy.simulate_fmu in a child process -> {column: list}."""
     code = ("import fmpy, json, sys; r = fmpy.simulate_fmu(sys.argv[1], **json.loads(sys.argv[2])); "
-            "value = lambda v: v.decode() if isinstance(v, bytes) else v.item() if hasattr(v, 'item') else v; "
+            "value = lambda v: v.decode() if isinstance(v, bytes) else v.tolist() if hasattr(v, 'tolist') else v; "
             "print(json.dumps({n: [value(v) for v in r[n]] for n in r.dtype.names}))")
     done = subprocess.run([sys.executable, "-c", code, str(path), json.dumps(options)], capture_output=True,
                           text=True, timeout=300)

@@ -12,6 +12,7 @@
  *   t_stop              from this time on the FMU asks to terminate (CS: doStep's terminateSimulation after
  *                       the step; ME: updateDiscreteStates at a time event)
  *   FMU state           get, set, free, serialize (a copy of the instance's values)
+ *   instantiation token checked against the binary's (as exported C FMUs do)
  * Built by tests/fmi3/build.py with the FMI 3.0 headers that fmpy ships. */
 #include <math.h>
 #include <stdio.h>
@@ -19,6 +20,7 @@
 #include <string.h>
 #include "fmi3Functions.h"
 
+#define TOKEN "{c0517e44-0000-4000-8000-c05e44000301}"
 #define MAXN 8
 #define TEXT 64
 #define BLOB 32
@@ -202,9 +204,16 @@ fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n
 }
 
 /* --- life cycle --------------------------------------------------------------------------------- */
-static Instance *instantiate(fmi3String name, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, int me) {
+static Instance *instantiate(fmi3String name, fmi3String token, fmi3InstanceEnvironment env,
+                             fmi3LogMessageCallback log, int me) {
     Instance *c;
+    char message[200];
     if (!log) return NULL;
+    if (!token || strcmp(token, TOKEN)) {
+        snprintf(message, sizeof message, "wrong instantiation token %s: this binary is %s", token ? token : "", TOKEN);
+        log(env, fmi3Error, "logStatusError", message);
+        return NULL;
+    }
     c = calloc(1, sizeof(Instance));
     c->env = env;
     c->log = log;
@@ -226,13 +235,13 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
                                          const fmi3ValueReference required[], size_t nRequired,
                                          fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
                                          fmi3IntermediateUpdateCallback update) {
-    return instantiate(name, env, log, 0);
+    return instantiate(name, token, env, log, 0);
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String resources,
                                           fmi3Boolean visible, fmi3Boolean logging, fmi3InstanceEnvironment env,
                                           fmi3LogMessageCallback log) {
-    return instantiate(name, env, log, 1);
+    return instantiate(name, token, env, log, 1);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String name, fmi3String token, fmi3String resources,
