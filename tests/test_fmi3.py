@@ -178,7 +178,7 @@ def test_fmu_state_get_set_and_serialize(types, tmp_path):
 
 
 @pytest.mark.parametrize("interface", ["co-simulation", "model-exchange"])
-def test_terminate_request_ends_the_run_normally(types, tmp_path, interface):
+def test_terminate_requests_in_co_simulation_and_model_exchange(types, tmp_path, interface):
     """CS: fmi3DoStep's terminateSimulation after the step to 0.6 keeps that step, as fmpy does; ME: a time event at
     0.55 inside the step to 0.6 ends the run at 0.5."""
     result, memory = run(tmp_path, {"c": {"fmu": types, "interface": interface, "parameters": {"t_stop": 0.55}}},
