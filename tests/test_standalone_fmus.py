@@ -13,7 +13,7 @@ import pytest
 from fmpy import read_model_description
 
 from fmus import build_native, toolchain
-from fmus.build import FMUS, ensure_built
+from fmus.build import FMI3, FMUS, ensure_built
 
 SIMULATE = """
 import json, sys, fmpy
@@ -49,7 +49,23 @@ def test_default_experiment_runs(results, name):
     assert r["time"][0] == float(exp.startTime) and abs(r["time"][-1] - float(exp.stopTime)) < 1e-9
     assert r["rows"] > 500     # fmpy picks its output interval (and CS step) from the default experiment
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
-    assert outputs and all(math.isfinite(x) for n in outputs for x in r[n])
+    assert outputs and all(math.isfinite(x) for n in outputs for x in _flat(r[n]))
+
+
+def _flat(values):
+    """A recorded column: scalars, or (FMI 3.0 arrays) one list of elements per row."""
+    return [x for v in values for x in (v if isinstance(v, list) else [v])]
+
+
+@pytest.mark.parametrize("name", [n for n in FMUS if n.endswith(FMI3)])
+def test_fmi3_builds_run_standalone_as_the_fmi2_builds(results, name):
+    """The FMI 3.0 build (array ports) of a block gives fmpy the numbers of its FMI 2.0 build, bit for bit."""
+    fmi3, fmi2 = results[name], results[name[:-len(FMI3)]]
+    assert fmi3["time"] == fmi2["time"]
+    for column, values in fmi3.items():
+        if column not in ("rows", "time"):
+            assert [list(row) for row in values] == [list(row) for row in zip(
+                *[fmi2[f"{column}[{i + 1}]"] for i in range(len(values[0]))])], column
 
 
 def test_trajectory_is_the_sine_of_its_parameters(results):
