@@ -57,19 +57,19 @@ def system_structure(system, files, structure, sources):
     elements = SubElement(ssd_system, _q(SSD, "Elements"))
     units = {}
     for name, comp in system.components.items():
-        md = files[name].md
+        md = structure.files[name].md
         element = SubElement(elements, _q(SSD, "Component"), name=name, type=FMU_TYPE, source=sources[name],
                              **({"implementation": IMPLEMENTATIONS[comp.interface]} if comp.interface else {}))
         connectors = SubElement(element, _q(SSD, "Connectors"))
-        for v in md.modelVariables:
+        for v in structure.files[name].variables.values():    # FMI 3.0 arrays by element: q[1], q[2]
             if v.causality not in KINDS:
                 continue
             connector = SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=KINDS[v.causality])
             attrs = {}
-            if v.type == "Real" and v.unit:
+            if TYPES[v.type].ssp == "Real" and v.unit:
                 attrs["unit"] = v.unit
                 units[v.unit] = _unit(md, v.unit)
-            SubElement(connector, _q(SSC, {"Enumeration": "Integer"}.get(v.type, v.type)), attrs)
+            SubElement(connector, _q(SSC, TYPES[v.type].ssp), attrs)
         start_values = structure.start_values[name]
         if start_values:
             bindings = SubElement(element, _q(SSD, "ParameterBindings"))
@@ -77,9 +77,9 @@ def system_structure(system, files, structure, sources):
             pset = SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=parameter_set)
             params = SubElement(pset, _q(SSV, "Parameters"))
             for var, value in start_values.items():
-                v = files[name].variables[var]
+                vtype = TYPES[structure.files[name].variables[var].type]
                 p = SubElement(params, _q(SSV, "Parameter"), name=var)
-                SubElement(p, _q(SSV, {"Enumeration": "Integer"}.get(v.type, v.type)), value=TYPES[v.type].text(value))
+                SubElement(p, _q(SSV, vtype.ssp), value=vtype.text(value))
         settings = {k: repr(v) for k, v in (("tolerance", comp.tolerance), ("logging", comp.logging)) if v is not None}
         if settings:
             SubElement(SubElement(SubElement(element, _q(SSD, "Annotations")), _q(SSC, "Annotation"), type=COSIM),

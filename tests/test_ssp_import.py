@@ -34,7 +34,8 @@ def csv_of(capsys, tmp_path, source, name, *args):
 
 
 @pytest.mark.parametrize("config, variant", [("paper.json", "NDO-PD"), ("paper.json", "NDO-NTSMC"),
-                                             ("examples/native_plant.json", "NDO-PD-ME")])
+                                             ("examples/native_plant.json", "NDO-PD-ME"),
+                                             ("examples/mixed_fmi2_fmi3.json", "NDO-PD")])
 def test_round_trip_export_import_is_bit_identical(capsys, tmp_path, config, variant):
     """Export, import, run: the CSV is byte for byte the JSON run's (parameters, connections, the
     interface and tolerance of a model-exchange plant, the algorithm and the recorded variables)."""
@@ -44,6 +45,26 @@ def test_round_trip_export_import_is_bit_identical(capsys, tmp_path, config, var
     ours = csv_of(capsys, tmp_path, ROOT / config, "json", "-v", variant, "--stop", "0.5")
     imported = csv_of(capsys, tmp_path, ssp, "ssp")
     assert list(imported) == [f"{variant}.csv"] and imported == ours
+
+
+def test_round_trip_of_fmi3_arrays_types_and_structural_parameters(capsys, tmp_path):
+    """FMI 3.0 components in an SSP: a structural parameter, array elements as connectors (u[2]), Int32 into
+    Int64, Float32 into Real, FMI 2.0 beside them, one FMU through model exchange: bit-identical round trip."""
+    from fmi3_fmus.build import fmu as fmu3
+
+    types, cs = str(fmu3()), str(fmu("cs"))
+    data = {"components": {"a": {"fmu": types, "parameters": {"n": 4, "u": [1, 2, 3, 4], "label": "a"}},
+                           "b": {"fmu": types, "interface": "model-exchange", "tolerance": 1e-9},
+                           "c": {"fmu": cs, "parameters": {"gain": 2.0}}},
+            "connections": [{"from": "a.y[4]", "to": "b.u[2]"}, {"from": "a.count", "to": "b.in_Int64"},
+                            {"from": "a.f32_out", "to": "c.u"}, {"from": "c.y", "to": "b.u[1]", "factor": 0.5}],
+            "experiment": {"start": 0.0, "stop": 1.0, "step": 0.1},
+            "outputs": {"variables": ["a.y", "a.M", "b.y", "b.out_Int64", "a.text"]}}
+    config = tmp_path / "fmi3.json"
+    config.write_text(json.dumps(data), encoding="utf-8")
+    ssp = export(tmp_path, config, "base")
+    ours = csv_of(capsys, tmp_path, config, "json")
+    assert csv_of(capsys, tmp_path, ssp, "ssp") == ours and "a.y[4]" in ours["base.csv"].decode().splitlines()[0]
 
 
 def test_options_on_an_ssp_and_on_its_folder(capsys, tmp_path):
