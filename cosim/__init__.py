@@ -1,4 +1,4 @@
-"""Co-simulation master for FMI 2.0 co-simulation and model-exchange FMUs, built on fmpy.
+"""Co-simulation master for FMI 2.0 and 3.0 co-simulation and model-exchange FMUs, built on fmpy.
 
 A run flows config -> loader -> system -> algorithm -> execution -> recorder; modules, one
 concern each:
@@ -6,7 +6,11 @@ concern each:
   loader          where the FMUs come from (paths, builtin:NAME providers) and the checks of an FMU file
   component       one FMU instance: every FMI call through one wrapper that names the component
   model_exchange  model-exchange FMUs, integrated by the master (CVODE with events)
-  signals         the value types of signals (Real, Integer, Boolean, String): one table all parts read
+  fmi3_model      FMI 3.0 descriptions: arrays as named elements, structural dimensions, clocks refused
+  fmi3_component  FMI 3.0 instances (co-simulation, model exchange) with whole-array exchange
+  interfaces      which component class runs a system member (FMI version, interface)
+  signals         the value types of signals (Real, Integer, Boolean, String; FMI 3.0's Float32,
+                  Int8..UInt64, Binary): one table all parts read, with a binding per FMI version
   system          the system structure: connections checked against model descriptions, start values,
                   dependency order, algebraic loops
   algorithm       the registry of master algorithms (Gauss-Seidel, Jacobi) and how they exchange and step
