@@ -138,11 +138,17 @@ class Component3(Component):
                        error=FmuError)
         return access, vtype.buffer(len(names), 3), len(names)
 
-    def get_real(self, access, values, n):
-        self.get_values(REAL, access, values, n)
+    def get_real(self, access, values, n):       # the Real path of every step: one FMI call when direct
+        if access.direct:
+            self._call("fmi3GetFloat64", self.fmu.component, access.vrs, access.nvr, values, n)
+        else:
+            self.get_values(REAL, access, values, n)
 
     def set_real(self, access, values, n):
-        self._write(REAL, access, values, n)
+        if access.direct:
+            self._call("fmi3SetFloat64", self.fmu.component, access.vrs, access.nvr, values, n)
+        else:
+            self._write(REAL, access, values, n)
 
     def get_values(self, vtype, access, values, n):
         if vtype.fmi[3].ctype is None:         # Binary: fmpy copies the bytes out

@@ -40,16 +40,7 @@ def complete(root, variables, units, dependencies, table=UNITS):
     every parameter.
     """
     index = {v.name: i + 1 for i, v in enumerate(variables)}
-    used = set()
-    for element in root.find("ModelVariables"):
-        unit, real = units.get(element.get("name")), element.find("Real")
-        if unit and real is not None:
-            real.set("unit", unit)
-            used.add(unit)
-    if used:
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, unit_definitions(used, table))
-    root.remove(root.find("ModelStructure"))
-    structure = SubElement(root, "ModelStructure")
+    structure = _units_and_structure(root, units, table, lambda element: element.find("Real"))
     outputs = [v.name for v in variables if v.causality.name == "output"]
     parameters = [index[v.name] for v in variables if v.causality.name == "parameter"]
     if outputs:
@@ -63,6 +54,21 @@ def complete(root, variables, units, dependencies, table=UNITS):
     return root
 
 
+def _units_and_structure(root, units, table, value_of):
+    """Set each unit on its variable's value element (``value_of``), add the UnitDefinitions of the units
+    used, and replace the ModelStructure by an empty one, which is returned."""
+    used = set()
+    for element in root.find("ModelVariables"):
+        unit, value = units.get(element.get("name")), value_of(element)
+        if unit and value is not None:
+            value.set("unit", unit)
+            used.add(unit)
+    if used:
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, unit_definitions(used, table))
+    root.remove(root.find("ModelStructure"))
+    return SubElement(root, "ModelStructure")
+
+
 def array_name(name):
     """The FMI 3.0 array variable of an element name: ``q[2]`` -> ``q``."""
     return name.split("[", 1)[0]
@@ -73,16 +79,7 @@ def complete3(root, variables, units, dependencies, table=UNITS):
     and a ModelStructure of value references (``dependencies``: {output: names of the inputs it feeds
     through from}; InitialUnknowns: those inputs and every parameter)."""
     vr = {v.name: v.value_reference for v in variables}
-    used = set()
-    for element in root.find("ModelVariables"):
-        unit = units.get(element.get("name"))
-        if unit and element.tag == "Float64":
-            element.set("unit", unit)
-            used.add(unit)
-    if used:
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, unit_definitions(used, table))
-    root.remove(root.find("ModelStructure"))
-    structure = SubElement(root, "ModelStructure")
+    structure = _units_and_structure(root, units, table, lambda element: element if element.tag == "Float64" else None)
     outputs = [v.name for v in variables if v.causality.name == "output"]
     parameters = [vr[v.name] for v in variables if v.causality.name == "parameter"]
     for kind in ("Output", "InitialUnknown"):
