@@ -26,7 +26,7 @@ class BareLoop:
         components = {}
         try:
             for name in system.components:
-                components[name] = c = make_component(name, self.run.files[name], system.components[name])
+                components[name] = c = make_component(name, self.run.structure.files[name], system.components[name])
                 c.instantiate(exp.start, exp.stop)
                 c.enter_initialization()
                 c.set_start_values(self.run.structure.start_values[name])

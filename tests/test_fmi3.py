@@ -8,10 +8,12 @@ import math
 import numpy as np
 import pytest
 
+from cosim.errors import ConfigError
 from cosim.fmi3_component import Component3
 from cosim.recorder import CsvRecorder
 from cosim.signals import REAL
 from conformance.build import fmu as fmu2
+from errorfmus import cosimerr_builder
 from fmi3_fmus.build import fmu
 from test_conformance import experiment, fmpy_simulate, prepare, run
 
@@ -124,12 +126,23 @@ def test_string_and_binary_signals(types, tmp_path):
 
 def test_units_and_display_units(types, tmp_path):
     """y has unit m and display unit mm: the master exchanges and records it in m (the display unit is for
-    showing values), and checks units between FMI 2.0 and 3.0 variables alike."""
+    showing values), and checks units between FMI 2.0 and 3.0 variables alike: an FMI 2.0 output in m into
+    an FMI 3.0 input in mm needs the factor the unit definitions give."""
     prepared = prepare(tmp_path, {"c": {"fmu": types}}, record=["c.y"])
     y = prepared.structure.files["c"].variables["y[2]"]
     assert (y.unit, y.displayUnit, y.type) == ("m", "mm", "Float64")
     memory = run(tmp_path, {"c": {"fmu": types}}, record=["c.y"])[1]
     assert memory["c.y[2]"][0] == 1.0          # x(0) + d u = 0 + 0.5 * 2 m, not 1000 mm
+    in_mm = cosimerr_builder.rewrite(types, tmp_path / "mm.fmu", xml=lambda x: x.replace(
+        '<Unit name="1/s">', '<Unit name="mm"><BaseUnit m="1" factor="0.001"/></Unit><Unit name="1/s">').replace(
+        'name="u" valueReference="2" causality="input" unit="m"', 'name="u" valueReference="2" causality="input" unit="mm"'))
+    components = {"f2": {"fmu": str(fmu2("cs"))}, "f3": {"fmu": str(in_mm)}}
+    with pytest.raises(ConfigError) as error:
+        prepare(tmp_path, components, [{"from": "f2.y", "to": "f3.u[1]"}])
+    assert ("(f2.y -> f3.u[1]): unit mismatch, 'm' -> 'mm'; declare the conversion with \"factor\" (and \"offset\") "
+            "on the connection (from the FMUs' unit definitions: \"factor\": 1000.0)") in "\n".join(error.value.problems)
+    converted = run(tmp_path, components, [{"from": "f2.y", "to": "f3.u[1]", "factor": 1000.0}], record=["f3.y"])
+    assert converted[0].status == "ok"
 
 
 # --- loops, state, terminate requests ---------------------------------------------------------------
