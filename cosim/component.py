@@ -32,7 +32,15 @@ def _route_log(env, instance, status, category, message):
         target(env, instance, status, category, message)
 
 
+def _route_unformatted(env, instance, status, category, message):
+    """The logger of a pythonfmu FMU, which passes its text as the format with no arguments: the
+    text is never formatted (a '%s' in it would make printf read arguments that are not there),
+    only its '%%' are read as '%', as printf would."""
+    _route_log(env, instance, status, category, message.replace(b"%%", b"%") if message else message)
+
+
 _ROUTER = fmi2CallbackLoggerTYPE(_route_log)
+_UNFORMATTED = fmi2CallbackLoggerTYPE(_route_unformatted)
 
 
 def _formatting_logger():
@@ -67,7 +75,8 @@ class Component:
         self._callbacks = fmi2CallbackFunctions()
         self._log_number = next(_LOG_NUMBERS)
         _LOG_TARGETS[self._log_number] = self._log
-        self._callbacks.logger = _formatting_logger()
+        unformatted = (self.md.generationTool or "").startswith("PythonFMU")
+        self._callbacks.logger = _UNFORMATTED if unformatted else _formatting_logger()
         self._callbacks.componentEnvironment = self._log_number
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)

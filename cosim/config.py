@@ -34,6 +34,7 @@ class Experiment:
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 50
     order: list = None            # component names: Gauss-Seidel order where the dependencies leave a choice
+    step_timeout: float = None    # [s] of wall time an FMI call may take (cosim.watchdog, cosim.isolation)
 
     @classmethod
     def from_settings(cls, settings):
@@ -73,6 +74,8 @@ class ComponentSpec:
     tolerance: float = None       # relative tolerance: of CVODE (model exchange), fmi2SetupExperiment (co-simulation)
     logging: bool = None          # FMU logging on (default off; cosim.component)
     options: dict = field(default_factory=dict)      # build options of a builtin FMU, passed to its provider
+    isolated: bool = False        # the FMU runs in a process of its own (cosim.isolation)
+    step_timeout: float = None    # overrides the experiment's
 
     @property
     def builtin(self):
@@ -332,7 +335,8 @@ def _component(name, spec, base_dir):
         params.update(expand_value(key, value))
     options = {key: str((base_dir / spec[key]).resolve()) for key in BUILD_OPTIONS if key in spec}
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
-                         spec.get("tolerance"), spec.get("logging"), options)
+                         spec.get("tolerance"), spec.get("logging"), options, bool(spec.get("isolated", False)),
+                         spec.get("step_timeout"))
 
 
 def _build_system(study, variant_name, variant, overrides):

@@ -3,16 +3,19 @@
 The run always ends by telling every observer how it ended, so results computed before a
 failure or an interruption are written.  SIGINT and SIGTERM only set a flag that is checked
 between communication steps: a pythonfmu FMU runs its Python code in this interpreter, where a
-KeyboardInterrupt raised mid-step would turn into an FMU error instead of an interruption.
+KeyboardInterrupt raised mid-step would turn into an FMU error instead of an interruption.  A
+second signal stops the run at once; ``cosim.watchdog`` ends a run stuck in an FMU call.
 """
 import signal
 from dataclasses import dataclass, field
 
 from . import algorithm as algorithms
+from . import isolation
 from .errors import ConfigError, CosimError, Interrupted, Terminated
 from .loader import load_fmus
-from .model_exchange import can_save_state, make_component
+from .model_exchange import can_save_state
 from .system import SystemStructure
+from .watchdog import Watchdog
 
 
 class _Signals:
@@ -31,7 +34,9 @@ class _Signals:
         return self
 
     def _record(self, signum, frame):
-        self.received = self.received or signum
+        if self.received:            # the second: the user does not want to wait for the step to end
+            raise Interrupted(signum)
+        self.received = signum
 
     def check(self):
         if self.received:
@@ -68,15 +73,23 @@ class Run:
                                       f"{', '.join(cannot)} cannot save and restore its state, so the loop "
                                       f"cannot be iterated; break the loop or use \"algorithm\": \"jacobi\"")
 
+    def timeouts(self):
+        """The step timeout of each component: its own, else the experiment's (None: no limit)."""
+        exp = self.system.experiment
+        return {name: spec.step_timeout or exp.step_timeout for name, spec in self.system.components.items()}
+
     def execute(self, observers=()):
         system, exp = self.system, self.system.experiment
         components = {}
         status, error, done = "failed", None, 0   # done: communication steps completed
         signals = _Signals().install()
         started = False
+        progress = ["initialization", 0]          # what the watchdog sees of the run
+        timeouts = self.timeouts()
+        watchdog = Watchdog(system.variant, components, progress, observers, timeouts).start()
         try:
-            for name in system.components:
-                components[name] = make_component(name, self.files[name], system.components[name])
+            for name, spec in system.components.items():
+                components[name] = isolation.component(name, self.files[name], spec, spec.isolated, timeouts[name])
             for name, comp in components.items():
                 spec = system.components[name]
                 comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging), tolerance=spec.tolerance)
@@ -98,9 +111,10 @@ class Run:
             last, stop = exp.last_step, exp.stop      # the last step lands exactly on stop
             samples = [(obs.sample) for obs in observers]
             signals.check()
+            progress[0] = "step"
             for k in range(1, n + 1):
                 step(start + (k - 1) * h, h if k != n else last)
-                done = k
+                done = progress[1] = k
                 if k % dec == 0:
                     row = exchange.row(start + k * h if k != n else stop)
                     for sample in samples:
@@ -119,9 +133,14 @@ class Run:
             signals.restore()
             if status == "failed" and signals.received:  # the signal made an FMU call fail: say so
                 status, error = "interrupted", Interrupted(signals.received)
-            for comp in components.values():
-                comp.close()
-            if started:
+            if started:                      # the results first: a hang in fmi2Terminate cannot lose them
                 for obs in observers:
                     obs.end(status)
+            progress[0] = "terminate"
+            for comp in components.values():
+                try:
+                    comp.close()
+                except CosimError as exc:    # an isolated FMU that hung or died in fmi2Terminate
+                    status, error = "failed", error or exc
+            watchdog.stop()
         return RunResult(system.variant, status, done, error, list(self.structure.warnings))

@@ -30,6 +30,8 @@ def parse_args(argv):
     p.add_argument("--stop", type=float, help="override the stop time [s]")
     p.add_argument("--step", type=float, help="override the communication step [s]")
     p.add_argument("--algorithm", choices=list(ALGORITHMS), help="override the master algorithm")
+    p.add_argument("--isolate", action="store_true",
+                   help="run every FMU in a process of its own: a crash or hang of an FMU stops only its run")
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
@@ -48,6 +50,9 @@ def run_study(args):
     systems = [study.system(v, overrides) for v in variants]
     for spec in (s for system in systems for s in system.components.values()):
         spec.logging = spec.logging or args.fmu_logging
+    for system in systems if args.isolate else ():
+        for spec in system.components.values():
+            spec.isolated = True
     runs = [execution.Run(system) for system in systems]
     warnings = sorted({w for r in runs for w in r.structure.warnings})
     for w in warnings:

@@ -31,13 +31,37 @@ class AtomicFile:
         self.partial = partial_path(self.path)
         self.file = open(self.partial, mode, **open_kwargs)
 
-    def commit(self):
-        self.file.close()
+    def commit(self, whole_lines=False):
+        """Close and rename; with ``whole_lines``, a last line cut by a failed write is dropped first."""
+        try:
+            self.file.close()
+        except OSError:             # the buffer could not be written: what is on disk stays
+            pass
+        if whole_lines:
+            _cut_to_last_newline(self.partial)
         os.replace(self.partial, self.path)
 
     def discard(self):
         self.file.close()
         self.partial.unlink(missing_ok=True)
+
+
+def _cut_to_last_newline(path):
+    """Truncate a text file after its last newline (a row cut by a full disk is not a row)."""
+    with open(path, "rb+") as fh:
+        end = fh.seek(0, os.SEEK_END)
+        position = end
+        while position > 0:
+            start = max(0, position - 4096)
+            fh.seek(start)
+            chunk = fh.read(position - start)
+            cut = chunk.rfind(b"\n")
+            if cut >= 0:
+                if start + cut + 1 != end:
+                    fh.truncate(start + cut + 1)
+                return
+            position = start
+        fh.truncate(0)
 
 
 @contextmanager

@@ -2,13 +2,20 @@
 
 ``CsvRecorder`` streams rows to ``<name>.csv.part`` and renames it to ``<name>.csv`` when the
 run ends, successfully or not: memory stays flat, a crash never leaves a truncated file under
-the final name, and what was computed before a handled failure is kept.
+the final name, and what was computed before a handled failure is kept.  Rows reach the file
+at least every ``FLUSH_INTERVAL`` seconds of wall time, so a crash of the process loses at most
+that much; a write that fails (a full disk, a file size limit) ends the run with an output
+error, and the file keeps its whole rows only.
 """
 import csv
+import time
 from pathlib import Path
 
+from .errors import OutputError
 from .output import AtomicFile
 from .progress import ProgressLine
+
+FLUSH_INTERVAL = 0.1   # [s] of wall time
 
 
 class Observer:
@@ -31,15 +38,27 @@ class CsvRecorder(Observer):
     def start(self, columns, n_samples):
         self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
         self._writer = csv.writer(self._file.file, lineterminator="\n")
-        self._writer.writerow(["time"] + list(columns))
+        self._next_flush = time.perf_counter() + FLUSH_INTERVAL
+        self._guard(self._writer.writerow, ["time"] + list(columns))
 
     def sample(self, k, row):
-        self._writer.writerow(row)  # floats are written with repr: full precision, round-trip exact
+        self._guard(self._writer.writerow, row)  # floats are written with repr: full precision, round-trip exact
         self.rows += 1
+        if time.perf_counter() > self._next_flush:
+            self._guard(self._file.file.flush)
+            self._next_flush = time.perf_counter() + FLUSH_INTERVAL
+
+    def _guard(self, write, *args):
+        try:
+            write(*args)
+        except OSError as exc:
+            raise OutputError(f"writing {self._file.partial} failed after {self.rows} row(s): {exc.strerror}; "
+                              f"the rows written so far are kept in {self.path}; free space or choose another "
+                              f"folder with -o") from None
 
     def end(self, status):
-        if self._file is not None:   # also after a failure: what was computed is kept
-            self._file.commit()
+        if self._file is not None:   # also after a failure: what was computed is kept, in whole rows
+            self._file.commit(whole_lines=True)
             self._file = None
 
 

@@ -1,7 +1,8 @@
 /* The FMI 2.0 co-simulation functions a minimal test FMU does not need: OK where there is nothing
  * to do, fmi2Error where the feature is not supported.  Shared by the C test FMUs; each defines
  * fmi2Instantiate, fmi2FreeInstance, fmi2SetupExperiment, fmi2DoStep, fmi2GetReal and fmi2SetReal.  An FMU
- * that implements a group defines its FMI2_STUBS_HAVE_* macro before including this header. */
+ * that implements a group defines its FMI2_STUBS_HAVE_* macro before including this header (FMI2_STUBS_HAVE_TERMINATE:
+ * fmi2Terminate). */
 #ifndef FMI2_STUBS_H
 #define FMI2_STUBS_H
 #include "fmi2Functions.h"
@@ -15,7 +16,9 @@ OK(fmi2SetDebugLogging, fmi2Component c, fmi2Boolean on, size_t n, const fmi2Str
 OK(fmi2EnterInitializationMode, fmi2Component c)
 OK(fmi2ExitInitializationMode, fmi2Component c)
 #endif
+#ifndef FMI2_STUBS_HAVE_TERMINATE
 OK(fmi2Terminate, fmi2Component c)
+#endif
 OK(fmi2Reset, fmi2Component c)
 #ifndef FMI2_STUBS_HAVE_TYPED
 NO(fmi2GetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])

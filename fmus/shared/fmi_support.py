@@ -92,6 +92,10 @@ class ArmSlave(Fmi2Slave):
         for o in outputs:
             self._dependencies[o] = list(inputs)
 
+    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
+        """pythonfmu hands the text to the host's logger as a printf format: escape its '%'."""
+        super().log(str(msg).replace("%", "%%"), status, category, debug)
+
     def require(self, problems):
         """Stop initialization with one clear message when the parameters cannot be used."""
         if problems:

@@ -13,7 +13,7 @@ from pathlib import Path
 from fmus import toolchain
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ("cosimerr_failing_step", "cosimerr_nan_output", "cosimerr_gain")
+SCRIPTS = ("cosimerr_failing_step", "cosimerr_nan_output", "cosimerr_gain", "cosimerr_crash_py")
 _BUILT = {}
 
 

@@ -1,0 +1,46 @@
+"""Test FMU: a clock whose do_step misbehaves from t >= at on, as Python code inside an FMU can.
+
+mode 0: none; 1: segfault (ctypes reads address 0); 2: os.abort(); 3: os._exit(0);
+4: busy loop; 5: sleep; 6: log "100% done %s" (pythonfmu passes the text as a printf format).
+"""
+import ctypes
+import os
+import time
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+
+class CosimErrCrashPy(Fmi2Slave):
+    description = "do_step crashes, hangs or logs a format string from t = at on (test FMU for isolation)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.time = 0.0
+        self.mode = 0
+        self.at = 0.5
+        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                    getter=lambda: self.time))
+        self.register_variable(Integer("mode", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("at", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.time = start_time
+
+    def do_step(self, current_time, step_size):
+        if current_time >= self.at - 1e-9:
+            if self.mode == 1:
+                ctypes.string_at(0)
+            elif self.mode == 2:
+                os.abort()
+            elif self.mode == 3:
+                os._exit(0)
+            elif self.mode == 4:
+                while True:
+                    pass
+            elif self.mode == 5:
+                time.sleep(1000)
+            elif self.mode == 6:
+                self.log("100% done %s", Fmi2Status.ok)
+        self.time = current_time + step_size
+        return True
