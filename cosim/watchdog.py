@@ -41,7 +41,7 @@ def _in_process_call(thread_id):
     return None, None
 
 
-def _on_exit():
+def _on_exit(_argument=None):
     """Called by the C library's exit(): an FMU ended the process in the middle of a run."""
     if _ACTIVE:
         dog = _ACTIVE[-1]
@@ -55,9 +55,9 @@ def _on_exit():
 
 def _install_exit_hook():
     if not _EXIT_HOOK:
-        try:
-            hook = ctypes.CFUNCTYPE(None)(_on_exit)
-            ctypes.CDLL(None).atexit(hook)
+        try:   # glibc exports __cxa_atexit, not atexit
+            hook = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(_on_exit)
+            ctypes.CDLL(None).__cxa_atexit(hook, None, None)
             _EXIT_HOOK.append(hook)
         except (OSError, AttributeError):   # no C library to hook into: exit() ends the run unreported
             _EXIT_HOOK.append(None)

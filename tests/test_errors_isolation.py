@@ -1,0 +1,183 @@
+"""FMUs that crash or hang: in a process of their own the master names the component, the FMI
+call, the signal and the time, exits 4 and keeps every completed step; in the master's process
+a hang or an exit() still ends with the documented code and the rows so far, and a crash loses
+at most the last 0.1 s of rows.
+
+The misbehaving FMUs: tests/errorfmus/cosimerr_crash.c (C, built with the system compiler) and
+cosimerr_crash_py.py (pythonfmu).  Each run is 1 s of a clock with step 0.1 s that misbehaves
+at t = 0.5 s, in a child process (the command line, as a user runs it).
+"""
+import signal
+import subprocess
+import time
+
+import pytest
+
+from cosim.component import Component
+from cosim.loader import FmuFile
+
+from errorfmus import cosimerr_builder
+from errorfmus.cosimerr_harness import ROOT, command, env, run_cli, write_system
+from test_errors_runtime import CLOCK, assert_on_grid, read_csv
+
+FMU, SIMULATION = 3, 4
+SEGFAULT, ABORT, EXIT, BUSY, SLEEP, TERMINATE_HANGS, BAD_FORMAT, SLOW_THEN_SEGFAULT = 1, 2, 3, 4, 5, 6, 7, 8
+
+
+@pytest.fixture(scope="module")
+def crash_fmus():
+    c = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
+    if c is None:
+        pytest.skip("no C compiler: the C test FMU cannot be built")
+    return {"c": c, "py": cosimerr_builder.build("cosimerr_crash_py")}
+
+
+def system(tmp_path, fmu, mode, isolated=True, **experiment):
+    spec = {"fmu": str(fmu), "parameters": {"mode": mode, "at": 0.5}}
+    if isolated:
+        spec["isolated"] = True
+    return write_system(tmp_path, {"f": spec}, experiment={**CLOCK, **experiment},
+                        outputs={"variables": ["f.y"]})
+
+
+def rows_until(tmp_path, t_last):
+    header, rows = read_csv(tmp_path / "out" / "base.csv")
+    assert header == ["time", "f.y"]
+    assert_on_grid(rows, 0.0, 0.1)
+    assert rows[-1][0] == pytest.approx(t_last) and not (tmp_path / "out" / "base.csv.part").exists()
+    return rows
+
+
+@pytest.mark.parametrize("kind, mode, what", [
+    ("c", SEGFAULT, "died of SIGSEGV (segmentation fault)"), ("c", ABORT, "died of SIGABRT (aborted)"),
+    ("c", EXIT, "exited with code 0"), ("py", SEGFAULT, "died of SIGSEGV (segmentation fault)"),
+    ("py", ABORT, "died of SIGABRT (aborted)"), ("py", EXIT, "exited with code 0"),
+    ("c", BAD_FORMAT, "died of SIGSEGV (segmentation fault)")])
+def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, kind, mode, what):
+    """A segfault, abort() or exit(0) in fmi2DoStep, in C or in Python, or a C FMU whose log format
+    lacks its arguments: the run fails with exit 4, every completed step is in the CSV."""
+    code, out, err = run_cli(system(tmp_path, crash_fmus[kind], mode), "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert f"simulation error: component 'f': its process {what} in fmi2DoStep at t = 0.5 s; the FMU's log:" in err
+    assert "base         failed       5 steps" in out
+    rows_until(tmp_path, 0.5)
+
+
+@pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), ("py", BUSY), ("py", SLEEP)])
+def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, kind, mode):
+    path = system(tmp_path, crash_fmus[kind], mode, step_timeout=0.5)
+    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
+           "its process was killed" in err
+    rows_until(tmp_path, 0.5)
+
+
+def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path):
+    """Every step is done and written before fmi2Terminate; its hang is an FMU error (exit 3)."""
+    path = system(tmp_path, crash_fmus["c"], TERMINATE_HANGS, step_timeout=0.5)
+    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    assert code == FMU, err
+    assert "FMU error: component 'f': fmi2Terminate did not return within 0.5 s (step_timeout) at t = 1 s" in err
+    assert len(rows_until(tmp_path, 1.0)) == 11
+
+
+def test_step_timeout_of_a_component_overrides_the_experiments(crash_fmus, tmp_path):
+    path = system(tmp_path, crash_fmus["c"], SLEEP, step_timeout=100.0)
+    text = path.read_text().replace('"isolated": true', '"isolated": true, "step_timeout": 0.3')
+    path.write_text(text)
+    code, _, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION and "did not return within 0.3 s (step_timeout)" in err, err
+
+
+def test_in_process_hang_times_out(crash_fmus, tmp_path):
+    """In the master's process the stuck call cannot be stopped: the rows so far are written and the
+    master exits 4."""
+    path = system(tmp_path, crash_fmus["c"], BUSY, isolated=False, step_timeout=0.5)
+    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
+           "a call into an FMU in the master's process cannot be stopped" in err
+    assert "base: failed after 5 steps; the results so far are written" in err
+    rows_until(tmp_path, 0.5)
+
+
+def test_in_process_exit_is_reported(crash_fmus, tmp_path):
+    """exit(0) inside fmi2DoStep would end the master with exit code 0 and no message."""
+    code, out, err = run_cli(system(tmp_path, crash_fmus["c"], EXIT, isolated=False), "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert "simulation error: component 'f' ended the master's process (exit) in fmi2DoStep at t = 0.5 s" in err
+    rows_until(tmp_path, 0.5)
+
+
+@pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])
+def test_second_signal_ends_a_hung_run(crash_fmus, tmp_path, isolated):
+    """The first SIGINT waits for the step to end, which never comes; the second ends the run (130)."""
+    path = system(tmp_path, crash_fmus["c"], SLEEP, isolated=isolated)
+    proc = subprocess.Popen(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, env=env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    part = tmp_path / "out" / "base.csv.part"
+    deadline = time.monotonic() + 60
+    while not (part.exists() and part.stat().st_size > 30):   # the rows up to t = 0.5 s are flushed
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.3)
+    assert proc.poll() is None                                 # the first one waits for the step
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted: stopped by SIGINT (Ctrl-C)" in err and "Traceback" not in err
+    rows_until(tmp_path, 0.5)
+
+
+def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, tmp_path):
+    """Without isolation a segfault kills the master: the rows older than 0.1 s of wall time are in
+    the .part file (here the step before the crash takes 0.3 s: every row up to t = 0.5 s)."""
+    path = system(tmp_path, crash_fmus["c"], SLOW_THEN_SEGFAULT, isolated=False)
+    proc = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, env=env(), capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == -signal.SIGSEGV
+    text = (tmp_path / "out" / "base.csv.part").read_text()
+    assert text.splitlines() == ["time,f.y"] + [f"{k / 10!r},{k / 10!r}" for k in range(6)]
+    assert not (tmp_path / "out" / "base.csv").exists()
+
+
+def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
+    """The paper loop and an algebraic loop iterated with FMU state rollback: the same bytes."""
+    import shutil
+
+    from test_errors_runtime import loop
+
+    for stem in ("cosimerr_gain",):
+        shutil.copy(cosimerr_builder.build(stem), tmp_path / f"{stem}.fmu")
+    cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), [])]
+    for path, args in cases:
+        results = []
+        for flag in ([], ["--isolate"]):
+            out = tmp_path / f"out{len(results)}"
+            code, _, err = run_cli(path, *args, *flag, "-q", "--no-figures", "-o", out)
+            assert code == 0, err
+            results.append({p.name: p.read_bytes() for p in sorted(out.glob("*.csv"))})
+        assert results[0] == results[1] and results[0]
+
+
+def test_format_string_in_a_pythonfmu_log_message(crash_fmus):
+    """pythonfmu passes the text as a printf format; the master shows it as text (a '%s' read as a
+    format made the master read a missing argument and crash)."""
+    comp = Component("f", FmuFile(crash_fmus["py"]))
+    comp.instantiate(0.0, 1.0)
+    comp.enter_initialization()
+    comp.set_start_values({"mode": 6, "at": 0.0})
+    comp.exit_initialization(0.0)
+    comp.do_step(0.0, 0.1)
+    assert "[OK] 100% done %s" in comp.messages
+    comp.close()
+
+
+def test_our_fmus_escape_percent_in_what_they_log():
+    from fmus.shared.fmi_support import ArmSlave
+
+    slave = ArmSlave(instance_name="x", resources=None)
+    slave.log("100% done %s")
+    assert slave.log_queue[-1].msg == "100%% done %s"
