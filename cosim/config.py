@@ -22,6 +22,7 @@ BUILTIN_PREFIX = "builtin:"
 #: Component keys that are build options of a builtin FMU: paths, taken from the description's folder,
 #: handed to the FMU's provider (cosim.loader) unread.
 BUILD_OPTIONS = ("arm",)
+MAX_FILE_BYTES = 16 * 2 ** 20      # a description file is read up to this size
 
 
 @dataclass
@@ -35,6 +36,8 @@ class Experiment:
     loop_max_iterations: int = 50
     order: list = None            # component names: Gauss-Seidel order where the dependencies leave a choice
     step_timeout: float = None    # [s] of wall time an FMI call may take (cosim.watchdog, cosim.isolation)
+    run_timeout: float = None     # [s] of wall time a run may take
+    max_steps: int = 10_000_000   # a larger run is refused: its CSV would fill a disk
 
     @classmethod
     def from_settings(cls, settings):
@@ -117,6 +120,9 @@ class Study:
         """The system of one variant (default: the first), with experiment overrides applied."""
         variants = self.data.get("variants") or {}
         name = variant or self.variant_names[0]
+        if not variants and name != "base":
+            raise ConfigError(f"{self.path}: no variant '{name}': this description has no variants (its one run "
+                              f"is 'base'); leave out -v")
         if variants and name not in variants:
             raise ConfigError(f"{self.path}: no variant '{name}'{did_you_mean(name, variants)}; "
                               f"variants are {', '.join(variants)}")
@@ -142,7 +148,11 @@ def read_json(path, what):
     """The JSON value of a description file, and the problems found while reading it (keys given
     twice, numbers that are not finite doubles); ConfigError when it cannot be read as JSON."""
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)      # /dev/zero would never end
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError(f"{path}: larger than {MAX_FILE_BYTES // 2 ** 20} MiB (or endless): not a {what}")
+        text = data.decode("utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read the {what} {path}: {exc.strerror}") from None
     except UnicodeDecodeError as exc:
@@ -308,12 +318,24 @@ def experiment_problems(exp, where):
     n = (stop - start) / step
     if not math.isfinite(n):
         return [f"{where}: (stop - start) / step = {n} steps is not a number of steps; use a larger step"]
-    if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+    ulp = math.ulp(max(abs(start), abs(stop)))
+    if step < 64 * ulp:
+        return [f"{where}: step = {step:g} is below the resolution of a double at t = {max(abs(start), abs(stop)):g} "
+                f"(one ulp is {ulp:g} s): the grid points start + k step cannot be told apart; move start towards 0 "
+                f"or use a larger step"]
+    exact = round(n) >= 1 and abs(start + round(n) * step - stop) <= 4 * ulp   # divides exactly in doubles
+    if not exact and (abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1):
         k = max(1, math.floor(n))
         return [f"{where}: step = {step} does not divide stop - start = {stop - start} into whole steps "
                 f"({n:.6g} steps); the master never shortens the last step: use e.g. step = "
                 f"{(stop - start) / k:.12g} ({k} steps) or {(stop - start) / (k + 1):.12g} ({k + 1} steps)"]
     return []
+
+
+def _divisors(n):
+    """Every divisor of n, in O(sqrt(n))."""
+    small = [d for d in range(1, math.isqrt(n) + 1) if n % d == 0]
+    return small + [n // d for d in small]
 
 
 # --- building one runnable system ------------------------------------------------------------
@@ -366,8 +388,14 @@ def _build_system(study, variant_name, variant, overrides):
     experiment = Experiment.from_settings(exp)
     outputs = data.get("outputs") or {}
     decimation = int(outputs.get("decimation", 1))
+    if experiment.n_steps > experiment.max_steps:
+        rows, columns = experiment.n_steps // decimation + 1, 1 + len(connections) + len(outputs.get("variables", []))
+        raise ConfigError(f"$.experiment: variant '{variant_name}' has {experiment.n_steps:.3g} steps, more than "
+                          f"max_steps = {experiment.max_steps}: its CSV would have {rows:.3g} rows of {columns} or more "
+                          f"values, about {rows * columns * 20:.2g} bytes; use a larger step or decimation, or raise "
+                          f"\"max_steps\" in the experiment if you mean it")
     if experiment.n_steps % decimation:
-        fits = [d for d in range(decimation, 0, -1) if experiment.n_steps % d == 0][0]
+        fits = max(d for d in _divisors(experiment.n_steps) if d <= decimation)
         raise ConfigError(f"$.outputs.decimation: {decimation} does not divide the {experiment.n_steps} steps of "
                           f"variant '{variant_name}', so the last communication point would not be recorded; "
                           f"use e.g. {fits}")

@@ -18,11 +18,16 @@ from .system import SystemStructure
 from .watchdog import Watchdog
 
 
+MAX_WARNINGS = 5      # FMU warnings shown per component and run
+
+
 class _Signals:
     """While active, SIGINT and SIGTERM are recorded in ``received`` instead of raising."""
 
     def __init__(self):
         self.received = None
+        self.error = None          # a stop asked for by the watchdog (the run's time is up)
+        self.pending = False       # checked after every step
         self.previous = {}
 
     def install(self):
@@ -36,11 +41,16 @@ class _Signals:
     def _record(self, signum, frame):
         if self.received:            # the second: the user does not want to wait for the step to end
             raise Interrupted(signum)
-        self.received = signum
+        self.received, self.pending = signum, True
+
+    def stop(self, error):
+        self.error, self.pending = error, True
 
     def check(self):
         if self.received:
             raise Interrupted(self.received)
+        if self.error:
+            raise self.error
 
     def restore(self):
         for signum, handler in self.previous.items():
@@ -54,6 +64,7 @@ class RunResult:
     steps: int                     # communication steps completed
     error: CosimError = None       # or Interrupted
     warnings: list = field(default_factory=list)
+    fmu_warnings: list = field(default_factory=list)   # what the FMUs logged with status warning
 
 
 class Run:
@@ -86,10 +97,12 @@ class Run:
         started = False
         progress = ["initialization", 0]          # what the watchdog sees of the run
         timeouts = self.timeouts()
-        watchdog = Watchdog(system.variant, components, progress, observers, timeouts).start()
+        watchdog = Watchdog(system.variant, components, progress, observers, timeouts, signals,
+                            exp.run_timeout).start()
         try:
             for name, spec in system.components.items():
-                components[name] = isolation.component(name, self.files[name], spec, spec.isolated, timeouts[name])
+                components[name] = isolation.component(name, self.files[name], spec, spec.isolated, timeouts[name],
+                                                       watchdog.deadline)
             for name, comp in components.items():
                 spec = system.components[name]
                 comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging), tolerance=spec.tolerance)
@@ -119,7 +132,7 @@ class Run:
                     row = exchange.row(start + k * h if k != n else stop)
                     for sample in samples:
                         sample(k // dec, row)
-                if signals.received:
+                if signals.pending:
                     signals.check()
             status = "ok"
         except Interrupted as exc:
@@ -143,4 +156,6 @@ class Run:
                 except CosimError as exc:    # an isolated FMU that hung or died in fmi2Terminate
                     status, error = "failed", error or exc
             watchdog.stop()
-        return RunResult(system.variant, status, done, error, list(self.structure.warnings))
+        logged = [f"component '{name}' logged: {m}" for name, comp in components.items()
+                  for m in list(comp.messages)[-MAX_WARNINGS:] if m.startswith("[warning]")]
+        return RunResult(system.variant, status, done, error, list(self.structure.warnings), logged)

@@ -6,6 +6,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .metrics import vector  # noqa: E402
+from .output import atomic_write  # noqa: E402
 
 COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
 STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
@@ -21,7 +22,8 @@ def _joint_axes(n, title, rows=1):
 
 def _save(fig, path):
     fig.tight_layout()
-    fig.savefig(path)
+    with atomic_write(path, "wb") as fh:   # never a truncated PNG under its name
+        fig.savefig(fh, format="png")
     plt.close(fig)
     return path
 

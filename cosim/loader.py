@@ -14,8 +14,12 @@ provider at run time (tests, notebooks).
 one together, each with its JSON path.  ``FmuFile`` checks and extracts one archive.
 """
 import atexit
+import errno
+import fcntl
 import json
+import os
 import shutil
+import stat
 import tempfile
 import zipfile
 from importlib import metadata
@@ -76,12 +80,15 @@ def load_fmus(system):
     files, by_path = {}, {}
     for name, spec in system.components.items():
         if spec.builtin is None:
-            if Path(spec.fmu).is_file():
+            kind = _kind_of(spec.fmu)
+            if kind == "file":
                 paths[name] = spec.fmu
-            else:
+            elif kind is None:
                 problems[name] = ConfigError(f"$.components.{name}.fmu: FMU file not found: {spec.fmu} (a relative "
                                              f"path is taken from the folder of the system description, "
                                              f"{system.base_dir})")
+            else:
+                problems[name] = ConfigError(f"$.components.{name}.fmu: {spec.fmu} is {kind}, not an FMU file")
         if name not in paths:
             continue
         if paths[name] not in by_path:
@@ -100,6 +107,22 @@ def load_fmus(system):
         raise type(errors[0])(f"{len(errors)} of the system's FMUs cannot be used",
                               ["\n".join([f"{e.kind}: {e}"] + [f"  - {line}" for line in e.problems]) for e in errors])
     return files
+
+
+def _kind_of(path):
+    """'file', None when nothing is there, else what is there instead ('a directory', ...)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a loop of symbolic links"
+        return None
+    for test, kind in ((stat.S_ISREG, "file"), (stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
 
 
 def _builtin_paths(builtins, problems):
@@ -144,7 +167,6 @@ class FmuFile:
     def __init__(self, path):
         self.path = Path(path)
         self.unzip_dir = safe_extract(self.path)
-        atexit.register(shutil.rmtree, self.unzip_dir, True)
         xml = self.unzip_dir / "modelDescription.xml"
         version = _fmi_version(self.path, xml)
         if version != "2.0":
@@ -168,6 +190,7 @@ class FmuFile:
         if not binary.exists():
             raise FmuError(f"{self.path}: no binary for this platform ({fmpy.platform}: expected "
                            f"binaries/{fmpy.platform}/{binary.name}); {self._binaries_advice()}")
+        _check_elf(self.path, binary)
         self.variables = {v.name: v for v in self.md.modelVariables}
 
 
@@ -183,6 +206,27 @@ class FmuFile:
         return f"{has} and no sources; export it for {fmpy.platform}"
 
 
+#: ELF machine numbers of the platforms fmpy knows, for a binary built for another one.
+ELF_MACHINES = {3: "x86 (32 bit)", 62: "x86-64", 40: "ARM (32 bit)", 183: "AArch64", 243: "RISC-V"}
+
+
+def _check_elf(path, binary):
+    """On Linux, a binary that is not a shared library for this machine is refused before it is loaded."""
+    if not fmpy.platform.startswith("linux"):
+        return
+    header = binary.read_bytes()[:20]
+    if header[:4] != b"\x7fELF":
+        raise FmuError(f"{path}: binaries/{fmpy.platform}/{binary.name} is not an ELF shared library; export the FMU "
+                       f"for {fmpy.platform}")
+    machine = int.from_bytes(header[18:20], "little" if header[5] == 1 else "big")
+    bits = 64 if header[4] == 2 else 32
+    expected = 62 if os.uname().machine == "x86_64" else None
+    if (expected is not None and machine != expected) or bits != (64 if fmpy.platform.endswith("64") else 32):
+        raise FmuError(f"{path}: binaries/{fmpy.platform}/{binary.name} is built for "
+                       f"{ELF_MACHINES.get(machine, f'machine {machine}')} ({bits} bit), not for this machine "
+                       f"({os.uname().machine}); export the FMU for {fmpy.platform}")
+
+
 def _fmi_version(path, xml):
     """The fmiVersion attribute, read before anything else so that FMI 1.0 or 3.0 get a clear message."""
     try:
@@ -196,31 +240,19 @@ def _fmi_version(path, xml):
 
 def safe_extract(path, required="modelDescription.xml", what="an FMU"):
     """Extract an archive (an FMU, an SSP) into a fresh folder, refusing unsafe names and unbounded
-    sizes before writing anything."""
+    sizes before writing anything; whatever goes wrong, no partial extraction is left behind."""
     path = Path(path)
     if not path.exists():
         raise FmuError(f"{what[3:] if what.startswith('an ') else what} file not found: {path}")
     if not zipfile.is_zipfile(path):
         raise FmuError(f"{path}: not {what} (not a zip archive)")
-    with zipfile.ZipFile(path) as zf:
-        infos = zf.infolist()
-        if len(infos) > MAX_ENTRIES:
-            raise FmuError(f"{path}: {len(infos)} archive entries exceed the limit of {MAX_ENTRIES}")
-        for info in infos:
-            name = info.filename
-            parts = PurePosixPath(name).parts
-            if "\\" in name or name.startswith("/") or ":" in name or ".." in parts:
-                raise FmuError(f"{path}: unsafe entry '{name}' would escape the extraction folder; refused")
-            if (info.external_attr >> 16) & 0o170000 == 0o120000:
-                raise FmuError(f"{path}: entry '{name}' is a symbolic link; refused")
-        if required not in {i.filename for i in infos}:
-            raise FmuError(f"{path}: not {what} (no {required} at the archive root)")
-        declared = sum(i.file_size for i in infos)
-        if declared > MAX_UNPACKED_BYTES:
-            raise FmuError(f"{path}: unpacks to {declared} bytes, over the limit of {MAX_UNPACKED_BYTES}")
-        target = Path(tempfile.mkdtemp(prefix=f"cosim_{path.stem}_"))
-        written = 0
-        try:
+    target = None
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            _check_entries(path, infos, required, what)
+            target = scratch_folder(f"{path.stem}_")
+            written = 0
             for info in infos:
                 dest = target / info.filename
                 if info.is_dir():
@@ -233,10 +265,84 @@ def safe_extract(path, required="modelDescription.xml", what="an FMU"):
                         if written > MAX_UNPACKED_BYTES:
                             raise FmuError(f"{path}: unpacks to more than {MAX_UNPACKED_BYTES} bytes; refused")
                         out.write(chunk)
-        except zipfile.BadZipFile as exc:
-            shutil.rmtree(target, True)
-            raise FmuError(f"{path}: corrupt archive: {exc}") from None
-        except FmuError:
-            shutil.rmtree(target, True)
-            raise
+    except FmuError:
+        _remove(target)
+        raise
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError) as exc:
+        _remove(target)
+        raise FmuError(f"{path}: corrupt archive: {exc}") from None
+    except NotImplementedError as exc:      # e.g. deflate64
+        _remove(target)
+        raise FmuError(f"{path}: {exc} (an archive entry uses it); repack it with deflate") from None
+    except RuntimeError as exc:             # an encrypted entry
+        _remove(target)
+        raise FmuError(f"{path}: {exc}: an FMU cannot be encrypted; repack it without a password") from None
+    except OSError as exc:                  # a full temporary file system, a file size limit
+        _remove(target)
+        raise FmuError(f"{path}: cannot be extracted to {tempfile.gettempdir()}: {exc.strerror}; free space there "
+                       f"or point TMPDIR at a larger file system") from None
     return target
+
+
+def _check_entries(path, infos, required, what):
+    if len(infos) > MAX_ENTRIES:
+        raise FmuError(f"{path}: {len(infos)} archive entries exceed the limit of {MAX_ENTRIES}")
+    for info in infos:
+        name = info.filename
+        parts = PurePosixPath(name).parts
+        if "\\" in name or name.startswith("/") or ":" in name or ".." in parts:
+            raise FmuError(f"{path}: unsafe entry '{name}' would escape the extraction folder; refused")
+        if not parts or name.strip("/") in ("", "."):
+            raise FmuError(f"{path}: entry '{name}' names the extraction folder itself; refused")
+        if (info.external_attr >> 16) & 0o170000 == 0o120000:
+            raise FmuError(f"{path}: entry '{name}' is a symbolic link; refused")
+        if info.is_dir() and info.file_size:
+            raise FmuError(f"{path}: entry '{name}' is named like a folder but holds {info.file_size} bytes; refused")
+    if required not in {i.filename for i in infos}:
+        raise FmuError(f"{path}: not {what} (no {required} at the archive root)")
+    declared = sum(i.file_size for i in infos)
+    if declared > MAX_UNPACKED_BYTES:
+        raise FmuError(f"{path}: unpacks to {declared} bytes, over the limit of {MAX_UNPACKED_BYTES}")
+
+
+def _remove(folder):
+    if folder is not None:
+        shutil.rmtree(folder, True)
+
+
+# --- temporary folders ------------------------------------------------------------------------
+SCRATCH_PREFIX = "cosim-"
+_OWNER = []    # this process's lock file: its folders are removed by the next process once it is dead
+
+
+def scratch_folder(label):
+    """A new temporary folder of this process, removed at exit, and by a later process if this one is
+    killed first (it holds a lock on a file named like it; a dead process's lock is free)."""
+    if not _OWNER:
+        _remove_orphans()
+        fd, name = tempfile.mkstemp(prefix=SCRATCH_PREFIX, suffix=".lock")
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        _OWNER.append((fd, name))
+        atexit.register(os.unlink, name)
+    folder = Path(tempfile.mkdtemp(prefix=f"{Path(_OWNER[0][1]).stem}_{label}"))
+    atexit.register(shutil.rmtree, folder, True)
+    return folder
+
+
+def _remove_orphans():
+    """Remove the folders of processes that were killed before they could remove them."""
+    root = Path(tempfile.gettempdir())
+    for lock in root.glob(f"{SCRATCH_PREFIX}*.lock"):
+        try:
+            fd = os.open(lock, os.O_RDWR)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:     # its process is alive
+            os.close(fd)
+            continue
+        for folder in root.glob(f"{lock.stem}_*"):
+            shutil.rmtree(folder, True)
+        lock.unlink(missing_ok=True)
+        os.close(fd)

@@ -15,7 +15,8 @@ from pathlib import Path
 from . import config, execution, metrics, ssp_import
 from .algorithm import ALGORITHMS
 from .cli import add_common_options, leave_process, run_command
-from .output import atomic_write, check_writable
+from .errors import ConfigError
+from .output import atomic_write, check_writable, lock_folder, result_path
 from .recorder import CsvRecorder, Progress
 
 
@@ -42,11 +43,17 @@ def main(argv=None):
     return run_command(run_study, parse_args(sys.argv[1:] if argv is None else argv))
 
 
+#: Names the output folder uses for files of its own: no variant may take them.
+RESERVED_NAMES = ("metrics",)
+
+
 def run_study(args):
     study = (ssp_import.load if ssp_import.is_ssp(args.config) else config.load)(args.config)
     overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
                  if v is not None}
-    variants = args.variant or study.variant_names
+    variants = list(dict.fromkeys(args.variant or study.variant_names))
+    for v in sorted({v for v in args.variant or () if args.variant.count(v) > 1}):
+        print(f"warning: variant '{v}' is given twice with -v; it runs once", file=sys.stderr)
     systems = [study.system(v, overrides) for v in variants]
     for spec in (s for system in systems for s in system.components.values()):
         spec.logging = spec.logging or args.fmu_logging
@@ -54,7 +61,8 @@ def run_study(args):
         for spec in system.components.values():
             spec.isolated = True
     runs = [execution.Run(system) for system in systems]
-    warnings = sorted({w for r in runs for w in r.structure.warnings})
+    analysis = study.data.get("analysis")
+    warnings = sorted({w for r in runs for w in r.structure.warnings} | set(analysis_warnings(runs, analysis)))
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     if args.validate:
@@ -65,38 +73,79 @@ def run_study(args):
                   + (f", algebraic loops {s.loops}" if s.loops else ""))
         print(f"{study.path.name}: valid")
         return 0
-    out = Path(args.output) if args.output else study.path.parent / "results" / study.path.stem
+    # absolute: an FMU that changes the working directory must not move the results
+    out = (Path(args.output) if args.output else study.path.parent / "results" / study.path.stem).absolute()
+    paths = {r.system.variant: result_path(out, r.system.variant, ".csv", RESERVED_NAMES) for r in runs}
     check_writable(out)
+    with lock_folder(out):
+        return _run_and_analyse(study, runs, paths, out, analysis, args)
 
-    results, t0 = [], time.perf_counter()
+
+def _run_and_analyse(study, runs, paths, out, analysis, args):
+    """Run each variant into its CSV, then the metrics and figures of what this command wrote."""
+    results, written, t0 = [], {}, time.perf_counter()
     for r in runs:
         name = r.system.variant
-        observers = [CsvRecorder(out / f"{name}.csv")] + ([] if args.quiet else [Progress(name)])
-        result = r.execute(observers)
+        recorder = CsvRecorder(paths[name])
+        result = r.execute([recorder] + ([] if args.quiet else [Progress(name)]))
         results.append(result)
+        if recorder.committed:
+            written[name] = paths[name]
+        for w in result.fmu_warnings:
+            print(f"warning: {w}", file=sys.stderr)
         if result.error is not None:
             print(result.error.report(), file=sys.stderr)
         if result.status == "interrupted":
             break
     wall = time.perf_counter() - t0
-    written = [out / f"{res.variant}.csv" for res in results if (out / f"{res.variant}.csv").exists()]
-    analysis = study.data.get("analysis")
     figures = []
     if analysis and written:
-        figures = analyse(study, results, out, analysis, not args.no_figures and results[-1].status != "interrupted")
+        figures = analyse(study, results, out, analysis, not args.no_figures and results[-1].status != "interrupted",
+                          written)
     print(f"\n{study.path.name}: {len(results)} run(s) in {wall:.2f} s; results in {out}")
-    for res in results:
-        print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps")
+    for res, r in zip(results, runs):
+        n = r.system.experiment.n_steps
+        print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps" + ("" if res.status == "ok" else
+                                                                           f" of {n} (unfinished)"))
     for f in figures:
         print(f"  figure: {f}")
     codes = [res.error.exit_code for res in results if res.error is not None]
     return max(codes) if codes else 0
 
 
-def analyse(study, results, out, analysis, make_figures):
-    """Metrics table (CSV and printed next to the paper's Table 2) and figures."""
-    frames = {res.variant: metrics.read_csv(out / f"{res.variant}.csv") for res in results
-              if (out / f"{res.variant}.csv").exists()}
+def analysis_warnings(runs, analysis):
+    """Analysis settings that cannot give metrics: signals no run records, a window after the stop time.
+    The signals the metrics need (position, reference) are a config error when a run lacks them."""
+    if not analysis:
+        return []
+    warnings = []
+    for key, name in analysis.items():
+        if not isinstance(name, str):
+            continue
+        missing = [r.system.variant for r in runs if not _records(r, name)]
+        if missing and key in ("position", "reference"):
+            raise ConfigError(f"$.analysis.{key}: '{name}' is not a signal of variant(s) {', '.join(missing)}; "
+                              f"name a connected or recorded vector, e.g. plant.q")
+        if missing and len(missing) == len(runs):
+            warnings.append(f"$.analysis.{key}: '{name}' is recorded by no run; its metrics are left out")
+    for r in runs:
+        exp = r.system.experiment
+        if analysis.get("from_time", exp.start) > exp.stop:
+            warnings.append(f"$.analysis.from_time = {analysis['from_time']:g} s is after the stop time {exp.stop:g} s "
+                            f"of variant '{r.system.variant}': its metrics are NaN; lower from_time or raise the stop time")
+    return warnings
+
+
+def _records(run, name):
+    recorded = {f"{c}.{v}" for c, v in run.structure.recorded}
+    return name in recorded or any(c.startswith(name + "[") for c in recorded)
+
+
+def analyse(study, results, out, analysis, make_figures, written):
+    """Metrics table (CSV and printed next to the paper's Table 2) and figures, from the CSV files this
+    command wrote (never an earlier run's); a run that did not finish is marked "unfinished"."""
+    frames = {variant: metrics.read_csv(path) for variant, path in written.items()}
+    unfinished = {res.variant: f"{res.status} after {res.steps} steps" for res in results if res.status != "ok"}
     paper = analysis.get("paper_rms", {})
     paper_obs = analysis.get("paper_observer", {})
     rows = []
@@ -107,7 +156,7 @@ def analyse(study, results, out, analysis, make_figures):
             tracking = {k: m.pop(k) for k in metrics.TRACKING if k in m}
             rows.append({"variant": variant, "joint": j, **tracking, "paper_rms": ref,
                          "rms_relative_difference": (tracking["rms"] - ref) / ref if ref == ref and ref else math.nan,
-                         **m})
+                         **m, **({"unfinished": unfinished[variant]} if variant in unfinished else {})})
     with atomic_write(out / "metrics.csv", newline="") as fh:   # never a truncated metrics.csv
         keys = list(dict.fromkeys(k for r in rows for k in r))
         writer = csv.DictWriter(fh, keys, lineterminator="\n")

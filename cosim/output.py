@@ -1,5 +1,7 @@
-"""Writing results: the output folder is checked before anything runs, and a file appears under
-its final name only when it is complete (written to ``<name>.part``, then renamed)."""
+"""Writing results: the output folder is checked and locked before anything runs, result names
+stay inside it, and a file appears under its final name only when it is complete (written to
+``<name>.part``, then renamed)."""
+import fcntl
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,6 +23,45 @@ def check_writable(folder):
 def partial_path(path):
     """Where ``path`` is written until it is complete."""
     return path.with_name(path.name + ".part")
+
+
+LOCK_FILE = ".cosim.lock"
+
+
+@contextmanager
+def lock_folder(folder):
+    """``with lock_folder(folder)``: this process is the only writer of ``folder`` (the kernel releases
+    the lock when the process ends, however it ends); a second run into it is refused (exit 5)."""
+    fh = open(folder / LOCK_FILE, "a+")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        owner = fh.read().strip() or "another process"
+        fh.close()
+        raise OutputError(f"{folder} is being written by another run ({owner}); wait for it to end or choose "
+                          f"another folder with -o") from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"process {os.getpid()}\n")
+    fh.flush()
+    try:
+        yield
+    finally:
+        fh.close()
+
+
+def result_path(folder, name, suffix, reserved=()):
+    """``folder/<name><suffix>`` for a name that comes from the input: refused (config error) when it
+    would leave the folder or take the name of another output."""
+    from .errors import ConfigError
+
+    if name.lower() in reserved:
+        raise ConfigError(f"the name '{name}' is taken by an output of its own ({name}{suffix}); rename the variant")
+    path = folder / f"{name}{suffix}"
+    if "/" in name or "\\" in name or name in (".", "..") or path.resolve().parent != folder.resolve():
+        raise ConfigError(f"'{name}' cannot name a result file: it would be written outside {folder}")
+    return path
 
 
 class AtomicFile:

@@ -28,12 +28,16 @@ class Observer:
     def end(self, status):
         pass
 
+    def flush(self):
+        """Write out what is buffered (called from the watchdog's thread while a step is slow)."""
+
 
 class CsvRecorder(Observer):
     def __init__(self, path):
         self.path = Path(path)
         self._file = None
         self.rows = 0
+        self.committed = False     # the file is under its final name
 
     def start(self, columns, n_samples):
         self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
@@ -56,10 +60,17 @@ class CsvRecorder(Observer):
                               f"the rows written so far are kept in {self.path}; free space or choose another "
                               f"folder with -o") from None
 
+    def flush(self):
+        try:
+            self._file.file.flush()
+        except (AttributeError, OSError, ValueError):  # not started, ended, or the disk is full
+            pass
+
     def end(self, status):
         if self._file is not None:   # also after a failure: what was computed is kept, in whole rows
             self._file.commit(whole_lines=True)
             self._file = None
+            self.committed = True
 
 
 class MemoryRecorder(Observer):

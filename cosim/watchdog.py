@@ -9,6 +9,8 @@ only once it returns.  A thread of its own watches the run instead:
     ``step_timeout`` of the component the run is in;
   * the FMU calling exit() (a C ``atexit`` hook: the process would otherwise end with the
     FMU's exit code, and no message).
+It also flushes the observers when a step has taken longer than ``FLUSH_AFTER`` seconds, so
+the rows before a step that hangs or crashes are on disk.
 Then the observers write what they have (the CSV of the completed steps), the error is
 printed, and the process leaves at once with the documented exit code (4 for a timeout or an
 exit, 130/143 for the signals): the stuck call cannot be abandoned any other way.  A component
@@ -26,6 +28,7 @@ from .component import Component
 from .errors import Interrupted, SimulationError
 
 GRACE = 1.0          # [s] for the run to end by itself after a second signal
+FLUSH_AFTER = 0.1    # [s] in one step: the rows recorded before it are written out
 _ACTIVE = []         # the watchdog of the run in progress (the exit hook reports to it)
 _EXIT_HOOK = []
 
@@ -66,9 +69,11 @@ def _install_exit_hook():
 class Watchdog:
     """Watches one run from a thread of its own (see the module docstring)."""
 
-    def __init__(self, run, components, progress, observers, timeouts):
+    def __init__(self, run, components, progress, observers, timeouts, stopper=None, run_timeout=None):
         self.run, self.components, self.progress, self.observers = run, components, progress, observers
         self.timeouts = timeouts            # component name -> seconds (or None)
+        self.stopper, self.run_timeout = stopper, run_timeout     # stopper.stop(error): end after this step
+        self.deadline = time.monotonic() + run_timeout if run_timeout else None
         self.thread_id = threading.get_ident()
         self.done = threading.Event()
         self.signals = []
@@ -86,7 +91,7 @@ class Watchdog:
                 os.close(r), os.close(w)
             else:
                 self._wakeup = (r, w)
-        if self._wakeup or any(t is not None for t in self.timeouts.values()):
+        if self._wakeup or any(t is not None for t in self.timeouts.values()) or self.observers or self.deadline:
             self._thread = threading.Thread(target=self._watch, name="cosim-watchdog", daemon=True)
             self._thread.start()
         _ACTIVE.append(self)
@@ -106,8 +111,8 @@ class Watchdog:
                 os.close(fd)
 
     def _watch(self):
-        poll = min([t / 10 for t in self.timeouts.values() if t is not None] + [0.5])
-        marker, since, second = None, time.monotonic(), None
+        poll = min([t / 10 for t in self.timeouts.values() if t is not None] + [FLUSH_AFTER / 2])
+        marker, since, second, flushed = None, time.monotonic(), None, True
         while not self.done.is_set():
             if self._wakeup and select.select([self._wakeup[0]], [], [], poll)[0]:
                 self.signals += [s for s in os.read(self._wakeup[0], 64) if s in Interrupted.SIGNALS]
@@ -120,9 +125,15 @@ class Watchdog:
                 second = second or now
                 if now - second > GRACE:
                     self.emergency(Interrupted(self.signals[-1]))
+            if self.deadline is not None and now > self.deadline:
+                self._out_of_time(now)
             if tuple(self.progress) != marker:
-                marker, since = tuple(self.progress), now
+                marker, since, flushed = tuple(self.progress), now, False
                 continue
+            if not flushed and now - since > FLUSH_AFTER:   # the run is inside a step, not writing rows
+                flushed = True
+                for obs in self.observers:
+                    obs.flush()
             comp, call = _in_process_call(self.thread_id)
             limit = self.timeouts.get(comp.name) if comp is not None else None
             if limit is not None and now - since > limit:
@@ -131,6 +142,17 @@ class Watchdog:
                     f"component '{comp.name}': {call} did not return within {limit:g} s (step_timeout){at}; a call "
                     f"into an FMU in the master's process cannot be stopped: the results so far are written and the "
                     f"master exits (run the component isolated to let the study go on)", list(comp.messages)))
+
+    def _out_of_time(self, now):
+        """Past the run's time: stop after this step; a step that does not end is the in-process hang."""
+        error = SimulationError(f"the run took longer than its run_timeout of {self.run_timeout:g} s; it was stopped "
+                                f"after {self.progress[1]} steps")
+        if self.stopper is not None and self.stopper.error is None:
+            self.stopper.stop(error)
+        if now > self.deadline + GRACE:
+            comp, _ = _in_process_call(self.thread_id)
+            if comp is not None:
+                self.emergency(error)
 
     def emergency(self, error):
         """Write what the observers have, report ``error`` and leave the process with its exit code."""

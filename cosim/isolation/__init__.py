@@ -18,10 +18,11 @@ def load_component(name, fmu_file, spec=None):
         raise FmuError(f"component '{name}': {fmu_file.path}: the FMU's binary cannot be used: {exc}") from None
 
 
-def component(name, fmu_file, spec=None, isolated=False, timeout=None):
-    """The component of one system member: in its own process when ``isolated``."""
+def component(name, fmu_file, spec=None, isolated=False, timeout=None, deadline=None):
+    """The component of one system member: in its own process when ``isolated`` (``timeout`` per call,
+    and the ``time.monotonic()`` ``deadline`` of the run, bound every call then)."""
     if isolated:
         from .proxy import ProcessComponent
 
-        return ProcessComponent(name, fmu_file, spec, timeout)
+        return ProcessComponent(name, fmu_file, spec, timeout, deadline)
     return load_component(name, fmu_file, spec)

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 from collections import deque
 from pathlib import Path
 
@@ -53,7 +54,7 @@ def describe_exit(code):
 class ProcessComponent:
     """One FMU instance in a process of its own, driven like an in-process component."""
 
-    def __init__(self, name, fmu_file, spec=None, timeout=None, log_limit=200):
+    def __init__(self, name, fmu_file, spec=None, timeout=None, deadline=None, log_limit=200):
         from ..model_exchange import can_save_state
 
         self.name, self.file, self.md = name, fmu_file, fmu_file.md
@@ -61,7 +62,7 @@ class ProcessComponent:
         self.messages = deque(maxlen=log_limit)
         self.can_save_state = can_save_state(fmu_file, spec)
         self.time = None
-        self.timeout = timeout
+        self.timeout, self.deadline = timeout, deadline
         self.fmu = None               # the fmpy object lives in the other process
         self._buffers = {}            # id(value references) -> (number, the array, kept alive)
         self._pending = []            # inputs set since the last message
@@ -101,13 +102,17 @@ class ProcessComponent:
     def _request(self, kind, payload, method):
         self._send(kind, payload, method)
         while True:
-            timeout = LOAD_TIMEOUT if self._owed else self.timeout
+            timeout, why = (LOAD_TIMEOUT, "loading") if self._owed else (self.timeout, "step_timeout")
+            if self.deadline is not None and not self._owed:
+                left = max(self.deadline - time.monotonic(), 0.0)
+                if timeout is None or left < timeout:
+                    timeout, why = left, "run_timeout"
             try:
                 frame = self.channel.recv(timeout)
             except p.Closed:
                 raise self._lost(method) from None
             except p.TimedOut:
-                raise self._lost(method, timed_out=timeout) from None
+                raise self._lost(method, timed_out=(timeout, why)) from None
             except BaseException:       # Interrupted by a second signal: the call is abandoned
                 self._kill()
                 self._dead = SimulationError(f"component '{self.name}': its process was stopped by the interruption")
@@ -138,7 +143,10 @@ class ProcessComponent:
         error = FmuError if p.CALL_NAMES[self._call_byte[0]] in SETUP_CALLS else SimulationError
         if timed_out is not None:
             self._kill()
-            what = f"{call} did not return within {timed_out:g} s (step_timeout){at}; its process was killed"
+            limit, why = timed_out
+            what = (f"{call} did not return within {limit:g} s (step_timeout){at}; its process was killed"
+                    if why != "run_timeout" else f"{call} was still running when the run reached its run_timeout{at}; "
+                                                 f"its process was killed")
         else:
             try:
                 code = self.process.wait(timeout=5)

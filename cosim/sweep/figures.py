@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
 
 from ..figures import COLORS, STYLE  # noqa: E402
+from ..output import atomic_write  # noqa: E402
 
 METRICS = {"rms": "RMS error, eq. (34) [rad]", "torque_tv": "torque variation TV($\\tau$) [N.m/s]"}
 
@@ -35,7 +36,8 @@ def _slug(name):
 
 
 def _save(fig, path):
-    fig.savefig(path)
+    with atomic_write(path, "wb") as fh:   # never a truncated PNG under its name
+        fig.savefig(fh, format="png")
     plt.close(fig)
     return path
 

@@ -1,18 +1,14 @@
 """One run of a study, wherever it happens (in this process or on a dask worker): the system is
 run, its metrics computed, and every failure turned into a result row."""
-import atexit
 import hashlib
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from .. import execution, metrics
 from ..errors import CosimError, FmuError, Interrupted
-from ..loader import FmuFile
+from ..loader import FmuFile, scratch_folder
 from ..recorder import Observer
 
 
@@ -101,8 +97,7 @@ def worker_files(keys, fmus):
     same model in one process would silently run the first build's code: that is refused.
     """
     for key in set(keys.values()) - set(_WORKER_FILES):
-        folder = Path(tempfile.mkdtemp(prefix="cosim_sweep_"))
-        atexit.register(shutil.rmtree, folder, True)
+        folder = scratch_folder("sweep_")
         archive = folder / fmus.names[key]
         archive.write_bytes(fmus.blobs[key])
         fmu = FmuFile(archive)
