@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..cli import add_common_options, leave_process, run_command
 from ..errors import OutputError
-from ..output import check_writable
+from ..output import check_writable, lock_folder
 from .executors import DaskExecutor, SerialExecutor
 from .plan import make_plan
 from .results import RESULTS_FILE, read_results
@@ -31,6 +31,10 @@ def parse_args(argv):
     where.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing dask cluster, e.g. tcp://host:8786")
     where.add_argument("--serial", action="store_true", help="run in this process, one after another (no dask)")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster (default: cores)")
+    p.add_argument("--isolate", action="store_true",
+                   help="run each FMU in a process of its own on the workers too (--serial always does)")
+    p.add_argument("--in-process", action="store_true",
+                   help="with --serial: run the FMUs in this process (faster; a crashing FMU ends the study)")
     p.add_argument("--retry-failed", action="store_true", help="run the runs recorded as failed again")
     p.add_argument("--validate", action="store_true", help="check the sweep, the system and the FMUs; run nothing")
     p.add_argument("--figures-only", action="store_true", help="draw the figures from runs.csv; run nothing")
@@ -62,6 +66,16 @@ def run_study(args):
               f"{next(iter(plan.bases.values())).experiment.n_steps} steps each; results would go to {out / RESULTS_FILE}")
         return 0
     check_writable(out)
+    with lock_folder(out):
+        return _run_into(args, sweep, plan, out)
+
+
+def _run_into(args, sweep, plan, out):
+    """The study's runs into out/runs.csv, then its summary and figures."""
+    if args.isolate or (args.serial and not args.in_process):   # a crash or hang then fails one run only
+        for base in plan.bases.values():
+            for spec in base.components.values():
+                spec.isolated = True
     if args.serial:
         executor = SerialExecutor(plan)
     else:
@@ -86,7 +100,7 @@ def run_study(args):
 def summary(plan, out):
     """Per variant: runs, failures and the spread of the RMS error over the study; the commonest errors."""
     frame = read_results(out / RESULTS_FILE)
-    frame = frame[frame["run_id"].isin({r.run_id for r in plan.runs})]
+    frame = frame[frame["run_id"].isin({r.run_id for r in plan.runs})]   # the summary reads runs.csv whole
     rms = [c for c in plan.metric_columns if c.startswith("rms[")]
     print(f"  {'variant':12s} {'runs':>5s} {'failed':>6s}" + "".join(f" {c + ' min/median/max [rad]':>36s}" for c in rms))
     for variant in plan.sweep.variants:

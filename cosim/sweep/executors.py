@@ -1,16 +1,28 @@
-"""Where the runs of a study happen: one after another in this process, or on dask.distributed."""
+"""Where the runs of a study happen: one after another in this process, or on dask.distributed.
+
+Dask gets at most ``IN_FLIGHT_PER_WORKER`` runs per worker at a time, each as the variant's
+system (sent once) and the run's parameters: the client's memory stays flat however many runs
+the study has, and results are written as they arrive.
+"""
+import itertools
 import logging
 import os
 import signal
+import threading
+import time
 
 from ..errors import CosimError
 from .worker import bundle, execute, one_line, run_on_worker
 
-CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler
+CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler, handshake included
+IN_FLIGHT_PER_WORKER = 4
+LOST = ("the worker running this run crashed ({}): an FMU may have killed its process; --isolate runs the "
+        "FMUs in processes of their own and reports what they did")
 
 
 class SerialExecutor:
-    """Runs one after another in this process: the reference the cluster must reproduce."""
+    """Runs one after another in this process: the reference the cluster must reproduce.  The CLI
+    runs the FMUs isolated (a crash then fails one run, not the study)."""
 
     name = "serial (in-process)"
 
@@ -43,7 +55,7 @@ class DaskExecutor:
                                "or run with --serial") from None
         if self.scheduler:
             try:
-                self.client = Client(self.scheduler, timeout=CONNECT_TIMEOUT)
+                self.client = _connect(Client, self.scheduler)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ClusterError(f"cannot reach the dask scheduler at {self.scheduler}: {one_line(exc)}; "
                                    f"start one with 'dask scheduler' (workers: 'dask worker {self.scheduler}') "
@@ -60,16 +72,22 @@ class DaskExecutor:
                 previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
             except ValueError:  # not the main thread
                 previous = None
-            try:
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.CRITICAL)
+            import dask
+
+            try:   # a run that kills its worker is reported at once, not retried on three more workers
+                with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+                    self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                dashboard_address=":0", silence_logs=logging.CRITICAL)
             finally:
                 if previous is not None:
                     signal.signal(signal.SIGINT, previous)
             self.client = Client(self.cluster)
+            self.client.register_plugin(DieWithClient(os.getpid()), name="cosim-die-with-client")
             self.name = f"dask LocalCluster, {n} worker process(es)"
         fmus, self.keys = bundle(self.plan)
         self.fmus = self.client.scatter(fmus, broadcast=True)
+        self.bases = self.client.scatter(self.plan.bases, broadcast=True)
+        self.in_flight = IN_FLIGHT_PER_WORKER * max(1, len(self.client.scheduler_info().get("workers", {})))
         return self
 
     def _check_workers(self):
@@ -98,23 +116,81 @@ class DaskExecutor:
     def results(self, runs):
         from dask.distributed import as_completed
 
-        analysis = self.plan.sweep.analysis
-        futures = {}
-        for spec in runs:
-            future = self.client.submit(run_on_worker, self.plan.system(spec), self.keys[spec.variant], self.fmus, analysis,
-                                        key=f"cosim-run-{spec.run_id}", pure=False)
+        analysis, runs, futures = self.plan.sweep.analysis, iter(runs), {}
+
+        def submit(spec):
+            future = self.client.submit(run_on_worker, self.bases[spec.variant], self.keys[spec.variant], self.fmus,
+                                        analysis, spec.parameters, key=f"cosim-run-{spec.run_id}", pure=False)
             futures[future.key] = (future, spec)
+            return future
+
+        queue = as_completed([submit(spec) for spec in itertools.islice(runs, self.in_flight)])
         try:
-            for future in as_completed([f for f, _ in futures.values()]):
+            for future in queue:
                 _, spec = futures.pop(future.key)
                 try:
                     row = future.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the FMU crashed its process
-                    row = {"status": "failed", "error": "worker lost: " + one_line(exc), "steps": 0, "wall_s": 0.0}
+                except Exception as exc:  # noqa: BLE001 - KilledWorker, a cancelled future: the worker died
+                    row = {"status": "failed", "error": LOST.format(type(exc).__name__), "steps": 0, "wall_s": 0.0}
                 yield spec, row
+                following = next(runs, None)
+                if following is not None:
+                    queue.add(submit(following))
         finally:
             if futures:
                 self.client.cancel([f for f, _ in futures.values()])
+
+
+def _connect(client_class, address):
+    """A client of the scheduler at ``address``, or TimeoutError after CONNECT_TIMEOUT: the connect
+    timeout of distributed does not cover a peer that accepts and stays silent, so the whole
+    connection (handshake included) runs in a thread that is given up on."""
+    import dask
+
+    found = {}
+
+    def connect():
+        try:
+            found["client"] = client_class(address, timeout=CONNECT_TIMEOUT)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            found["error"] = exc
+
+    seconds = dask.utils.parse_timedelta(CONNECT_TIMEOUT)
+    thread = threading.Thread(target=connect, daemon=True, name="cosim-connect")
+    thread.start()
+    thread.join(seconds + 2)
+    if "error" in found:
+        raise found["error"]
+    if "client" not in found:
+        raise TimeoutError(f"no answer within {seconds:g} s (the port accepts connections but does not speak dask)")
+    return found["client"]
+
+
+try:
+    from distributed import WorkerPlugin
+except ImportError:      # without dask there is no cluster to watch
+    WorkerPlugin = object
+
+
+class DieWithClient(WorkerPlugin):
+    """A dask worker plugin: the worker processes of a LocalCluster end when their client's process
+    does, even when it was killed (SIGKILL leaves no time to close the cluster)."""
+
+    def __init__(self, client_pid):
+        self.client_pid = client_pid
+
+    def setup(self, worker):
+        def watch():
+            while True:
+                try:
+                    os.kill(self.client_pid, 0)
+                except ProcessLookupError:
+                    os._exit(1)
+                except PermissionError:
+                    pass
+                time.sleep(1.0)
+
+        threading.Thread(target=watch, daemon=True, name="cosim-die-with-client").start()
 
 
 class ClusterError(CosimError):

@@ -1,5 +1,10 @@
 """The plan of a study: every run (variant x grid point x random draw), checked against the FMUs
-of every variant before anything runs, each with a deterministic id."""
+of every variant before anything runs, each with a deterministic id.
+
+The runs are never held in memory: ``Plan.runs`` makes them one at a time, in study order, from
+the axes (a study of 10^6 runs is planned and resumed in a few tens of MB), and a run's system is
+its variant's system with the run's parameters, built when the run starts.
+"""
 import copy
 import hashlib
 import itertools
@@ -36,10 +41,63 @@ class Target:
     nominal: float          # the value the system gives it (None when it has none)
 
 
+class Runs:
+    """The runs of a plan as a sequence made on demand: iterating makes each RunSpec in study order."""
+
+    def __init__(self, sweep, variants, targets, digests):
+        self.sweep, self.variants, self.targets, self.digests = sweep, variants, targets, digests
+        # identical runs can only come from a choice axis (random draws that repeat); grid values are unique
+        self.may_repeat = any(a.kind == "random" and a.distribution[0] == "choice" for a in sweep.axes)
+        self._length = None
+
+    def __iter__(self):
+        seen = set() if self.may_repeat else None
+        index = 0
+        for point, sample in points(self.sweep):
+            for variant in self.variants:
+                parameters = {}
+                for axis in self.sweep.axes:
+                    for t in self.targets[variant, axis.name]:
+                        value = point[axis.name] * t.nominal if axis.mode == "scale" else point[axis.name]
+                        parameters.setdefault(t.component, {})[t.variable] = int(value) if t.integer else float(value)
+                rid = _run_id(self.digests[variant], parameters)
+                if seen is not None:
+                    if rid in seen:
+                        continue
+                    seen.add(rid)
+                yield RunSpec(index, rid, variant, point, sample, parameters)
+                index += 1
+
+    def __len__(self):
+        if self._length is None:
+            self._length = (sum(1 for _ in self) if self.may_repeat else
+                            _product(len(a.values) for a in self.sweep.grid_axes)
+                            * (self.sweep.samples if self.sweep.random_axes else 1) * len(self.variants))
+        return self._length
+
+    def __getitem__(self, item):
+        if isinstance(item, slice):
+            return list(itertools.islice(self, item.start, item.stop, item.step))
+        return next(itertools.islice(self, item, None))
+
+    @property
+    def repeats(self):
+        """The number of runs left out because they repeat an identical run (repeated values)."""
+        given = _product(len(a.values) + a.repeated for a in self.sweep.grid_axes)
+        return given * (self.sweep.samples if self.sweep.random_axes else 1) * len(self.variants) - len(self)
+
+
+def _product(numbers):
+    result = 1
+    for n in numbers:
+        result *= n
+    return result
+
+
 @dataclass
 class Plan:
     sweep: Sweep
-    runs: list
+    runs: Runs
     bases: dict             # variant -> System as described (with the sweep's experiment)
     files: dict             # variant -> {component: FmuFile}
     joints: int
@@ -55,10 +113,15 @@ class Plan:
 
     def system(self, spec):
         """The runnable system of one run: its variant's system with the run's parameters."""
-        system = copy.deepcopy(self.bases[spec.variant])
-        for comp, values in spec.parameters.items():
-            system.components[comp].parameters.update(values)
-        return system
+        return with_parameters(self.bases[spec.variant], spec.parameters)
+
+
+def with_parameters(base, parameters):
+    """A copy of the system ``base`` with ``parameters`` ({component: {variable: value}}) set."""
+    system = copy.deepcopy(base)
+    for comp, values in parameters.items():
+        system.components[comp].parameters.update(values)
+    return system
 
 
 def points(sweep):
@@ -68,15 +131,12 @@ def points(sweep):
     (``random.random`` is guaranteed to give the same sequence for a seed on every Python version).
     Every variant gets the same draws: the controllers are compared on the same sampled plants.
     """
-    rng = random.Random(sweep.seed)
-    draws = []
-    for _ in range(sweep.samples if sweep.random_axes else 0):
-        draws.append({a.name: _plain(a.draw(rng.random() + 2.0 ** -54)) for a in sweep.random_axes})
     for values in itertools.product(*[a.values for a in sweep.grid_axes]):
         point = {a.name: _plain(v) for a, v in zip(sweep.grid_axes, values)}
-        if draws:
-            for k, draw in enumerate(draws):
-                yield {**point, **draw}, k
+        if sweep.random_axes:
+            rng = random.Random(sweep.seed)        # the same draws at every grid point, made as needed
+            for k in range(sweep.samples):
+                yield {**point, **{a.name: _plain(a.draw(rng.random() + 2.0 ** -54)) for a in sweep.random_axes}}, k
         else:
             yield point, None
 
@@ -110,19 +170,9 @@ def make_plan(sweep):
     problems = list(dict.fromkeys(problems))
     if problems:
         raise ConfigError(f"{sweep.path}: {len(problems)} problem(s) with the swept parameters", problems)
-    runs = []
-    for point, sample in points(sweep):
-        for variant in sweep.variants:
-            parameters = {}
-            for axis in sweep.axes:
-                for t in targets[variant, axis.name]:
-                    value = point[axis.name] * t.nominal if axis.mode == "scale" else point[axis.name]
-                    parameters.setdefault(t.component, {})[t.variable] = int(value) if t.integer else float(value)
-            runs.append(RunSpec(len(runs), run_id(bases[variant], parameters), variant, point, sample, parameters))
-    unique = _first_of_each(runs)
-    repeats = [f"{len(runs) - len(unique)} run(s) repeat an identical run (repeated values?); each is run once"
-               ] if len(unique) < len(runs) else []
-    runs = [RunSpec(i, r.run_id, r.variant, r.point, r.sample, r.parameters) for i, r in enumerate(unique)]
+    runs = Runs(sweep, sweep.variants, targets, {v: _definition_digest(bases[v]) for v in sweep.variants})
+    repeats = [f"{runs.repeats} run(s) repeat an identical run (repeated values?); each is run once"
+               ] if runs.repeats else []
     nominal = {}
     for axis in sweep.axes:
         first = [found[0] for (v, name), found in targets.items() if name == axis.name and found]
@@ -135,12 +185,6 @@ def make_plan(sweep):
         joints = len(structures[sweep.variants[0]].resolve(analysis["position"], "$.analysis.position", []))
     warnings = sorted({w for st in structures.values() for w in st.warnings}) + repeats
     return Plan(sweep, runs, bases, files, joints, metrics.metric_columns(analysis, joints), units, nominal, warnings)
-
-
-def _first_of_each(runs):
-    """The runs without repeats of an identical run (same id), in order."""
-    seen = set()
-    return [r for r in runs if not (r.run_id in seen or seen.add(r.run_id))]
 
 
 def _targets(sweep, axis, system, files, structure, problems):
@@ -184,19 +228,29 @@ def _base(structure, files, comp, var):
 
 def run_id(system, parameters=None):
     """A hash of everything that defines a run except the FMU binaries: the variant, every component's
-    FMU name and parameters (with ``parameters``, {component: {variable: value}}, applied), the
-    connections, the experiment and the recorded variables.  Paths are left out: a moved project
+    FMU name and parameters, the connections, the experiment and the recorded variables, with
+    ``parameters`` ({component: {variable: value}}) applied.  Paths are left out: a moved project
     keeps its ids."""
-    exp, parameters = system.experiment, parameters or {}
+    return _run_id(_definition_digest(system), parameters or {})
+
+
+def _definition_digest(system):
+    """SHA-256 of a system's definition (computed once per variant; a run adds its parameters)."""
+    exp = system.experiment
     definition = {
         "variant": system.variant,
-        "components": {n: [c.fmu if c.builtin is not None else Path(c.fmu).name,
-                           sorted({**c.parameters, **parameters.get(n, {})}.items()), sorted(c.aliases.items())]
+        "components": {n: [c.fmu if c.builtin is not None else Path(c.fmu).name, sorted(c.parameters.items()),
+                           sorted(c.aliases.items())]
                           + ([sorted((k, Path(v).name) for k, v in c.options.items())] if c.options else [])
                        for n, c in sorted(system.components.items())},
         "connections": [[c.source, c.target, c.factor, c.offset] for c in system.connections],
         "experiment": asdict(exp),
         "record": [system.record, system.decimation],
     }
-    text = json.dumps(definition, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return hashlib.sha256(json.dumps(definition, sort_keys=True, separators=(",", ":")).encode())
+
+
+def _run_id(digest, parameters):
+    h = digest.copy()
+    h.update(repr(sorted((c, sorted(v.items())) for c, v in parameters.items())).encode())
+    return h.hexdigest()[:16]

@@ -26,6 +26,7 @@ class Axis:
     targets: list = field(default_factory=list)   # "component.variable" as written (vector names allowed)
     label: str = ""
     log: bool = False          # a log-spaced axis (figures use a log x axis)
+    repeated: int = 0          # grid values given more than once (each runs once)
 
     def draw(self, u):
         """The value at quantile u in (0, 1) of the distribution."""
@@ -137,6 +138,9 @@ def _axis(name, spec, where):
             space = np.geomspace if how == "logspace" else np.linspace
             axis.values = [float(v) for v in space(first, last, int(n))]
             axis.log = how == "logspace"
+        if len(set(axis.values)) < len(axis.values):   # each grid point runs once
+            axis.repeated = len(axis.values) - len(set(axis.values))
+            axis.values = list(dict.fromkeys(axis.values))
     else:
         (how, args), = spec["random"].items()
         axis.distribution = (how, list(args))

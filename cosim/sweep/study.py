@@ -80,14 +80,15 @@ def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
     for w in warnings:
         log(w)
     try:
-        planned = {r.run_id for r in plan.runs}
         if retry_failed:
-            results.forget([i for i, r in results.done.items() if r["status"] != "ok" and i in planned])
-        todo = [r for r in plan.runs if r.run_id not in results.done]
-        skipped = len(plan.runs) - len(todo)
-        bar = RunProgress(len(plan.runs), skipped, enabled=progress)
+            failed_before = {i for i, status in results.done.items() if status != "ok"}
+            results.forget([r.run_id for r in plan.runs if r.run_id in failed_before])
+        total = len(plan.runs)
+        skipped = sum(1 for r in plan.runs if r.run_id in results.done)
+        todo = (r for r in plan.runs if r.run_id not in results.done)     # made as they are submitted
+        bar = RunProgress(total, skipped, enabled=progress)
         failed, exit_code = 0, 0
-        if todo:
+        if skipped < total:
             try:
                 with executor:
                     for spec, row in executor.results(todo):
@@ -103,7 +104,7 @@ def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
         complete = all(r.run_id in results.done for r in plan.runs)
         if complete:
             results.finish([r.run_id for r in plan.runs])
-        return Outcome(len(plan.runs), skipped, bar.new, failed, complete, exit_code, warnings)
+        return Outcome(total, skipped, bar.new, failed, complete, exit_code, warnings)
     finally:
         results.close()
 

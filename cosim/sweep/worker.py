@@ -10,6 +10,7 @@ from .. import execution, metrics
 from ..errors import CosimError, FmuError, Interrupted
 from ..loader import FmuFile, scratch_folder
 from ..recorder import Observer
+from .plan import with_parameters
 
 
 class MetricsObserver(Observer):
@@ -110,14 +111,15 @@ def worker_files(keys, fmus):
     return {comp: _WORKER_FILES[key] for comp, key in keys.items()}
 
 
-def run_on_worker(system, keys, fmus, analysis):
-    """The task a worker executes: one run from the FMU bytes; every failure becomes a result row."""
+def run_on_worker(system, keys, fmus, analysis, parameters=None):
+    """The task a worker executes: one run (the variant's ``system`` with the run's ``parameters``)
+    from the FMU bytes; every failure becomes a result row."""
     try:
         files = worker_files(keys, fmus)
     except CosimError as exc:
         return {"status": "failed", "error": one_line(exc), "steps": 0, "wall_s": 0.0}
     try:
-        return execute(system, files, analysis)
+        return execute(with_parameters(system, parameters or {}), files, analysis)
     except Interrupted:
         return {"status": "failed", "error": "a signal stopped the run on its worker", "steps": 0, "wall_s": 0.0}
 
