@@ -7,6 +7,7 @@ import copy
 import difflib
 import json
 import math
+import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -269,6 +270,10 @@ def _semantic_problems(data):
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
+    for name, spec in {**data["components"], **{f"{v}.components.{c}": s for v, vs in variants.items()
+                                                for c, s in vs.get("components", {}).items()}}.items():
+        problems += _ragged(spec.get("parameters") or {}, f"$.components.{name}.parameters" if "." not in name
+                            else f"$.variants.{name}.parameters")
     for name, v in variants.items():
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):
@@ -286,12 +291,29 @@ def _semantic_problems(data):
         problems += _order_problems(v.get("experiment", {}), f"{where}.experiment.order", known | components)
         for j, c in enumerate(v.get("connections", [])):
             problems += _reference_problems(c, f"{where}.connections[{j}]", known)
+        for comp in sorted(set(v.get("remove", [])) & set(v.get("components", {}))):
+            problems.append(f"{where}: component '{comp}' is both removed and added by this variant; to replace it, "
+                            f"give it under \"components\" only")
+        for comp, params in v.get("parameters", {}).items():
+            problems += _ragged(params, f"{where}.parameters.{comp}")
+        targets = {c["to"] for c in data.get("connections") or []}
+        for j, t in enumerate(v.get("disconnect", [])):
+            if t not in targets:
+                problems.append(f"{where}.disconnect[{j}]: no connection of the base system goes to '{t}'"
+                                f"{did_you_mean(t, targets)}")
     return problems
 
 
 def _order_problems(experiment, where, components):
     return [f"{where}[{i}]: no component '{c}'{did_you_mean(c, components)}"
             for i, c in enumerate(experiment.get("order") or []) if c not in components]
+
+
+def _ragged(parameters, where):
+    """A list of lists whose rows differ in length is not a matrix."""
+    return [f"{where}.{key}: the rows of a matrix must have the same length (got {[len(r) for r in value]})"
+            for key, value in parameters.items() if isinstance(value, list) and value
+            and isinstance(value[0], list) and len({len(r) for r in value}) > 1]
 
 
 def _reference_problems(connection, where, components):
@@ -351,7 +373,10 @@ def expand_value(name, value):
 def _component(name, spec, base_dir):
     fmu = spec["fmu"]
     if not fmu.startswith(BUILTIN_PREFIX):
-        fmu = str((base_dir / fmu).resolve())
+        try:
+            fmu = str((base_dir / fmu).resolve())
+        except (RuntimeError, OSError):   # a loop of symbolic links: the loader says so
+            fmu = os.path.abspath(base_dir / fmu)
     params = {}
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))

@@ -160,7 +160,9 @@ class SystemStructure:
                 where = f"$.components.{name}.parameters.{key}"
                 var = fmu_name(comp.aliases, key)
                 if var not in variables:
-                    problems.append(f"{where}: component '{name}' has no variable '{var}'{config.did_you_mean(var, variables)}")
+                    problems.append(f"{where}: {_shape_hint(var, variables)}" if _shape_hint(var, variables) else
+                                    f"{where}: component '{name}' has no variable '{var}'"
+                                    f"{config.did_you_mean(var, variables)}")
                     continue
                 v = variables[var]
                 if v.causality not in SETTABLE_CAUSALITIES or v.variability == "constant":
@@ -238,6 +240,21 @@ def _feeds(source):
     """What an output of type ``source`` may feed, for the type-mismatch message."""
     targets = [source, *sorted(TYPES[source].feeds)]
     return f"a {source} output feeds {', '.join(targets)} inputs (docs/interop.md: typed signals)"
+
+
+def _shape_hint(var, variables):
+    """Why a parameter name that the FMU lacks does not fit: a list for a scalar, a number for a vector,
+    more elements than the vector has; None when the name is simply unknown."""
+    element = _ELEMENT.match(var)
+    base = element["base"] if element else var
+    elements = [v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == base]
+    if element and base in variables:
+        return f"{base} is a scalar; give one number, not a list"
+    if not element and elements:
+        return f"{base} is a vector of {len(elements)}; give a list of {len(elements)} numbers"
+    if element and elements:
+        return f"{base} is a vector of {len(elements)} ({elements[0]} .. {elements[-1]}); {var} is not one of them"
+    return None
 
 
 def _element_key(name):

@@ -1,7 +1,8 @@
 """Test FMU: a clock whose do_step misbehaves from t >= at on, as Python code inside an FMU can.
 
 mode 0: none; 1: segfault (ctypes reads address 0); 2: os.abort(); 3: os._exit(0);
-4: busy loop; 5: sleep; 6: log "100% done %s" (pythonfmu passes the text as a printf format).
+4: busy loop; 5: sleep; 6: log "100% done %s" (pythonfmu passes the text as a printf format);
+7: log a warning; 8: change the working directory to /.
 """
 import ctypes
 import os
@@ -42,5 +43,9 @@ class CosimErrCrashPy(Fmi2Slave):
                 time.sleep(1000)
             elif self.mode == 6:
                 self.log("100% done %s", Fmi2Status.ok)
+            elif self.mode == 7:
+                self.log(f"cosimerr: careful at t = {current_time:g}", Fmi2Status.warning)
+            elif self.mode == 8:
+                os.chdir("/")
         self.time = current_time + step_size
         return True
