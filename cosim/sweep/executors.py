@@ -74,8 +74,11 @@ class DaskExecutor:
                 previous = None
             import dask
 
-            try:   # a run that kills its worker is reported at once, not retried on three more workers
-                with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+            # a worker holds only the run it is running, so a run that kills its worker is the one to blame:
+            # it is reported at once, not retried on three more workers
+            settings = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+            try:
+                with dask.config.set(settings):
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                 dashboard_address=":0", silence_logs=logging.CRITICAL)
             finally:
@@ -84,11 +87,16 @@ class DaskExecutor:
             self.client = Client(self.cluster)
             self.client.register_plugin(DieWithClient(os.getpid()), name="cosim-die-with-client")
             self.name = f"dask LocalCluster, {n} worker process(es)"
-        fmus, self.keys = bundle(self.plan)
-        self.fmus = self.client.scatter(fmus, broadcast=True)
-        self.bases = self.client.scatter(self.plan.bases, broadcast=True)
+        self._bundle, self.keys = bundle(self.plan)
+        self._scatter()
         self.in_flight = IN_FLIGHT_PER_WORKER * max(1, len(self.client.scheduler_info().get("workers", {})))
         return self
+
+    def _scatter(self):
+        """Send the FMUs and the variants' systems to every worker, once (and again after a worker that
+        held the only copy died)."""
+        self.fmus = self.client.scatter(self._bundle, broadcast=True)
+        self.bases = self.client.scatter(self.plan.bases, broadcast=True)
 
     def _check_workers(self):
         import importlib.util
@@ -124,13 +132,25 @@ class DaskExecutor:
             futures[future.key] = (future, spec)
             return future
 
+        from concurrent.futures import CancelledError
+
         queue = as_completed([submit(spec) for spec in itertools.islice(runs, self.in_flight)])
+        resubmitted = set()
         try:
             for future in queue:
                 _, spec = futures.pop(future.key)
                 try:
                     row = future.result()
-                except Exception as exc:  # noqa: BLE001 - KilledWorker, a cancelled future: the worker died
+                except CancelledError:   # its inputs were lost with a worker that died of another run
+                    if spec.run_id not in resubmitted:
+                        resubmitted.add(spec.run_id)
+                        if self.fmus.status != "finished" or any(f.status != "finished" for f in self.bases.values()):
+                            self._scatter()
+                        queue.add(submit(spec))
+                        continue
+                    row = {"status": "failed", "error": LOST.format("its inputs were lost twice"), "steps": 0,
+                           "wall_s": 0.0}
+                except Exception as exc:  # noqa: BLE001 - KilledWorker: the worker died running it
                     row = {"status": "failed", "error": LOST.format(type(exc).__name__), "steps": 0, "wall_s": 0.0}
                 yield spec, row
                 following = next(runs, None)

@@ -1,0 +1,148 @@
+"""Sweeps a hostile user runs: FMUs that crash or hang in some runs, damaged results files, odd
+sweep files, a silent scheduler, and studies far too large to hold in memory.  The study goes
+on, every case is a row or one clear message with the documented exit code.
+"""
+import csv
+import json
+import socket
+import threading
+import tracemalloc
+from pathlib import Path
+
+import pytest
+
+from cosim import sweep
+from cosim.sweep import cli as sweep_cli
+from cosim.sweep import executors as sweep_executors
+
+from errorfmus import cosimerr_builder
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG, OUTPUT, CLUSTER = 2, 5, 6
+
+
+@pytest.fixture(scope="module")
+def crash_study(tmp_path_factory):
+    """A clock FMU that segfaults (mode 1) or sleeps (mode 5) at t = 0.05 s, and a sweep over its mode."""
+    fmu = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
+    if fmu is None:
+        pytest.skip("no C compiler: the C test FMU cannot be built")
+    folder = tmp_path_factory.mktemp("crash_study")
+    (folder / "system.json").write_text(json.dumps({
+        "components": {"f": {"fmu": str(fmu), "parameters": {"at": 0.05}}},
+        "experiment": {"start": 0.0, "stop": 0.1, "step": 0.01}, "outputs": {"variables": ["f.y"]}}))
+    return folder
+
+
+def write(folder, name="sweep.json", **spec):
+    path = Path(folder) / name
+    path.write_text(json.dumps({"system": "system.json", **spec}))
+    return path
+
+
+def results(path):
+    with open(path, newline="") as fh:
+        return {r["f.mode"]: r for r in csv.DictReader(fh)}
+
+
+def test_serial_sweep_survives_runs_that_crash_or_hang(crash_study, tmp_path, capsys):
+    """--serial runs the FMUs isolated: a segfault and a hang (step_timeout) fail their own runs only,
+    and a resume does not die on them."""
+    path = write(crash_study, parameters={"f.mode": {"grid": [0, 1, 5]}}, experiment={"step_timeout": 0.3})
+    args = [str(path), "--serial", "-q", "--no-figures", "-o", str(tmp_path)]
+    assert sweep_cli.main(args) == 0, capsys.readouterr().err
+    rows = results(tmp_path / "runs.csv")
+    assert rows["0"]["status"] == "ok" and rows["0"]["steps"] == "10"
+    assert rows["1"]["error"].startswith("simulation error: component 'f': its process died of SIGSEGV "
+                                         "(segmentation fault) in fmi2DoStep at t = 0.05 s")
+    assert "fmi2DoStep did not return within 0.3 s (step_timeout) at t = 0.05 s" in rows["5"]["error"]
+    assert sweep_cli.main(args + ["--retry-failed"]) == 0     # the resume runs them again, and survives
+    assert results(tmp_path / "runs.csv") .keys() == rows.keys()
+
+
+def test_per_run_timeout(crash_study, tmp_path, capsys):
+    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 0.5})
+    assert sweep_cli.main([str(path), "--serial", "-q", "--no-figures", "-o", str(tmp_path)]) == 0
+    row = results(tmp_path / "runs.csv")["5"]
+    assert row["status"] == "failed"
+    assert "fmi2DoStep was still running when the run reached its run_timeout at t = 0.05 s" in row["error"]
+
+
+def test_lost_worker_is_reported_as_crashed(crash_study, tmp_path):
+    """On dask, an FMU that kills its worker: the run is "crashed", the others complete."""
+    plan = sweep.make_plan(sweep.load(write(crash_study, parameters={"f.mode": {"grid": [0, 1, 0.5]}})))
+    outcome = sweep.run_plan(plan, tmp_path, sweep.DaskExecutor(plan, workers=2), progress=False,
+                             log=lambda message: None)
+    assert outcome.complete
+    rows = results(tmp_path / "runs.csv")
+    assert rows["0"]["status"] == rows["0.5"]["status"] == "ok"
+    assert rows["1"]["error"].startswith("the worker running this run crashed (KilledWorker)")
+
+
+def test_damaged_rows_of_runs_csv_are_run_again(crash_study, tmp_path, capsys):
+    path = write(crash_study, parameters={"f.mode": {"grid": [0, 0.5]}})
+    args = [str(path), "--serial", "--in-process", "-q", "--no-figures", "-o", str(tmp_path)]
+    assert sweep_cli.main(args) == 0
+    lines = (tmp_path / "runs.csv").read_text().splitlines(keepends=True)
+    (tmp_path / "runs.csv").write_text(lines[0] + lines[1].replace(",ok,", ",o\0k,") + lines[2])
+    assert sweep_cli.main(args) == 0
+    out = capsys.readouterr().out
+    assert "1 run(s) in" in out and "1 finished earlier" in out
+
+
+@pytest.mark.parametrize("damage, phrase", [("latin-1", "is not UTF-8 text"), ("directory", "is a directory")])
+def test_runs_csv_that_is_not_a_results_file(crash_study, tmp_path, capsys, damage, phrase):
+    path = write(crash_study, parameters={"f.mode": {"grid": [0]}})
+    if damage == "directory":
+        (tmp_path / "runs.csv").mkdir()
+    else:
+        (tmp_path / "runs.csv").write_bytes("run_id,Müller\n".encode("latin-1"))
+    assert sweep_cli.main([str(path), "--serial", "-q", "-o", str(tmp_path)]) == OUTPUT
+    err = capsys.readouterr().err
+    assert err.startswith("output error: ") and phrase in err
+
+
+@pytest.mark.parametrize("text, phrase", [
+    ("[" * 100_000 + "]" * 100_000, "nested too deeply to be a sweep file"),
+    ('{"name": "M\xfcller"}', "not UTF-8 text"),
+    ('{"system": "system.json", "parameters": {"f.at": {"grid": [1]}, "f.at": {"grid": [2]}}}',
+     "$.parameters: key 'f.at' is given twice"),
+    ('{"system": "system.json", "parameters": {"f.at": {"grid": [NaN, 1]}}}',
+     "$.parameters.f.at.grid[0]: nan is not a finite number"),
+])
+def test_odd_sweep_files(crash_study, tmp_path, capsys, text, phrase):
+    path = crash_study / "odd.json"
+    path.write_bytes(text.encode("latin-1"))
+    assert sweep_cli.main([str(path), "--validate"]) == CONFIG
+    err = capsys.readouterr().err
+    assert err.startswith("config error: ") and phrase in err
+
+
+def test_scheduler_that_accepts_and_stays_silent(crash_study, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "1s")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    accepted = []
+    threading.Thread(target=lambda: accepted.append(server.accept()), daemon=True).start()
+    path = write(crash_study, parameters={"f.mode": {"grid": [0]}})
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    assert sweep_cli.main([str(path), "-q", "-o", str(tmp_path), "--scheduler", address]) == CLUSTER
+    err = capsys.readouterr().err
+    assert f"cannot reach the dask scheduler at {address}" in err and "Traceback" not in err
+    server.close()
+
+
+def test_a_million_run_plan_is_made_on_demand(crash_study):
+    """10^6 runs: counted without being made, each made when it is reached (the figure for the driver's
+    memory, planning and resuming, is benchmarks/sweep_memory.py's)."""
+    path = write(crash_study, name="million.json", parameters={
+        "f.at": {"grid": {"linspace": [0.01, 0.09, 1000]}}, "f.mode": {"grid": {"linspace": [0, 0.999, 1000]}}})
+    tracemalloc.start()
+    plan = sweep.make_plan(sweep.load(path))
+    assert len(plan.runs) == 10 ** 6
+    first = [r.run_id for r, _ in zip(plan.runs, range(20_000))]
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert len(set(first)) == 20_000 and plan.runs[1].run_id == first[1]
+    assert peak < 20 * 2 ** 20, f"{peak / 2 ** 20:.1f} MiB to plan 10^6 runs and make 20 000 of them"
