@@ -38,6 +38,7 @@ ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 #: Bounds on what an FMU archive may unpack to (a zip bomb is refused, not extracted).
 MAX_UNPACKED_BYTES = 2 * 1024 ** 3
 MAX_ENTRIES = 20_000
+UNPACKABLE = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA)
 _PROVIDERS = []      # registered at run time, searched before the entry points
 
 
@@ -296,6 +297,12 @@ def _check_entries(path, infos, required, what):
             raise FmuError(f"{path}: entry '{name}' names the extraction folder itself; refused")
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
             raise FmuError(f"{path}: entry '{name}' is a symbolic link; refused")
+        if info.flag_bits & 0x1:
+            raise FmuError(f"{path}: entry '{name}' is encrypted: an FMU cannot be; repack it without a password")
+        if info.compress_type not in UNPACKABLE:
+            method = {9: "deflate64", 6: "implode", 98: "PPMd"}.get(info.compress_type, "unknown")
+            raise FmuError(f"{path}: entry '{name}' uses compression method {info.compress_type} ({method}), which "
+                           f"cannot be unpacked here; repack the FMU with deflate")
         if info.is_dir() and info.file_size:
             raise FmuError(f"{path}: entry '{name}' is named like a folder but holds {info.file_size} bytes; refused")
     if required not in {i.filename for i in infos}:

@@ -145,8 +145,8 @@ class Watchdog:
 
     def _out_of_time(self, now):
         """Past the run's time: stop after this step; a step that does not end is the in-process hang."""
-        error = SimulationError(f"the run took longer than its run_timeout of {self.run_timeout:g} s; it was stopped "
-                                f"after {self.progress[1]} steps")
+        error = SimulationError(f"the run took longer than its run_timeout of {self.run_timeout:g} s and was stopped; "
+                                f"raise run_timeout in the experiment if it needs more time")
         if self.stopper is not None and self.stopper.error is None:
             self.stopper.stop(error)
         if now > self.deadline + GRACE:

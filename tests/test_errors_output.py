@@ -108,7 +108,7 @@ def test_unfinished_run_is_marked_in_the_summary_and_the_metrics(tmp_path, capsy
     path = paper_with(tmp_path, lambda d: d["experiment"].update({"run_timeout": 0.3}))
     code, out, err = main(capsys, path, "-v", "NDO-PD", "-q", "--no-figures", "-o", tmp_path / "out")
     assert code == 4, err
-    assert "simulation error: the run took longer than its run_timeout of 0.3 s; it was stopped after" in err
+    assert "simulation error: the run took longer than its run_timeout of 0.3 s and was stopped" in err
     assert "NDO-PD       failed" in out and "of 10000 (unfinished)" in out
     header, *rows = (tmp_path / "out" / "metrics.csv").read_text().splitlines()
     assert header.split(",")[-1] == "unfinished" and all(",failed after " in r for r in rows)
@@ -254,8 +254,9 @@ def _with_method(src, dest, method=None, flags=None):
     ("folder-named file", "entry 'resources/' is named like a folder but holds 5 bytes; refused"),
     ("dot entry", "entry '.' names the extraction folder itself; refused"),
     ("corrupt central directory", "corrupt archive: "),
-    ("encrypted", "an FMU cannot be encrypted; repack it without a password"),
-    ("deflate64", "(an archive entry uses it); repack the FMU with deflate"),
+    ("encrypted", "entry 'resources/cosimerr_nan_output.py' is encrypted: an FMU cannot be; repack it without a "
+                  "password"),
+    ("deflate64", "uses compression method 9 (deflate64), which cannot be unpacked here; repack the FMU with deflate"),
 ])
 def test_zip_oddities_are_fmu_errors(tmp_path, capsys, monkeypatch, oddity, phrase):
     good = cosimerr_builder.build("cosimerr_nan_output")
@@ -325,7 +326,7 @@ def _c_fmu_with_binary(tmp_path, change):
 def test_binary_for_another_platform(tmp_path, capsys):
     fmu = _c_fmu_with_binary(tmp_path, lambda b: b[:18] + struct.pack("<H", 183) + b[20:])
     code, _, err = main(capsys, write_system(tmp_path, {"x": {"fmu": str(fmu)}}), "--validate")
-    assert code == FMU and "is built for AArch64 (64 bit), not for this machine (x86_64)" in err, err
+    assert code == FMU and "is built for AArch64 (64 bit), not for this machine (x86_64); export the FMU for linux64" in err, err
 
 
 def test_library_without_the_fmi_functions(tmp_path, capsys):
