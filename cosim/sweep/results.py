@@ -88,12 +88,19 @@ class ResultsFile:
                     for line in raw:
                         row = next(csv.reader([line.decode("utf-8", "replace")]), [""])
                         if line.endswith(b"\n") and _RUN_ID.match(row[0]) and keep(row):
-                            ranks.append(order.get(row[0], len(order)))
+                            ranks.append(order.get(int(row[0], 16), len(order)))
                             offsets.append(position)
                         position += len(line)
-                    for i in sorted(range(len(ranks)), key=ranks.__getitem__):
-                        raw.seek(offsets[i])
-                        out.write(raw.readline().decode("utf-8"))
+                    import numpy as np
+
+                    ranks = np.frombuffer(ranks, dtype=np.int64)
+                    if np.all(ranks[1:] >= ranks[:-1]):        # already in study order (a serial study)
+                        raw.seek(offsets[0] if len(offsets) else position)
+                        out.writelines(line.decode("utf-8") for line in raw)
+                    else:
+                        for i in np.argsort(ranks, kind="stable"):
+                            raw.seek(offsets[i])
+                            out.write(raw.readline().decode("utf-8"))
         os.replace(partial, self.path)
 
     def append(self, row):
@@ -115,7 +122,7 @@ class ResultsFile:
     def finish(self, order):
         """Rewrite the rows in study order (``order``: the run ids; rows of runs not in the study go last)."""
         self._file.close()
-        self._rewrite(lambda row: True, {run_id: i for i, run_id in enumerate(order)})
+        self._rewrite(lambda row: True, {int(run_id, 16): i for i, run_id in enumerate(order)})
         self._open()
 
     def close(self):
