@@ -78,5 +78,5 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
-#define FMI2_STUBS_OWN_TERMINATE
+#define FMI2_STUBS_HAVE_TERMINATE
 #include "fmi2_stubs.h"
