@@ -49,11 +49,21 @@ def run_command(body, args, where="outside a run", outcome="finished runs are wr
         signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
         print(Interrupted(signum, outcome, where).report(), file=sys.stderr)
         return Interrupted.SIGNALS[signum][1]
+    except SystemExit as exc:   # leave through leave_process all the same (see install_exit_hook)
+        return exc.code if isinstance(exc.code, int) else 1
     except Exception as exc:  # noqa: BLE001 - a bug of ours
         return report_internal(exc, getattr(args, "debug", False))
     finally:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
+
+
+def run_and_leave(main):
+    """A console command: ``main()``, an FMU's exit() reported (cosim.watchdog), then leave_process."""
+    from .watchdog import install_exit_hook
+
+    install_exit_hook()     # safe: leave_process ends the process with os._exit
+    leave_process(main())
 
 
 def leave_process(code):

@@ -14,6 +14,7 @@ from pathlib import Path
 import jsonschema
 from referencing import Registry, Resource
 
+from . import checks
 from .algorithm import ALGORITHMS, DEFAULT_ALGORITHM
 from .errors import ConfigError
 
@@ -270,10 +271,7 @@ def _semantic_problems(data):
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
-    for name, spec in {**data["components"], **{f"{v}.components.{c}": s for v, vs in variants.items()
-                                                for c, s in vs.get("components", {}).items()}}.items():
-        problems += _ragged(spec.get("parameters") or {}, f"$.components.{name}.parameters" if "." not in name
-                            else f"$.variants.{name}.parameters")
+    problems += checks.value_shape_problems(data, variants)
     for name, v in variants.items():
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):
@@ -291,29 +289,13 @@ def _semantic_problems(data):
         problems += _order_problems(v.get("experiment", {}), f"{where}.experiment.order", known | components)
         for j, c in enumerate(v.get("connections", [])):
             problems += _reference_problems(c, f"{where}.connections[{j}]", known)
-        for comp in sorted(set(v.get("remove", [])) & set(v.get("components", {}))):
-            problems.append(f"{where}: component '{comp}' is both removed and added by this variant; to replace it, "
-                            f"give it under \"components\" only")
-        for comp, params in v.get("parameters", {}).items():
-            problems += _ragged(params, f"{where}.parameters.{comp}")
-        targets = {c["to"] for c in data.get("connections") or []}
-        for j, t in enumerate(v.get("disconnect", [])):
-            if t not in targets:
-                problems.append(f"{where}.disconnect[{j}]: no connection of the base system goes to '{t}'"
-                                f"{did_you_mean(t, targets)}")
+        problems += checks.variant_change_problems(data, v, where, did_you_mean)
     return problems
 
 
 def _order_problems(experiment, where, components):
     return [f"{where}[{i}]: no component '{c}'{did_you_mean(c, components)}"
             for i, c in enumerate(experiment.get("order") or []) if c not in components]
-
-
-def _ragged(parameters, where):
-    """A list of lists whose rows differ in length is not a matrix."""
-    return [f"{where}.{key}: the rows of a matrix must have the same length (got {[len(r) for r in value]})"
-            for key, value in parameters.items() if isinstance(value, list) and value
-            and isinstance(value[0], list) and len({len(r) for r in value}) > 1]
 
 
 def _reference_problems(connection, where, components):
@@ -352,12 +334,6 @@ def experiment_problems(exp, where):
                 f"({n:.6g} steps); the master never shortens the last step: use e.g. step = "
                 f"{(stop - start) / k:.12g} ({k} steps) or {(stop - start) / (k + 1):.12g} ({k + 1} steps)"]
     return []
-
-
-def _divisors(n):
-    """Every divisor of n, in O(sqrt(n))."""
-    small = [d for d in range(1, math.isqrt(n) + 1) if n % d == 0]
-    return small + [n // d for d in small]
 
 
 # --- building one runnable system ------------------------------------------------------------
@@ -413,17 +389,7 @@ def _build_system(study, variant_name, variant, overrides):
     experiment = Experiment.from_settings(exp)
     outputs = data.get("outputs") or {}
     decimation = int(outputs.get("decimation", 1))
-    if experiment.n_steps > experiment.max_steps:
-        rows, columns = experiment.n_steps // decimation + 1, 1 + len(connections) + len(outputs.get("variables", []))
-        raise ConfigError(f"$.experiment: variant '{variant_name}' has {experiment.n_steps:.3g} steps, more than "
-                          f"max_steps = {experiment.max_steps}: its CSV would have {rows:.3g} rows of {columns} or more "
-                          f"values, about {rows * columns * 20:.2g} bytes; use a larger step or decimation, or raise "
-                          f"\"max_steps\" in the experiment if you mean it")
-    if experiment.n_steps % decimation:
-        fits = max(d for d in _divisors(experiment.n_steps) if d <= decimation)
-        raise ConfigError(f"$.outputs.decimation: {decimation} does not divide the {experiment.n_steps} steps of "
-                          f"variant '{variant_name}', so the last communication point would not be recorded; "
-                          f"use e.g. {fits}")
+    checks.run_size(experiment, decimation, 1 + len(connections) + len(outputs.get("variables", [])), variant_name)
     record = [v for v in outputs.get("variables", []) if v.split(".", 1)[0] in components]
     return System(data.get("name", study.path.stem), variant_name, components, connections, experiment, record,
                   decimation, base_dir)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from . import config, execution, metrics, ssp_import
 from .algorithm import ALGORITHMS
-from .cli import add_common_options, leave_process, run_command
+from .cli import add_common_options, run_and_leave, run_command
 from .errors import ConfigError
 from .output import atomic_write, check_writable, lock_folder, result_path
 from .recorder import CsvRecorder, Progress
@@ -191,7 +191,7 @@ def print_table(rows, analysis, paper_obs):
 
 def cli():
     """The command: ``main()``, then leave without finalizing the interpreter (see leave_process)."""
-    leave_process(main())
+    run_and_leave(main)
 
 
 if __name__ == "__main__":

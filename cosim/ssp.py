@@ -21,7 +21,7 @@ from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
 
 from . import config
-from .cli import add_common_options, leave_process, run_command
+from .cli import add_common_options, run_and_leave, run_command
 from .errors import OutputError
 from .loader import load_fmus
 from .output import atomic_write
@@ -191,7 +191,7 @@ def _export(args):
 
 def cli():
     """The command: ``main()``, then leave without finalizing the interpreter (see cosim.cli.leave_process)."""
-    leave_process(main())
+    run_and_leave(main)
 
 
 if __name__ == "__main__":

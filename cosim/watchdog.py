@@ -33,13 +33,18 @@ _ACTIVE = []         # the watchdog of the run in progress (the exit hook report
 _EXIT_HOOK = []
 
 
+#: The FMI call a Component method is in, where it calls fmpy directly (else _call names it).
+_METHOD_CALLS = {"do_step": "fmi2DoStep", "close": "fmi2Terminate", "instantiate": "fmi2Instantiate"}
+
+
 def _in_process_call(thread_id):
     """(component, FMI function) of the call the run's thread is in, or (None, None)."""
     frame = sys._current_frames().get(thread_id)
     while frame is not None:
-        owner = frame.f_locals.get("self") if frame.f_code.co_name in ("_call", "do_step", "close") else None
+        name = frame.f_code.co_name
+        owner = frame.f_locals.get("self") if name == "_call" or name in _METHOD_CALLS else None
         if isinstance(owner, Component):
-            return owner, frame.f_locals.get("fname", frame.f_code.co_name)
+            return owner, frame.f_locals.get("fname") if name == "_call" else _METHOD_CALLS[name]
         frame = frame.f_back
     return None, None
 
@@ -56,7 +61,10 @@ def _on_exit(_argument=None):
                                       list(comp.messages) if comp is not None else []))
 
 
-def _install_exit_hook():
+def install_exit_hook():
+    """Report an exit() inside an FMU call (a C atexit handler).  Only for a process that leaves
+    through ``os._exit`` (``cosim.cli.leave_process``): after a normal interpreter shutdown the C
+    library would call the handler into a finalized interpreter."""
     if not _EXIT_HOOK:
         try:   # glibc exports __cxa_atexit, not atexit
             hook = ctypes.CFUNCTYPE(None, ctypes.c_void_p)(_on_exit)
@@ -81,7 +89,6 @@ class Watchdog:
         self._thread = None
 
     def start(self):
-        _install_exit_hook()
         if threading.current_thread() is threading.main_thread():
             r, w = os.pipe()
             os.set_blocking(w, False)

@@ -170,7 +170,7 @@ def test_format_string_in_a_pythonfmu_log_message(crash_fmus):
     """pythonfmu passes the text as a printf format; the master shows it as text (a '%s' read as a
     format made the master read a missing argument and crash)."""
     comp = Component("f", FmuFile(crash_fmus["py"]))
-    comp.instantiate(0.0, 1.0)
+    comp.instantiate(0.0, 1.0, logging=True)
     comp.enter_initialization()
     comp.set_start_values({"mode": 6, "at": 0.0})
     comp.exit_initialization(0.0)

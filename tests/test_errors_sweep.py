@@ -61,7 +61,7 @@ def test_serial_sweep_survives_runs_that_crash_or_hang(crash_study, tmp_path, ca
 
 
 def test_per_run_timeout(crash_study, tmp_path, capsys):
-    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 0.5})
+    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 4.0})
     assert sweep_cli.main([str(path), "--serial", "-q", "--no-figures", "-o", str(tmp_path)]) == 0
     row = results(tmp_path / "runs.csv")["5"]
     assert row["status"] == "failed"
@@ -146,3 +146,39 @@ def test_a_million_run_plan_is_made_on_demand(crash_study):
     tracemalloc.stop()
     assert len(set(first)) == 20_000 and plan.runs[1].run_id == first[1]
     assert peak < 20 * 2 ** 20, f"{peak / 2 ** 20:.1f} MiB to plan 10^6 runs and make 20 000 of them"
+
+
+def test_killed_driver_leaves_no_worker_behind(crash_study, tmp_path):
+    """SIGKILL of the sweep's driver: its LocalCluster's worker processes end too (within seconds)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = write(crash_study, name="slow.json", parameters={"f.mode": {"grid": [5]}})   # a run that sleeps
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.sweep", str(path), "--workers", "1", "-q", "-o",
+                             str(tmp_path)], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def children(pid):
+        found = []
+        for task in Path(f"/proc/{pid}/task").glob("*"):
+            found += [int(c) for c in (task / "children").read_text().split()]
+        return found
+
+    try:
+        deadline = time.monotonic() + 60
+        while not (workers := [c for c in children(proc.pid) if b"distributed" in Path(f"/proc/{c}/cmdline")
+                               .read_bytes() or b"spawn" in Path(f"/proc/{c}/cmdline").read_bytes()]):
+            assert time.monotonic() < deadline and proc.poll() is None, "no worker started"
+            time.sleep(0.2)
+        time.sleep(1.0)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    deadline = time.monotonic() + 15
+    while any(Path(f"/proc/{w}").exists() and b"Z" not in Path(f"/proc/{w}/stat").read_bytes().split()[2:3]
+              for w in workers):
+        assert time.monotonic() < deadline, f"worker(s) {workers} still alive after the driver was killed"
+        time.sleep(0.2)

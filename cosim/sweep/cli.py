@@ -10,7 +10,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ..cli import add_common_options, leave_process, run_command
+from ..cli import add_common_options, run_and_leave, run_command
 from ..errors import OutputError
 from ..output import check_writable, lock_folder
 from .executors import DaskExecutor, SerialExecutor
@@ -132,4 +132,4 @@ def _figures(plan, out):
 def cli():
     """The command: ``main()``, then leave without finalizing the interpreter, where a pythonfmu
     library loaded by serial runs can abort the process (see cosim.cli.leave_process)."""
-    leave_process(main())
+    run_and_leave(main)
