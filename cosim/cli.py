@@ -63,7 +63,11 @@ def run_and_leave(main):
     from .watchdog import install_exit_hook
 
     install_exit_hook()     # safe: leave_process ends the process with os._exit
-    leave_process(main())
+    try:
+        code = main()
+    except SystemExit as exc:   # --help, an argparse error: still through leave_process
+        code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
+    leave_process(code)
 
 
 def leave_process(code):

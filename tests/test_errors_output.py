@@ -25,11 +25,9 @@ PAPER = ROOT / "paper.json"
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("fmus")
-    for stem in ("cosimerr_failing_step", "cosimerr_crash_py", "cosimerr_nan_output"):
-        shutil.copy(cosimerr_builder.build(stem), folder / f"{stem}.fmu")
-    return folder
+def fmus():
+    """The folder of the built pythonfmu test FMUs (cosimerr_builder builds them all at once)."""
+    return cosimerr_builder.build("cosimerr_crash_py").parent
 
 
 def clock(folder, fmus, stem="cosimerr_failing_step", parameters=None, experiment=CLOCK, **extra):
