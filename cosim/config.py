@@ -7,12 +7,14 @@ import copy
 import difflib
 import json
 import math
+import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import jsonschema
 from referencing import Registry, Resource
 
+from . import checks
 from .algorithm import ALGORITHMS, DEFAULT_ALGORITHM
 from .errors import ConfigError
 
@@ -22,6 +24,7 @@ BUILTIN_PREFIX = "builtin:"
 #: Component keys that are build options of a builtin FMU: paths, taken from the description's folder,
 #: handed to the FMU's provider (cosim.loader) unread.
 BUILD_OPTIONS = ("arm",)
+MAX_FILE_BYTES = 16 * 2 ** 20      # a description file is read up to this size
 
 
 @dataclass
@@ -34,6 +37,9 @@ class Experiment:
     loop_tolerance: float = 1e-10
     loop_max_iterations: int = 50
     order: list = None            # component names: Gauss-Seidel order where the dependencies leave a choice
+    step_timeout: float = None    # [s] of wall time an FMI call may take (cosim.watchdog, cosim.isolation)
+    run_timeout: float = None     # [s] of wall time a run may take
+    max_steps: int = 10_000_000   # a larger run is refused: its CSV would fill a disk
 
     @classmethod
     def from_settings(cls, settings):
@@ -73,6 +79,8 @@ class ComponentSpec:
     tolerance: float = None       # relative tolerance: of CVODE (model exchange), fmi2SetupExperiment (co-simulation)
     logging: bool = None          # FMU logging on (default off; cosim.component)
     options: dict = field(default_factory=dict)      # build options of a builtin FMU, passed to its provider
+    isolated: bool = False        # the FMU runs in a process of its own (cosim.isolation)
+    step_timeout: float = None    # overrides the experiment's
 
     @property
     def builtin(self):
@@ -114,6 +122,9 @@ class Study:
         """The system of one variant (default: the first), with experiment overrides applied."""
         variants = self.data.get("variants") or {}
         name = variant or self.variant_names[0]
+        if not variants and name != "base":
+            raise ConfigError(f"{self.path}: no variant '{name}': this description has no variants (its one run "
+                              f"is 'base'); leave out -v")
         if variants and name not in variants:
             raise ConfigError(f"{self.path}: no variant '{name}'{did_you_mean(name, variants)}; "
                               f"variants are {', '.join(variants)}")
@@ -139,7 +150,11 @@ def read_json(path, what):
     """The JSON value of a description file, and the problems found while reading it (keys given
     twice, numbers that are not finite doubles); ConfigError when it cannot be read as JSON."""
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)      # /dev/zero would never end
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError(f"{path}: larger than {MAX_FILE_BYTES // 2 ** 20} MiB (or endless): not a {what}")
+        text = data.decode("utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read the {what} {path}: {exc.strerror}") from None
     except UnicodeDecodeError as exc:
@@ -256,6 +271,7 @@ def _semantic_problems(data):
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
+    problems += checks.value_shape_problems(data, variants)
     for name, v in variants.items():
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):
@@ -273,6 +289,7 @@ def _semantic_problems(data):
         problems += _order_problems(v.get("experiment", {}), f"{where}.experiment.order", known | components)
         for j, c in enumerate(v.get("connections", [])):
             problems += _reference_problems(c, f"{where}.connections[{j}]", known)
+        problems += checks.variant_change_problems(data, v, where, did_you_mean)
     return problems
 
 
@@ -305,7 +322,13 @@ def experiment_problems(exp, where):
     n = (stop - start) / step
     if not math.isfinite(n):
         return [f"{where}: (stop - start) / step = {n} steps is not a number of steps; use a larger step"]
-    if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+    ulp = math.ulp(max(abs(start), abs(stop)))
+    if step < 64 * ulp:
+        return [f"{where}: step = {step:g} is below the resolution of a double at t = {max(abs(start), abs(stop)):g} "
+                f"(one ulp is {ulp:g} s): the grid points start + k step cannot be told apart; move start towards 0 "
+                f"or use a larger step"]
+    exact = round(n) >= 1 and abs(start + round(n) * step - stop) <= 4 * ulp   # divides exactly in doubles
+    if not exact and (abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1):
         k = max(1, math.floor(n))
         return [f"{where}: step = {step} does not divide stop - start = {stop - start} into whole steps "
                 f"({n:.6g} steps); the master never shortens the last step: use e.g. step = "
@@ -326,13 +349,17 @@ def expand_value(name, value):
 def _component(name, spec, base_dir):
     fmu = spec["fmu"]
     if not fmu.startswith(BUILTIN_PREFIX):
-        fmu = str((base_dir / fmu).resolve())
+        try:
+            fmu = str((base_dir / fmu).resolve())
+        except (RuntimeError, OSError):   # a loop of symbolic links: the loader says so
+            fmu = os.path.abspath(base_dir / fmu)
     params = {}
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))
     options = {key: str((base_dir / spec[key]).resolve()) for key in BUILD_OPTIONS if key in spec}
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
-                         spec.get("tolerance"), spec.get("logging"), options)
+                         spec.get("tolerance"), spec.get("logging"), options, bool(spec.get("isolated", False)),
+                         spec.get("step_timeout"))
 
 
 def _build_system(study, variant_name, variant, overrides):
@@ -362,11 +389,7 @@ def _build_system(study, variant_name, variant, overrides):
     experiment = Experiment.from_settings(exp)
     outputs = data.get("outputs") or {}
     decimation = int(outputs.get("decimation", 1))
-    if experiment.n_steps % decimation:
-        fits = [d for d in range(decimation, 0, -1) if experiment.n_steps % d == 0][0]
-        raise ConfigError(f"$.outputs.decimation: {decimation} does not divide the {experiment.n_steps} steps of "
-                          f"variant '{variant_name}', so the last communication point would not be recorded; "
-                          f"use e.g. {fits}")
+    checks.run_size(experiment, decimation, 1 + len(connections) + len(outputs.get("variables", [])), variant_name)
     record = [v for v in outputs.get("variables", []) if v.split(".", 1)[0] in components]
     return System(data.get("name", study.path.stem), variant_name, components, connections, experiment, record,
                   decimation, base_dir)

@@ -3,16 +3,22 @@
 The run always ends by telling every observer how it ended, so results computed before a
 failure or an interruption are written.  SIGINT and SIGTERM only set a flag that is checked
 between communication steps: a pythonfmu FMU runs its Python code in this interpreter, where a
-KeyboardInterrupt raised mid-step would turn into an FMU error instead of an interruption.
+KeyboardInterrupt raised mid-step would turn into an FMU error instead of an interruption.  A
+second signal stops the run at once; ``cosim.watchdog`` ends a run stuck in an FMU call.
 """
 import signal
 from dataclasses import dataclass, field
 
 from . import algorithm as algorithms
+from . import isolation
 from .errors import ConfigError, CosimError, Interrupted, Terminated
 from .loader import load_fmus
-from .interfaces import can_save_state, make_component
+from .interfaces import can_save_state
 from .system import SystemStructure
+from .watchdog import Watchdog
+
+
+MAX_WARNINGS = 5      # FMU warnings shown per component and run
 
 
 class _Signals:
@@ -20,6 +26,8 @@ class _Signals:
 
     def __init__(self):
         self.received = None
+        self.error = None          # a stop asked for by the watchdog (the run's time is up)
+        self.pending = False       # checked after every step
         self.previous = {}
 
     def install(self):
@@ -31,11 +39,18 @@ class _Signals:
         return self
 
     def _record(self, signum, frame):
-        self.received = self.received or signum
+        if self.received:            # the second: the user does not want to wait for the step to end
+            raise Interrupted(signum)
+        self.received, self.pending = signum, True
+
+    def stop(self, error):
+        self.error, self.pending = error, True
 
     def check(self):
         if self.received:
             raise Interrupted(self.received)
+        if self.error:
+            raise self.error
 
     def restore(self):
         for signum, handler in self.previous.items():
@@ -49,6 +64,7 @@ class RunResult:
     steps: int                     # communication steps completed
     error: CosimError = None       # or Interrupted
     warnings: list = field(default_factory=list)
+    fmu_warnings: list = field(default_factory=list)   # what the FMUs logged with status warning
 
 
 class Run:
@@ -68,15 +84,25 @@ class Run:
                                       f"{', '.join(cannot)} cannot save and restore its state, so the loop "
                                       f"cannot be iterated; break the loop or use \"algorithm\": \"jacobi\"")
 
+    def timeouts(self):
+        """The step timeout of each component: its own, else the experiment's (None: no limit)."""
+        exp = self.system.experiment
+        return {name: spec.step_timeout or exp.step_timeout for name, spec in self.system.components.items()}
+
     def execute(self, observers=()):
         system, exp = self.system, self.system.experiment
         components = {}
         status, error, done = "failed", None, 0   # done: communication steps completed
         signals = _Signals().install()
         started = False
+        progress = ["initialization", 0]          # what the watchdog sees of the run
+        timeouts = self.timeouts()
+        watchdog = Watchdog(system.variant, components, progress, observers, timeouts, signals,
+                            exp.run_timeout).start()
         try:
-            for name in system.components:
-                components[name] = make_component(name, self.structure.files[name], system.components[name])
+            for name, spec in system.components.items():
+                components[name] = isolation.component(name, self.structure.files[name], spec, spec.isolated,
+                                                       timeouts[name], watchdog.deadline)
             for name, comp in components.items():
                 spec = system.components[name]
                 comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging), tolerance=spec.tolerance)
@@ -98,14 +124,15 @@ class Run:
             last, stop = exp.last_step, exp.stop      # the last step lands exactly on stop
             samples = [(obs.sample) for obs in observers]
             signals.check()
+            progress[0] = "step"
             for k in range(1, n + 1):
                 step(start + (k - 1) * h, h if k != n else last)
-                done = k
+                done = progress[1] = k
                 if k % dec == 0:
                     row = exchange.row(start + k * h if k != n else stop)
                     for sample in samples:
                         sample(k // dec, row)
-                if signals.received:
+                if signals.pending:
                     signals.check()
             status = "ok"
         except Interrupted as exc:
@@ -119,9 +146,16 @@ class Run:
             signals.restore()
             if status == "failed" and signals.received:  # the signal made an FMU call fail: say so
                 status, error = "interrupted", Interrupted(signals.received)
-            for comp in components.values():
-                comp.close()
-            if started:
+            if started:                      # the results first: a hang in fmi2Terminate cannot lose them
                 for obs in observers:
                     obs.end(status)
-        return RunResult(system.variant, status, done, error, list(self.structure.warnings))
+            progress[0] = "terminate"
+            for comp in components.values():
+                try:
+                    comp.close()
+                except CosimError as exc:    # an isolated FMU that hung or died in fmi2Terminate
+                    status, error = "failed", error or exc
+            watchdog.stop()
+        logged = [f"component '{name}' logged: {m}" for name, comp in components.items()
+                  for m in list(comp.messages)[-MAX_WARNINGS:] if m.startswith("[warning]")]
+        return RunResult(system.variant, status, done, error, list(self.structure.warnings), logged)

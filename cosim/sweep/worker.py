@@ -1,19 +1,16 @@
 """One run of a study, wherever it happens (in this process or on a dask worker): the system is
 run, its metrics computed, and every failure turned into a result row."""
-import atexit
 import hashlib
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from .. import execution, metrics
 from ..errors import CosimError, FmuError, Interrupted
-from ..loader import FmuFile
+from ..loader import FmuFile, scratch_folder
 from ..recorder import Observer
+from .plan import with_parameters
 
 
 class MetricsObserver(Observer):
@@ -101,8 +98,7 @@ def worker_files(keys, fmus):
     same model in one process would silently run the first build's code: that is refused.
     """
     for key in set(keys.values()) - set(_WORKER_FILES):
-        folder = Path(tempfile.mkdtemp(prefix="cosim_sweep_"))
-        atexit.register(shutil.rmtree, folder, True)
+        folder = scratch_folder("sweep_")
         archive = folder / fmus.names[key]
         archive.write_bytes(fmus.blobs[key])
         fmu = FmuFile(archive)
@@ -115,14 +111,15 @@ def worker_files(keys, fmus):
     return {comp: _WORKER_FILES[key] for comp, key in keys.items()}
 
 
-def run_on_worker(system, keys, fmus, analysis):
-    """The task a worker executes: one run from the FMU bytes; every failure becomes a result row."""
+def run_on_worker(system, keys, fmus, analysis, parameters=None):
+    """The task a worker executes: one run (the variant's ``system`` with the run's ``parameters``)
+    from the FMU bytes; every failure becomes a result row."""
     try:
         files = worker_files(keys, fmus)
     except CosimError as exc:
         return {"status": "failed", "error": one_line(exc), "steps": 0, "wall_s": 0.0}
     try:
-        return execute(system, files, analysis)
+        return execute(with_parameters(system, parameters or {}), files, analysis)
     except Interrupted:
         return {"status": "failed", "error": "a signal stopped the run on its worker", "steps": 0, "wall_s": 0.0}
 

@@ -72,6 +72,10 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
         getattr(self, name)[i][j] = value
         self.inputs_changed()
 
+    def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
+        """pythonfmu hands the text to the host's logger as a printf format: escape its '%'."""
+        super().log(str(msg).replace("%", "%%"), status, category, debug)
+
     # --- model description ---------------------------------------------------------------
     def to_xml(self, model_options=dict()):
         return fmi_xml.complete(super().to_xml(model_options), self.vars.values(), self._units, self._dependencies)
