@@ -148,14 +148,16 @@ def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, t
 
 
 def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
-    """The paper loop and an algebraic loop iterated with FMU state rollback: the same bytes."""
+    """The paper loop (FMI 2.0 and, with array ports, FMI 3.0) and an algebraic loop iterated with FMU
+    state rollback: the same bytes."""
     import shutil
 
     from test_errors_runtime import loop
 
     for stem in ("cosimerr_gain",):
         shutil.copy(cosimerr_builder.build(stem), tmp_path / f"{stem}.fmu")
-    cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), [])]
+    cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), []),
+             (ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"])]   # FMI 3.0 arrays
     for path, args in cases:
         results = []
         for flag in ([], ["--isolate"]):

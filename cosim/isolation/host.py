@@ -54,8 +54,7 @@ class Host:
             kind = frame[:1]
             if kind == p.REGISTER_BUFFER:
                 number, n = p.REGISTER.unpack_from(frame, 1)
-                vrs = (ctypes.c_uint * n).from_buffer_copy(frame, 1 + p.REGISTER.size)
-                self.buffers[number] = (vrs, (ctypes.c_double * n)(), n)
+                self.buffers[number] = self.component.real_buffer(p.unpack_names(frame[1 + p.REGISTER.size:]))
                 continue
             try:
                 self.reply(self.handle(kind, frame))

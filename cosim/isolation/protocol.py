@@ -16,7 +16,7 @@ from ..errors import ConfigError, CosimError, FmuError, OutputError, SimulationE
 HEADER = struct.Struct("<I")
 STEP = struct.Struct("<ddh")      # t, h, the buffer to read after the step (-1: none)
 SLOT = struct.Struct("<H")
-REGISTER = struct.Struct("<HI")   # buffer number, number of value references
+REGISTER = struct.Struct("<HI")   # buffer number, number of variables (their names follow)
 
 # Frame kinds, master -> FMU process
 REGISTER_BUFFER, SET_AND_STEP, SET_AND_GET, CALL, ATTRIBUTE = b"B", b"S", b"G", b"C", b"A"
@@ -24,6 +24,15 @@ REGISTER_BUFFER, SET_AND_STEP, SET_AND_GET, CALL, ATTRIBUTE = b"B", b"S", b"G", 
 REPLY, LOG_MESSAGE = b"r", b"L"
 # Reply status
 OK, FAILED = 0, 1
+
+def pack_names(names):
+    """Variable names on the wire (NUL-separated UTF-8: FMI names hold no NUL)."""
+    return "\0".join(names).encode("utf-8")
+
+
+def unpack_names(data):
+    return data.decode("utf-8").split("\0") if data else []
+
 
 #: What a Component method calls in the FMU, for messages about a process that died in it.
 FMI_CALLS = {

@@ -164,18 +164,18 @@ class ProcessComponent:
             self.process.kill()
             self.process.wait()
 
-    def _number(self, vrs, n):
-        entry = self._buffers.get(id(vrs))
+    def _number(self, names, n):
+        entry = self._buffers.get(id(names))
         if entry is None:
-            entry = self._buffers[id(vrs)] = (len(self._buffers), vrs)
-            self._send(p.REGISTER_BUFFER, p.REGISTER.pack(entry[0], n) + bytes(vrs), "set_real")
+            entry = self._buffers[id(names)] = (len(self._buffers), names)
+            self._send(p.REGISTER_BUFFER, p.REGISTER.pack(entry[0], n) + p.pack_names(names), "set_real")
         return entry[0]
 
     # --- the interface of Component -------------------------------------------------------
     def real_buffer(self, names):
-        n = len(names)
-        vrs = (ctypes.c_uint * n)(*[self.variables[v].valueReference for v in names])
-        return vrs, (ctypes.c_double * n)(), n
+        """The variables travel by name: the FMU's process makes the buffer of its own component
+        (FMI 2.0 value references, or FMI 3.0 whole arrays) from them."""
+        return tuple(names), (ctypes.c_double * len(names))(), len(names)
 
     def set_real(self, vrs, values, n):
         self._pending.append(p.SLOT.pack(self._number(vrs, n)) + bytes(values))
