@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import config, execution, metrics, ssp_import
+from . import config, execution, metrics
 from .algorithm import ALGORITHMS
 from .cli import add_common_options, run_and_leave, run_command
 from .errors import ConfigError
@@ -47,8 +47,18 @@ def main(argv=None):
 RESERVED_NAMES = ("metrics",)
 
 
+def load_description(path):
+    """A JSON system description, or an SSP (its importer is imported only for a file that is not .json)."""
+    if Path(path).suffix.lower() != ".json":
+        from . import ssp_import
+
+        if ssp_import.is_ssp(path):
+            return ssp_import.load(path)
+    return config.load(path)
+
+
 def run_study(args):
-    study = (ssp_import.load if ssp_import.is_ssp(args.config) else config.load)(args.config)
+    study = load_description(args.config)
     overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
                  if v is not None}
     variants = list(dict.fromkeys(args.variant or study.variant_names))

@@ -5,7 +5,7 @@ in pyproject.toml and asks it for paths; an FMU is built here when it is missing
 one build option is ``arm`` (an arm description or a URDF, fmus/arm_build.py): without it the
 FMUs are the paper's 2-DOF arm.
 """
-from . import arm_build, build
+from . import build
 
 
 class Builtins:
@@ -23,6 +23,8 @@ class Builtins:
             for i in plain:
                 results[i] = built[requests[i][0]]
         by_arm = {}
+        if len(plain) < len(requests):
+            from . import arm_build      # the arm machinery only for FMUs built for an arm
         for i, (name, options) in enumerate(requests):
             if options:
                 unknown = sorted(set(options) - {arm_build.OPTION})
