@@ -183,14 +183,18 @@ class GaussSeidel(Algorithm):
 
     def step(self, t, h):
         for group in self.groups:
-            if id(group[0]) in self.loops:
-                self.loops[id(group[0])].solve(t, h)
-                continue
-            port = group[0]
-            port.fill()
-            port.push()
-            port.component.do_step(t, h)
-            port.pull()
+            self.step_group(group, t, h)
+
+    def step_group(self, group, t, h):
+        """One group's turn in a step: a component, or an algebraic loop (cosim.kernel calls it too)."""
+        if id(group[0]) in self.loops:
+            self.loops[id(group[0])].solve(t, h)
+            return
+        port = group[0]
+        port.fill()
+        port.push()
+        port.component.do_step(t, h)
+        port.pull()
 
 
 class Jacobi(Algorithm):

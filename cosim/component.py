@@ -78,7 +78,7 @@ class Component:
         self._make_callbacks()
         self._instantiated = False
         self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
-        self.errors_logged = 0   # messages of status error or fatal the FMU sent
+        self.error_count = ctypes.c_int(0)   # messages of status error or fatal the FMU sent (cosim.kernel reads it)
 
     def _make_callbacks(self):
         self._callbacks = fmi2CallbackFunctions()
@@ -89,10 +89,14 @@ class Component:
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         _CALLBACKS_KEPT.append(self._callbacks)   # holds no reference to this component
 
+    @property
+    def errors_logged(self):
+        return self.error_count.value
+
     def _log(self, env, instance, status, category, message):
         text = message.decode("utf-8", "replace") if message else ""
         self.messages.append(f"[{STATUS.get(status, status)}] {text}")
-        self.errors_logged += status >= 3
+        self.error_count.value += status >= 3
 
     # --- the one wrapper ---------------------------------------------------------------
     def failure(self, exc, error=SimulationError, when=None):
@@ -108,8 +112,11 @@ class Component:
         try:
             return getattr(self.fmu, fname)(*args)
         except FMICallException as exc:
-            self.worst = max(self.worst, getattr(exc, "status", 4))
-            raise self.failure(exc, error) from None
+            raise self.call_failed(exc, error) from None
+
+    def call_failed(self, exc, error=SimulationError):
+        self.worst = max(self.worst, getattr(exc, "status", 4))
+        return self.failure(exc, error)
 
     # --- life cycle ------------------------------------------------------------------------
     def instantiate(self, start, stop, logging=False, tolerance=None):
@@ -174,12 +181,17 @@ class Component:
         try:
             self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
         except FMICallException as exc:
-            if getattr(exc, "status", None) == 2 and errors == self.errors_logged and self._asks_to_terminate():
-                raise Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} s "
-                                 f"(fmi2DoStep: discard, fmi2Terminated)") from None
-            self.worst = max(self.worst, getattr(exc, "status", 4))
-            raise self.failure(exc) from None
+            raise self.step_failed(exc, t, errors) from None
         self.time = t + h
+
+    def step_failed(self, exc, t, errors):
+        """The error for a failed fmi2DoStep from t, ``errors`` messages of status error logged before it:
+        Terminated for a terminate request, else the failure."""
+        if getattr(exc, "status", None) == 2 and errors == self.errors_logged and self._asks_to_terminate():
+            return Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} s "
+                              f"(fmi2DoStep: discard, fmi2Terminated)")
+        self.worst = max(self.worst, getattr(exc, "status", 4))
+        return self.failure(exc)
 
     def _asks_to_terminate(self):
         """fmi2GetBooleanStatus(fmi2Terminated) after a discarded step that logged no error: the FMU

@@ -10,7 +10,7 @@ import signal
 from dataclasses import dataclass, field
 
 from . import algorithm as algorithms
-from . import isolation
+from . import isolation, kernel
 from .errors import ConfigError, CosimError, Interrupted, Terminated
 from .loader import load_fmus
 from .interfaces import can_save_state
@@ -55,6 +55,22 @@ class _Signals:
     def restore(self):
         for signum, handler in self.previous.items():
             signal.signal(signum, handler)
+
+
+def python_steps(algo, exchange, exp, dec, observers, progress):
+    """The step loop in Python (cosim.kernel has the compiled one): progress[1] counts the steps
+    completed; yields after each."""
+    start, h, step = exp.start, exp.step, algo.step
+    n, last, stop = exp.n_steps, exp.last_step, exp.stop      # the last step lands exactly on stop
+    samples = [obs.sample for obs in observers]
+    for k in range(1, n + 1):
+        step(start + (k - 1) * h, h if k != n else last)
+        progress[1] = k
+        if k % dec == 0:
+            row = exchange.row(start + k * h if k != n else stop)
+            for sample in samples:
+                sample(k // dec, row)
+        yield k
 
 
 @dataclass
@@ -120,29 +136,25 @@ class Run:
             started = True
             for obs in observers:
                 obs.sample(0, exchange.row(exp.start))
-            start, h, step = exp.start, exp.step, algo.step
-            last, stop = exp.last_step, exp.stop      # the last step lands exactly on stop
-            samples = [(obs.sample) for obs in observers]
+            watched = exp.run_timeout or any(t is not None for t in timeouts.values())   # the watchdog times steps
+            compiled = None if watched else kernel.CompiledLoop.make(algo, exchange, exp, dec, bool(observers))
+            steps = (compiled.steps(observers, progress) if compiled else
+                     python_steps(algo, exchange, exp, dec, observers, progress))
             signals.check()
             progress[0] = "step"
-            for k in range(1, n + 1):
-                step(start + (k - 1) * h, h if k != n else last)
-                done = progress[1] = k
-                if k % dec == 0:
-                    row = exchange.row(start + k * h if k != n else stop)
-                    for sample in samples:
-                        sample(k // dec, row)
+            for _ in steps:
                 if signals.pending:
                     signals.check()
             status = "ok"
         except Interrupted as exc:
             status, error = "interrupted", exc
         except Terminated as exc:         # an FMU asked to end the run: a normal end at t_done
-            status, error = "terminated", Terminated(f"{exc}; the run ends at t = {exp.time(done):.9g} s, "
+            status, error = "terminated", Terminated(f"{exc}; the run ends at t = {exp.time(progress[1]):.9g} s, "
                                                      f"every communication point before is recorded")
         except CosimError as exc:
             error = exc
         finally:
+            done = progress[1]
             signals.restore()
             if status == "failed" and signals.received:  # the signal made an FMU call fail: say so
                 status, error = "interrupted", Interrupted(signals.received)

@@ -25,6 +25,11 @@ class Observer:
     def sample(self, k, row):
         pass
 
+    def samples(self, first, rows):
+        """Consecutive samples first, first + 1, ... at once (the compiled step loop records blocks)."""
+        for k, row in enumerate(rows, first):
+            self.sample(k, row)
+
     def end(self, status):
         pass
 
@@ -83,6 +88,9 @@ class MemoryRecorder(Observer):
     def sample(self, k, row):
         self.rows.append(row)
 
+    def samples(self, first, rows):
+        self.rows.extend(rows)
+
     def frame(self):
         import pandas as pd
 
@@ -100,6 +108,9 @@ class Progress(Observer):
 
     def sample(self, k, row):
         self.line.update(k, f"t = {row[0]:8.4f} s")
+
+    def samples(self, first, rows):
+        self.sample(first + len(rows) - 1, rows[-1])
 
     def end(self, status):
         self.line.end(f"{status:<10s} in {self.line.elapsed:.2f} s")

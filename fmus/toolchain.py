@@ -28,11 +28,11 @@ from collections import namedtuple
 from contextlib import contextmanager
 from pathlib import Path
 
+from cosim.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
 from cosim.output import atomic_path
 
 #: The folder that holds this package: the child interpreter imports this module from there.
 ROOT = Path(__file__).resolve().parent.parent
-NO_COMPILER = "no C compiler found (tried $CC, cc, gcc, clang)"
 #: The headers of each FMI version that fmpy ships (in fmpy/c-code).
 FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
@@ -85,15 +85,6 @@ def stale(target, sources):
 
 
 # --- C ---------------------------------------------------------------------------------------------
-def compiler():
-    """The C compiler to use ($CC, else cc, gcc or clang on the PATH), or None."""
-    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        found = candidate and shutil.which(candidate)
-        if found:
-            return found
-    return None
-
-
 def fmi_headers(fmi=2):
     """The folder of the FMI 2.0 (or 3.0) headers that fmpy ships."""
     import fmpy
@@ -110,21 +101,20 @@ def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None, 
     """Write ``sources`` ({file name: Path or text}) into ``folder`` and compile its .c files into the
     shared library ``binary``; warnings are printed on stderr, errors raise BuildError."""
     what = what or Path(binary).name
-    cc = compiler()
-    if cc is None:
+    if compiler() is None:
         raise BuildError(f"cannot build {what}: {NO_COMPILER}; install one, e.g. `apt-get install gcc`")
     for name, content in sources.items():
         if isinstance(content, Path):
             shutil.copy2(content, folder / name)
         else:
             (folder / name).write_text(content, encoding="utf-8")
-    command = [cc, "-shared", "-fPIC", *flags, *[f"-I{d}" for d in (folder, *include, fmi_headers(fmi))],
-               *[str(folder / name) for name in sources if name.endswith(".c")], "-o", str(binary), *libs]
-    done = subprocess.run(command, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise BuildError(f"compiling {what} failed ({' '.join(command)}):\n{done.stderr}")
-    if done.stderr.strip():
-        print(f"{what}: compiler warnings:\n{done.stderr}", file=sys.stderr)
+    try:
+        warnings = shared_library([folder / name for name in sources if name.endswith(".c")], binary,
+                                  (folder, *include, fmi_headers(fmi)), flags, libs)
+    except CompileError as exc:
+        raise BuildError(f"compiling {what} failed ({exc})") from None
+    if warnings:
+        print(f"{what}: compiler warnings:\n{warnings}", file=sys.stderr)
     return binary
 
 

@@ -1,0 +1,268 @@
+"""The compiled step loop: Gauss-Seidel and Jacobi macro steps in C, a block of steps per call.
+
+``CompiledLoop.make`` takes over the step loop of a run from ``execution``'s Python loop where it
+can: the ports that ``algorithm.Exchange`` wired once (value references, ctypes buffers, the
+sources of every input with its factor and offset) and the FMI function pointers of each
+``Component`` are handed to ``kernel.c``, which makes the Python path's calls in the same order
+with the same arithmetic (results bit for bit the same, tests/test_kernel.py) and writes the
+sampled rows of a block into one array that the observers then get at once.
+Stepped by Python instead, through a callback, with the Python path's code: components that
+are not plain co-simulation ``Component``s (model exchange, process proxies), ports with
+Integer, Boolean or String signals, algebraic loops; a run whose recorded signals are not all
+Real, or that has no compiled port, runs the Python loop.  A failed call ends the block; the
+error is then raised as the Python path raises it, after the rows before it are recorded.
+
+The C file is compiled on first use with the system compiler (cosim.compiler) into a cache
+folder ($COSIM_CACHE, else $XDG_CACHE_HOME/cosim or ~/.cache/cosim); without a compiler the
+Python loop runs.  COSIM_STEP_LOOP=python chooses the Python loop.  The kernel is called
+from the run's own thread with the interpreter lock released, so a pythonfmu FMU's calls find
+that thread's Python state (cheap), and other threads (a watchdog, dask) keep running.
+"""
+import ctypes
+import hashlib
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fmpy.fmi1 import FMICallException
+
+from . import compiler
+from .algorithm import GaussSeidel, Jacobi
+from .component import Component
+
+SOURCE = Path(__file__).with_name("kernel.c")
+FLAGS = ("-O2", "-ffp-contract=off")   # no fused multiply-add: a product and a sum round as in Python
+SCHEMES = {GaussSeidel: 0, Jacobi: 1}
+BLOCK_SECONDS = 0.02       # the wall time a block aims at: signals, progress and rows are seen that often
+MAX_ROW_VALUES = 1 << 20   # the rows of one block: at most 8 MiB
+NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON = range(6)
+FILL, PUSH, STEP, PULL = range(4)
+_LIBRARY = {}              # "library": the loaded kernel or None, "why": why there is none
+
+PYTHON_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double)
+
+
+class Port(ctypes.Structure):
+    _fields_ = [("instance", ctypes.c_void_p), ("set_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("get_real", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p), ("in_values", ctypes.c_void_p),
+                ("n_in", ctypes.c_size_t), ("out_vrs", ctypes.c_void_p), ("out_values", ctypes.c_void_p),
+                ("n_out", ctypes.c_size_t), ("sources", ctypes.c_void_p), ("factors", ctypes.c_void_p),
+                ("offsets", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("time", ctypes.c_double)]
+
+
+class Where(ctypes.Structure):
+    _fields_ = [("step", ctypes.c_long), ("port", ctypes.c_int), ("failed", ctypes.c_int), ("status", ctypes.c_int),
+                ("errors_before", ctypes.c_int)]
+
+
+def cache_folder():
+    base = os.environ.get("COSIM_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
+    return Path(base)
+
+
+def build(folder=None):
+    """The compiled kernel's path in ``folder`` (default: the cache), compiled when missing; raises
+    compiler.CompileError or OSError."""
+    cc = compiler.compiler()
+    if cc is None:
+        raise compiler.CompileError(compiler.NO_COMPILER)
+    source = SOURCE.read_bytes()
+    key = hashlib.sha256(b"\0".join([source, " ".join(FLAGS).encode(), cc.encode(), platform.machine().encode(),
+                                     platform.system().encode()])).hexdigest()[:16]
+    suffix = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
+    folder = Path(folder) if folder else cache_folder()
+    target = folder / f"cosim_kernel_{key}{suffix}"
+    if not target.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, partial = tempfile.mkstemp(prefix=target.name + ".", suffix=".part", dir=folder)
+        os.close(fd)
+        try:   # a unique partial file: processes that build at once (dask workers) each rename a whole one
+            compiler.shared_library([SOURCE], partial, flags=FLAGS)
+            os.replace(partial, target)
+        finally:
+            Path(partial).unlink(missing_ok=True)
+    return target
+
+
+def library():
+    """The loaded kernel (a ctypes.CDLL), or None where there is none (see ``why``); built once per process."""
+    if "library" not in _LIBRARY:
+        lib, why = None, None
+        if os.environ.get("COSIM_STEP_LOOP", "").lower() == "python":
+            why = "COSIM_STEP_LOOP=python"
+        else:
+            try:
+                lib = ctypes.CDLL(str(build()))
+                lib.cosim_steps.restype = ctypes.c_long
+                lib.cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, PYTHON_STEP,
+                                            *[ctypes.c_double] * 4, *[ctypes.c_long] * 4, ctypes.c_void_p,
+                                            ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(Where)]
+            except (compiler.CompileError, OSError) as exc:
+                lib, why = None, f"the compiled step loop is not available: {exc}"
+        _LIBRARY.update(library=lib, why=why)
+    return _LIBRARY["library"]
+
+
+def why():
+    """Why there is no compiled kernel in this process (None when there is one)."""
+    library()
+    return _LIBRARY["why"]
+
+
+def compiled(port):
+    """Whether the kernel can make this port's FMI calls itself."""
+    return type(port.component) is Component and not port.typed_in and not port.typed_out
+
+
+def _address(buffer, index=0):
+    return ctypes.addressof(buffer) + index * ctypes.sizeof(buffer._type_)
+
+
+def _fmi(fmu, name):
+    return ctypes.cast(getattr(fmu.dll, name), ctypes.c_void_p).value
+
+
+class CompiledLoop:
+    """The step loop of one run in the kernel; ``steps`` is a generator as execution's Python loop."""
+
+    @classmethod
+    def make(cls, algo, exchange, experiment, decimation, sampling):
+        """The compiled loop for this run, or None where the Python loop must run it."""
+        scheme = SCHEMES.get(type(algo))
+        if scheme is None or library() is None:
+            return None
+        if sampling and any(port.typed_out for port in exchange.ports.values()):
+            return None
+        entries = (algo.ports if scheme else algo.groups)
+        native = [not scheme and len(e) == 1 and id(e[0]) not in algo.loops and compiled(e[0])
+                  or scheme and compiled(e) for e in entries]
+        if not any(native):
+            return None
+        return cls(algo, exchange, experiment, decimation, sampling, scheme, entries, native)
+
+    def __init__(self, algo, exchange, experiment, decimation, sampling, scheme, entries, native):
+        self.lib, self.scheme, self.exp, self.dec = library(), scheme, experiment, decimation
+        self.ports = (Port * len(entries))()
+        self.native = {}                  # kernel port index -> the algorithm.Port it steps
+        self._keep = []                   # the arrays the kernel points into
+        self._python = []                 # kernel port index -> callable(phase, t, h) (None: compiled)
+        for i, (entry, is_native) in enumerate(zip(entries, native)):
+            if is_native:
+                port = entry if scheme else entry[0]
+                self._wire(self.ports[i], port)
+                self.native[i] = port
+                self._python.append(None)
+            elif scheme:
+                self._python.append(self._phases(entry))
+            else:
+                self._python.append(lambda phase, t, h, group=entry: algo.step_group(group, t, h))
+        self._callback = PYTHON_STEP(self._call_python)
+        self._raised = None
+        self.where = Where()
+        self.width, self.columns = 0, None
+        if sampling:
+            addresses = [_address(p.out_values, j) for p in exchange.ports.values() for j in range(p.n_out)]
+            self.columns = (ctypes.c_void_p * max(1, len(addresses)))(*addresses)
+            self.width = 1 + len(addresses)
+            self.max_rows = max(1, min(4096, MAX_ROW_VALUES // self.width))
+            self.rows = (ctypes.c_double * (self.max_rows * self.width))()
+
+    def _wire(self, s, port):
+        c, fmu = port.component, port.component.fmu
+        s.instance = fmu.component
+        s.set_real, s.do_step, s.get_real = (_fmi(fmu, f) for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+        s.in_vrs, s.in_values, s.n_in = _address(port.in_vrs), _address(port.in_values), port.n_in
+        s.out_vrs, s.out_values, s.n_out = _address(port.out_vrs), _address(port.out_values), port.n_out
+        n = max(1, port.n_in)
+        sources = (ctypes.c_void_p * n)(*[_address(buffer, j) for buffer, j, _, _ in port.plan])
+        factors = (ctypes.c_double * n)(*[factor for _, _, factor, _ in port.plan])
+        offsets = (ctypes.c_double * n)(*[offset for _, _, _, offset in port.plan])
+        s.sources, s.factors, s.offsets = _address(sources), _address(factors), _address(offsets)
+        s.errors = ctypes.addressof(c.error_count)
+        self._keep += [sources, factors, offsets]
+
+    @staticmethod
+    def _phases(port):
+        """One Jacobi phase of a port that Python steps."""
+        def phase(k, t, h):
+            if k == FILL:
+                port.fill()
+            elif k == PUSH:
+                port.push()
+            elif k == STEP:
+                port.component.do_step(t, h)
+            else:
+                port.pull()
+        return phase
+
+    def _call_python(self, index, phase, t, h):
+        try:
+            self._python[index](phase, t, h)
+            return 0
+        except BaseException as exc:  # noqa: BLE001 - raised again once the kernel has returned
+            self._raised = exc
+            return 1
+
+    def steps(self, observers, progress):
+        """Run every step; progress[1] counts the steps completed; yields after each block (rows recorded)."""
+        exp, dec, n = self.exp, self.dec, self.exp.n_steps
+        args = (self.ports, len(self.ports), self.scheme, self._callback, exp.start, exp.step, exp.last_step,
+                exp.stop, n)
+        rows = ctypes.addressof(self.rows) if self.columns is not None else None
+        width = self.width - 1 if self.columns is not None else 0
+        for i, port in self.native.items():
+            self.ports[i].time = port.component.time
+        k, block = 0, dec
+        while k < n:
+            end = min(n, k + block)
+            t0 = time.perf_counter()
+            done = self.lib.cosim_steps(*args, k, end, dec, self.columns, width, rows, ctypes.byref(self.where))
+            elapsed = time.perf_counter() - t0
+            for i, port in self.native.items():
+                port.component.time = self.ports[i].time
+            progress[1] = done
+            if rows is not None and done // dec > k // dec:
+                self._record(observers, k // dec + 1, done // dec - k // dec)
+            if done > k:
+                yield done
+            if self.where.failed != NONE:
+                self._raise()
+            k = done
+            block = self._next_block(block, elapsed)
+
+    def _next_block(self, block, elapsed):
+        """Steps of the next block: about BLOCK_SECONDS of wall time, a multiple of the decimation."""
+        limit = self.max_rows * self.dec if self.columns is not None else 1 << 20
+        grown = block * 2 if elapsed < BLOCK_SECONDS / 2 else block // 2 if elapsed > 2 * BLOCK_SECONDS else block
+        return max(self.dec, min(limit, grown // self.dec * self.dec))
+
+    def _record(self, observers, first, count):
+        import numpy
+
+        values = numpy.frombuffer(self.rows, count=count * self.width).reshape(count, self.width).tolist()
+        for obs in observers:
+            obs.samples(first, values)
+
+    def _raise(self):
+        """Raise the error of the call that ended the block, as the Python path raises it."""
+        w = self.where
+        if w.failed == FAILED_PYTHON:
+            raised, self._raised = self._raised, None
+            raise raised
+        port = self.native[w.port]
+        comp = port.component
+        if w.failed == NON_FINITE:
+            port._non_finite()
+        function = {FAILED_PUSH: "fmi2SetReal", FAILED_STEP: "fmi2DoStep", FAILED_PULL: "fmi2GetReal"}[w.failed]
+        exc = FMICallException(function=function, status=w.status)
+        if w.failed == FAILED_STEP:
+            raise comp.step_failed(exc, comp.time, w.errors_before)
+        raise comp.call_failed(exc)
+
+    def calling(self):
+        """The component whose call is in progress (for a watchdog), or None when Python steps it."""
+        port = self.native.get(self.where.port)
+        return port.component if port is not None else None
