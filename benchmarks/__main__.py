@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cosim.cli import leave_process
 
-from . import __doc__ as DOC, arms, c_host, floor, libcosim, memory, paper, scaling, split, targets
+from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, scaling, split, targets
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
 
@@ -21,12 +21,14 @@ def parse_args(argv):
     p.add_argument("--cpu", type=int, default=0, help="the core to pin this process (and its children) to")
     p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
     p.add_argument("--skip", action="append", default=[],
-                   choices=["split", "floor", "c_host", "scaling", "memory", "libcosim", "arms"],
+                   choices=["split", "floor", "c_host", "masters", "scaling", "memory", "libcosim", "arms", "process",
+                            "sweep"],
                    help="leave out a section (repeatable)")
     args = p.parse_args(argv)
     args.stop = args.stop or (0.2 if args.quick else 10.0)
     args.repeat = args.repeat or (1 if args.quick else 3)
     args.chains = [1, 3] if args.quick else [1, 3, 10, 30]
+    args.rings = [1, 10] if args.quick else [1, 10, 50]
     args.chain_steps = 200 if args.quick else 10_000
     args.steps = [100, 1000] if args.quick else [1_000, 10_000, 100_000]
     args.memory_steps = 1000 if args.quick else 100_000
@@ -56,6 +58,8 @@ def main(argv=None):
             floor.measure(args, runs, bench_fmus, tmp, summary)
         if "c_host" not in args.skip:
             c_host.measure(args, runs, tmp, summary)
+        if "masters" not in args.skip:
+            masters.measure(args, bench_fmus, tmp, summary)
         if "scaling" not in args.skip:
             scaling.measure(args, bench_fmus, tmp, summary)
         if "memory" not in args.skip:

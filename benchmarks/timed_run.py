@@ -2,13 +2,16 @@
 (benchmarks/libcosim.py), run from the repository root:
 
     python -m benchmarks.timed_run libcosim SYSTEM.ssp STEP_NS N_STEPS
+    python -m benchmarks.timed_run ecos SYSTEM.ssp STEP N_STEPS
     python -m benchmarks.timed_run ours CONFIG.json VARIANT STOP STEP ALGORITHM
 
 Prints one JSON line: the wall and CPU time of the stepping (loading the FMUs is not timed), the number
-of steps and the final value of every Real output.  Both run without recording: libcosim with
-no observer but the last-value one that reads the final values after the clock stops, ours with
-an observer that only takes the time.  libcosim instantiates and initializes the FMUs in
-from_ssp_file and its first step; ours in execute, which the clock starts after.
+of steps and the final value of every Real output (Ecos: none).  All run without recording:
+libcosim with no observer but the last-value one that reads the final values after the clock
+stops, Ecos with none, ours with an observer that only takes the time (COSIM_STEP_LOOP=python
+in the environment: the Python step loop).  libcosim instantiates and initializes the FMUs in
+from_ssp_file and its first step, Ecos in init (not timed); ours in execute, which the clock
+starts after.
 """
 import json
 import sys
@@ -39,6 +42,24 @@ def libcosim(ssp, step_ns, n_steps):
     return {"seconds": seconds, "cpu_seconds": cpu, "steps": int(n_steps), "final": final}
 
 
+def ecos(ssp, step, n_steps):
+    import ctypes
+    from pathlib import Path
+
+    tbb = Path(sys.prefix) / "lib" / "libtbb.so.12"   # oneTBB (pip package tbb), which ecospy's library needs
+    if tbb.exists():
+        ctypes.CDLL(str(tbb), mode=ctypes.RTLD_GLOBAL)
+    from ecospy import EcosSimulation
+
+    sim = EcosSimulation(ssp_path=ssp, step_size=float(step))
+    sim.init()
+    t0, c0 = time.perf_counter(), time.process_time()
+    sim.step(int(n_steps))
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    sim.terminate()
+    return {"seconds": seconds, "cpu_seconds": cpu, "steps": int(n_steps), "final": {}}
+
+
 def ours(config_path, variant, stop, step, algorithm):
     from cosim import config, execution
     from cosim.recorder import Observer
@@ -49,6 +70,9 @@ def ours(config_path, variant, stop, step, algorithm):
 
         def sample(self, k, row):
             self.row = row
+
+        def samples(self, first, rows):
+            self.row = rows[-1]
 
         def end(self, status):
             self.seconds, self.cpu = time.perf_counter() - self.t0, time.process_time() - self.c0
@@ -66,4 +90,4 @@ def ours(config_path, variant, stop, step, algorithm):
 
 if __name__ == "__main__":
     kind, args = sys.argv[1], sys.argv[2:]
-    print(json.dumps(libcosim(*args) if kind == "libcosim" else ours(*args)))
+    print(json.dumps({"libcosim": libcosim, "ecos": ecos, "ours": ours}[kind](*args)))

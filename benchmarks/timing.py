@@ -126,6 +126,9 @@ class StepClock(recorder.Observer):
     def start(self, columns, n_samples):
         self.t0 = (pc(), time.process_time())
 
+    def samples(self, first, rows):
+        pass
+
     def end(self, status):
         self.timing = Timing(pc() - self.t0[0], time.process_time() - self.t0[1])
 

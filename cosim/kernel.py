@@ -25,6 +25,7 @@ import platform
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
@@ -41,6 +42,7 @@ MAX_ROW_VALUES = 1 << 20   # the rows of one block: at most 8 MiB
 NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON = range(6)
 FILL, PUSH, STEP, PULL = range(4)
 _LIBRARY = {}              # "library": the loaded kernel or None, "why": why there is none
+_FORCED = []               # non-empty within python_loop()
 
 PYTHON_STEP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double)
 
@@ -87,8 +89,20 @@ def build(folder=None):
     return target
 
 
+@contextmanager
+def python_loop():
+    """Runs started within the block take the Python step loop (the benchmarks compare the two)."""
+    _FORCED.append(True)
+    try:
+        yield
+    finally:
+        _FORCED.pop()
+
+
 def library():
     """The loaded kernel (a ctypes.CDLL), or None where there is none (see ``why``); built once per process."""
+    if _FORCED:
+        return None
     if "library" not in _LIBRARY:
         lib, why = None, None
         if os.environ.get("COSIM_STEP_LOOP", "").lower() == "python":
@@ -108,8 +122,7 @@ def library():
 
 def why():
     """Why there is no compiled kernel in this process (None when there is one)."""
-    library()
-    return _LIBRARY["why"]
+    return "within kernel.python_loop()" if library() is None and _FORCED else _LIBRARY["why"]
 
 
 def compiled(port):
