@@ -429,3 +429,35 @@ def test_different_fmus_do_not_share_modules(open_fmu):
     assert sys.modules["manipulator_plant_lib"].__file__ != sys.modules["disturbance_observer_lib"].__file__
     assert sys.modules["manipulator_plant_lib.arm"] is not arm
     assert sys.modules["disturbance_observer_lib.arm"] is not arm
+
+
+def test_values_set_together_or_one_by_one_give_the_same_outputs(open_fmu):
+    """ArmSlave's set_real takes several values per call and recomputes once: the same numbers as one
+    value per call, in initialization mode (plant start values) and in step mode (controller inputs)."""
+    values = {"q0[1]": 0.3, "q0[2]": -0.2, "dq0[2]": 0.5, "mu_c[1]": 2.0}
+    together, apart = open_fmu("plant"), open_fmu("plant")
+    together.call("setupExperiment", None, 0.0)
+    apart.call("setupExperiment", None, 0.0)
+    together.call("enterInitializationMode")
+    apart.call("enterInitializationMode")
+    together.set(values)
+    for name, value in values.items():
+        apart.set({name: value})
+    outputs = ["q[1]", "q[2]", "dq[1]", "dq[2]", "tau_f[1]", "tau_f[2]"]
+    assert together.get(outputs) == apart.get(outputs)
+    inputs = {f"{v}[{i}]": 0.1 * k for k, (v, i) in enumerate((v, i) for v in ("q", "dq", "qd", "dqd", "ddqd", "f_hat")
+                                                               for i in (1, 2))}
+    c1, c2 = open_fmu("controller").initialize(), open_fmu("controller").initialize()
+    c1.set(inputs)
+    for name, value in inputs.items():
+        c2.set({name: value})
+    assert c1.get(["tau[1]", "tau[2]"]) == c2.get(["tau[1]", "tau[2]"])
+
+
+def test_setting_an_output_or_reading_an_integer_as_real_is_an_error(open_fmu):
+    c = open_fmu("controller").initialize()
+    with pytest.raises(FMICallException):
+        c.call("setReal", [c.vr["q[1]"], c.vr["tau[1]"]], [0.0, 0.0])
+    c = open_fmu("controller").initialize()
+    with pytest.raises(FMICallException):
+        c.call("getReal", [c.vr["q[1]"], c.vr["law"]])

@@ -24,6 +24,11 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
     ERROR = Fmi2Status.error
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1e-3)
 
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._getters = {}   # value reference -> getter, for every Real variable registered below
+        self._places = {}    # value reference -> (attribute, index, index) of every settable Real variable
+
     # --- variables -----------------------------------------------------------------------
     def scalar(self, name, causality, unit, description, integer=False):
         """Register the attribute ``name`` as an FMI variable (parameters are fixed)."""
@@ -31,8 +36,11 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
         if integer:
             variability = Fmi2Variability.fixed
         kind = Integer if integer else Real
-        self.register_variable(kind(name, causality=causality, variability=variability, description=description,
-                                    getter=lambda: getattr(self, name), setter=lambda v: self._set(name, v)))
+        var = kind(name, causality=causality, variability=variability, description=description,
+                   getter=lambda: getattr(self, name), setter=lambda v: self._set(name, v))
+        self.register_variable(var)
+        if not integer:
+            self._fast_access(var, (name, None, None))
         self._units[name] = unit
 
     def vector(self, name, causality, unit, description, getter=None, size=None):
@@ -44,9 +52,10 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
             vname = f"{name}[{i + 1}]"
             get = (lambda i=i: getter(i)) if getter else (lambda i=i: getattr(self, name)[i])
             setter = None if causality == OUTPUT else (lambda v, i=i: self._set_item(name, i, v))
-            self.register_variable(Real(vname, causality=causality, variability=variability,
-                                        description=f"{description}, joint {i + 1}", getter=get, setter=setter),
-                                   nested=False)
+            var = Real(vname, causality=causality, variability=variability, description=f"{description}, joint {i + 1}",
+                       getter=get, setter=setter)
+            self.register_variable(var, nested=False)
+            self._fast_access(var, (name, i, None) if setter else None)
             self._units[vname] = unit
             names.append(vname)
         return names
@@ -57,12 +66,46 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
         for i, row in enumerate(rows):
             for j in range(len(row)):
                 vname = f"{name}[{i + 1},{j + 1}]"
-                self.register_variable(Real(vname, causality=causality, variability=Fmi2Variability.fixed,
-                                            description=f"{description}, element ({i + 1},{j + 1})",
-                                            getter=lambda i=i, j=j: getattr(self, name)[i][j],
-                                            setter=lambda v, i=i, j=j: self._set_matrix_item(name, i, j, v)),
-                                       nested=False)
+                var = Real(vname, causality=causality, variability=Fmi2Variability.fixed,
+                           description=f"{description}, element ({i + 1},{j + 1})",
+                           getter=lambda i=i, j=j: getattr(self, name)[i][j],
+                           setter=lambda v, i=i, j=j: self._set_matrix_item(name, i, j, v))
+                self.register_variable(var, nested=False)
+                self._fast_access(var, (name, i, j))
                 self._units[vname] = unit
+
+    def _fast_access(self, var, place):
+        self._getters[var.value_reference] = var.getter
+        if place is not None:
+            self._places[var.value_reference] = place
+
+    # --- the FMI calls of every step: pythonfmu's get_real/set_real through one table ----------------
+    def get_real(self, vrs):
+        """As pythonfmu's (the same getters in the same order), without its per-variable dispatch."""
+        getters = self._getters
+        try:
+            found = [getters[vr] for vr in vrs]
+        except KeyError:    # a variable that is not ours or not Real: pythonfmu's way, with its error
+            return super().get_real(vrs)
+        return [float(get()) for get in found]
+
+    def set_real(self, vrs, values):
+        """As pythonfmu's setters one by one, but ``inputs_changed`` once per call: it recomputes from
+        all current values, so once after the last value is the same as once after each."""
+        places = self._places
+        try:
+            found = [places[vr] for vr in vrs]
+        except KeyError:
+            return super().set_real(vrs, values)
+        for (name, i, j), value in zip(found, values):
+            if i is None:
+                setattr(self, name, value)
+            elif j is None:
+                getattr(self, name)[i] = value
+            else:
+                getattr(self, name)[i][j] = value
+        if found:
+            self.inputs_changed()
 
     def _set_item(self, name, i, value):
         getattr(self, name)[i] = value
