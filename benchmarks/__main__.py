@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cosim.cli import leave_process
 
-from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, scaling, split, targets
+from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, process, scaling, split, targets
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
 
@@ -28,7 +28,7 @@ def parse_args(argv):
     args.stop = args.stop or (0.2 if args.quick else 10.0)
     args.repeat = args.repeat or (1 if args.quick else 3)
     args.chains = [1, 3] if args.quick else [1, 3, 10, 30]
-    args.rings = [1, 10] if args.quick else [1, 10, 50]
+    args.rings = [1] if args.quick else [1, 10, 50]
     args.chain_steps = 200 if args.quick else 10_000
     args.steps = [100, 1000] if args.quick else [1_000, 10_000, 100_000]
     args.memory_steps = 1000 if args.quick else 100_000
@@ -68,6 +68,7 @@ def main(argv=None):
             libcosim.measure(args, tmp, summary)
         if "arms" not in args.skip:
             arms.measure(args, tmp, summary)
+        process.measure(args, tmp, summary)
         targets.report(args, summary)
     return 0
 

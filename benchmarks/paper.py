@@ -53,7 +53,7 @@ def measure(args, tmp, summary):
            f"{r.cpu:9.2f} {total['python'].wall:11.3f} {rp.wall:6.2f}")
     s.line(f"(whole study in CPU time: co-sim {total['cosim'].cpu:.3f} s, Python loop {total['python'].cpu:.3f} s, "
            f"in-process {total['inprocess'].cpu:.3f} s)")
-    s.line(f"times in s, best of the repeats; load: FMU extraction and structure checks; co-sim: Run.execute with the")
+    s.line("times in s, best of the repeats; load: FMU extraction and structure checks; co-sim: Run.execute with the")
     s.line(f"compiled step loop ({kernel.why() or 'cosim.kernel'}), i.e. instantiate, initialize, step, record;")
     s.line("Python loop: the same with the Python step loop (before issue 16); in-process: the same equations in one")
     s.line("loop writing the same CSV; results: the three CSV files compared byte for byte")

@@ -1,9 +1,9 @@
-"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13 and 14."""
+"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13, 14 and 16."""
 from .timing import Section
 
 
 def report(args, summary):
-    s = Section("targets (issues 3, 6, 13 and 14)")
+    s = Section("targets (issues 3, 6, 13, 14 and 16)")
     s.line(f"{'figure':62s} {'wall':>7s} {'CPU':>7s} {'target':>7s}  wall / CPU")
 
     def row(what, wall, cpu, target, ok):
@@ -32,6 +32,7 @@ def report(args, summary):
     study = summary["study"]
     r = study["cosim"] / study["inprocess"]
     row("co-simulated study / in-process loop of the same equations", r.wall, r.cpu, "<= 1.5", lambda v: v <= 1.5)
+    issue16(s, row, summary)
     if "floor_vs_inprocess" in summary:
         s.line(f"{'  (the FMI call floor alone, no master, no recording: bare loop / in-process)':62s} "
                f"{'':7s} {summary['floor_vs_inprocess']:7.2f}")
@@ -55,3 +56,20 @@ def report(args, summary):
     s.line("'~ 1' is counted as met within 30 %, '~ 0' within 2 MiB.  Wall time is what the targets name; on")
     s.line("a machine loaded by other work it exceeds the CPU time, which then is the figure to trust")
     s.line("(docs/performance.md)")
+
+
+def issue16(s, row, summary):
+    """Issue 16: the compiled step loop against Ecos, libcosim and the in-process equations."""
+    study = summary["study"]
+    r = study["cosim"] / study["inprocess"]
+    row("issue 16: co-simulated study / in-process loop", r.wall, r.cpu, "<= 1.2", lambda v: v <= 1.2)
+    for n, m in summary.get("masters", {}).items():
+        if "compiled" not in m:
+            continue
+        for other, rings in (("ecos", (1, 10, 50)), ("libcosim", None)):
+            if other in m and (rings is None or n in rings):
+                row(f"issue 16: ours / {other}, ring of {n} no-op C FMUs, per FMU-step", m["compiled"][0] / m[other][0],
+                    m["compiled"][1] / m[other][1], "< 1", lambda v: v < 1)
+    if "process" in summary:
+        t = summary["process"]["ours, compiled loop"]
+        row("issue 16: whole process, ours / libcosim (start-up included)", t.wall, t.cpu, "<= 0.8", lambda v: v <= 0.8)

@@ -15,7 +15,6 @@
 Only the standard library at import: fmpy and pythonfmu are imported where they are used.
 """
 import json
-import os
 import re
 import shutil
 import subprocess

@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== scaling",
-            "== memory", "== libcosim", "== targets"]
+SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== masters",
+            "== scaling", "== memory", "== libcosim", "== whole process", "== sweep throughput", "== targets"]
 
 
 def section(out, title):
@@ -32,13 +32,15 @@ def test_quick_benchmark_prints_every_section():
     runs = [line for line in study.splitlines() if line.strip().startswith(("NDO-NTSMC", "NTSMC", "NDO-PD"))]
     assert len(runs) == 3, study
     assert all(line.rstrip().endswith("identical") for line in runs), \
-        f"the in-process loop (benchmarks/inprocess_paper.py) no longer computes the co-simulation's numbers:\n{study}"
+        f"the in-process loop (benchmarks/inprocess_paper.py) or a step loop computes other numbers:\n{study}"
     for name in ("trajectory", "plant", "observer", "controller"):
         assert f"\n  {name} " in section(out, "per-step split"), name
     table = section(out, "targets")
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
                    "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory",
-                   "C host (main thread) / fmpy"):
+                   "C host (main thread) / fmpy",
+                   "issue 16: co-simulated study / in-process loop", "issue 16: ours / ecos, ring of 1",
+                   "issue 16: ours / libcosim, ring of 1", "issue 16: whole process"):
         assert figure in table, figure
 
 

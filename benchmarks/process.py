@@ -1,0 +1,95 @@
+"""Sections "whole process" and "sweep throughput": what a user waits for, start-up included.
+
+whole process  ``python -m cosim.master paper.json -v NDO-NTSMC --algorithm jacobi --no-figures`` (CSV,
+               metrics) with the compiled and with the Python step loop, against libcosim running the
+               variant's SSP export for the same time (timed_run.py: start Python, import libcosimpy,
+               load, step), each a fresh process on the pinned core, timed from outside
+sweep          runs per hour of ``python -m cosim.sweep sweeps/monte_carlo.json`` (one dask worker on the
+               pinned core; --quick: 2 samples of 0.2 s, serial), with each step loop
+"""
+import json
+import os
+import subprocess
+import sys
+import time
+
+from cosim import config, kernel, ssp
+
+from .timing import ROOT, Section, Timing, best_of
+
+PYTHON_LOOP = {"COSIM_STEP_LOOP": "python"}
+
+
+def _process(argv, env=None):
+    """Timing (wall, CPU of the children) of one command, from start to exit."""
+    def go():
+        before = os.times()
+        t0 = time.perf_counter()
+        done = subprocess.run([sys.executable, *map(str, argv)], cwd=ROOT, capture_output=True, text=True, timeout=3600,
+                              env={**os.environ, **(env or {})})
+        wall = time.perf_counter() - t0
+        after = os.times()
+        if done.returncode != 0:
+            raise SystemExit(f"benchmarks: {' '.join(argv)} failed:\n{done.stderr[-2000:]}")
+        return Timing(wall, after.children_user + after.children_system - before.children_user
+                      - before.children_system)
+    return go
+
+
+def whole_process(args, tmp, summary):
+    study = config.load(args.config)
+    variant = study.variant_names[0]
+    system = study.system(variant, {"stop": args.stop})
+    h, n = system.experiment.step, system.experiment.n_steps
+    s = Section(f"whole process: {variant}, {args.stop:g} s, Jacobi, start-up included, fresh processes")
+    ours = ["-m", "cosim.master", args.config, "-v", variant, "--algorithm", "jacobi", "--no-figures", "-q",
+            "--stop", str(args.stop), "-o", str(tmp / "process")]
+    runs = [_process(ours), _process(ours, PYTHON_LOOP)]
+    names = ["ours, compiled loop", "ours, Python loop"]
+    try:
+        import libcosimpy  # noqa: F401
+        archive = ssp.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
+        runs.append(_process(["-m", "benchmarks.timed_run", "libcosim", archive, round(h * 1e9), n]))
+        names.append("libcosim")
+    except ImportError:
+        s.line("libcosim: not installed (pip install libcosimpy)")
+    times = dict(zip(names, best_of(args.repeat, *runs)))
+    s.line(f"{'':22s} {'wall [s]':>9s} {'CPU [s]':>8s} {'/ libcosim':>10s} {'CPU':>6s}")
+    for name, t in times.items():
+        r = t / times["libcosim"] if "libcosim" in times else None
+        s.line(f"{name:22s} {t.wall:9.3f} {t.cpu:8.3f}" + (f" {r.wall:10.2f} {r.cpu:6.2f}" if r else ""))
+    s.line("ours: python -m cosim.master (load, run, CSV, metrics table); libcosim: python -m benchmarks.timed_run")
+    s.line("libcosim (load the SSP, run, no recording); best of the repeats; CPU of the child processes")
+    if "libcosim" in times:
+        summary["process"] = {k: times[k] / times["libcosim"] for k in names[:2]}
+
+
+def sweep_throughput(args, tmp, summary):
+    source = json.loads((ROOT / "sweeps" / "monte_carlo.json").read_text())
+    source["system"] = str(ROOT / "paper.json")
+    if args.quick:
+        source.update(samples=2, experiment={"stop": 0.2}, analysis={"from_time": 0.1})
+    path = tmp / "monte_carlo.json"
+    path.write_text(json.dumps(source))
+    s = Section("sweep throughput: sweeps/monte_carlo.json, "
+                + ("quick: 2 samples of 0.2 s, --serial" if args.quick else "one dask worker on the pinned core"))
+    rates = {}
+    for name, env in (("compiled loop", None), ("Python loop", PYTHON_LOOP)):
+        out = tmp / f"sweep-{name.split()[0]}"
+        where = ["--serial"] if args.quick else ["--workers", "1"]
+        t = _process(["-m", "cosim.sweep", str(path), *where, "--no-figures", "-q", "-o", str(out)], env)()
+        runs = sum(1 for _ in open(out / "runs.csv")) - 1
+        rates[name] = 3600 * runs / t.wall
+        s.line(f"{name:14s} {runs} runs in {t.wall:7.2f} s (CPU {t.cpu:.2f} s): {rates[name]:8.0f} runs per hour")
+    s.line(f"compiled / Python loop: {rates['compiled loop'] / rates['Python loop']:.2f}x the runs per hour "
+           f"(cluster start-up and the metrics of each run included)")
+    summary["sweep"] = rates
+
+
+def measure(args, tmp, summary):
+    if "process" not in args.skip:
+        whole_process(args, tmp, summary)
+    if "sweep" not in args.skip:
+        sweep_throughput(args, tmp, summary)
+    if kernel.library() is None:
+        Section.line(f"(no compiled step loop here: {kernel.why()}; both columns ran the Python loop)")
