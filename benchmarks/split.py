@@ -3,7 +3,7 @@ getReal, of the master's copying and recording, and of the rest of the master.""
 import time
 from contextlib import contextmanager
 
-from cosim import algorithm, recorder
+from cosim import algorithm, kernel, recorder
 from cosim.component import Component
 
 from .timing import Section, cosim, timed, us
@@ -65,10 +65,10 @@ def measure(args, runs, tmp, summary):
     variant = next(iter(runs))
     run, plain = runs[variant]
     n = run.system.experiment.n_steps
-    s = Section(f"per-step split: {variant}, {n} steps (one instrumented run, CPU time)")
+    s = Section(f"per-step split: {variant}, {n} steps (one instrumented run of the Python step loop, CPU time)")
     added, inside = wrapper_cost()
     counters = {}
-    with instrumented(counters):
+    with instrumented(counters), kernel.python_loop():   # the compiled loop makes its calls in C, unseen
         total = cosim(run, [recorder.CsvRecorder(tmp / "split.csv")]).cpu
     calls = sum(c for _, c in counters.values())
     cost = {key: max(0.0, seconds - calls_ * inside) for key, (seconds, calls_) in counters.items()}
@@ -85,7 +85,7 @@ def measure(args, runs, tmp, summary):
     s.line(f"master: copying values between FMUs   {us(fill, n):8.1f}")
     s.line(f"master: recording (CSV row)           {us(rec, n):8.1f}")
     s.line(f"master: the rest (loop, row, checks)  {us(rest, n):8.1f}")
-    s.line(f"total {us(total, n):.1f} us/step instrumented, {us(plain.cpu, n):.1f} without (best run above); the")
+    s.line(f"total {us(total, n):.1f} us/step instrumented, {us(plain.cpu, n):.1f} uninstrumented with the step loop of the paper section (best run above); the")
     s.line(f"wrappers' own {us(calls * added, n):.1f} us/step are taken off 'the rest' and {1e6 * inside:.2f} us per "
            f"timed call off each figure")
     s.line("exchange = copying + setReal + getReal; the controller computes its torque when tau is read,")
