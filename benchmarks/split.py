@@ -85,9 +85,9 @@ def measure(args, runs, tmp, summary):
     s.line(f"master: copying values between FMUs   {us(fill, n):8.1f}")
     s.line(f"master: recording (CSV row)           {us(rec, n):8.1f}")
     s.line(f"master: the rest (loop, row, checks)  {us(rest, n):8.1f}")
-    s.line(f"total {us(total, n):.1f} us/step instrumented, {us(plain.cpu, n):.1f} uninstrumented with the step loop of the paper section (best run above); the")
-    s.line(f"wrappers' own {us(calls * added, n):.1f} us/step are taken off 'the rest' and {1e6 * inside:.2f} us per "
-           f"timed call off each figure")
+    s.line(f"total {us(total, n):.1f} us/step instrumented, {us(plain.cpu, n):.1f} uninstrumented with the compiled")
+    s.line(f"loop (best run above); the wrappers' own {us(calls * added, n):.1f} us/step are taken off 'the rest' and "
+           f"{1e6 * inside:.2f} us per timed call off each figure")
     s.line("exchange = copying + setReal + getReal; the controller computes its torque when tau is read,")
     s.line("so its control law runs inside its getReal; pythonfmu's own cost of every call is in the FMI figures")
     summary["split"] = {"fmi": us(fmus, n), "copy": us(fill, n), "record": us(rec, n), "rest": us(rest, n)}
