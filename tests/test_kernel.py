@@ -5,7 +5,7 @@ the compiled one replaces), and everything a user sees is compared: the CSV byte
 value of every exchanged output (for runs without any observer), the status, the steps and the
 error message.  The systems cover what the kernel does itself (pythonfmu and C FMUs, factors and
 offsets, decimation, both algorithms) and what it hands back to Python per component (model
-exchange, an algebraic loop, typed signals) or per run (typed signals recorded), and failures
+exchange, FMI 3.0, an algebraic loop, typed signals) or per run (typed signals recorded), and failures
 (a failed step, a NaN output, a terminate request).  Without a C compiler the Python loop runs
 and the study's CSVs are the same bytes.
 """
@@ -93,6 +93,11 @@ def test_a_model_exchange_component_is_stepped_by_python_beside_the_kernel(monke
     data["components"]["plant"]["interface"] = "model-exchange"
     data["experiment"].update(stop=0.1)
     run_both(monkeypatch, tmp_path, write(tmp_path, data), overrides={"algorithm": algo})
+
+
+@pytest.mark.parametrize("algo", list(algorithm.ALGORITHMS))
+def test_fmi3_components_are_stepped_by_python_beside_the_kernel(monkeypatch, tmp_path, algo):
+    run_both(monkeypatch, tmp_path, ROOT / "examples" / "mixed_fmi2_fmi3.json", overrides={"stop": 0.1, "algorithm": algo})
 
 
 def test_an_algebraic_loop_is_solved_by_python_between_compiled_components(monkeypatch, tmp_path):
