@@ -274,8 +274,3 @@ class CompiledLoop:
         if w.failed == FAILED_STEP:
             raise comp.step_failed(exc, comp.time, w.errors_before)
         raise comp.call_failed(exc)
-
-    def calling(self):
-        """The component whose call is in progress (for a watchdog), or None when Python steps it."""
-        port = self.native.get(self.where.port)
-        return port.component if port is not None else None
