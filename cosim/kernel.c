@@ -15,6 +15,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <time.h>
 
 typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
@@ -43,8 +44,9 @@ typedef struct {
 } Port;
 
 typedef struct {
-    long step;                         /* the step in progress */
-    int port;                          /* the port in progress (index in the ports array) */
+    volatile long step;                /* the step in progress (read by other threads) */
+    volatile int port;                 /* the port in progress (index in the ports array) */
+    volatile int phase;                /* its phase in progress: FILL, PUSH, STEP or PULL */
     int failed;                        /* NONE, or what failed */
     int status;                        /* the FMI status of the failed call */
     int errors_before;                 /* *errors just before the last fmi2DoStep of that port */
@@ -64,6 +66,7 @@ static void fill(Port *p) {
 
 static int push(Port *p, Where *w) {
     int status;
+    w->phase = PUSH;
     if (p->n_in && (status = p->set_real(p->instance, p->in_vrs, p->n_in, p->in_values)) > 1)
         return fail(w, FAILED_PUSH, status);
     return 0;
@@ -72,6 +75,7 @@ static int push(Port *p, Where *w) {
 static int step(Port *p, double t, double h, Where *w) {
     int status;
     p->time = t;
+    w->phase = STEP;
     w->errors_before = *p->errors;
     if ((status = p->do_step(p->instance, t, h, 1)) > 1)
         return fail(w, FAILED_STEP, status);
@@ -84,6 +88,7 @@ static int pull(Port *p, Where *w) {
     int status;
     if (!p->n_out)
         return 0;
+    w->phase = PULL;
     if ((status = p->get_real(p->instance, p->out_vrs, p->n_out, p->out_values)) > 1)
         return fail(w, FAILED_PULL, status);
     for (i = 0; i < p->n_out; i++)
@@ -128,13 +133,22 @@ static int jacobi(Port *ports, int n, python_fn python, double t, double h, Wher
     return 0;
 }
 
-/* Steps k = k0 + 1 .. k1 of n; returns the last step completed.  A step k with k % decimation == 0
- * writes one row of 1 + n_columns values to ``rows`` (rows may be NULL: nothing is sampled). */
+static double seconds(void) {
+    struct timespec now;
+    timespec_get(&now, TIME_UTC);
+    return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
+
+/* Steps k = k0 + 1 .. k1 of n, and no more once ``budget`` seconds have passed; returns the last
+ * step completed.  A step k with k % decimation == 0 writes one row of 1 + n_columns values to
+ * ``rows`` (rows may be NULL: nothing is sampled) before w->step moves on, so that another
+ * thread may read the rows of the steps before w->step. */
 long cosim_steps(Port *ports, int n_ports, int use_jacobi, python_fn python, double start, double h,
                  double last, double stop, long n, long k0, long k1, long decimation,
-                 const double *const *columns, int n_columns, double *rows, Where *w) {
+                 const double *const *columns, int n_columns, double *rows, double budget, Where *w) {
     long k;
     int j;
+    double end = seconds() + budget;
     w->failed = NONE;
     for (k = k0 + 1; k <= k1; k++) {
         double t = start + (double)(k - 1) * h, hk = k != n ? h : last;
@@ -146,6 +160,8 @@ long cosim_steps(Port *ports, int n_ports, int use_jacobi, python_fn python, dou
             for (j = 0; j < n_columns; j++)
                 *rows++ = *columns[j];
         }
+        if (seconds() > end)
+            return k;
     }
     return k1;
 }

@@ -24,7 +24,7 @@ import os
 import platform
 import sys
 import tempfile
-import time
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -37,10 +37,11 @@ from .component import Component
 SOURCE = Path(__file__).with_name("kernel.c")
 FLAGS = ("-O2", "-ffp-contract=off")   # no fused multiply-add: a product and a sum round as in Python
 SCHEMES = {GaussSeidel: 0, Jacobi: 1}
-BLOCK_SECONDS = 0.02       # the wall time a block aims at: signals, progress and rows are seen that often
+BLOCK_SECONDS = 0.02       # a block ends after the step that passes it: signals, progress, rows seen that often
 MAX_ROW_VALUES = 1 << 20   # the rows of one block: at most 8 MiB
 NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON = range(6)
 FILL, PUSH, STEP, PULL = range(4)
+FUNCTIONS = {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"}
 _LIBRARY = {}              # "library": the loaded kernel or None, "why": why there is none
 _FORCED = []               # non-empty within python_loop()
 
@@ -56,8 +57,8 @@ class Port(ctypes.Structure):
 
 
 class Where(ctypes.Structure):
-    _fields_ = [("step", ctypes.c_long), ("port", ctypes.c_int), ("failed", ctypes.c_int), ("status", ctypes.c_int),
-                ("errors_before", ctypes.c_int)]
+    _fields_ = [("step", ctypes.c_long), ("port", ctypes.c_int), ("phase", ctypes.c_int), ("failed", ctypes.c_int),
+                ("status", ctypes.c_int), ("errors_before", ctypes.c_int)]
 
 
 def cache_folder():
@@ -113,7 +114,7 @@ def library():
                 lib.cosim_steps.restype = ctypes.c_long
                 lib.cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, PYTHON_STEP,
                                             *[ctypes.c_double] * 4, *[ctypes.c_long] * 4, ctypes.c_void_p,
-                                            ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(Where)]
+                                            ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where)]
             except (compiler.CompileError, OSError) as exc:
                 lib, why = None, f"the compiled step loop is not available: {exc}"
         _LIBRARY.update(library=lib, why=why)
@@ -174,6 +175,9 @@ class CompiledLoop:
                 self._python.append(lambda phase, t, h, group=entry: algo.step_group(group, t, h))
         self._callback = PYTHON_STEP(self._call_python)
         self._raised = None
+        self._first = None                # the step the block in the kernel started after, while it runs
+        self._recorded = 0                # rows of that block the observers have
+        self._lock = threading.Lock()     # the watchdog's thread may record rows too (drain)
         self.where = Where()
         self.width, self.columns = 0, None
         if sampling:
@@ -226,38 +230,60 @@ class CompiledLoop:
                 exp.stop, n)
         rows = ctypes.addressof(self.rows) if self.columns is not None else None
         width = self.width - 1 if self.columns is not None else 0
+        most = self.max_rows * dec if self.columns is not None else n
         for i, port in self.native.items():
             self.ports[i].time = port.component.time
-        k, block = 0, dec
+        self._observers, self._progress = observers, progress
+        k = 0
         while k < n:
-            end = min(n, k + block)
-            t0 = time.perf_counter()
-            done = self.lib.cosim_steps(*args, k, end, dec, self.columns, width, rows, ctypes.byref(self.where))
-            elapsed = time.perf_counter() - t0
-            for i, port in self.native.items():
-                port.component.time = self.ports[i].time
-            progress[1] = done
-            if rows is not None and done // dec > k // dec:
-                self._record(observers, k // dec + 1, done // dec - k // dec)
+            with self._lock:
+                self._first, self._recorded = k, 0
+            done = self.lib.cosim_steps(*args, k, min(n, k + most), dec, self.columns, width, rows, BLOCK_SECONDS,
+                                        ctypes.byref(self.where))
+            with self._lock:
+                self._first = None
+                for i, port in self.native.items():
+                    port.component.time = self.ports[i].time
+                progress[1] = done
+                self._record(k, done)
             if done > k:
                 yield done
             if self.where.failed != NONE:
                 self._raise()
             k = done
-            block = self._next_block(block, elapsed)
 
-    def _next_block(self, block, elapsed):
-        """Steps of the next block: about BLOCK_SECONDS of wall time, a multiple of the decimation."""
-        limit = self.max_rows * self.dec if self.columns is not None else 1 << 20
-        grown = block * 2 if elapsed < BLOCK_SECONDS / 2 else block // 2 if elapsed > 2 * BLOCK_SECONDS else block
-        return max(self.dec, min(limit, grown // self.dec * self.dec))
+    def _record(self, k, done):
+        """Give the observers the rows of the block from step k that steps up to ``done`` wrote and they
+        do not have yet (with self._lock held)."""
+        count = done // self.dec - k // self.dec if self.columns is not None else 0
+        if count > self._recorded:
+            import numpy
 
-    def _record(self, observers, first, count):
-        import numpy
+            values = numpy.frombuffer(self.rows, count=count * self.width)[self._recorded * self.width:]
+            values = values.reshape(count - self._recorded, self.width).tolist()
+            for obs in self._observers:
+                obs.samples(k // self.dec + 1 + self._recorded, values)
+            self._recorded = count
 
-        values = numpy.frombuffer(self.rows, count=count * self.width).reshape(count, self.width).tolist()
-        for obs in observers:
-            obs.samples(first, values)
+    # --- for cosim.watchdog, from its thread or the exit hook, while the kernel is stuck in an FMU -----
+    def calling(self):
+        """(component, FMI function) of the call the kernel is in, or (None, None)."""
+        i = self.where.port
+        port = self.native.get(i) if self._first is not None else None
+        if port is None:
+            return None, None
+        port.component.time = self.ports[i].time
+        return port.component, FUNCTIONS.get(self.where.phase, "an FMI call")
+
+    def drain(self, progress=False):
+        """Give the observers the rows of the steps completed so far in the block in progress (and
+        count those steps in the run's progress)."""
+        with self._lock:
+            if self._first is not None:
+                done = self.where.step - 1
+                self._record(self._first, done)
+                if progress:
+                    self._progress[1] = done
 
     def _raise(self):
         """Raise the error of the call that ended the block, as the Python path raises it."""

@@ -10,7 +10,9 @@ only once it returns.  A thread of its own watches the run instead:
   * the FMU calling exit() (a C ``atexit`` hook: the process would otherwise end with the
     FMU's exit code, and no message).
 It also flushes the observers when a step has taken longer than ``FLUSH_AFTER`` seconds, so
-the rows before a step that hangs or crashes are on disk.
+the rows before a step that hangs or crashes are on disk.  Under the compiled step loop
+(cosim.kernel, which runs only where no step or run timeout is set) it finds the call in
+progress through the loop, and hands the observers the rows of the loop's block first.
 Then the observers write what they have (the CSV of the completed steps), the error is
 printed, and the process leaves at once with the documented exit code (4 for a timeout or an
 exit, 130/143 for the signals): the stuck call cannot be abandoned any other way.  A component
@@ -25,6 +27,7 @@ import threading
 import time
 
 from .component import Component
+from .kernel import CompiledLoop
 from .errors import Interrupted, SimulationError
 
 GRACE = 1.0          # [s] for the run to end by itself after a second signal
@@ -45,8 +48,18 @@ def _in_process_call(thread_id):
         owner = frame.f_locals.get("self") if name == "_call" or name in _METHOD_CALLS else None
         if isinstance(owner, Component):
             return owner, frame.f_locals.get("fname") if name == "_call" else _METHOD_CALLS[name]
+        if isinstance(frame.f_locals.get("self"), CompiledLoop):   # the compiled step loop makes the call
+            return frame.f_locals["self"].calling()
         frame = frame.f_back
     return None, None
+
+
+def _compiled_loop(thread_id):
+    """The compiled step loop the run's thread is in, or None."""
+    frame = sys._current_frames().get(thread_id)
+    while frame is not None and not isinstance(frame.f_locals.get("self"), CompiledLoop):
+        frame = frame.f_back
+    return frame.f_locals["self"] if frame is not None else None
 
 
 def _on_exit(_argument=None):
@@ -139,6 +152,12 @@ class Watchdog:
                 continue
             if not flushed and now - since > FLUSH_AFTER:   # the run is inside a step, not writing rows
                 flushed = True
+                loop = _compiled_loop(self.thread_id)
+                try:
+                    if loop is not None:       # the rows the compiled step loop has not handed over yet
+                        loop.drain()
+                except Exception:  # noqa: BLE001 - a failed write is the run's to report
+                    pass
                 for obs in self.observers:
                     obs.flush()
             comp, call = _in_process_call(self.thread_id)
@@ -164,6 +183,12 @@ class Watchdog:
     def emergency(self, error):
         """Write what the observers have, report ``error`` and leave the process with its exit code."""
         status = "interrupted" if isinstance(error, Interrupted) else "failed"
+        loop = _compiled_loop(self.thread_id)
+        if loop is not None:          # the rows of the steps completed in the kernel's block
+            try:
+                loop.drain(progress=True)
+            except Exception:  # noqa: BLE001 - what the observers already have is still written
+                pass
         for obs in self.observers:
             try:
                 obs.end(status)

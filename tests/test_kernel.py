@@ -50,7 +50,7 @@ def run_both(monkeypatch, tmp_path, path, variant=None, overrides=None, record=T
             csv = tmp_path / f"{loop}.csv"
             result = execution.Run(system).execute([CsvRecorder(csv)] if record else [])
         if loop == "compiled":
-            assert (made[-1] is not None) == expect_kernel, "the compiled loop was (not) used"
+            assert (bool(made) and made[-1] is not None) == expect_kernel, "the compiled loop was (not) used"
         message = result.error.report() if result.error is not None else None
         final = repr(exchanges[-1].row(0.0)) if exchanges else None   # repr: a NaN equals itself
         outcomes.append((csv.read_bytes() if record and csv.exists() else None, final, result.status, result.steps,
@@ -121,6 +121,12 @@ def test_typed_signals(monkeypatch, tmp_path):
     for algo in algorithm.ALGORITHMS:
         run_both(monkeypatch, tmp_path, path, overrides={"algorithm": algo}, record=False)
         run_both(monkeypatch, tmp_path, path, overrides={"algorithm": algo}, expect_kernel=False)
+
+
+def test_a_run_with_a_timeout_takes_the_python_loop(monkeypatch, tmp_path):
+    """cosim.watchdog times each step and finds a stuck call by its Python frame."""
+    for overrides in ({"step_timeout": 60.0}, {"run_timeout": 600.0}):
+        run_both(monkeypatch, tmp_path, ROOT / "paper.json", "NDO-PD", {"stop": 0.05, **overrides}, expect_kernel=False)
 
 
 def one(fmu, parameters, stop=1.0, step=0.01):
