@@ -80,6 +80,9 @@ class ClosedForm:
     order, so that the 2-DOF FMUs keep their results to the bit (tests/test_bit_identical.py).
     """
 
+    #: plant.py keeps the regula falsi crossing search the golden results were computed with.
+    dense_crossings = False
+
     def __init__(self, p):
         self.p = p
 

@@ -25,6 +25,9 @@ ARM_FILE = "arm.json"
 class Chain:
     """A serial revolute chain from its normalized description (a dict, see fmus/arms.py)."""
 
+    #: plant.py locates velocity reversals on the RK4 step's continuous extension (docs/equations.md 2).
+    dense_crossings = True
+
     def __init__(self, description):
         joints = description["joints"]
         self.n = len(joints)
