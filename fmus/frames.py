@@ -5,13 +5,25 @@ import math
 import numpy as np
 
 
-def rot_x(angle):
+def cos_sin(angle):
+    """cos and sin of an angle, with an exact 0 at quarter turns: cos(pi/2) is 6e-17 in floating point
+    (pi/2 is not exactly representable), while a DH alpha of 90 degrees means the zero that the arm's
+    specialized code (fmus/shared/specialized.py) then drops."""
     c, s = math.cos(angle), math.sin(angle)
+    return (0.0 if abs(c) < QUARTER_TURN_ZERO else c), (0.0 if abs(s) < QUARTER_TURN_ZERO else s)
+
+
+#: |cos| or |sin| below this is a quarter turn's rounding error (cos(pi/2) = 6.1e-17, sin(pi) = 1.2e-16).
+QUARTER_TURN_ZERO = 1e-15
+
+
+def rot_x(angle):
+    c, s = cos_sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def rot_z(angle):
-    c, s = math.cos(angle), math.sin(angle)
+    c, s = cos_sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 

@@ -18,7 +18,7 @@ from xml.parsers import expat
 
 import numpy as np
 
-from .frames import body, transform
+from .frames import body, cos_sin, transform
 
 GRAVITY = [0.0, 0.0, -9.81]
 MOVING = ("revolute", "continuous")
@@ -74,7 +74,7 @@ def _origin(element, where, problems):
     origin = element.find("origin")
     xyz = _vector(origin, "xyz", (0.0, 0.0, 0.0), f"{where} <origin>", problems)
     r, p, y = _vector(origin, "rpy", (0.0, 0.0, 0.0), f"{where} <origin>", problems)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    (cr, sr), (cp, sp), (cy, sy) = cos_sin(r), cos_sin(p), cos_sin(y)
     rotation = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                          [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                          [-sp, cp * sr, cp * cr]])

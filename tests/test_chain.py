@@ -87,6 +87,27 @@ def test_m_coriolis_gravity_and_inverse_dynamics_match_roboticstoolbox(errors, n
     assert max(errors[name]) < 1e-12, dict(zip(("M", "C dq", "G", "ID"), errors[name]))
 
 
+@pytest.mark.parametrize("name", [name for name, _ in cases()])
+def test_the_specialized_code_gives_the_generic_algorithms_numbers(name):
+    """M and C dq + G run as straight-line code traced from crba and rnea (fmus/shared/specialized.py), less the
+    operations with an exact 0 or 1: the same floats (== also holds where a zero's sign differs)."""
+    data = dict(cases())[name]
+    model, rng = chain.Chain(arms.from_dh(data)), np.random.default_rng(5)
+    for _ in range(30):
+        q, dq = list(rng.uniform(-math.pi, math.pi, model.n)), list(rng.uniform(-3, 3, model.n))
+        generic_m, generic_b = model.crba(q), model.rnea(q, dq, None)
+        assert model.inertia(q) == generic_m and model.bias(q, dq) == generic_b
+        assert model.mass_and_rest(q, dq, [0.0] * model.n) == (generic_m, [-x for x in generic_b])
+
+
+def test_dh_quarter_turns_are_exact():
+    """cos(pi/2) is 6e-17 in floating point; the PUMA's alphas of +-90 degrees give rotations of exact 0 and +-1."""
+    puma = arms.load(ARMS / "puma560.json")
+    assert all(x in (0.0, 1.0, -1.0) for j in puma["joints"] for row in j["rotation"] for x in row)
+    assert frames.cos_sin(math.pi / 2) == (0.0, 1.0) and frames.cos_sin(-math.pi) == (-1.0, 0.0)
+    assert frames.cos_sin(1e-9) == (1.0, 1e-9)
+
+
 def test_the_paper_arm_file_is_the_closed_form_of_section_5():
     model, rng = chain.Chain(arms.load(ARMS / "paper2.json")), np.random.default_rng(2)
     closed = arm.ClosedForm(dict(arm.TABLE1))

@@ -8,8 +8,11 @@ is R_i = E_i Rz(q_i).  Each body has a mass m, a centre of mass c and an inertia
 Coulomb friction.  docs/equations.md section 9 gives the equations:
 
   rnea     recursive Newton-Euler: tau = M ddq + C(q, dq) dq + G(q) (+ J_m ddq), any of the terms
-  inertia  composite-rigid-body algorithm: M(q)
+  crba     composite-rigid-body algorithm: M(q)
   cholesky, cho_solve, cho_inverse   M = L L^T: forward dynamics and M^-1 without pivoting
+
+M(q) and C(q, dq) dq + G(q), which the FMUs evaluate at every RK4 stage, run as straight-line code
+that specialized.py traces from rnea and crba for the arm at hand (the same numbers, fewer operations).
 
 ``Chain`` offers the model interface of plant.py, ndo.py and control.py (inertia, bias, coriolis,
 gravity, mass_and_rest, solve, inverse); arm.ClosedForm is the same interface for the 2-DOF arm.
@@ -17,6 +20,8 @@ gravity, mass_and_rest, solve, inverse); arm.ClosedForm is the same interface fo
 import json
 import math
 import os
+
+from . import specialized
 
 #: The file, in an FMU's resources folder, that holds the normalized arm of an arm build.
 ARM_FILE = "arm.json"
@@ -49,6 +54,21 @@ class Chain:
                                io[0][0], io[1][1], io[2][2], io[0][1], io[0][2], io[1][2]))
         self._cache = (None, None)
         self._state = [None, None, None, None]
+        n = self.n
+
+        def turned(q, cos, sin):
+            return self._turned([(cos(x), sin(x)) for x in q])
+
+        self._inertia = specialized.compile_function("inertia", {"q": n}, lambda q, cos, sin: self.crba(
+            q, turned(q, cos, sin)))
+        self._bias = specialized.compile_function("bias", {"q": n, "dq": n}, lambda q, dq, cos, sin: self.rnea(
+            q, dq, None, rot=turned(q, cos, sin)))
+
+        def both(q, dq, cos, sin):
+            rot = turned(q, cos, sin)
+            return self.crba(q, rot), self.rnea(q, dq, None, rot=rot)
+
+        self._mass_and_bias = specialized.compile_function("mass_and_bias", {"q": n, "dq": n}, both)
 
     # --- kinematics --------------------------------------------------------------------------
     def rotations(self, q):
@@ -56,21 +76,26 @@ class Chain:
         key = tuple(q)
         if self._cache[0] == key:
             return self._cache[1]
+        rot = self._turned([(math.cos(qi), math.sin(qi)) for qi in key])
+        self._cache = (key, rot)
+        return rot
+
+    def _turned(self, trig):
+        """E_i Rz(q_i) from (cos q_i, sin q_i)."""
         rot = []
-        for (e, _), qi in zip(self._fixed, key):
-            c, s = math.cos(qi), math.sin(qi)
+        for (e, _), (c, s) in zip(self._fixed, trig):
             e00, e01, e02, e10, e11, e12, e20, e21, e22 = e
             rot.append((c * e00 + s * e01, c * e01 - s * e00, e02,
                         c * e10 + s * e11, c * e11 - s * e10, e12,
                         c * e20 + s * e21, c * e21 - s * e20, e22))
-        self._cache = (key, rot)
         return rot
 
     # --- recursive Newton-Euler ----------------------------------------------------------------
-    def rnea(self, q, dq, ddq, gravity=True):
-        """Joint torques M(q) ddq + C(q, dq) dq + [G(q)] + J_m ddq (dq or ddq None: zero)."""
+    def rnea(self, q, dq, ddq, gravity=True, rot=None):
+        """Joint torques M(q) ddq + C(q, dq) dq + [G(q)] + J_m ddq (dq or ddq None: zero; ``rot``: the
+        rotations of q, when known)."""
         n = self.n
-        rot = self.rotations(q)
+        rot = rot or self.rotations(q)
         zero = [0.0] * n
         dq, ddq = dq or zero, ddq or zero
         gx, gy, gz = self.gravity_vector if gravity else (0.0, 0.0, 0.0)
@@ -118,10 +143,10 @@ class Chain:
         return tau
 
     # --- composite rigid body --------------------------------------------------------------------
-    def inertia(self, q):
+    def crba(self, q, rot=None):
         """M(q) by the composite-rigid-body algorithm, reflected motor inertias on the diagonal."""
         n = self.n
-        rot = self.rotations(q)
+        rot = rot or self.rotations(q)
         m, hx, hy, hz, ixx, iyy, izz, ixy, ixz, iyz = self._body[n - 1]
         columns = [None] * n                        # per composite: what its column of M needs
         columns[n - 1] = (hx, hy, izz, ixz, iyz)
@@ -161,9 +186,13 @@ class Chain:
         return mm
 
     # --- the model interface of plant, ndo and control -------------------------------------------
+    def inertia(self, q):
+        """M(q) (crba, specialized)."""
+        return self._inertia(q)
+
     def bias(self, q, dq):
-        """C(q, dq) dq + G(q)."""
-        return self.rnea(q, dq, None)
+        """C(q, dq) dq + G(q) (rnea, specialized)."""
+        return self._bias(q, dq)
 
     def coriolis(self, q, dq):
         return self.rnea(q, dq, None, gravity=False)
@@ -182,7 +211,7 @@ class Chain:
         step and the start of the next), with different torques."""
         key = (tuple(q), tuple(dq))
         if self._state[0] != key:
-            self._state = [key, self.inertia(q), self.rnea(q, dq, None), None]
+            self._state = [key, *self._mass_and_bias(q, dq), None]
         m, h = self._state[1], self._state[2]
         return m, [t - x for t, x in zip(tau, h)]
 
@@ -254,7 +283,23 @@ def cho_solve(low, b):
 
 
 def cho_inverse(low):
-    """(L L^T)^-1, symmetric."""
+    """(L L^T)^-1 = W^T W with W = L^-1 (lower triangular): a third of the products of n solves."""
     n = len(low)
-    cols = [cho_solve(low, [1.0 if i == j else 0.0 for i in range(n)]) for j in range(n)]
-    return [[cols[j][i] for j in range(n)] for i in range(n)]
+    w = [[0.0] * n for _ in range(n)]
+    for j in range(n):
+        w[j][j] = 1.0 / low[j][j]
+        for i in range(j + 1, n):
+            li = low[i]
+            s = 0.0
+            for k in range(j, i):
+                s -= li[k] * w[k][j]
+            w[i][j] = s / li[i]
+    inv = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        below = w[i:]
+        for j in range(i + 1):
+            s = 0.0
+            for row in below:
+                s += row[i] * row[j]
+            inv[i][j] = inv[j][i] = s
+    return inv
