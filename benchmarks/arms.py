@@ -1,5 +1,7 @@
 """Section "arms": FMUs built for an arm (fmus/arm_build.py), n = 2, 3 and 6 joints.
 
+  model cost  one evaluation of M(q) and C dq + G by the generic RNEA and CRBA and by the code traced
+              from them for the arm (fmus/shared/specialized.py), and one forward dynamics, in us
   step cost   each FMU's doStep + setReal + getReal per step (CPU time, one instrumented run), for
               the paper's closed-form FMUs and for the n-joint code on the paper arm (n = 2), the
               3-link planar arm and the PUMA 560; NDO-PD is smooth, NDO-NTSMC's switching law makes
@@ -7,9 +9,13 @@
   6-DOF study every variant of examples/puma560.json, co-simulated, wall and CPU time (goal: < 30 s
               for 3 runs x 10 s at 1 ms, issue 14)
 """
+import random
+import time
 from pathlib import Path
 
 from cosim import config, execution, recorder
+from fmus import arms
+from fmus.shared import chain, plant
 from studies.arm_studies import paper_with_arm
 
 from .split import instrumented, wrapper_cost
@@ -31,7 +37,40 @@ def step_costs(path, variant, stop, tmp):
                       if name == b and k in ("do_step", "set_real", "get_real")), n) for b in BLOCKS}
 
 
+def model_costs(name, repeat):
+    """(generic M + C dq + G, specialized (mass_and_rest), forward dynamics) in us per evaluation, CPU time,
+    best of ``repeat`` over 500 random states."""
+    model = chain.Chain(arms.load(ROOT / "examples" / "arms" / f"{name}.json"))
+    rng = random.Random(14)
+    states = [([rng.uniform(-3, 3) for _ in range(model.n)], [rng.uniform(-1, 1) for _ in range(model.n)])
+              for _ in range(500)]
+    mode, tau = [1] * model.n, [1.0] * model.n
+
+    def generic(q, dq):                     # the rotations of q are made once and shared, as in the generic code
+        return model.crba(q), model.rnea(q, dq, None)
+
+    def forward(q, dq):
+        return plant.accelerations(q, dq, mode, tau, model, model.viscous, model.coulomb)
+
+    found = []
+    for fn in (generic, lambda q, dq: model.mass_and_rest(q, dq, tau), forward):
+        best = float("inf")
+        for _ in range(repeat):
+            c0 = time.process_time()
+            for q, dq in states:
+                fn(q, dq)
+            best = min(best, time.process_time() - c0)
+        found.append(us(best, len(states)))
+    return found
+
+
 def measure(args, tmp, summary):
+    s = Section("arms: one evaluation of the n-joint model (CPU time, us)")
+    s.line(f"{'arm':10s} {'n':>2s} {'M, C dq + G generic':>20s} {'specialized':>12s} {'ratio':>6s} "
+           f"{'forward dynamics':>17s}")
+    for name, n in (("paper2", 2), ("planar3", 3), ("puma560", 6)):
+        g, sp, fd = model_costs(name, args.repeat)
+        s.line(f"{name:10s} {n:2d} {g:20.1f} {sp:12.1f} {g / sp:6.2f} {fd:17.1f}")
     stop = min(args.stop, 1.0)
     s = Section(f"arms: FMU step cost for n = 2, 3, 6 (one instrumented run of {stop:g} s each, CPU time)")
     s.line(f"{'arm':28s} {'n':>2s} {'variant':10s} " + " ".join(f"{b:>10s}" for b in BLOCKS) + "  [us per step]")

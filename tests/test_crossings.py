@@ -147,3 +147,11 @@ def test_crossings_close_together_are_taken_in_their_order():
     new_old, new_fine, old_fine, reversals = chattering("puma560", spread=0.0)
     assert reversals >= 5 * 40
     assert new_fine <= 1e-12 and old_fine > 1e-7, (new_fine, old_fine)
+
+
+def test_without_the_taylor_shortcut_newton_steps_reach_the_regula_falsis_root(monkeypatch):
+    """TAYLOR_RESIDUAL = 0: each crossing is refined by Newton steps on the RK4 map until the step is negligible;
+    the steps then equal the regula falsi's, which solves the same equation."""
+    monkeypatch.setattr(plant, "TAYLOR_RESIDUAL", 0.0)
+    new_old, _, _, reversals = chattering("puma560", spread=0.7, steps=10)
+    assert reversals >= 10 and new_old <= 1e-14, new_old

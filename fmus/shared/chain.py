@@ -54,21 +54,25 @@ class Chain:
                                io[0][0], io[1][1], io[2][2], io[0][1], io[0][2], io[1][2]))
         self._cache = (None, None)
         self._state = [None, None, None, None]
+        self._inertia, self._bias, self._mass_and_bias = self._specialized()
+
+    def _specialized(self):
+        """inertia(q), bias(q, dq) and mass_and_bias(q, dq): crba and rnea traced for this arm (specialized.py)."""
         n = self.n
 
-        def turned(q, cos, sin):
-            return self._turned([(cos(x), sin(x)) for x in q])
+        def inertia(q, cos, sin):
+            return self.crba(q, self._turned([(cos(x), sin(x)) for x in q]))
 
-        self._inertia = specialized.compile_function("inertia", {"q": n}, lambda q, cos, sin: self.crba(
-            q, turned(q, cos, sin)))
-        self._bias = specialized.compile_function("bias", {"q": n, "dq": n}, lambda q, dq, cos, sin: self.rnea(
-            q, dq, None, rot=turned(q, cos, sin)))
+        def bias(q, dq, cos, sin):
+            return self.rnea(q, dq, None, rot=self._turned([(cos(x), sin(x)) for x in q]))
 
         def both(q, dq, cos, sin):
-            rot = turned(q, cos, sin)
+            rot = self._turned([(cos(x), sin(x)) for x in q])
             return self.crba(q, rot), self.rnea(q, dq, None, rot=rot)
 
-        self._mass_and_bias = specialized.compile_function("mass_and_bias", {"q": n, "dq": n}, both)
+        return (specialized.compile_function("inertia", {"q": n}, inertia),
+                specialized.compile_function("bias", {"q": n, "dq": n}, bias),
+                specialized.compile_function("mass_and_bias", {"q": n, "dq": n}, both))
 
     # --- kinematics --------------------------------------------------------------------------
     def rotations(self, q):

@@ -116,8 +116,9 @@ def _dense_crossing(q, dq, mode, tau, h, k, crossing, p, eta_v, mu_c):
     """The n-joint path's search (docs/equations.md 2): the earliest root of the reversing velocities
     on the step's continuous extension (no dynamics), one RK4 step to it, and a Taylor step of length
     -dq_i / ddq_i onto the zero.  The Taylor step is taken once the residual is below
-    TAYLOR_RESIDUAL |dq_i(0)| (its error is then of second order in the residual); until then Newton
-    steps on the step length, bisected when they leave the bracket.  (t, q, dq, joint)"""
+    TAYLOR_RESIDUAL |dq_i(0)| (its error is then of second order in the residual) or the step is
+    negligible; until then Newton steps on the step length, bisected where they leave the bracket.
+    (t, q, dq, joint)"""
     n = len(q)
     # RK4's continuous extension of order 3 (Hairer, Norsett, Wanner, Solving ODEs I, II.6), as a cubic:
     # dq(theta h) = dq + theta h (c1 + theta (c2 + theta c3)), which is the RK4 step at theta = 1
@@ -140,9 +141,9 @@ def _dense_crossing(q, dq, mode, tau, h, k, crossing, p, eta_v, mu_c):
         theta = t / h
         acc = [c1[j] + theta * (2.0 * c2[j] + 3.0 * theta * c3[j]) for j in range(n)]
         r = vc[i]
-        d = -r / acc[i] if acc[i] != 0.0 else 0.0
-        if abs(r) <= TAYLOR_RESIDUAL * abs(dq[i]) or hi - lo <= 1e-15 * h:
-            d = min(max(d, -t), h - t)
+        d = -r / acc[i] if acc[i] * dq[i] < 0.0 else None      # Newton's step, where the joint decelerates
+        if (d is not None and (abs(r) <= TAYLOR_RESIDUAL * abs(dq[i]) or abs(d) <= 1e-15 * h)) or hi - lo <= 1e-15 * h:
+            d = min(max(d or 0.0, -t), h - t)
             qc = [qc[j] + d * (vc[j] + 0.5 * d * acc[j]) for j in range(n)]
             vc = [vc[j] + d * acc[j] for j in range(n)]
             return t + d, qc, vc, i
@@ -150,7 +151,7 @@ def _dense_crossing(q, dq, mode, tau, h, k, crossing, p, eta_v, mu_c):
             lo = t
         else:
             hi = t
-        t = t + d if lo < t + d < hi else 0.5 * (lo + hi)
+        t = t + d if d is not None and lo < t + d < hi else 0.5 * (lo + hi)
     return t, qc, vc, i
 
 
