@@ -17,9 +17,13 @@ one run so that the figures are comparable (docs/performance.md explains each):
   memory            resident memory along a long recorded run (results stream to disk)
   libcosim          the same FMUs and step in libcosim (libcosimpy, from our SSP export), against
                     our Jacobi master, each in a fresh process on the same core
-  arms              FMUs built for an arm: plant, observer and controller step cost for n = 2, 3, 6,
-                    and the time of the 6-DOF study (examples/puma560.json)
+  arms              FMUs built for an arm: the PUMA plant alone on recorded torques with each crossing
+                    search and model code, one evaluation of M and C dq + G generic and specialized,
+                    plant, observer and controller step cost for n = 2, 3, 6, and the time of the
+                    6-DOF study (examples/puma560.json)
   targets           the figures above next to the targets of issues 3, 6, 13 and 14
+``python -m benchmarks.before_after OTHER`` runs a study's variants in another checkout and in this
+one, interleaved, each in a fresh pinned process (before/after figures of a change).
 One module per section; timing.py has the machine description, the timing helpers and the
 workloads, bench_fmus/ the benchmark's own FMUs.  Every timing is the best of --repeat runs,
 measurement and reference interleaved; the process pins itself to one core (--cpu, default 0) so

@@ -2,6 +2,9 @@
 
   model cost  one evaluation of M(q) and C dq + G by the generic RNEA and CRBA and by the code traced
               from them for the arm (fmus/shared/specialized.py), and one forward dynamics, in us
+  plant alone the PUMA 560 plant on the torques of an NDO-NTSMC run, the regula falsi and the dense crossing
+              search (docs/equations.md 2) with the generic and the specialized model, interleaved:
+              forward-dynamics evaluations, crossings and us per step, and the two searches' distance
   step cost   each FMU's doStep + setReal + getReal per step (CPU time, one instrumented run), for
               the paper's closed-form FMUs and for the n-joint code on the paper arm (n = 2), the
               3-link planar arm and the PUMA 560; NDO-PD is smooth, NDO-NTSMC's switching law makes
@@ -64,14 +67,75 @@ def model_costs(name, repeat):
     return found
 
 
+def plant_replays(stop, repeat):
+    """{(dense search, specialized model): (evaluations of M and C dq + G, crossings, CPU us) per step} of the
+    PUMA plant alone on the torques of an NDO-NTSMC run (best of ``repeat``, interleaved; the counting wrappers
+    cost well under 1 %), the largest |q| difference between the two searches on the specialized model, and
+    whether that with the dense search gave the co-simulated plant's states (it is the FMU's code)."""
+    run = execution.Run(config.load(STUDIES["puma560"]).system("NDO-NTSMC", {"stop": stop}))
+    memory = recorder.MemoryRecorder()
+    cosim(run, [memory])
+    frame, h = memory.frame(), run.system.experiment.step
+    taus, qs, dqs = (frame[[f"{v}[{i}]" for i in range(1, 7)]].to_numpy().tolist()
+                     for v in ("controller.tau", "plant.q", "plant.dq"))
+    counts = {}
+
+    def counted(what, fn):
+        def wrapped(*a):
+            counts[what] += 1
+            return fn(*a)
+        return wrapped
+
+    def replay(dense, specialized):
+        m = chain.Chain(arms.load(ROOT / "examples" / "arms" / "puma560.json"))
+        m.dense_crossings = dense
+        generic = (lambda q, dq: (m.crba(q), m.rnea(q, dq, None)))
+        m._mass_and_bias = counted("evaluations", m._mass_and_bias if specialized else generic)
+        q, dq, states = qs[0], dqs[0], [(qs[0], dqs[0])]
+        for tau in taus[:-1]:
+            q, dq, _ = plant.step(q, dq, tau, h, 1, m, m.viscous, m.coulomb)
+            states.append((q, dq))
+        return states
+
+    cases = [(dense, specialized) for dense in (False, True) for specialized in (False, True)]
+    found, trajectories, steps = {}, {}, len(taus) - 1
+    searches = {name: getattr(plant, name) for name in ("_dense_crossing", "_bracketed_crossing")}
+    for name, search in searches.items():
+        setattr(plant, name, counted("crossings", search))
+    try:
+        for _ in range(repeat):
+            for case in cases:
+                counts.update(evaluations=0, crossings=0)
+                c0 = time.process_time()
+                trajectories[case] = replay(*case)
+                cost = us(time.process_time() - c0, steps)
+                found[case] = (counts["evaluations"] / steps, counts["crossings"] / steps,
+                               min(cost, found.get(case, (0, 0, cost))[2]))
+    finally:
+        for name, search in searches.items():
+            setattr(plant, name, search)
+    apart = max(abs(a - b) for (qa, _), (qb, _) in zip(trajectories[True, True], trajectories[False, True])
+                for a, b in zip(qa, qb))
+    return found, apart, trajectories[True, True] == list(zip(qs, dqs))
+
+
 def measure(args, tmp, summary):
+    stop = min(args.stop, 1.0)
+    found, apart, same = plant_replays(stop, args.repeat)
+    s = Section(f"arms: the PUMA 560 plant alone on the torques of a {stop:g} s NDO-NTSMC run (CPU time)")
+    s.line(f"{'crossing search, model':34s} {'evaluations':>11s} {'crossings':>10s} {'us':>8s}  [per step]")
+    for (dense, specialized), (evaluations, crossings, cost) in found.items():
+        label = f"{'dense' if dense else 'regula falsi'}, {'specialized' if specialized else 'generic'}"
+        label += {(False, False): " (before)", (True, True): " (the FMU's)"}.get((dense, specialized), "")
+        s.line(f"{label:34s} {evaluations:11.2f} {crossings:10.2f} {cost:8.1f}")
+    s.line(f"largest |q| difference of the two searches over the run: {apart:.1e} rad; the FMU's code gives the "
+           f"co-simulated states: {'identical' if same else 'NOT identical'}")
     s = Section("arms: one evaluation of the n-joint model (CPU time, us)")
     s.line(f"{'arm':10s} {'n':>2s} {'M, C dq + G generic':>20s} {'specialized':>12s} {'ratio':>6s} "
            f"{'forward dynamics':>17s}")
     for name, n in (("paper2", 2), ("planar3", 3), ("puma560", 6)):
         g, sp, fd = model_costs(name, args.repeat)
         s.line(f"{name:10s} {n:2d} {g:20.1f} {sp:12.1f} {g / sp:6.2f} {fd:17.1f}")
-    stop = min(args.stop, 1.0)
     s = Section(f"arms: FMU step cost for n = 2, 3, 6 (one instrumented run of {stop:g} s each, CPU time)")
     s.line(f"{'arm':28s} {'n':>2s} {'variant':10s} " + " ".join(f"{b:>10s}" for b in BLOCKS) + "  [us per step]")
     cases = [("paper, closed form", 2, ROOT / "paper.json"), ("paper arm, n-joint code", 2, paper_with_arm(Path(tmp))),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== masters",
-            "== scaling", "== memory", "== libcosim", "== whole process", "== sweep throughput", "== targets"]
+            "== scaling", "== memory", "== libcosim", "== arms", "== whole process", "== sweep throughput", "== targets"]
 
 
 def section(out, title):
@@ -35,6 +35,8 @@ def test_quick_benchmark_prints_every_section():
         f"the in-process loop (benchmarks/inprocess_paper.py) or a step loop computes other numbers:\n{study}"
     for name in ("trajectory", "plant", "observer", "controller"):
         assert f"\n  {name} " in section(out, "per-step split"), name
+    assert "co-simulated states: identical" in section(out, "arms: the PUMA 560 plant alone"), \
+        "the plant replay of benchmarks/arms.py no longer runs the plant FMU's code"
     table = section(out, "targets")
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
                    "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory",
