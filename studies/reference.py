@@ -125,9 +125,10 @@ def signed_power(x, a):
     return np.sign(x) * np.abs(x) ** a
 
 
-def ntsmc(arm, q, dq, qd, dqd, ddqd, c1, beta, alpha, chi, u2_eps, u2_phi, surface="velocity", gamma_form="squared"):
+def ntsmc(arm, q, dq, qd, dqd, ddqd, c1, beta, alpha, chi, u2_eps, u2_phi, surface="velocity", gamma_form="squared",
+          u2_norm=0):
     """Eqs. (22)-(26) as resolved; ``surface='printed'`` uses e where R1 puts de, ``gamma_form='norm'``
-    uses chi2 |dq| as in (30) instead of chi2 |dq|^2 (R11)."""
+    uses chi2 |dq| as in (30) instead of chi2 |dq|^2 (R11); ``u2_norm`` 0/1: ||A|| Frobenius/spectral (R4)."""
     ratio = beta / alpha
     e, de = q - qd, dq - dqd
     if surface == "printed":
@@ -139,7 +140,7 @@ def ntsmc(arm, q, dq, qd, dqd, ddqd, c1, beta, alpha, chi, u2_eps, u2_phi, surfa
     A = np.diag(c1 * np.abs(de) ** (ratio - 1)) @ np.linalg.inv(M)
     w = s @ A
     gamma = chi[0] + chi[1] * np.linalg.norm(q) + chi[2] * (np.linalg.norm(dq) if gamma_form == "norm" else dq @ dq)
-    scale = np.linalg.norm(A) * np.linalg.norm(s)
+    scale = np.linalg.norm(A, "fro" if u2_norm == 0 else 2) * np.linalg.norm(s)
     u2 = np.zeros(2)
     if scale > 0:
         w_hat = w / scale
@@ -165,7 +166,7 @@ def simulate(variant="NDO-NTSMC", stop=10.0, h=1e-3, controller=None, plant=None
     if observer is None:
         observer = variant != "NTSMC"
     controller = {"law": 1 if variant == "NDO-PD" else 0, **(controller or {})}
-    c = dict(law=0, c1=0.9, beta=5, alpha=3, chi=(10.0, 20.0, 30.0), u2_eps=1e-3, u2_phi=0.0, kp=400.0,
+    c = dict(law=0, c1=0.9, beta=5, alpha=3, chi=(10.0, 20.0, 30.0), u2_eps=1e-3, u2_phi=0.0, u2_norm=0, kp=400.0,
              kd=100.0, pd_compensation=0)
     c.update(controller or {})
     pp = dict(PARAMS, eta_v=(0.5, 0.5), mu_c=(10.0, 10.0))
@@ -189,7 +190,7 @@ def simulate(variant="NDO-NTSMC", stop=10.0, h=1e-3, controller=None, plant=None
             law = pd(arm_nominal, q, dq, qd, dqd, ddqd, c["kp"], c["kd"], c["pd_compensation"])
         else:
             law = ntsmc(arm_nominal, q, dq, qd, dqd, ddqd, np.full(2, c["c1"]), c["beta"], c["alpha"], c["chi"],
-                        c["u2_eps"], c["u2_phi"], surface, gamma_form)
+                        c["u2_eps"], c["u2_phi"], surface, gamma_form, c["u2_norm"])
         return law - (f_hat if observer else 0.0), qd
 
     for k in range(n + 1):

@@ -8,8 +8,9 @@ The references are written out here with numpy from the formulas (not by calling
     u1 = -(alpha/beta) M C1^-1 sig(de)^(2 - ratio)                  (25)
     A = C1 diag(|de|^(ratio-1)) M^-1,  w = A^T s                    (26)
     Gamma = chi0 + chi1 |q| + chi2 |dq|^2
-    u2 = 0 if |A|_F |s| = 0, else with w_hat = w/(|A|_F |s|), layer = min(1, |s|/phi) (1 if phi = 0):
+    u2 = 0 if |A| |s| = 0, else with w_hat = w/(|A| |s|), layer = min(1, |s|/phi) (1 if phi = 0):
     u2 = -Gamma layer w_hat/(|w_hat|^2 + eps^2)                     (R4; eps = phi = 0 gives (26) as printed)
+    |A| is the Frobenius norm (u2_norm = 0) or the spectral norm (u2_norm = 1, numpy's 2-norm of a matrix).
 """
 import math
 
@@ -18,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmus.shared import arm, control
+from fmus.shared import arm, control, linalg
 
 P = dict(arm.TABLE1)
 C1 = [0.9, 0.9]
@@ -43,7 +44,10 @@ def sig(x, a):
     return np.sign(x) * np.abs(x) ** a
 
 
-def reference_parts(q, dq, qd, dqd, ddqd, c1=C1, beta=BETA, alpha=ALPHA, chi=CHI, eps=1e-3, phi=0.0):
+NORMS = {0: "fro", 1: 2}
+
+
+def reference_parts(q, dq, qd, dqd, ddqd, c1=C1, beta=BETA, alpha=ALPHA, chi=CHI, eps=1e-3, phi=0.0, norm=0):
     q, dq, qd, dqd, ddqd, c1 = map(np.asarray, (q, dq, qd, dqd, ddqd, c1))
     ratio = beta / alpha
     e, de = q - qd, dq - dqd
@@ -54,7 +58,7 @@ def reference_parts(q, dq, qd, dqd, ddqd, c1=C1, beta=BETA, alpha=ALPHA, chi=CHI
     a = np.diag(c1 * np.abs(de) ** (ratio - 1)) @ np.linalg.inv(m)
     w = a.T @ s
     gamma = chi[0] + chi[1] * np.linalg.norm(q) + chi[2] * dq @ dq
-    scale = np.linalg.norm(a, "fro") * np.linalg.norm(s)
+    scale = np.linalg.norm(a, NORMS[norm]) * np.linalg.norm(s)
     if scale == 0.0:
         u2 = np.zeros(2)
     else:
@@ -70,15 +74,15 @@ def reference_ntsmc(*args, **kwargs):
     return parts["tau0"] + parts["u1"] + parts["u2"]
 
 
-def printed_u2(q, dq, qd, dqd):
+def printed_u2(q, dq, qd, dqd, norm=0):
     """(26) as printed (with de for e): -Gamma (s^T A)^T |s| |A| / |s^T A|^2."""
     parts = reference_parts(q, dq, qd, dqd, [0.0, 0.0])
     w, s, a = parts["w"], parts["s"], parts["a"]
-    return -parts["gamma"] * w * np.linalg.norm(s) * np.linalg.norm(a, "fro") / (w @ w)
+    return -parts["gamma"] * w * np.linalg.norm(s) * np.linalg.norm(a, NORMS[norm]) / (w @ w)
 
 
-def ntsmc(q, dq, qd, dqd, ddqd, c1=C1, beta=BETA, alpha=ALPHA, chi=CHI, eps=1e-3, phi=0.0):
-    return control.ntsmc(q, dq, qd, dqd, ddqd, P, list(c1), beta, alpha, chi, eps, phi)
+def ntsmc(q, dq, qd, dqd, ddqd, c1=C1, beta=BETA, alpha=ALPHA, chi=CHI, eps=1e-3, phi=0.0, norm=0):
+    return control.ntsmc(q, dq, qd, dqd, ddqd, P, list(c1), beta, alpha, chi, eps, phi, norm)
 
 
 # --- hand-picked states, including the regularized singular points -----------------------------------
@@ -98,13 +102,14 @@ STATES = {
 }
 
 
+@pytest.mark.parametrize("norm", [0, 1])
 @pytest.mark.parametrize("phi", [0.0, 0.05, 2.0])
 @pytest.mark.parametrize("state", list(STATES), ids=list(STATES))
-def test_ntsmc_equals_the_formulas_at_hand_picked_states(state, phi):
+def test_ntsmc_equals_the_formulas_at_hand_picked_states(state, phi, norm):
     args = STATES[state]
-    tau = ntsmc(*args, phi=phi)
+    tau = ntsmc(*args, phi=phi, norm=norm)
     assert all(math.isfinite(t) for t in tau)
-    np.testing.assert_allclose(tau, reference_ntsmc(*args, phi=phi), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(tau, reference_ntsmc(*args, phi=phi, norm=norm), rtol=1e-12, atol=1e-12)
 
 
 def test_singular_points_take_the_regularized_values():
@@ -154,12 +159,38 @@ def test_boundary_layer_scales_u2_linearly_inside_and_leaves_it_outside():
     np.testing.assert_allclose(u2_out, u2_off, rtol=1e-12)
 
 
-def test_u2_eps_zero_is_the_printed_26():
+@pytest.mark.parametrize("norm", [0, 1])
+def test_u2_eps_zero_is_the_printed_26(norm):
     for name in ("generic", "large errors", "paper start"):
         q, dq, qd, dqd, ddqd = STATES[name]
         parts = reference_parts(q, dq, qd, dqd, ddqd)
-        u2 = np.array(ntsmc(q, dq, qd, dqd, ddqd, eps=0.0)) - parts["tau0"] - parts["u1"]
-        np.testing.assert_allclose(u2, printed_u2(q, dq, qd, dqd), rtol=1e-10)
+        u2 = np.array(ntsmc(q, dq, qd, dqd, ddqd, eps=0.0, norm=norm)) - parts["tau0"] - parts["u1"]
+        np.testing.assert_allclose(u2, printed_u2(q, dq, qd, dqd, norm), rtol=1e-10)
+
+
+def test_the_spectral_norm_never_exceeds_the_frobenius_norm_and_both_bound_u2_from_below():
+    """|A|_2 <= |A|_F, so the printed |u2| = Gamma |A| |s| / |w| is smaller with the spectral norm, and still
+    >= Gamma: |w| = |A^T s| <= |A|_2 |s| (the bound (30) needs)."""
+    for name in ("generic", "large errors", "de = 0 on joint 1"):
+        q, dq, qd, dqd, ddqd = STATES[name]
+        parts = reference_parts(q, dq, qd, dqd, ddqd)
+        frob, spec = (np.linalg.norm(printed_u2(q, dq, qd, dqd, norm)) for norm in (0, 1))
+        assert parts["gamma"] * (1 - 1e-12) <= spec <= frob
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(st.floats(-1e3, 1e3), min_size=2, max_size=2), min_size=2, max_size=2))
+def test_spectral_norm_is_the_largest_singular_value(a):
+    assert linalg.spectral(a) == pytest.approx(np.linalg.norm(np.array(a), 2), rel=1e-12, abs=1e-300)
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_spectral_norm_of_larger_matrices_by_jacobi_rotations(n):
+    rng = np.random.default_rng(n)
+    for scale in (1e-3, 1.0, 1e3):
+        for _ in range(20):
+            b = rng.normal(size=(n, n)) * scale
+            assert linalg.spectral(b.tolist()) == pytest.approx(np.linalg.norm(b, 2), rel=1e-12)
 
 
 VALUE = st.floats(-3.0, 3.0, allow_nan=False)
@@ -168,20 +199,21 @@ VEC = st.lists(VALUE, min_size=2, max_size=2)
 
 @settings(max_examples=200, deadline=None)
 @given(q=VEC, dq=VEC, qd=VEC, dqd=VEC, ddqd=VEC, eps=st.sampled_from([1e-3, 0.1, 1.0]),
-       phi=st.sampled_from([0.0, 0.01, 1.0]))
-def test_ntsmc_equals_the_formulas_at_random_states(q, dq, qd, dqd, ddqd, eps, phi):
-    tau = ntsmc(q, dq, qd, dqd, ddqd, eps=eps, phi=phi)
-    ref = reference_ntsmc(q, dq, qd, dqd, ddqd, eps=eps, phi=phi)
+       phi=st.sampled_from([0.0, 0.01, 1.0]), norm=st.sampled_from([0, 1]))
+def test_ntsmc_equals_the_formulas_at_random_states(q, dq, qd, dqd, ddqd, eps, phi, norm):
+    tau = ntsmc(q, dq, qd, dqd, ddqd, eps=eps, phi=phi, norm=norm)
+    ref = reference_ntsmc(q, dq, qd, dqd, ddqd, eps=eps, phi=phi, norm=norm)
     scale = np.abs(ref).max() + 1.0
     np.testing.assert_allclose(tau, ref, rtol=1e-9, atol=1e-9 * scale)
 
 
 @settings(max_examples=200, deadline=None)
-@given(q=VEC, dq=VEC, qd=VEC, dqd=VEC, eps=st.sampled_from([1e-3, 0.1]), phi=st.sampled_from([0.0, 0.5]))
-def test_u2_is_bounded_by_gamma_over_2_eps_and_never_feeds_s(q, dq, qd, dqd, eps, phi):
+@given(q=VEC, dq=VEC, qd=VEC, dqd=VEC, eps=st.sampled_from([1e-3, 0.1]), phi=st.sampled_from([0.0, 0.5]),
+       norm=st.sampled_from([0, 1]))
+def test_u2_is_bounded_by_gamma_over_2_eps_and_never_feeds_s(q, dq, qd, dqd, eps, phi, norm):
     """|u2| <= Gamma/(2 eps) (max of x/(x^2 + eps^2)); and s^T A u2 <= 0, the sign that makes (30) negative."""
-    parts = reference_parts(q, dq, qd, dqd, [0.0, 0.0], eps=eps, phi=phi)
-    u2 = np.array(ntsmc(q, dq, qd, dqd, [0.0, 0.0], eps=eps, phi=phi)) - parts["tau0"] - parts["u1"]
+    parts = reference_parts(q, dq, qd, dqd, [0.0, 0.0], eps=eps, phi=phi, norm=norm)
+    u2 = np.array(ntsmc(q, dq, qd, dqd, [0.0, 0.0], eps=eps, phi=phi, norm=norm)) - parts["tau0"] - parts["u1"]
     assert np.linalg.norm(u2) <= parts["gamma"] / (2 * eps) * (1 + 1e-9) + 1e-9
     assert parts["s"] @ parts["a"] @ u2 <= 1e-9 * (1 + np.abs(u2).max())
 
@@ -239,17 +271,17 @@ def test_feedforward_subtracts_kff_f_hat():
 # --- parameter validation ----------------------------------------------------------------------------
 def gains(**overrides):
     values = dict(law=control.NTSMC, beta=5, alpha=3, c1=[0.9, 0.9], pd_compensation=0, u2_eps=1e-3, u2_phi=0.0,
-                  kp=400.0, kd=100.0, chi=(10.0, 20.0, 30.0), kff=[[1.0, 0.0], [0.0, 1.0]])
+                  kp=400.0, kd=100.0, chi=(10.0, 20.0, 30.0), kff=[[1.0, 0.0], [0.0, 1.0]], u2_norm=0)
     values.update(overrides)
     return control.check_gains(values["law"], values["beta"], values["alpha"], values["c1"],
                                values["pd_compensation"], values["u2_eps"], values["u2_phi"], values["kp"],
-                               values["kd"], values["chi"], values["kff"])
+                               values["kd"], values["chi"], values["kff"], values["u2_norm"])
 
 
 def test_paper_gains_are_valid():
     assert gains() == []
     assert gains(law=control.PD) == []
-    assert gains(beta=7, alpha=5, u2_phi=0.1, pd_compensation=2) == []
+    assert gains(beta=7, alpha=5, u2_phi=0.1, pd_compensation=2, u2_norm=1) == []
 
 
 @pytest.mark.parametrize("overrides, words", [
@@ -267,6 +299,7 @@ def test_paper_gains_are_valid():
     (dict(u2_eps=-1e-3), ["u2_eps"]),
     (dict(u2_phi=-0.1), ["u2_phi"]),
     (dict(u2_eps=float("nan")), ["u2_eps"]),
+    (dict(u2_norm=2), ["u2_norm = 2", "Frobenius", "spectral"]),
     (dict(pd_compensation=3), ["pd_compensation = 3"]),
     (dict(kp=-400.0), ["kp = -400.0"]),
     (dict(kd=float("inf")), ["kd = inf"]),

@@ -216,6 +216,7 @@ CONTROLLER_CASES = {
     "ntsmc tuned": {"c1[1]": 0.7, "c1[2]": 1.3, "beta": 7, "alpha": 5, "chi0": 5.0, "chi1": 2.0, "chi2": 1.0,
                     "u2_eps": 0.05, "u2_phi": 0.2, "Kff[1,1]": 0.8, "Kff[1,2]": 0.1, "Kff[2,1]": -0.2,
                     "Kff[2,2]": 1.1, "m2": 1.4},
+    "ntsmc spectral norm": {"u2_norm": 1, "u2_phi": 0.05},
     "pd": {"law": 1, "kp": 300.0, "kd": 50.0},
     "pd gravity": {"law": 1, "pd_compensation": 1},
     "pd full": {"law": 1, "pd_compensation": 2, "Kff[1,2]": 0.5},
@@ -227,7 +228,7 @@ def test_controller_fmu_is_bit_identical_to_control(open_fmu, case):
     params = CONTROLLER_CASES[case]
     fmu = open_fmu("controller").initialize(params)
     v = dict(law=0, c1=[0.9, 0.9], beta=5, alpha=3, chi0=10.0, chi1=20.0, chi2=30.0, u2_eps=1e-3, u2_phi=0.0,
-             kp=400.0, kd=100.0, pd_compensation=0, Kff=[[1.0, 0.0], [0.0, 1.0]], m2=P["m2"])
+             u2_norm=0, kp=400.0, kd=100.0, pd_compensation=0, Kff=[[1.0, 0.0], [0.0, 1.0]], m2=P["m2"])
     for key, value in params.items():
         if key.startswith("c1["):
             v["c1"][int(key[3]) - 1] = value
@@ -251,7 +252,8 @@ def test_controller_fmu_is_bit_identical_to_control(open_fmu, case):
                              v["kp"], v["kd"], v["pd_compensation"])
         else:
             tau = control.ntsmc(inputs["q"], inputs["dq"], inputs["qd"], inputs["dqd"], inputs["ddqd"], p, v["c1"],
-                                v["beta"], v["alpha"], (v["chi0"], v["chi1"], v["chi2"]), v["u2_eps"], v["u2_phi"])
+                                v["beta"], v["alpha"], (v["chi0"], v["chi1"], v["chi2"]), v["u2_eps"], v["u2_phi"],
+                                v["u2_norm"])
         tau = control.feedforward(tau, v["Kff"], inputs["f_hat"])
         assert fmu.get_vector("tau") == tau
         fmu.step(H)

@@ -36,6 +36,7 @@ def max_difference(frame, ref):
     ("NDO-PD", {}, 1.0, 1e-8),
     ("NDO-NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1}, 1.0, 1e-6),
     ("NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1}, 1.0, 1e-6),
+    ("NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1, "u2_norm": 1}, 1.0, 1e-6),
     ("NDO-NTSMC", {}, 0.01, 1e-11),
 ])
 def test_cosimulation_matches_independent_reference(variant, controller, stop, bound):

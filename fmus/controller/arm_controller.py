@@ -31,6 +31,7 @@ class ArmController(fmi_support.ArmSlave):
         self.chi0, self.chi1, self.chi2 = 10.0, 20.0, 30.0
         self.u2_eps = 1e-3
         self.u2_phi = 0.0
+        self.u2_norm = 0
         self.kp, self.kd = 400.0, 100.0
         self.pd_compensation = 0
         self.Kff = linalg.identity(n)
@@ -55,6 +56,8 @@ class ArmController(fmi_support.ArmSlave):
         self.scalar("u2_eps", PARAMETER, None, "u2 regularization: caps |u2| at Gamma/(2 u2_eps) where the "
                                                "velocity error or s^T C1 diag M^-1 vanishes (R4)")
         self.scalar("u2_phi", PARAMETER, "rad", "u2 boundary layer: u2 scaled by min(1, |s|/u2_phi); 0 = off (R4)")
+        self.scalar("u2_norm", PARAMETER, None, "matrix norm ||A|| in u2 (26), unspecified in the paper: "
+                                                "0 = Frobenius, 1 = spectral (R4)", integer=True)
         self.scalar("kp", PARAMETER, "N.m/rad", "PD proportional gain kP (33)")
         self.scalar("kd", PARAMETER, "N.m.s/rad", "PD derivative gain kD (33)")
         self.scalar("pd_compensation", PARAMETER, None, "model terms added to PD: 0 none (as printed), "
@@ -76,7 +79,8 @@ class ArmController(fmi_support.ArmSlave):
                                  self.pd_compensation)
             else:
                 tau = control.ntsmc(self.q, self.dq, self.qd, self.dqd, self.ddqd, p, self.c1, self.beta,
-                                    self.alpha, (self.chi0, self.chi1, self.chi2), self.u2_eps, self.u2_phi)
+                                    self.alpha, (self.chi0, self.chi1, self.chi2), self.u2_eps, self.u2_phi,
+                                    self.u2_norm)
             self._tau = control.feedforward(tau, self.Kff, self.f_hat)
         return self._tau[i]
 
@@ -88,7 +92,7 @@ class ArmController(fmi_support.ArmSlave):
         problems = arm.check_parameters({name: getattr(self, name) for name in arm.TABLE1}) if not self._chain else []
         problems += control.check_gains(self.law, self.beta, self.alpha, self.c1, self.pd_compensation,
                                         self.u2_eps, self.u2_phi, self.kp, self.kd,
-                                        (self.chi0, self.chi1, self.chi2), self.Kff)
+                                        (self.chi0, self.chi1, self.chi2), self.Kff, self.u2_norm)
         self.require(problems)
         self._tau = None
 

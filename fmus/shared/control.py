@@ -10,6 +10,9 @@ from . import arm, linalg
 
 NTSMC, PD = 0, 1
 PD_COMPENSATION = ("none", "gravity", "full")
+#: the matrix norm ||A|| of (26), which the paper does not name (R4): u2_norm = 0 or 1
+U2_NORMS = ("Frobenius", "spectral")
+MATRIX_NORMS = (linalg.frobenius, linalg.spectral)
 
 
 def signed_power(x, a):
@@ -18,7 +21,7 @@ def signed_power(x, a):
 
 
 def check_gains(law, beta, alpha, c1, pd_compensation, u2_eps, u2_phi, kp=0.0, kd=0.0, chi=(0.0, 0.0, 0.0),
-                kff=()):
+                kff=(), u2_norm=0):
     """Problems with the controller's parameters (empty when usable)."""
     problems = [f"{name} = {value} must be finite and >= 0" for name, value in
                 (("kp", kp), ("kd", kd), ("chi0", chi[0]), ("chi1", chi[1]), ("chi2", chi[2]))
@@ -38,6 +41,8 @@ def check_gains(law, beta, alpha, c1, pd_compensation, u2_eps, u2_phi, kp=0.0, k
             problems.append(f"u2_eps = {u2_eps} must be >= 0")
         if not u2_phi >= 0.0:
             problems.append(f"u2_phi = {u2_phi} must be >= 0")
+        if u2_norm not in range(len(U2_NORMS)):
+            problems.append(f"u2_norm = {u2_norm} is unknown: use 0 (Frobenius) or 1 (spectral)")
     if pd_compensation not in range(len(PD_COMPENSATION)):
         problems.append(f"pd_compensation = {pd_compensation} is unknown: use 0 (none), 1 (gravity) or 2 (full)")
     return problems
@@ -48,8 +53,9 @@ def sliding_surface(e, de, c1, ratio):
     return [ei + ci * signed_power(dei, ratio) for ei, dei, ci in zip(e, de, c1)]
 
 
-def ntsmc(q, dq, qd, dqd, ddqd, p, c1, beta, alpha, chi, u2_eps, u2_phi):
-    """tau = tau0 + u1 + u2, eqs. (23)-(26), with u2 regularized by u2_eps and u2_phi (R4).
+def ntsmc(q, dq, qd, dqd, ddqd, p, c1, beta, alpha, chi, u2_eps, u2_phi, u2_norm=0):
+    """tau = tau0 + u1 + u2, eqs. (23)-(26), with u2 regularized by u2_eps and u2_phi and ||A|| the
+    Frobenius (u2_norm = 0) or spectral (1) norm (R4).
 
     ``p``: the model (arm.ClosedForm, chain.Chain) or the Table 1 parameters of the closed form."""
     n = len(q)
@@ -69,7 +75,7 @@ def ntsmc(q, dq, qd, dqd, ddqd, p, c1, beta, alpha, chi, u2_eps, u2_phi):
     a = [[d[i] * m_inv[i][j] for j in range(n)] for i in range(n)]
     w = linalg.vecmat(s, a)
     gamma = chi[0] + chi[1] * linalg.norm(q) + chi[2] * linalg.dot(dq, dq)
-    scale = linalg.frobenius(a) * linalg.norm(s)
+    scale = MATRIX_NORMS[u2_norm](a) * linalg.norm(s)
     if scale == 0.0:
         u2 = [0.0] * n
     else:

@@ -58,11 +58,53 @@ def norm(x):
 
 
 def frobenius(a):
-    """Frobenius norm of a matrix (the matrix norm used in eqs. (26) and (30))."""
+    """Frobenius norm of a matrix (the default matrix norm of eqs. (26) and (30), R4)."""
     if len(a) == 2 and len(a[0]) == 2 and len(a[1]) == 2:
         (a00, a01), (a10, a11) = a
         return math.sqrt(0.0 + a00 * a00 + a01 * a01 + a10 * a10 + a11 * a11)
     return math.sqrt(sum(aij * aij for row in a for aij in row))
+
+
+def spectral(a):
+    """Spectral norm of a matrix: its largest singular value, sqrt(lambda_max(A A^T)) (eq. (26), R4).
+    The matrix is scaled by its largest element first, so the squares neither overflow nor underflow."""
+    big = max(abs(x) for row in a for x in row)
+    if big == 0.0 or not math.isfinite(big):
+        return big
+    a = [[x / big for x in row] for row in a]
+    if len(a) == 2 and len(a[0]) == 2 and len(a[1]) == 2:
+        (a00, a01), (a10, a11) = a
+        p, s, m = a00 * a00 + a01 * a01, a10 * a10 + a11 * a11, a00 * a10 + a01 * a11
+        half = 0.5 * (p - s)
+        return big * math.sqrt(0.5 * (p + s) + math.sqrt(half * half + m * m))
+    return big * math.sqrt(max(0.0, max(symmetric_eigenvalues(matmul(a, transpose(a))))))
+
+
+def transpose(a):
+    return [list(col) for col in zip(*a)]
+
+
+def symmetric_eigenvalues(b, sweeps=50):
+    """Eigenvalues of a symmetric matrix by cyclic Jacobi rotations (small n)."""
+    b = [list(row) for row in b]
+    n = len(b)
+    for _ in range(sweeps):
+        off = sum(b[i][j] * b[i][j] for i in range(n) for j in range(n) if i != j)
+        if off <= 1e-30 * (1.0 + sum(b[i][i] * b[i][i] for i in range(n))):
+            break
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                if b[i][j] == 0.0:
+                    continue
+                theta = 0.5 * math.atan2(2.0 * b[i][j], b[j][j] - b[i][i])
+                c, s = math.cos(theta), math.sin(theta)
+                for k in range(n):                  # columns i, j: B R
+                    bki, bkj = b[k][i], b[k][j]
+                    b[k][i], b[k][j] = c * bki - s * bkj, s * bki + c * bkj
+                for k in range(n):                  # rows i, j: R^T B R
+                    bik, bjk = b[i][k], b[j][k]
+                    b[i][k], b[j][k] = c * bik - s * bjk, s * bik + c * bjk
+    return [b[i][i] for i in range(n)]
 
 
 def identity(n):
