@@ -44,7 +44,7 @@ def main(argv=None):
 
 
 #: Names the output folder uses for files of its own: no variant may take them.
-RESERVED_NAMES = ("metrics",)
+RESERVED_NAMES = ("metrics", "observer_steps")
 
 
 def load_description(path):
@@ -167,17 +167,26 @@ def analyse(study, results, out, analysis, make_figures, written):
             rows.append({"variant": variant, "joint": j, **tracking, "paper_rms": ref,
                          "rms_relative_difference": (tracking["rms"] - ref) / ref if ref == ref and ref else math.nan,
                          **m, **({"unfinished": unfinished[variant]} if variant in unfinished else {})})
-    with atomic_write(out / "metrics.csv", newline="") as fh:   # never a truncated metrics.csv
-        keys = list(dict.fromkeys(k for r in rows for k in r))
-        writer = csv.DictWriter(fh, keys, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+    write_table(out / "metrics.csv", rows)
+    steps = [{"variant": variant, **metrics.flat_step(r)} for variant, frame in frames.items()
+             for r in metrics.observer_steps(frame, analysis)]
+    if steps:
+        write_table(out / "observer_steps.csv", steps)
     print_table(rows, analysis, paper_obs)
     if not make_figures:
         return []
     from . import figures
 
     return figures.all_figures(frames, analysis, out)
+
+
+def write_table(path, rows):
+    """Rows of dicts as CSV, every key a column (atomic: never a truncated file)."""
+    with atomic_write(path, newline="") as fh:
+        keys = list(dict.fromkeys(k for r in rows for k in r))
+        writer = csv.DictWriter(fh, keys, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def print_table(rows, analysis, paper_obs):
@@ -191,12 +200,15 @@ def print_table(rows, analysis, paper_obs):
               f"{r['max_error']:12.3e} {r.get('torque_tv', math.nan):15.4g}")
     obs = [r for r in rows if "observer_steps" in r]
     if obs:
-        print(f"\nObserver response after each friction step (paper: {paper_obs.get('response_time', math.nan)} s, "
-              f"{paper_obs.get('overshoot_percent', math.nan)} % overshoot)")
-        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'t90 [s]':>9s} {'t98 [s]':>9s} {'overshoot [%]':>13s}")
+        print(f"\nObserver after each friction step (paper: {paper_obs.get('response_time', math.nan)} s, "
+              f"{paper_obs.get('overshoot_percent', math.nan)} % overshoot); means over the settled steps, "
+              f"each measured until the next change of the friction")
+        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'settled':>7s} {'t90 [s]':>8s} {'t2% [s]':>8s} "
+              f"{'overshoot [%]':>13s} {'coupling [N.m]':>14s}")
         for r in obs:
-            print(f"  {r['variant']:12s} {r['joint']:5d} {r['observer_steps']:5d} {r['observer_response_time']:9.4f} "
-                  f"{r['observer_settling_time']:9.4f} {r['observer_overshoot_percent']:13.1f}")
+            print(f"  {r['variant']:12s} {r['joint']:5d} {r['observer_steps']:5d} {r['observer_settled']:7d} "
+                  f"{r['observer_response_time']:8.3f} {r['observer_settling_time']:8.3f} "
+                  f"{r['observer_overshoot_percent']:13.2f} {r['observer_coupling']:14.3g}")
 
 
 def cli():

@@ -3,15 +3,11 @@
   rms           eq. (34): sqrt(mean(e^2)) over the samples with t >= from_time, e = q - q_d
   max_error     max |e| over the same samples
   torque_tv     chattering: total variation of the torque per second, sum |tau_k+1 - tau_k| / T
-  response_time observer: time from a step of the true disturbance (its midpoint crossing)
-                until the estimate has covered 90 % of the step (mean over the steps)
-  settling_time the same to 98 % of the step (the paper's 0.175 s matches the 2 % settling
-                time of the observer's slowest mode, docs/equations.md R12)
-  overshoot     observer: largest excursion of the estimate beyond the true disturbance after
-                the step, in % of the step size (mean over the steps)
-A "step" is the true disturbance moving between its two plateaus (beyond half its half-range
-from mid-range): the Coulomb term switching sign at a velocity reversal, directly or through a
-stuck phase.
+  observer      the estimate's response to each step of the true disturbance (the Coulomb term
+                switching on or changing sign), as cosim.step_response defines it: steps measured
+                (complete windows), steps settled, the means over the settled steps of the
+                response time (90 %), the 2 % settling time and the overshoot (%), and the largest
+                coupling (N.m) into this joint's estimate from the other joints' steps
 
 A results "frame" is anything that maps column names to arrays and iterates over its column
 names: the dict ``read_csv`` returns, a pandas DataFrame.  ``run_metrics`` gives every metric of
@@ -23,9 +19,12 @@ import math
 
 import numpy as np
 
+from . import step_response
+
 TRACKING = ("rms", "max_error", "torque_tv")
-OBSERVER = ("steps", "response_time", "settling_time", "overshoot_percent")
+OBSERVER = ("steps", "settled", "response_time", "settling_time", "overshoot_percent", "coupling")
 OBSERVER_PREFIX = "observer_"
+OBSERVER_WINDOW = 1.0       # s: the longest window a step response is measured over (analysis.observer_window)
 
 
 def read_csv(path):
@@ -78,6 +77,12 @@ def flat(rows):
     return {f"{k}[{row['joint']}]": v for row in rows for k, v in row.items() if k != "joint"}
 
 
+def flat_step(row):
+    """A step of ``observer_steps`` as one flat row: coupling[k] for every other joint k."""
+    return {**{k: v for k, v in row.items() if k != "coupling"},
+            **{f"coupling[{k}]": v for k, v in sorted(row["coupling"].items())}}
+
+
 def tracking(frame, analysis):
     """Per-joint tracking metrics: list of dicts."""
     t = np.asarray(frame["time"])
@@ -96,59 +101,26 @@ def tracking(frame, analysis):
     return rows
 
 
-def transitions(truth, fraction=0.5):
-    """Moves of the truth between its two plateaus: (level before, index of the midpoint crossing,
-    first index on the new plateau, level after).  A plateau is a run of samples beyond
-    ``fraction`` of the half-range from the mid-range; its level is the run's median."""
-    if truth.size == 0 or np.ptp(truth) <= 0.0:
+def _observer_signals(frame, analysis):
+    """(truth, estimate) joint vectors, or None when the run has no estimate or truth."""
+    if not analysis.get("estimate") or not analysis.get("disturbance"):
+        return None
+    truth, est = vector(frame, analysis["disturbance"]), vector(frame, analysis["estimate"])
+    return (truth, est) if truth and est else None
+
+
+def observer_steps(frame, analysis):
+    """Every step of the true disturbance with the estimate's response (cosim.step_response.steps)."""
+    signals = _observer_signals(frame, analysis)
+    if signals is None:
         return []
-    mid, half = 0.5 * (np.max(truth) + np.min(truth)), 0.5 * np.ptp(truth)
-    side = np.where(truth > mid + fraction * half, 1, np.where(truth < mid - fraction * half, -1, 0))
-    runs, k = [], 0  # (side, first, last) of each plateau run
-    while k < side.size:
-        j = k
-        while j + 1 < side.size and side[j + 1] == side[k]:
-            j += 1
-        if side[k] != 0:
-            if runs and runs[-1][0] == side[k]:
-                runs[-1] = (side[k], runs[-1][1], j)
-            else:
-                runs.append((side[k], k, j))
-        k = j + 1
-    moves = []
-    for (s0, a0, b0), (s1, a1, b1) in zip(runs, runs[1:]):
-        before, after = float(np.median(truth[a0:b0 + 1])), float(np.median(truth[a1:b1 + 1]))
-        middle = 0.5 * (before + after)
-        crossing = b0 + int(np.argmax((truth[b0:a1 + 1] - middle) * s1 >= 0))
-        moves.append((before, crossing, a1, after, b1))
-    return moves
-
-
-def observer_response(t, truth, estimate, level=0.9, settle=0.98):
-    """Response (90 %) and settling (98 %) times and overshoot (%) of the estimate after each
-    plateau-to-plateau move of the truth."""
-    responses, settles, overshoots = [], [], []
-    for before, crossing, first, after, last in transitions(truth):
-        size = after - before
-        direction = math.copysign(1.0, size)
-        progress = (estimate[crossing:last + 1] - before) * direction
-        for share, times in ((level, responses), (settle, settles)):
-            reached = np.flatnonzero(progress >= share * abs(size))
-            if reached.size:
-                times.append(t[crossing + reached[0]] - t[crossing])
-        excess = (estimate[first:last + 1] - truth[first:last + 1]) * direction
-        overshoots.append(max(0.0, float(np.max(excess))) / abs(size) * 100.0)
-    mean = lambda xs: float(np.mean(xs)) if xs else math.nan  # noqa: E731
-    return {"steps": len(overshoots), "response_time": mean(responses), "settling_time": mean(settles),
-            "overshoot_percent": mean(overshoots)}
+    return step_response.steps(frame["time"], *signals, analysis.get("observer_window", OBSERVER_WINDOW))
 
 
 def observer(frame, analysis):
     """Per-joint observer metrics (empty when the run has no estimate or truth)."""
-    if not analysis.get("estimate") or not analysis.get("disturbance"):
+    signals = _observer_signals(frame, analysis)
+    if signals is None:
         return []
-    truth, est = vector(frame, analysis["disturbance"]), vector(frame, analysis["estimate"])
-    if not truth or not est:
-        return []
-    t = np.asarray(frame["time"])
-    return [{"joint": j + 1, **observer_response(t, tr, es)} for j, (tr, es) in enumerate(zip(truth, est))]
+    rows = observer_steps(frame, analysis)
+    return [{"joint": j + 1, **m} for j, m in enumerate(step_response.summary(rows, len(signals[0])))]

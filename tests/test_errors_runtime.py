@@ -260,7 +260,7 @@ def test_same_input_gives_byte_identical_csv(tmp_path, capsys):
         assert proc.wait(timeout=120) == 0, proc.stderr.read()
         proc.stderr.close()
     names = sorted(p.name for p in (tmp_path / "p1").glob("*.csv"))
-    assert names == ["NDO-NTSMC.csv", "NDO-PD.csv", "NTSMC.csv", "metrics.csv"]
+    assert names == ["NDO-NTSMC.csv", "NDO-PD.csv", "NTSMC.csv", "metrics.csv", "observer_steps.csv"]
     reference = {n: (tmp_path / "p1" / n).read_bytes() for n in names}
     assert len(reference["NDO-NTSMC.csv"].splitlines()) == 1002
     for run in ("p2", "r1", "r2"):

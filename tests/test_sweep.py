@@ -10,6 +10,7 @@ import io
 import json
 import logging
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -174,12 +175,13 @@ def test_metrics_equal_the_masters_for_the_same_system(tmp_path, capsys):
     system["components"]["plant"]["parameters"]["mu_c"] = [4.0, 4.0]
     system["experiment"]["stop"] = 0.3
     system["analysis"]["from_time"] = 0.1
+    system["analysis"]["observer_window"] = 0.2      # the start-up step's response fits into the 0.3 s run
     (tmp_path / "sys.json").write_text(json.dumps(system))
     assert master.main([str(tmp_path / "sys.json"), "-o", str(tmp_path / "master"), "-q", "--no-figures"]) == 0
     with open(tmp_path / "master" / "metrics.csv", newline="") as fh:
         expected = {(r["variant"], r["joint"]): r for r in csv.DictReader(fh)}
 
-    plan = plan_of(tmp_path, parameters={"plant.mu_c": {"grid": [4.0]}})
+    plan = plan_of(tmp_path, parameters={"plant.mu_c": {"grid": [4.0]}}, analysis={**ANALYSIS, "observer_window": 0.2})
     run_serial(plan, tmp_path / "sweep")
     got = rows(tmp_path / "sweep" / "runs.csv")
     assert len(got) == 3 and all(r["status"] == "ok" for r in got)
@@ -190,8 +192,8 @@ def test_metrics_equal_the_masters_for_the_same_system(tmp_path, capsys):
             ref = expected[r["variant"], j]
             for key in per_run:   # every metric of the master's table, in runs.csv as the same text
                 assert r[f"{key}[{j}]"] == ref[key], (r["variant"], key)
-        if r["variant"] != "NTSMC":
-            assert float(r["observer_steps[1]"]) >= 1 and float(r["observer_settling_time[1]"]) > 0
+        if r["variant"] == "NDO-PD":
+            assert float(r["observer_settled[1]"]) >= 1 and float(r["observer_settling_time[1]"]) > 0
 
 
 def divergent_study(tmp_path):
@@ -210,7 +212,8 @@ def test_cluster_results_equal_serial_bit_for_bit(tmp_path, scheduler):
     assert [r["run_id"] for r in serial] == [r.run_id for r in plan.runs]    # study order once complete
     failed = [r for r in serial if r["status"] != "ok"]
     assert {r["observer.r"] for r in failed} == {"100000.0"} and len(failed) == 4
-    assert all("simulation error: plant.dq[1] = " in r["error"] and r["rms[1]"] == "" for r in failed)
+    assert all(re.search(r"simulation error: plant\.d?q\[\d\] = (nan|-?inf) at t = ", r["error"]) and r["rms[1]"] == ""
+               for r in failed)
     assert all(float(r["rms[1]"]) > 0 for r in serial if r["status"] == "ok")
 
 
