@@ -44,7 +44,7 @@ def _torque(c, q, dq, qd, dqd, ddqd, f_hat):
         tau = control.pd(q, dq, qd, dqd, ddqd, p, c["kp"], c["kd"], c["pd_compensation"])
     else:
         tau = control.ntsmc(q, dq, qd, dqd, ddqd, p, c["c1"], c["beta"], c["alpha"],
-                            (c["chi0"], c["chi1"], c["chi2"]), c["u2_eps"], c["u2_phi"])
+                            (c["chi0"], c["chi1"], c["chi2"]), c["u2_eps"], c["u2_phi"], c["u2_norm"])
     return control.feedforward(tau, c["Kff"], f_hat)
 
 
@@ -73,9 +73,10 @@ def run(prepared, out=None):
         writer.writerow(row)
     for k in range(1, n + 1):
         t = start + (k - 1) * h
+        dq_start = dq
         q, dq, tau_f = plant.step(q, dq, tau, h, pl["n_substeps"], tp, pl["eta_v"], pl["mu_c"])
         if obs:
-            z = ndo.step(z, q, dq, tau, h, obs["n_substeps"], op, obs["r"])
+            z = ndo.step(z, q, dq, dq_start, tau, h, obs["n_substeps"], op, obs["r"])
             f_hat = ndo.estimate(z, dq, obs["r"])
         ref = trajectory.reference(t + h, traj["amplitude"], traj["omega"], traj["phase"], traj["offset"])
         tau = _torque(ctl, q, dq, ref[0], ref[1], ref[2], f_hat)

@@ -2,7 +2,8 @@
 
 Everything is written again from docs/equations.md, not imported from fmus/shared: the inertia
 matrix, the Coriolis vector from the Christoffel symbols of M(q), G(q) from the potential energy,
-the NDO (its state advanced exactly with a matrix exponential), NTSMC and PD.  The plant is
+the NDO (the estimate advanced exactly with a matrix exponential towards the mean disturbance
+that the momentum balance gives over each step), NTSMC and PD.  The plant is
 integrated event-driven by scipy's DOP853 at tight tolerances: a velocity reaching zero and a
 stuck joint breaking away are located as events, instead of the FMU's fixed-step RK4.
 
@@ -203,9 +204,10 @@ def simulate(variant="NDO-NTSMC", stop=10.0, h=1e-3, controller=None, plant=None
             break
         if not (np.all(np.isfinite(tau)) and np.max(np.abs(q)) < 1e3 and np.max(np.abs(tau)) < 1e6):
             raise FloatingPointError(f"the loop diverges at t = {t:.3f} s (|tau| = {np.max(np.abs(tau)):.3g} N.m)")
+        f_hat, dq_start = z + r * dq, dq
         q, dq, tau_f = body.step(q, dq, tau, h)
-        if observer:  # z' = L (b - z), L = r M^-1, b = C + G - tau - r dq; exact for held inputs
-            L = r * np.linalg.inv(arm_nominal.M(q))
-            b = arm_nominal.C(q, dq) + arm_nominal.G(q) - tau - r * dq
-            z = b + expm(-L * h) @ (z - b)
+        if observer:  # f_hat' = L (f_m - f_hat), L = r M^-1, f_m the mean f of the momentum balance: exact
+            M = arm_nominal.M(q)
+            f_m = M @ (dq - dq_start) / h + arm_nominal.C(q, dq) + arm_nominal.G(q) - tau
+            z = f_m + expm(-r * np.linalg.inv(M) * h) @ (f_hat - f_m) - r * dq
     return out

@@ -201,13 +201,14 @@ def test_observer_fmu_is_bit_identical_to_ndo(open_fmu):
                                            **assign("f_hat0", [1.5, -2.5]), **assign("dq", dq_init)})
     assert fmu.get_vector("f_hat") == [1.5, -2.5]
     z = ndo.initial_state(dq_init, [1.5, -2.5], r)
+    dq_start = dq_init                 # the velocity at the start of each step: the input of the step before
     rng = np.random.default_rng(11)
     for _ in range(300):
         q, dq, tau = rng.uniform(-2, 2, 2).tolist(), rng.uniform(-3, 3, 2).tolist(), rng.uniform(-40, 40, 2).tolist()
         fmu.set({**assign("q", q), **assign("dq", dq), **assign("tau", tau)})
         assert fmu.get_vector("f_hat") == ndo.estimate(z, dq, r)
         fmu.step(H)
-        z = ndo.step(z, q, dq, tau, H, n_sub, p, r)
+        z, dq_start = ndo.step(z, q, dq, dq_start, tau, H, n_sub, p, r), dq
         assert fmu.get_vector("f_hat") == ndo.estimate(z, dq, r)
 
 

@@ -55,7 +55,7 @@ def test_at_rest_the_error_follows_the_matrix_exponential(q, n_substeps, atol):
     z = ndo.initial_state([0.0, 0.0], f_hat0, R)
     zeta0 = f_true - np.array(f_hat0)
     for k in range(1, 301):
-        z = ndo.step(z, q, [0.0, 0.0], tau, h, n_substeps, P, R)
+        z = ndo.step(z, q, [0.0, 0.0], [0.0, 0.0], tau, h, n_substeps, P, R)
         np.testing.assert_allclose(estimate_error(z, [0.0, 0.0], f_true, R),
                                    expm_minus_r_minv(q, R, k * h) @ zeta0, rtol=0, atol=atol)
     assert np.linalg.norm(estimate_error(z, [0.0, 0.0], f_true, R)) < 1e-2 * np.linalg.norm(zeta0)
@@ -70,7 +70,7 @@ def test_at_rest_a_step_disturbance_restarts_the_exponential():
     zeta_t1 = None
     for k in range(1, n + 1):
         f = f1 if k <= k1 else f2
-        z = ndo.step(z, q, [0.0, 0.0], list(g - f), h, 1, P, R)
+        z = ndo.step(z, q, [0.0, 0.0], [0.0, 0.0], list(g - f), h, 1, P, R)
         if k == k1:
             zeta_t1 = estimate_error(z, [0.0, 0.0], f1, R)
             np.testing.assert_allclose(zeta_t1, 0.0, atol=1e-15)  # no disturbance yet: nothing to estimate
@@ -91,7 +91,7 @@ def test_at_rest_the_decay_rate_of_v_lies_between_twice_the_eigenvalues_of_r_min
     z = ndo.initial_state([0.0, 0.0], [0.0, 0.0], r)
     v_prev = f_true @ m @ f_true
     for _ in range(60):
-        z = ndo.step(z, q, [0.0, 0.0], tau, h, 1, P, r)
+        z = ndo.step(z, q, [0.0, 0.0], [0.0, 0.0], tau, h, 1, P, r)
         zeta = estimate_error(z, [0.0, 0.0], f_true, r)
         v = zeta @ m @ zeta
         rate = -math.log(v / v_prev) / h
@@ -121,8 +121,15 @@ def m_dot_norm(q, dq):
     return P["m2"] * P["l1"] * P["l2"] * abs(math.sin(q[1]) * dq[1]) * (1.0 + math.sqrt(2.0))
 
 
+def mean_torque(t, h):
+    """The mean over [t, t + h] of the torque that makes the arm follow the prescribed motion (Simpson's rule)."""
+    taus = [inverse_dynamics_torque(*prescribed(t + a * h), F_MOVING) for a in (0.0, 0.5, 1.0)]
+    return (taus[0] + 4.0 * taus[1] + taus[2]) / 6.0
+
+
 def observe_moving_arm(r, h, horizon):
-    """Observer fed by the sampled prescribed motion (inputs held over each step, as in co-simulation)."""
+    """Observer fed by the sampled prescribed motion as the co-simulation feeds it (Gauss-Seidel): each step gets
+    the state at its end, the velocity at its start, and the (mean) torque applied during it."""
     n = round(horizon / h)
     z = ndo.initial_state(list(prescribed(0.0)[1]), [0.0, 0.0], r)
     ts, zetas, ms, mdots = [], [], [], []
@@ -133,7 +140,8 @@ def observe_moving_arm(r, h, horizon):
         zetas.append(estimate_error(z, list(dq), F_MOVING, r))
         ms.append(np.array(arm.inertia(list(q), P)))
         mdots.append(m_dot_norm(q, dq))
-        z = ndo.step(z, list(q), list(dq), list(inverse_dynamics_torque(q, dq, ddq, F_MOVING)), h, 1, P, r)
+        q1, dq1, _ = prescribed(t + h)
+        z = ndo.step(z, list(q1), list(dq1), list(dq), list(mean_torque(t, h)), h, 1, P, r)
     return np.array(ts), np.array(zetas), ms, np.array(mdots)
 
 
@@ -197,3 +205,28 @@ def test_moving_arm_error_converges_to_the_continuous_error_dynamics():
     coarse, fine = deviation(2e-3), deviation(1e-3)
     assert fine < 5e-3 * np.linalg.norm(F_MOVING)
     assert 1.8 < coarse / fine < 2.2
+
+
+def frozen_end_of_step(z, q, dq, dq_start, tau, h, n_substeps, p, r):
+    """The integration the observer used before: z' = L (C + G - tau - r dq - z) with every input frozen at the end
+    of the step, integrated exactly.  It applies the decay over the step to the momentum change r (dq - dq_start),
+    which leaves a bias of about -(h/2) r ddq in the estimate (docs/equations.md §3)."""
+    m = np.array(arm.inertia(q, p))
+    lam, vec = np.linalg.eigh(m)
+    decay = vec @ np.diag(np.exp(-r * h / lam)) @ vec.T
+    b = np.array(arm.coriolis(q, dq, p)) + np.array(arm.gravity(q, p)) - np.array(tau) - r * np.array(dq)
+    return list(b + decay @ (np.array(z) - b))
+
+
+def test_an_accelerating_arm_leaves_no_bias_of_order_r_h_ddq(monkeypatch):
+    """Constant f on the moving arm at the paper's r = 250: the continuous observer converges to f exactly, so what
+    is left after the transient is integration error.  The old frozen-input step leaves about (h/2) r |ddq|; the
+    observer that runs leaves less than a tenth of that (the first-order rest is C, G and M taken at the step's end)."""
+    r, h = 250.0, 1e-3
+    ts, zetas, _, _ = observe_moving_arm(r, h, 1.5)
+    scale = h / 2 * r * np.abs([prescribed(t)[2] for t in ts]).max()
+    settled = ts > 0.5
+    assert np.abs(zetas[settled]).max() < 0.1 * scale
+    monkeypatch.setattr(ndo, "step", frozen_end_of_step)
+    _, old, _, _ = observe_moving_arm(r, h, 1.5)
+    assert np.abs(old[settled]).max() > 0.5 * scale

@@ -2,7 +2,8 @@
 
 Inputs: joint angles, velocities and the applied torque.  Output: the estimate f_hat of the
 disturbance torque f of eq. (2), which feeds through directly from the joint velocities
-(f_hat = z + r dq).  Built for an arm description (fmus/arm_build.py), its nominal model is the
+(f_hat = z + r dq).  A step takes q, dq as the state at its end and tau as the torque applied
+during it (the master's Gauss-Seidel order); the velocity of the previous step is kept.  Built for an arm description (fmus/arm_build.py), its nominal model is the
 bundled arm (chain.Chain, n joints) instead of the Table 1 parameters.  ``<module>_lib`` is
 fmus/shared, bundled under a name unique to this FMU.
 """
@@ -23,6 +24,7 @@ class DisturbanceObserver(fmi_support.ArmSlave):
         self.q, self.dq, self.tau = [0.0] * n, [0.0] * n, [0.0] * n
         self.f_hat0 = [0.0] * n
         self.z = None  # observer state of eq. (7); set when initialization ends
+        self.dq_start = None  # dq at the start of the next step: the input of the last step
         self.r = 250.0
         self.n_substeps = 1
         for name, value in self._nominal.items():
@@ -56,13 +58,18 @@ class DisturbanceObserver(fmi_support.ArmSlave):
             problems.append(f"n_substeps = {self.n_substeps} must be >= 1")
         self.require(problems)
         self.z = ndo.initial_state(self.dq, self.f_hat0, self.r)  # dq(t0) as set in initialization mode
+        self.dq_start = list(self.dq)
 
     def do_step(self, current_time, step_size):
-        self.z = ndo.step(self.z, self.q, self.dq, self.tau, step_size, self.n_substeps, self._parameters(), self.r)
+        self.z = ndo.step(self.z, self.q, self.dq, self.dq_start, self.tau, step_size, self.n_substeps,
+                          self._parameters(), self.r)
+        self.dq_start = list(self.dq)
         return True
 
     def internal_state(self):
-        return {"z": None if self.z is None else list(self.z)}
+        return {"z": None if self.z is None else list(self.z),
+                "dq_start": None if self.dq_start is None else list(self.dq_start)}
 
     def restore_internal_state(self, state):
         self.z = None if state["z"] is None else list(state["z"])
+        self.dq_start = None if state["dq_start"] is None else list(state["dq_start"])
