@@ -123,6 +123,44 @@ def errors(runs, analysis, path):
         return _save(fig, path)
 
 
+def ensemble(frame, plan, analysis, path):
+    """The ensemble over perturbed initial states: every run's RMS and torque variation per variant and
+    joint (log scale), the median and the 10-90 % band, and the paper's Table 2."""
+    variants, joints = plan.sweep.variants, plan.joints
+    ok = frame[frame["status"] == "ok"]
+    rng = np.random.default_rng(0)
+    paper = analysis.get("paper_rms", {})
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, joints, figsize=(4.2 * joints, 6.4), squeeze=False)
+        fig.suptitle(f"Ensemble: {plan.sweep.samples} runs per variant from perturbed initial states "
+                     f"(median, 10-90 % band)", fontsize=11)
+        for row, (name, label) in enumerate((("rms", "RMS error, eq. (34) [rad]"),
+                                             ("torque_tv", "torque variation TV($\\tau$) [N.m/s]"))):
+            for j in range(joints):
+                ax = axes[row, j]
+                for c, variant in enumerate(variants):
+                    values = ok.loc[ok["variant"] == variant, f"{name}[{j + 1}]"].astype(float).to_numpy()
+                    values = values[np.isfinite(values) & (values > 0)]
+                    if not values.size:
+                        continue
+                    p10, p50, p90 = np.quantile(values, (0.1, 0.5, 0.9))
+                    ax.scatter(c + rng.uniform(-0.18, 0.18, values.size), values, s=9, color=COLORS[c], alpha=0.5, lw=0)
+                    ax.plot([c + 0.28, c + 0.28], [p10, p90], color=COLORS[c], lw=3, solid_capstyle="butt")
+                    ax.plot([c - 0.3, c + 0.36], [p50, p50], color=COLORS[c], lw=1.5)
+                    if name == "rms" and len(paper.get(variant, [])) > j:
+                        ax.plot([c], [paper[variant][j]], marker="x", ms=8, mew=2, color="0.15",
+                                label="paper, Table 2" if c == 0 else None)
+                ax.set_yscale("log")
+                ax.set_xticks(range(len(variants)), variants)
+                ax.set_xlim(-0.6, len(variants) - 0.4)
+                ax.set_title(f"joint {j + 1}")
+                if j == 0:
+                    ax.set_ylabel(label)
+        if paper:
+            axes[0, -1].legend(loc="lower right")
+        return _save(fig, path)
+
+
 def all_figures(runs, analysis, folder):
     """Write every figure the recorded signals allow; return their paths."""
     made = []

@@ -8,6 +8,7 @@ error, 2 config error, 3 FMU error, 4 simulation failure, 5 output folder not wr
 import argparse
 import csv
 import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 from . import config, execution, metrics
 from .algorithm import ALGORITHMS
 from .cli import add_common_options, run_and_leave, run_command
-from .errors import ConfigError
+from .errors import ConfigError, Interrupted
 from .output import atomic_write, check_writable, lock_folder, result_path
 from .recorder import CsvRecorder, Progress
 
@@ -36,7 +37,19 @@ def parse_args(argv):
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
-    return add_common_options(p).parse_args(argv)
+    e = p.add_argument_group("ensemble", "a chaotic result is a distribution: after the runs, N more runs per variant "
+                                         "from perturbed initial states (analysis.ensemble), through cosim.sweep")
+    e.add_argument("--ensemble", type=int, metavar="N", help="runs per variant (e.g. 32); median and 10-90 %% band")
+    where = e.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS", help="run the ensemble on an existing dask cluster")
+    where.add_argument("--serial", action="store_true", help="run the ensemble in this process (no dask)")
+    e.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster (default: cores)")
+    args = add_common_options(p).parse_args(argv)
+    if args.ensemble is not None and args.ensemble < 2:
+        p.error("--ensemble N needs N >= 2 runs")
+    if (args.scheduler or args.serial or args.workers) and args.ensemble is None:
+        p.error("--scheduler, --serial and --workers apply to --ensemble N only")
+    return args
 
 
 def main(argv=None):
@@ -44,7 +57,7 @@ def main(argv=None):
 
 
 #: Names the output folder uses for files of its own: no variant may take them.
-RESERVED_NAMES = ("metrics", "observer_steps")
+RESERVED_NAMES = ("metrics", "observer_steps", "ensemble")
 
 
 def load_description(path):
@@ -117,10 +130,49 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
         n = r.system.experiment.n_steps
         print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps" + ("" if res.status == "ok" else
                                                                            f" of {n} (unfinished)"))
+    codes = [res.error.exit_code for res in results if res.error is not None]
+    if args.ensemble and not codes and results[-1].status == "ok":
+        figures += run_ensemble(study, args, [r.system.variant for r in runs], out, analysis)
+    elif analysis and analysis.get("ensemble") and written:
+        print("  (one run per variant: where a law is chaotic, its RMS and TV are one sample of a distribution; "
+              "--ensemble 32 gives the median and 10-90 % band over perturbed initial states)")
     for f in figures:
         print(f"  figure: {f}")
-    codes = [res.error.exit_code for res in results if res.error is not None]
     return max(codes) if codes else 0
+
+
+def run_ensemble(study, args, variants, out, analysis):
+    """The ensemble: runs, its summary table (ensemble.csv, printed) and its figure."""
+    from . import ensemble
+    from .sweep import DaskExecutor, SerialExecutor
+
+    executor = SerialExecutor if args.serial else (lambda plan: DaskExecutor(plan, args.scheduler, args.workers))
+    overrides = {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
+                 if v is not None}
+    plan, outcome = ensemble.run(study, out / "ensemble", executor, args.ensemble, variants, overrides,
+                                 progress=not args.quiet)
+    if not outcome.complete:
+        signum = signal.SIGTERM if outcome.exit_code == 143 else signal.SIGINT
+        raise Interrupted(signum, f"the finished ensemble runs are in {out / 'ensemble'}; the same command resumes",
+                          "during the ensemble")
+    frame = ensemble.results(out / "ensemble", plan)
+    rows = ensemble.summary(frame, plan)
+    write_table(out / "ensemble.csv", rows)
+    spec = ensemble.settings(study)
+    print(f"\nEnsemble: {args.ensemble} runs per variant, {', '.join(spec['perturb'])} x (1 +- {spec['relative']:g}); "
+          f"median [10 %, 90 %]")
+    print(f"  {'variant':12s} {'joint':>5s} {'RMS [rad]':>30s} {'TV(tau) [N.m/s]':>30s} {'failed':>6s}")
+    cells = {(r["variant"], r["joint"], r["metric"]): r for r in rows}
+    for variant in plan.sweep.variants:
+        for j in range(1, plan.joints + 1):
+            rms, tv = (cells.get((variant, j, m)) for m in ("rms", "torque_tv"))
+            print(f"  {variant:12s} {j:5d} {ensemble.band(rms, 3) if rms else '-':>30s} "
+                  f"{ensemble.band(tv, 3) if tv else '-':>30s} {rms['failed'] if rms else 0:6d}")
+    if args.no_figures or not analysis:
+        return []
+    from . import figures
+
+    return [figures.ensemble(frame, plan, analysis, out / "ensemble.png")]
 
 
 def analysis_warnings(runs, analysis):
