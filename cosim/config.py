@@ -1,6 +1,7 @@
 """Read a JSON system description and check it: every problem at once, each with its JSON path.
 
-The format is described by ``schema/system.schema.json``.  What needs the FMUs themselves
+The format is described by ``schema/system.schema.json``; a description may instead extend another
+one with new parameter values (``schema/extension.schema.json``).  What needs the FMUs themselves
 (variable names, causalities, units) is checked later, in ``system``.
 """
 import copy
@@ -135,6 +136,12 @@ def load(path):
     """Parse and check a system description; raise ConfigError listing every problem."""
     path = Path(path)
     data, problems = read_json(path, "system description")
+    if isinstance(data, dict) and "extends" in data and not problems:
+        from .extension import extended
+
+        data, problems = extended(path, data)
+        if problems:
+            raise ConfigError(f"{path}: {len(problems)} problem(s) in the system description", problems)
     try:
         problems += schema_problems(data, system_schema(), _parameter_hint)
         if not problems:

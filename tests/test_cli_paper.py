@@ -118,3 +118,20 @@ def test_help():
     assert done.returncode == 0
     assert done.stdout.startswith("usage: python -m cosim.master")
     assert "--validate" in done.stdout and "Exit codes" in done.stdout
+
+
+def test_the_boundary_layer_study_is_paper_json_with_its_two_values():
+    """paper_boundary_layer.json extends paper.json: every variant is paper.json's, with only the boundary layer of
+    u2 changed, and it says in its name that the paper has no such thing."""
+    from cosim import config
+
+    literal, practical = config.load(ROOT / "paper.json"), config.load(ROOT / "paper_boundary_layer.json")
+    assert practical.variant_names == literal.variant_names
+    assert practical.data["name"].startswith("NOT IN THE PAPER")
+    for variant in literal.variant_names:
+        a, b = literal.system(variant), practical.system(variant)
+        changed = {k: v for k, v in b.components["controller"].parameters.items()
+                   if a.components["controller"].parameters.get(k) != v}
+        assert changed == {"u2_phi": 0.5, "u2_eps": 0.1}
+        b.components["controller"].parameters.update(a.components["controller"].parameters)
+        assert (b.components, b.connections, b.experiment) == (a.components, a.connections, a.experiment)

@@ -340,6 +340,43 @@ def test_missing_fmu_file(tmp_path):
     assert f"(a relative path is taken from the folder of the system description, {tmp_path})" in err
 
 
+def test_extension_of_a_missing_description(capsys, tmp_path):
+    check(capsys, tmp_path, {"extends": "nowhere.json"},
+          f"$.extends: no system description {tmp_path / 'nowhere.json'}; the path is relative to system.json")
+
+
+def test_extension_unknown_key_and_unknown_component(capsys, tmp_path):
+    write(tmp_path, base(), "base.json")
+    check(capsys, tmp_path, {"extends": "base.json", "parameter": {}},
+          "$: unknown key 'parameter' (did you mean 'parameters'?); allowed: $schema, extends, name, description, "
+          "parameters, analysis")
+    check(capsys, tmp_path, {"extends": "base.json", "parameters": {"controler": {"kp": 1.0}}},
+          "$.parameters.controler: base.json has no component 'controler' (did you mean 'controller'?)")
+
+
+def test_extension_that_extends_itself(capsys, tmp_path):
+    write(tmp_path, {"extends": "system.json"}, "other.json")
+    check(capsys, tmp_path, {"extends": "other.json"},
+          "other.json (extended by system.json): $.extends: the descriptions extend each other: "
+          "system.json -> other.json -> system.json")
+
+
+def test_extension_keeps_fmu_paths_relative_to_the_extended_file(tmp_path):
+    """The extended description's relative FMU paths are taken from its own folder, not the extension's; the
+    extension's parameter values reach every variant."""
+    folder = tmp_path / "study"
+    (folder / "fmus").mkdir(parents=True)
+    shutil.copy(build.fmu_path("trajectory"), folder / "fmus" / "ref.fmu")
+    write_system(folder, {"ref": {"fmu": "fmus/ref.fmu"}}, experiment={"stop": 0.1, "step": 0.01})
+    ext = write(tmp_path, {"extends": "study/system.json", "name": "extended",
+                           "parameters": {"ref": {"omega": [2.0, 3.0]}}}, "ext.json")
+    code, _, err = run_cli(ext, "-q", "--no-figures", cwd=tmp_path / "study" / "fmus")
+    assert code == 0, err
+    system = config.load(ext).system()
+    assert system.components["ref"].parameters == {"omega[1]": 2.0, "omega[2]": 3.0}
+    assert system.name == "extended" and (tmp_path / "results" / "ext" / "base.csv").exists()
+
+
 def test_every_problem_at_once(capsys, tmp_path):
     """A description with several independent mistakes gets them all in one message, not one per run."""
     data = base()
