@@ -47,6 +47,34 @@ def study_table(path, h0=1e-3, levels=3, fine=16, stop=10.0, variants=None):
     return rows
 
 
+def measure(path, h0=1e-3, stop=10.0):
+    """The study as data for studies/report.py."""
+    rows = study_table(path, h0, stop=stop)
+    return {"h0": h0, "fine": 16, "stop": stop,
+            "rows": [{"variant": v, "errors": e, "orders": o} for v, e, o in rows]}
+
+
+def render(data):
+    """The README's table and what it says."""
+    hs = [data["h0"] / 2 ** k for k in range(len(data["rows"][0]["errors"]))]
+    lines = [f"`python -m studies.step_convergence` compares the joint angles with a run at h/{data['fine']}, over "
+             f"{data['stop']:g} s:", "",
+             "| variant | " + " | ".join(f"h = {h * 1e3:g} ms" for h in hs) + " | observed order |",
+             "| --- |" + " --- |" * (len(hs) + 1)]
+    for r in data["rows"]:
+        orders = ", ".join(f"{o:.1f}" for o in r["orders"])
+        lines.append(f"| {r['variant']} | " + " | ".join(f"{e:.2e} rad" for e in r["errors"]) + f" | {orders} |")
+    pd = next(r for r in data["rows"] if r["variant"] == "NDO-PD")
+    sliding = [e for r in data["rows"] if r["variant"] != "NDO-PD" for e in r["errors"]]
+    lines += ["", f"With a zero-order hold the loop is first order in h, and the smooth NDO-PD loop shows it (orders "
+              f"{', '.join(f'{o:.1f}' for o in pd['orders'])}).",
+              f"The switching NTSMC laws converge only to their chattering band: their trajectories differ from the "
+              f"fine run by {min(sliding):.1e} to {max(sliding):.1e} rad at every step, with no clean order, and "
+              f"their RMS is a distribution (the ensemble above). The default h = {data['h0'] * 1e3:g} ms keeps the "
+              f"NDO-PD trajectory within {pd['errors'][0]:.1e} rad of the converged one."]
+    return "\n".join(lines)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("config", nargs="?", default=str(ROOT / "paper.json"))
