@@ -28,25 +28,34 @@ def _save(fig, path):
     return path
 
 
-def observer(runs, analysis, path):
-    """Figure 3: observer estimate against the friction torque acting on each joint."""
+def observer(runs, analysis, path, zoom=(0.3, 0.7)):
+    """Figure 3: observer estimate against the friction torque acting on each joint (right: a zoom on
+    the first reversals, where one joint's friction step moves the other joint's estimate)."""
     frames = {v: f for v, f in runs.items() if any(c.startswith(analysis["estimate"] + "[") for c in f)}
     if not frames or not analysis.get("disturbance"):
         return None
     n = len(vector(next(iter(frames.values())), analysis["disturbance"]))
     with plt.rc_context(STYLE):
-        fig, axes = _joint_axes(n, "Figure 3 - disturbance observer: estimate vs. true friction torque")
-        for c, (variant, f) in enumerate(frames.items()):
-            t = f["time"]
-            for j, ax in enumerate(axes):
-                if c == 0:
-                    ax.plot(t, vector(f, analysis["disturbance"])[j], color="0.2", lw=1.0,
+        fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), squeeze=False, gridspec_kw={"width_ratios": [2, 1]})
+        fig.suptitle("Figure 3 - disturbance observer: estimate vs. true friction torque (right: zoom)", fontsize=11)
+        for variant, f in frames.items():
+            c = list(runs).index(variant)          # each controller keeps its colour across the figures
+            t = np.asarray(f["time"])
+            sel = (t >= zoom[0]) & (t <= zoom[1])
+            for j in range(n):
+                truth, estimate = vector(f, analysis["disturbance"])[j], vector(f, analysis["estimate"])[j]
+                for ax, keep in ((axes[j, 0], slice(None)), (axes[j, 1], sel)):
+                    ax.plot(t[keep], truth[keep], color=COLORS[c], lw=1.0, alpha=0.45,
                             label=f"true friction ({variant})")
-                ax.plot(t, vector(f, analysis["estimate"])[j], color=COLORS[c], lw=0.9, ls="--",
-                        label=f"estimate $\\hat f$ ({variant})")
-                ax.set_ylabel(f"joint {j + 1} torque [N.m]")
-        axes[0].legend(loc="upper right", ncol=2)
-        axes[-1].set_xlabel("time [s]")
+                    ax.plot(t[keep], estimate[keep], color=COLORS[c], lw=0.9, ls="--",
+                            label=f"estimate $\\hat f$ ({variant})")
+                axes[j, 0].set_ylabel(f"joint {j + 1} torque [N.m]")
+        for j in range(n):
+            axes[j, 0].axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
+            axes[j, 1].set_xlim(*zoom)
+        axes[0, 0].legend(loc="upper right", ncol=2)
+        axes[-1, 0].set_xlabel("time [s]")
+        axes[-1, 1].set_xlabel("time [s]")
         return _save(fig, path)
 
 
