@@ -279,4 +279,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from cosim.cli import leave_process
+
+    leave_process(main())

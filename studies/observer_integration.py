@@ -123,7 +123,9 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from cosim.cli import leave_process
+
+    leave_process(main())
 
 
 LABELS = {"frozen": "(7), every input frozen at the step's end (until 903eebf)",
@@ -139,10 +141,11 @@ def render(data):
             lines.append(f"| {variant}, h = {d['h'] * 1e3:g} ms | {LABELS[name]} | {row['max'][0]:.2g}, {row['max'][1]:.2g} "
                          f"| {row['rms'][0]:.2g}, {row['rms'][1]:.2g} |")
     worst = max(d["reference_convergence"] for d in data["variants"].values())
-    ratio = min(d["schemes"]["frozen"]["max"][j] / d["schemes"]["momentum"]["max"][j]
-                for d in data["variants"].values() for j in (0, 1))
-    return "\n".join(lines + ["", f"Over {data['stop']:g} s. The converged estimate itself moves by up to {worst:.1g} "
-                              f"N.m between h/{data['fine'] // 2} and h/{data['fine']} (where a friction jump falls "
-                              f"within a sub-step), so the momentum step's error is at that resolution: it is at least "
-                              f"{ratio:.0f} times smaller than the frozen-input step's everywhere. This is the "
-                              f"integration that runs."])
+    worst_rms = max(d["reference_convergence_rms"] for d in data["variants"].values())
+    ratio = min(d["schemes"]["frozen"][k][j] / d["schemes"]["momentum"][k][j]
+                for d in data["variants"].values() for k in ("max", "rms") for j in (0, 1))
+    return "\n".join(lines + ["", f"Over {data['stop']:g} s. The momentum step's error is at least {ratio:.0f} times "
+                              f"smaller than the frozen step's in every cell, and down to the resolution of the "
+                              f"converged estimate itself, which moves by up to {worst:.1g} N.m ({worst_rms:.1g} N.m "
+                              f"RMS) between h/{data['fine'] // 2} and h/{data['fine']}, where a friction jump falls "
+                              f"inside a sub-step. This is the integration that runs."])

@@ -119,7 +119,8 @@ def measure_theory(paper, r=250.0):
            "lambda_max": [float(lam[:, 1].min()), float(lam[:, 1].max())], "det": [float(det.min()), float(det.max())],
            "rate_slowest": r / float(lam[:, 1].max()), "rate_fastest": r / float(lam[:, 0].min()),
            "kappa": kappa, "dq2_bound": 2.0 * r / kappa, "settle_2pct_q2_0": math.log(50.0) * float(lam[:, 1].max()) / r,
-           "rk4_step_limit": 2.785 * float(lam[:, 0].min()) / r, "steps": {}}
+           "rk4_step_limit": 2.785 * float(lam[:, 0].min()) / r,
+           "extremes_at_q2": [float(q2s[np.argmin(lam[:, 0])]), float(q2s[np.argmax(lam[:, 1])])], "steps": {}}
     for variant, data in paper["variants"].items():
         steps = [s for s in data["steps"] if s["ended_by"] != "end of run"]
         rows = []
@@ -140,9 +141,9 @@ def measure_theory(paper, r=250.0):
 # --- the independent reference loop -----------------------------------------------------------------
 REFERENCE_CASES = {   # name -> (variant, controller parameters)
     "NDO-PD": ("NDO-PD", {}),
-    "NTSMC, u2_phi = 0.05": ("NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1}),
-    "NTSMC, u2_phi = 0.5": ("NTSMC", {"u2_phi": 0.5, "u2_eps": 0.1}),
-    "NDO-NTSMC, u2_phi = 0.5": ("NDO-NTSMC", {"u2_phi": 0.5, "u2_eps": 0.1}),
+    "NTSMC with a boundary layer of 0.05 rad (u2_eps = 0.1)": ("NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1}),
+    "NTSMC of paper_boundary_layer.json (0.5 rad)": ("NTSMC", {"u2_phi": 0.5, "u2_eps": 0.1}),
+    "NDO-NTSMC of paper_boundary_layer.json": ("NDO-NTSMC", {"u2_phi": 0.5, "u2_eps": 0.1}),
 }
 
 

@@ -63,7 +63,7 @@ def render_observer(paper, theory):
             "| --- | --- | --- | --- | --- | --- | --- |"]
     for s in steps:
         m = model[s["time"], s["joint"]]
-        cell = (lambda key, fmt: "not settled" if math.isnan(s["settling_time"]) and key != "response_time"  # noqa: E731
+        cell = (lambda key, fmt: "not settled" if math.isnan(s[key])  # noqa: E731
                 else f"{fmt.format(s[key])} ({fmt.format(m[key])})")
         rows.append(f"| {s['time']:.3f} | {s['joint']} | {s['size']:+.1f} | {s['window']:.2f}, {s['ended_by']} | "
                     f"{cell('response_time', '{:.3f}')} | {cell('settling_time', '{:.3f}')} | "
@@ -91,9 +91,10 @@ def render_observer(paper, theory):
         f"reverses {1e3 * (later - s['time']):.0f} ms before joint {k}, and joint {k}'s estimate moves "
         f"{s[f'coupling[{k}]']:.2f} N.m off its friction (closed form for a {abs(s['size']):.1f} N.m step at "
         f"q2 = {s['q2']:.3f}: {m['coupling'][k]:.2f} N.m). It ends when joint {k} reverses itself.",
-        f"* Under NDO-NTSMC the chattering torque makes the friction switch {ntsmc[0]['observer_steps']} and "
-        f"{ntsmc[1]['observer_steps']} times: few of those changes leave the estimate a whole window to settle in "
-        f"({ntsmc[0]['observer_settled']} and {ntsmc[1]['observer_settled']} steps; `observer_steps.csv` lists each).",
+        f"* Under NDO-NTSMC the chattering torque makes the friction switch {ntsmc[0]['observer_steps']} times on joint 1 "
+        f"and {ntsmc[1]['observer_steps']} on joint 2; {ntsmc[0]['observer_settled']} and "
+        f"{ntsmc[1]['observer_settled']} of those changes leave the estimate a whole window to settle in "
+        f"(`observer_steps.csv` lists every step).",
     ]
     return "\n".join(text)
 
@@ -148,19 +149,18 @@ def render_findings(paper, ensemble, boundary, ambiguities):
 
 
 def render_checks(reference):
-    c = reference["cases"]
-    parts = []
-    for name, case in c.items():
+    lines = ["* The co-simulation agrees with an independent in-process implementation of the same loop "
+             "(`studies/reference.py`: numpy and scipy, no FMI, no shared code, an event-driven DOP853 plant); "
+             "`tests/test_reference.py` checks the first second of each case:"]
+    for name, case in reference["cases"].items():
         if case["apart_after"] is None:
-            parts.append(f"{name} within {case['max']:.0e} rad over {reference['stop']:g} s")
+            lines.append(f"  * {name}: within {case['max']:.0e} rad over {reference['stop']:g} s.")
         else:
             rel = max(abs(a / b - 1) for a, b in zip(case["rms_cosim"], case["rms_reference"]))
-            parts.append(f"{name} within {case['max_1s']:.0e} rad over 1 s, but the two part by more than 1e-6 rad "
-                         f"after {case['apart_after']:.2f} s; from there the run is chaotic on both sides, and what "
-                         f"agrees is the statistic: the RMS over 2-10 s within {100 * rel:.1f} %")
-    return (f"* The co-simulation agrees with an independent in-process implementation of the same loop "
-            f"(`studies/reference.py`: numpy and scipy, no FMI, no shared code, an event-driven DOP853 plant): "
-            + "; ".join(parts) + " (`tests/test_reference.py` checks the first second of each).")
+            lines.append(f"  * {name}: within {case['max_1s']:.0e} rad over 1 s; the two part by more than 1e-6 rad "
+                         f"after {case['apart_after']:.2f} s, and from there the run is chaotic on both sides. What "
+                         f"agrees is the statistic: the RMS over 2-{reference['stop']:g} s, within {100 * rel:.1f} %.")
+    return "\n".join(lines)
 
 
 def render_modes(theory):
@@ -174,13 +174,19 @@ def render_inertia(theory):
     return (f"For the Table 1 parameters, $\\det M \\in [{theory['det'][0]:.2f}, {theory['det'][1]:.2f}]\\ "
             f"\\mathrm{{kg^2 m^4}}$. Its eigenvalues over all $q_2$ are $\\lambda_{{\\min}} \\in "
             f"[{theory['lambda_min'][0]:.3f},\\ {theory['lambda_min'][1]:.3f}]$ and $\\lambda_{{\\max}} \\in "
-            f"[{theory['lambda_max'][0]:.3f},\\ {theory['lambda_max'][1]:.3f}]\\ \\mathrm{{kg\\,m^2}}$.")
+            f"[{theory['lambda_max'][0]:.3f},\\ {theory['lambda_max'][1]:.3f}]\\ \\mathrm{{kg\\,m^2}}$. The extremes "
+            f"${theory['lambda_min'][0]:.3f}$ and ${theory['lambda_max'][1]:.3f}$ are at "
+            + ("both at $q_2 = 0$." if not any(theory["extremes_at_q2"]) else
+               f"$q_2 = {theory['extremes_at_q2'][0]:.3f}$ and ${theory['extremes_at_q2'][1]:.3f}$."))
 
 
 def render_r12(theory):
-    steps = theory["steps"]["NDO-PD"]
-    at = sorted({round(s["settle_2pct_slowest"], 3) for s in steps})
-    q2 = sorted({round(abs(s["q2"]), 2) for s in steps})
+    seen, at = set(), []
+    for s in sorted(theory["steps"]["NDO-PD"], key=lambda s: s["time"]):
+        key = (round(s["q2"], 2), round(s["settle_2pct_slowest"], 3))
+        if key not in seen:
+            seen.add(key)
+            at.append(f"{key[1]:.3f} s at {s['time']:.2f} s ($q_2$ = {key[0]:.2f} rad)")
     return "\n".join([
         f"- **Numbers for Table 1:** $k_1 = \\min_q\\lambda_{{\\min}}(M) = {theory['lambda_min'][0]:.3f}$ and "
         f"$k_2 = \\max_q\\lambda_{{\\max}}(M) = {theory['lambda_max'][1]:.3f}$ kg·m², $\\kappa = {theory['kappa']:.3f}$ "
@@ -192,9 +198,8 @@ def render_r12(theory):
         f"{1e3 / theory['rate_fastest']:.0f} to {1e3 / theory['rate_slowest']:.0f} ms.",
         f"  - $\\dot V < 0$ for every $\\lvert\\dot q_2\\rvert < 2r/\\kappa = {theory['dq2_bound']:.1f}$ rad/s.",
         f"  - The slowest mode settles to 2 % in $\\ln 50\\,k_2/r = {theory['settle_2pct_q2_0']:.3f}$ s, but only at "
-        f"$q_2 = 0$, where $\\lambda_{{\\max}}(M)$ is largest. At the friction steps of the NDO-PD run "
-        f"($\\lvert q_2\\rvert$ = {', '.join(f'{x:g}' for x in q2)} rad) it is {', '.join(f'{x:g}' for x in at)} s. "
-        f"Either is of the order of the 0.175 s reported for Fig. 3.",
+        f"$q_2 = 0$, where $\\lambda_{{\\max}}(M)$ is largest. At the friction steps of the NDO-PD run it is "
+        f"{'; '.join(at)}. Each is of the order of the 0.175 s reported for Fig. 3.",
         f"  - The paper's $k_1/k_2 = {theory['lambda_min'][0] / theory['lambda_max'][1]:.2f}\\ \\mathrm{{s^{{-1}}}}$ "
         f"would mean a time constant of more than 2 s.",
     ])

@@ -144,4 +144,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from cosim.cli import leave_process
+
+    leave_process(main())   # pythonfmu libraries can corrupt the heap at interpreter teardown

@@ -93,4 +93,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from cosim.cli import leave_process
+
+    leave_process(main() or 0)

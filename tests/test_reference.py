@@ -34,8 +34,9 @@ def max_difference(frame, ref):
 
 @pytest.mark.parametrize("variant, controller, stop, bound", [
     ("NDO-PD", {}, 1.0, 1e-8),
-    ("NDO-NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1}, 1.0, 1e-6),
     ("NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1}, 1.0, 1e-6),
+    ("NTSMC", {"u2_phi": 0.5, "u2_eps": 0.1}, 1.0, 1e-6),             # paper_boundary_layer.json
+    ("NDO-NTSMC", {"u2_phi": 0.5, "u2_eps": 0.1}, 1.0, 1e-6),
     ("NTSMC", {"u2_phi": 0.05, "u2_eps": 0.1, "u2_norm": 1}, 1.0, 1e-6),
     ("NDO-NTSMC", {}, 0.01, 1e-11),
 ])

@@ -1,0 +1,81 @@
+"""Every measured number of README.md and docs/ is written by studies/report.py from docs/data.
+
+The marked regions must be the report's and equal what its renderers make of the committed
+measurements; the cheap measurements run again here and must give the committed data: the
+closed forms of the observer and the NDO-PD run (its law is Lipschitz, so one run is the
+result).  A change of the code that moves those numbers fails here until the report is run.
+"""
+import json
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from cosim import config, execution
+from cosim.recorder import MemoryRecorder
+from studies import paper_runs, report
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def data():
+    return report.load_data()
+
+
+def same(a, b, rel=1e-9, where="$"):
+    """a == b for JSON values, floats to ``rel`` and NaN equal to NaN; the first difference is named."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        assert set(a) == set(b), f"{where}: keys {sorted(set(a) ^ set(b))}"
+        for k in a:
+            same(a[k], b[k], rel, f"{where}.{k}")
+    elif isinstance(a, list) and isinstance(b, list):
+        assert len(a) == len(b), f"{where}: {len(a)} != {len(b)} items"
+        for i, (x, y) in enumerate(zip(a, b)):
+            same(x, y, rel, f"{where}[{i}]")
+    elif isinstance(a, float) or isinstance(b, float):
+        assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=rel, abs=1e-300), f"{where}: {a} != {b}"
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+def roundtrip(value):
+    return json.loads(json.dumps(value))
+
+
+def test_every_marked_region_is_the_reports_and_matches_its_data(data):
+    found = {}
+    for path in report.DOCUMENTS:
+        for name, body in report.regions(path.read_text(encoding="utf-8")).items():
+            assert name in report.REGIONS, f"{path.name}: region '{name}' is written by no renderer of studies/report.py"
+            assert name not in found, f"region '{name}' is in {found.get(name)} and {path.name}"
+            found[name] = path.name
+            assert body == report.rendered(name, data), f"{path.name}: '{name}' differs from its data; run " \
+                                                        f"python -m studies.report --render"
+    assert sorted(found) == sorted(report.REGIONS), "a region of studies/report.py is in no document"
+
+
+def test_every_measurement_records_how_it_was_made():
+    for name in report.MEASUREMENTS:
+        record = json.loads((report.DATA / f"{name}.json").read_text(encoding="utf-8"))
+        assert record["measured_by"] == f"python -m studies.report --only {name}" and record["commit"]
+
+
+def test_the_observer_closed_forms_are_measured_again(data):
+    same(roundtrip(paper_runs.measure_theory(data["paper"])), data["observer-theory"])
+
+
+def test_the_ndo_pd_numbers_are_what_the_code_computes(data):
+    """NDO-PD is deterministic (a Lipschitz law: its ensemble band is 1e-14 wide): one 10 s run must give the
+    committed metrics and observer steps."""
+    study = config.load(ROOT / "paper.json")
+    rec = MemoryRecorder()
+    assert execution.Run(study.system("NDO-PD")).execute([rec]).status == "ok"
+    same(roundtrip(paper_runs.variant_data(rec.frame(), study.data["analysis"])), data["paper"]["variants"]["NDO-PD"])
+
+
+def test_the_figures_the_documents_show_exist():
+    for path in report.DOCUMENTS:
+        for target in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", path.read_text(encoding="utf-8")):
+            assert (path.parent / target).is_file(), f"{path.name} shows {target}, which does not exist"
