@@ -1,11 +1,10 @@
 """Read a JSON system description and check it: every problem at once, each with its JSON path.
 
 The format is described by ``schema/system.schema.json``; a description may instead extend another
-one with new parameter values (``schema/extension.schema.json``).  What needs the FMUs themselves
+one with new parameter values (``schema/extension.schema.json``; ``paper_boundary_layer.json``).  What needs the FMUs themselves
 (variable names, causalities, units) is checked later, in ``system``.
 """
 import copy
-import difflib
 import json
 import math
 import os
@@ -18,14 +17,15 @@ from referencing import Registry, Resource
 from . import checks
 from .algorithm import ALGORITHMS, DEFAULT_ALGORITHM
 from .errors import ConfigError
+from .jsonfile import did_you_mean, json_path, read_json, unknown_keys  # noqa: F401 (the sweep and SSP use them here)
 
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
+EXTENSION_SCHEMA_PATH = SCHEMA_PATH.with_name("extension.schema.json")
 SCHEMA_ID = "system.schema.json"   # its $id: other schemas (the sweep's) refer to its definitions by it
 BUILTIN_PREFIX = "builtin:"
 #: Component keys that are build options of a builtin FMU: paths, taken from the description's folder,
 #: handed to the FMU's provider (cosim.loader) unread.
 BUILD_OPTIONS = ("arm",)
-MAX_FILE_BYTES = 16 * 2 ** 20      # a description file is read up to this size
 
 
 @dataclass
@@ -137,9 +137,7 @@ def load(path):
     path = Path(path)
     data, problems = read_json(path, "system description")
     if isinstance(data, dict) and "extends" in data and not problems:
-        from .extension import extended
-
-        data, problems = extended(path, data)
+        data, problems = _extended(path, data)
         if problems:
             raise ConfigError(f"{path}: {len(problems)} problem(s) in the system description", problems)
     try:
@@ -153,67 +151,44 @@ def load(path):
     return Study(path.resolve(), data)
 
 
-def read_json(path, what):
-    """The JSON value of a description file, and the problems found while reading it (keys given
-    twice, numbers that are not finite doubles); ConfigError when it cannot be read as JSON."""
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)      # /dev/zero would never end
-        if len(data) > MAX_FILE_BYTES:
-            raise ConfigError(f"{path}: larger than {MAX_FILE_BYTES // 2 ** 20} MiB (or endless): not a {what}")
-        text = data.decode("utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read the {what} {path}: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the file as UTF-8") from None
-    try:
-        data = json.loads(text, object_pairs_hook=_Object)
-        return data, _duplicate_keys(data, "$") + _non_finite(data, "$")
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: not valid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
-    except ValueError as exc:  # e.g. an integer literal of thousands of digits
-        raise ConfigError(f"{path}: not valid JSON: {str(exc).split(';')[0]}") from None
-    except RecursionError:
-        raise ConfigError(f"{path}: the JSON is nested too deeply to be a {what}") from None
-
-
-# --- structural checks ---------------------------------------------------------------------
-class _Object(dict):
-    """A JSON object that remembers keys given twice (json keeps only the last one)."""
-
-    def __init__(self, pairs):
-        super().__init__(pairs)
-        seen = set()
-        self.duplicates = sorted({k for k, _ in pairs if k in seen or seen.add(k)})
-
-
-def _duplicate_keys(node, where):
-    problems = []
-    if isinstance(node, dict):
-        problems += [f"{where}: key '{k}' is given twice; names must be unique" for k in getattr(node, "duplicates", [])]
-        for k, v in node.items():
-            problems += _duplicate_keys(v, f"{where}.{k}")
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            problems += _duplicate_keys(v, f"{where}[{i}]")
-    return problems
-
-
-def _non_finite(node, where):
-    """NaN, Infinity and numbers too large for a float: Python's json accepts them, JSON does not."""
-    if isinstance(node, (int, float)) and not isinstance(node, bool):
-        try:
-            finite = math.isfinite(node)
-        except OverflowError:  # an integer beyond the range of a float
-            finite = False
-        text = str(node) if len(str(node)) < 20 else str(node)[:16] + "..."
-        return [] if finite else [f"{where}: {text} is not a finite number within the range of a double; "
-                                  f"write a finite decimal number"]
-    if isinstance(node, dict):
-        return [p for k, v in node.items() for p in _non_finite(v, f"{where}.{k}")]
-    if isinstance(node, list):
-        return [p for i, v in enumerate(node) for p in _non_finite(v, f"{where}[{i}]")]
-    return []
+def _extended(path, data, chain=()):
+    """A description that extends another (schema/extension.schema.json): the other's data with the
+    extension's parameter values over its base system and its analysis settings over the other's; the
+    extended file's relative FMU paths made absolute, so that they stay relative to it."""
+    chain = list(chain)
+    schema = json.loads(EXTENSION_SCHEMA_PATH.read_text(encoding="utf-8"))
+    problems = schema_problems(data, schema, _parameter_hint)
+    if problems:
+        return data, problems
+    base_path = (path.parent / data["extends"]).resolve()
+    if base_path in chain + [path.resolve()]:
+        cycle = " -> ".join(p.name for p in chain + [path.resolve(), base_path])
+        return data, [f"$.extends: the descriptions extend each other: {cycle}"]
+    if not base_path.exists():
+        return data, [f"$.extends: no system description {base_path}; the path is relative to {path.name}"]
+    base, problems = read_json(base_path, "system description")
+    if isinstance(base, dict) and "extends" in base and not problems:
+        base, problems = _extended(base_path, base, chain + [path.resolve()])
+    if problems or not isinstance(base, dict) or not isinstance(base.get("components"), dict):
+        return base, [f"{base_path.name} (extended by {path.name}): {p}" for p in problems] or [
+            f"$.extends: {base_path.name} is not a system description with components"]
+    merged = copy.deepcopy(base)
+    for spec in merged["components"].values():
+        fmu = spec.get("fmu") if isinstance(spec, dict) else None
+        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
+            spec["fmu"] = str(base_path.parent / fmu)
+    for comp, values in (data.get("parameters") or {}).items():
+        if comp not in merged["components"]:
+            problems.append(f"$.parameters.{comp}: {base_path.name} has no component '{comp}'"
+                            f"{did_you_mean(comp, merged['components'])}")
+        else:
+            merged["components"][comp].setdefault("parameters", {}).update(values)
+    for key in ("name", "description"):
+        if key in data:
+            merged[key] = data[key]
+    if "analysis" in data:
+        merged["analysis"] = {**(merged.get("analysis") or {}), **data["analysis"]}
+    return merged, problems
 
 
 def system_schema():
@@ -222,25 +197,6 @@ def system_schema():
     data = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
     data["$defs"]["experiment_settings"]["properties"]["algorithm"]["enum"] = list(ALGORITHMS)
     return data
-
-
-def json_path(parts):
-    out = "$"
-    for p in parts:
-        out += f"[{p}]" if isinstance(p, int) else f".{p}"
-    return out
-
-
-def did_you_mean(word, candidates):
-    close = difflib.get_close_matches(str(word), list(candidates), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
-
-
-def unknown_keys(error, where):
-    """The keys an 'additionalProperties' schema error objects to, each with a did-you-mean hint."""
-    allowed = error.schema.get("properties", {})
-    return [f"{where}: unknown key '{key}'{did_you_mean(key, allowed)}; allowed: {', '.join(allowed)}"
-            for key in error.instance if key not in allowed]
 
 
 def schema_problems(data, schema, hint=None):
