@@ -30,7 +30,7 @@ def csv_of(capsys, tmp_path, source, name, *args):
     out = tmp_path / name
     code, _, err = main(capsys, source, "-q", "--no-figures", "-o", out, *args)
     assert code == 0, err
-    return {p.name: p.read_bytes() for p in out.glob("*.csv") if p.name != "metrics.csv"}
+    return {p.name: p.read_bytes() for p in out.glob("*.csv") if p.name not in ("metrics.csv", "observer_steps.csv")}
 
 
 @pytest.mark.parametrize("config, variant", [("paper.json", "NDO-PD"), ("paper.json", "NDO-NTSMC"),
