@@ -8,7 +8,7 @@ sub-step means: the converged estimate.  Three integrations of one observer step
 the co-simulation's samples (q, dq at the step's end, dq at its start, tau held) and compared
 with it at every communication point (docs/equations.md §3):
 
-  frozen   (7) with every input frozen at the end of the step, integrated exactly (until 903eebf)
+  frozen   (7) with every input frozen at the end of the step, integrated exactly (before issue 15)
   euler    an explicit Euler step of (7) on the state at the start of the step
   momentum the step that runs: the estimate follows the mean disturbance of the momentum balance
 """
@@ -128,7 +128,7 @@ if __name__ == "__main__":
     leave_process(main())
 
 
-LABELS = {"frozen": "(7), every input frozen at the step's end (until 903eebf)",
+LABELS = {"frozen": "(7), every input frozen at the step's end (before issue 15)",
           "euler": "explicit Euler on the start-of-step state", "momentum": "momentum balance (what runs)"}
 
 
