@@ -28,25 +28,34 @@ def _save(fig, path):
     return path
 
 
-def observer(runs, analysis, path):
-    """Figure 3: observer estimate against the friction torque acting on each joint."""
+def observer(runs, analysis, path, zoom=(0.3, 0.7)):
+    """Figure 3: observer estimate against the friction torque acting on each joint (right: a zoom on
+    the first reversals, where one joint's friction step moves the other joint's estimate)."""
     frames = {v: f for v, f in runs.items() if any(c.startswith(analysis["estimate"] + "[") for c in f)}
     if not frames or not analysis.get("disturbance"):
         return None
     n = len(vector(next(iter(frames.values())), analysis["disturbance"]))
     with plt.rc_context(STYLE):
-        fig, axes = _joint_axes(n, "Figure 3 - disturbance observer: estimate vs. true friction torque")
-        for c, (variant, f) in enumerate(frames.items()):
-            t = f["time"]
-            for j, ax in enumerate(axes):
-                if c == 0:
-                    ax.plot(t, vector(f, analysis["disturbance"])[j], color="0.2", lw=1.0,
+        fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), squeeze=False, gridspec_kw={"width_ratios": [2, 1]})
+        fig.suptitle("Figure 3 - disturbance observer: estimate vs. true friction torque (right: zoom)", fontsize=11)
+        for variant, f in frames.items():
+            c = list(runs).index(variant)          # each controller keeps its colour across the figures
+            t = np.asarray(f["time"])
+            sel = (t >= zoom[0]) & (t <= zoom[1])
+            for j in range(n):
+                truth, estimate = vector(f, analysis["disturbance"])[j], vector(f, analysis["estimate"])[j]
+                for ax, keep in ((axes[j, 0], slice(None)), (axes[j, 1], sel)):
+                    ax.plot(t[keep], truth[keep], color=COLORS[c], lw=1.0, alpha=0.45,
                             label=f"true friction ({variant})")
-                ax.plot(t, vector(f, analysis["estimate"])[j], color=COLORS[c], lw=0.9, ls="--",
-                        label=f"estimate $\\hat f$ ({variant})")
-                ax.set_ylabel(f"joint {j + 1} torque [N.m]")
-        axes[0].legend(loc="upper right", ncol=2)
-        axes[-1].set_xlabel("time [s]")
+                    ax.plot(t[keep], estimate[keep], color=COLORS[c], lw=0.9, ls="--",
+                            label=f"estimate $\\hat f$ ({variant})")
+                axes[j, 0].set_ylabel(f"joint {j + 1} torque [N.m]")
+        for j in range(n):
+            axes[j, 0].axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
+            axes[j, 1].set_xlim(*zoom)
+        axes[0, 0].legend(loc="upper right", ncol=2)
+        axes[-1, 0].set_xlabel("time [s]")
+        axes[-1, 1].set_xlabel("time [s]")
         return _save(fig, path)
 
 
@@ -120,6 +129,44 @@ def errors(runs, analysis, path):
             ax.set_ylabel(f"$|e_{j + 1}|$ [rad]")
         axes[0].legend(loc="upper right", ncol=len(runs))
         axes[-1].set_xlabel("time [s]  (dotted: start of the RMS window)")
+        return _save(fig, path)
+
+
+def ensemble(frame, plan, analysis, path):
+    """The ensemble over perturbed initial states: every run's RMS and torque variation per variant and
+    joint (log scale), the median and the 10-90 % band, and the paper's Table 2."""
+    variants, joints = plan.sweep.variants, plan.joints
+    ok = frame[frame["status"] == "ok"]
+    rng = np.random.default_rng(0)
+    paper = analysis.get("paper_rms", {})
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, joints, figsize=(4.2 * joints, 6.4), squeeze=False)
+        fig.suptitle(f"Ensemble: {plan.sweep.samples} runs per variant from perturbed initial states "
+                     f"(median, 10-90 % band)", fontsize=11)
+        for row, (name, label) in enumerate((("rms", "RMS error, eq. (34) [rad]"),
+                                             ("torque_tv", "torque variation TV($\\tau$) [N.m/s]"))):
+            for j in range(joints):
+                ax = axes[row, j]
+                for c, variant in enumerate(variants):
+                    values = ok.loc[ok["variant"] == variant, f"{name}[{j + 1}]"].astype(float).to_numpy()
+                    values = values[np.isfinite(values) & (values > 0)]
+                    if not values.size:
+                        continue
+                    p10, p50, p90 = np.quantile(values, (0.1, 0.5, 0.9))
+                    ax.scatter(c + rng.uniform(-0.18, 0.18, values.size), values, s=9, color=COLORS[c], alpha=0.5, lw=0)
+                    ax.plot([c + 0.28, c + 0.28], [p10, p90], color=COLORS[c], lw=3, solid_capstyle="butt")
+                    ax.plot([c - 0.3, c + 0.36], [p50, p50], color=COLORS[c], lw=1.5)
+                    if name == "rms" and len(paper.get(variant, [])) > j:
+                        ax.plot([c], [paper[variant][j]], marker="x", ms=8, mew=2, color="0.15",
+                                label="paper, Table 2" if c == 0 else None)
+                ax.set_yscale("log")
+                ax.set_xticks(range(len(variants)), variants)
+                ax.set_xlim(-0.6, len(variants) - 0.4)
+                ax.set_title(f"joint {j + 1}")
+                if j == 0:
+                    ax.set_ylabel(label)
+        if paper:
+            axes[0, -1].legend(loc="lower right")
         return _save(fig, path)
 
 
