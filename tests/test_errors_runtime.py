@@ -210,13 +210,12 @@ def test_signal_outside_a_run(tmp_path, capsys, monkeypatch, signum, code, name)
     """A signal while the FMUs load (here: sent to this process from there) still gives the documented
     exit code and one line."""
     def loading(system, files=None):
-        os.kill(os.getpid(), signum)
-        # The kernel may deliver a process-directed signal to any thread (libcosim and dask leave
-        # threads in this process); Python then raises in the main thread at its next check, which
-        # one long sleep would postpone past the end of this function: short sleeps, 5 s in all.
-        for _ in range(500):
+        # Directed at this (the main) thread: a process-directed os.kill may reach any thread
+        # (libcosim and dask leave threads in this process), and the suite saw it go unhandled.
+        signal.raise_signal(signum)
+        for _ in range(500):    # Python raises at its next check; short sleeps, 5 s in all
             time.sleep(0.01)
-        raise AssertionError("the signal was not handled")
+        raise AssertionError(f"the signal was not handled; its handler is {signal.getsignal(signum)!r}")
 
     monkeypatch.setattr(execution.Run, "__init__", loading)
     code_, out, err = main(capsys, ROOT / "paper.json", "-o", tmp_path / "out")
