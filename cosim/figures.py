@@ -142,7 +142,7 @@ def ensemble(frame, plan, analysis, path):
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(2, joints, figsize=(4.2 * joints, 6.4), squeeze=False)
         fig.suptitle(f"Ensemble: {plan.sweep.samples} runs per variant from perturbed initial states "
-                     f"(median, 10-90 % band)", fontsize=11)
+                     f"(median, 10-90 % band" + ("; x: the paper's Table 2)" if paper else ")"), fontsize=11)
         for row, (name, label) in enumerate((("rms", "RMS error, eq. (34) [rad]"),
                                              ("torque_tv", "torque variation TV($\\tau$) [N.m/s]"))):
             for j in range(joints):
@@ -157,16 +157,13 @@ def ensemble(frame, plan, analysis, path):
                     ax.plot([c + 0.28, c + 0.28], [p10, p90], color=COLORS[c], lw=3, solid_capstyle="butt")
                     ax.plot([c - 0.3, c + 0.36], [p50, p50], color=COLORS[c], lw=1.5)
                     if name == "rms" and len(paper.get(variant, [])) > j:
-                        ax.plot([c], [paper[variant][j]], marker="x", ms=8, mew=2, color="0.15",
-                                label="paper, Table 2" if c == 0 else None)
+                        ax.plot([c], [paper[variant][j]], marker="x", ms=8, mew=2, color="0.15")
                 ax.set_yscale("log")
                 ax.set_xticks(range(len(variants)), variants)
                 ax.set_xlim(-0.6, len(variants) - 0.4)
                 ax.set_title(f"joint {j + 1}")
                 if j == 0:
                     ax.set_ylabel(label)
-        if paper:
-            axes[0, -1].legend(loc="lower right")
         return _save(fig, path)
 
 
