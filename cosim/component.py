@@ -3,7 +3,9 @@
 ``Component`` is one instance of an FMU file that ``cosim.loader`` checked and extracted.
 Every FMI call goes through ``Component._call``, which turns an fmpy ``FMICallException``
 into an error that names the component, the call, the simulation time and the FMU's own
-log messages.
+log messages.  Underneath, ``Component._checked`` takes the place of fmpy's own call wrapper
+for this instance: it raises as fmpy does and also sees the calls that return fmi2Warning,
+which fmpy lets pass unseen.
 """
 import ctypes
 import itertools
@@ -79,6 +81,10 @@ class Component:
         self._instantiated = False
         self.worst = 0   # worst status an FMI call returned: after error or fatal, FMI allows fewer calls
         self.error_count = ctypes.c_int(0)   # messages of status error or fatal the FMU sent (cosim.kernel reads it)
+        self.warning_count = ctypes.c_int(0)  # calls that returned fmi2Warning (cosim.kernel counts here too)
+        self._warned = set()                  # the FMI functions whose first warning is reported
+        self._functions = self.fmu._functions
+        self.fmu._call = self._checked
 
     def _make_callbacks(self):
         self._callbacks = fmi2CallbackFunctions()
@@ -99,6 +105,27 @@ class Component:
         self.error_count.value += status >= 3
 
     # --- the one wrapper ---------------------------------------------------------------
+    def _checked(self, fname, *args):
+        """fmpy's ``_FMU._call`` for this instance: an error status raises FMICallException, as in
+        fmpy; a warning status (the call succeeded, the FMU wants the user told) is counted and
+        reported."""
+        f = self._functions[fname]
+        res = f(*args)
+        if res and f.restype is ctypes.c_int:
+            if res > 1:
+                raise FMICallException(function=fname, status=res)
+            self.warning_count.value += 1
+            self.warned(fname, self.time)
+        return res
+
+    def warned(self, fname, t):
+        """Report the first call of ``fname`` that returned warning, in the log of messages (so that
+        it travels from an isolated process as the FMU's messages do)."""
+        if fname not in self._warned:
+            self._warned.add(fname)
+            at = f"at t = {t:.9g} s" if t is not None else "before the run started"
+            self.messages.append(f"[status] {fname} returned warning {at}")
+
     def failure(self, exc, error=SimulationError, when=None):
         """The error for a failed FMI call, with the FMU's recent log messages."""
         status = STATUS.get(getattr(exc, "status", None), "failed")
@@ -216,6 +243,8 @@ class Component:
 
         FMI 2.0 allows only fmi2FreeInstance after fmi2Error and no call at all after fmi2Fatal
         (once, a run whose pythonfmu step had failed fatally aborted at exit with heap corruption)."""
+        if self.warning_count.value > len(self._warned):
+            self.messages.append(f"[status] {self.warning_count.value} FMI calls returned warning in all")
         if self._instantiated and self.worst < 4:
             self._instantiated = False
             if self.worst < 3:

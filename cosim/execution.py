@@ -168,6 +168,7 @@ class Run:
                 except CosimError as exc:    # an isolated FMU that hung or died in fmi2Terminate
                     status, error = "failed", error or exc
             watchdog.stop()
-        logged = [f"component '{name}' logged: {m}" for name, comp in components.items()
-                  for m in list(comp.messages)[-MAX_WARNINGS:] if m.startswith("[warning]")]
+        logged = [f"component '{name}' logged: {m}" if m.startswith("[warning]") else f"component '{name}': {m[9:]}"
+                  for name, comp in components.items()
+                  for m in [m for m in comp.messages if m.startswith(("[warning]", "[status]"))][-MAX_WARNINGS:]]
         return RunResult(system.variant, status, done, error, list(self.structure.warnings), logged)

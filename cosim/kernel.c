@@ -8,6 +8,8 @@
  *   push  fmi2SetReal of all inputs (when there are any)
  *   step  fmi2DoStep(t_k, h_k), t_k = t_0 + (k - 1) h exactly as Python computes it
  *   pull  fmi2GetReal of all outputs, then the non-finite check
+ * A call that returns fmi2Warning goes on, as in Python; it is counted in the component's counter
+ * and the first one of each phase is kept (its time) for Python to report.
  * A port without an FMU instance is stepped by Python (model exchange, algebraic loops, proxies,
  * typed signals): under Gauss-Seidel the callback steps its whole group, under Jacobi it does one
  * phase.  The first call that fails ends the block; ``where`` says which and Python raises the
@@ -41,6 +43,10 @@ typedef struct {
     const double *offsets;
     const int *errors;                 /* error messages the component logged so far */
     double time;                       /* Component.time: t_k before a step, t_k + h_k after it */
+    int *warnings;                     /* calls of the component that returned fmi2Warning */
+    int warned;                        /* a phase warned for the first time (Python reports and clears it) */
+    int warned_in[4];                  /* per phase (PUSH, STEP, PULL): it has warned */
+    double warned_at[4];               /* the time of its first warning */
 } Port;
 
 typedef struct {
@@ -58,6 +64,16 @@ static int fail(Where *w, int what, int status) {
     return 1;
 }
 
+/* A call returned fmi2Warning: count it, keep the first of each phase. */
+static void warned(Port *p, int phase) {
+    ++*p->warnings;
+    if (!p->warned_in[phase]) {
+        p->warned_in[phase] = 1;
+        p->warned_at[phase] = p->time;
+        p->warned = 1;
+    }
+}
+
 static void fill(Port *p) {
     size_t i;
     for (i = 0; i < p->n_in; i++)
@@ -67,8 +83,12 @@ static void fill(Port *p) {
 static int push(Port *p, Where *w) {
     int status;
     w->phase = PUSH;
-    if (p->n_in && (status = p->set_real(p->instance, p->in_vrs, p->n_in, p->in_values)) > 1)
+    if (!p->n_in)
+        return 0;
+    if ((status = p->set_real(p->instance, p->in_vrs, p->n_in, p->in_values)) > 1)
         return fail(w, FAILED_PUSH, status);
+    if (status == 1)
+        warned(p, PUSH);
     return 0;
 }
 
@@ -79,6 +99,8 @@ static int step(Port *p, double t, double h, Where *w) {
     w->errors_before = *p->errors;
     if ((status = p->do_step(p->instance, t, h, 1)) > 1)
         return fail(w, FAILED_STEP, status);
+    if (status == 1)
+        warned(p, STEP);
     p->time = t + h;
     return 0;
 }
@@ -91,6 +113,8 @@ static int pull(Port *p, Where *w) {
     w->phase = PULL;
     if ((status = p->get_real(p->instance, p->out_vrs, p->n_out, p->out_values)) > 1)
         return fail(w, FAILED_PULL, status);
+    if (status == 1)
+        warned(p, PULL);
     for (i = 0; i < p->n_out; i++)
         if (!isfinite(p->out_values[i]))
             return fail(w, NON_FINITE, 0);

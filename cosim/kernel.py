@@ -53,7 +53,9 @@ class Port(ctypes.Structure):
                 ("get_real", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p), ("in_values", ctypes.c_void_p),
                 ("n_in", ctypes.c_size_t), ("out_vrs", ctypes.c_void_p), ("out_values", ctypes.c_void_p),
                 ("n_out", ctypes.c_size_t), ("sources", ctypes.c_void_p), ("factors", ctypes.c_void_p),
-                ("offsets", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("time", ctypes.c_double)]
+                ("offsets", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("time", ctypes.c_double),
+                ("warnings", ctypes.c_void_p), ("warned", ctypes.c_int), ("warned_in", ctypes.c_int * 4),
+                ("warned_at", ctypes.c_double * 4)]
 
 
 class Where(ctypes.Structure):
@@ -199,6 +201,7 @@ class CompiledLoop:
         offsets = (ctypes.c_double * n)(*[offset for _, _, _, offset in port.plan])
         s.sources, s.factors, s.offsets = _address(sources), _address(factors), _address(offsets)
         s.errors = ctypes.addressof(c.error_count)
+        s.warnings = ctypes.addressof(c.warning_count)
         self._keep += [sources, factors, offsets]
 
     @staticmethod
@@ -243,7 +246,13 @@ class CompiledLoop:
             with self._lock:
                 self._first = None
                 for i, port in self.native.items():
-                    port.component.time = self.ports[i].time
+                    s = self.ports[i]
+                    port.component.time = s.time
+                    if s.warned:
+                        for phase, function in FUNCTIONS.items():
+                            if s.warned_in[phase]:
+                                port.component.warned(function, s.warned_at[phase])
+                        s.warned = 0
                 progress[1] = done
                 self._record(k, done)
             if done > k:

@@ -13,7 +13,7 @@ import zipfile
 
 import pytest
 
-from cosim import figures
+from cosim import figures, kernel
 from cosim.output import lock_folder
 
 from errorfmus import cosimerr_builder
@@ -133,6 +133,27 @@ def test_fmu_warnings_are_shown(tmp_path, capsys, fmus):
     code, _, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == 0
     assert "warning: component 'f' logged: [warning] cosimerr: careful at t = 0.8" in err
+
+
+@pytest.mark.parametrize("how", ["compiled loop", "python loop", "isolated"])
+def test_warning_statuses_without_a_message_are_shown(tmp_path, capsys, monkeypatch, how):
+    """fmi2Warning from fmi2DoStep (t >= 0.5) and then from every fmi2GetReal, the FMU logging nothing:
+    the run goes on (exit 0, every row) and says which calls warned, from when, and how often."""
+    fmu = cosimerr_builder.build_c("cosimerr_warning", "CosimErrWarning")
+    if fmu is None:
+        pytest.skip("no C compiler")
+    if how == "python loop":
+        monkeypatch.setenv("COSIM_STEP_LOOP", "python")
+        monkeypatch.setattr(kernel, "_LIBRARY", {})
+    system = write_system(tmp_path, {"f": {"fmu": str(fmu), **({"isolated": True} if how == "isolated" else {})}},
+                          experiment=CLOCK, outputs={"variables": ["f.y"]})
+    code, _, err = main(capsys, system, "-q", "-o", tmp_path / "out")
+    assert code == 0, err
+    assert len(read_csv(tmp_path / "out" / "base.csv")[1]) == 11
+    assert "warning: component 'f': fmi2DoStep returned warning at t = 0.5 s" in err, err
+    assert "warning: component 'f': fmi2GetReal returned warning at t = 0.6 s" in err, err
+    # steps from 0.5 to 0.9 warn (5) and so do the reads after them (5)
+    assert "warning: component 'f': 10 FMI calls returned warning in all" in err, err
 
 
 def test_fmu_that_changes_directory_keeps_a_relative_output(tmp_path, fmus):

@@ -1,0 +1,58 @@
+/* Test FMU in C: a clock y = time whose calls return fmi2Warning without logging a message, as
+ * exported FMUs do for "the result is usable, but look": fmi2DoStep from t >= at on, and every
+ * fmi2GetReal once fmi2DoStep has warned (the master must show both, and go on).  Built by
+ * cosimerr_builder.build_c. */
+#include <stdlib.h>
+#include "fmi2Functions.h"
+
+typedef struct {
+    fmi2Real time, at;
+    int warned;
+} Instance;
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging) {
+    Instance *c = calloc(1, sizeof(Instance));
+    c->at = 0.5;
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd,
+                               fmi2Real stop) {
+    ((Instance *)c)->time = start;
+    return fmi2OK;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    Instance *x = c;
+    x->time = t + h;
+    if (t >= x->at - 1e-9) {
+        x->warned = 1;
+        return fmi2Warning;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    Instance *x = c;
+    size_t i;
+    for (i = 0; i < nvr; i++) value[i] = vr[i] == 0 ? x->time : x->at;
+    return x->warned ? fmi2Warning : fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    Instance *x = c;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] == 1) x->at = value[i];
+        else return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+#include "fmi2_stubs.h"
