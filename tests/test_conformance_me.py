@@ -110,3 +110,19 @@ def test_order_the_dependencies_leave_open(me, tmp_path):
     assert difference > 1e-6                       # the order matters here, so it must be a stated one
     assert runs[False, True][0] == runs[True, True][0] == ["q", "p"]
     assert np.array_equal(runs[False, True][1], runs[True, True][1])
+
+
+def test_a_cvode_failure_is_one_message(me, tmp_path):
+    """mu = 1e300 makes CVODE's corrector fail at once: the master's one message (component, interval,
+    CVODE's reason, a fix) and not SUNDIALS' own raw error line, which it prints to the process's
+    stderr besides (model_exchange._quiet); exit 4, the steps before written."""
+    from errorfmus.cosimerr_harness import run_cli, write_system
+
+    system = write_system(tmp_path, {"m": {"fmu": me, "interface": "model-exchange", "parameters": {"mu": 1e300}}},
+                          experiment=experiment(1.0, 0.1), outputs={"variables": ["m.y"]})
+    code, _, err = run_cli(system, "-q", "-o", tmp_path / "out")
+    assert code == 4, err
+    assert "simulation error: component 'm': CVODE failed between t = 0 s and 0.1 s: At t = 0" in err, err
+    assert "the corrector convergence test failed" in err, err
+    assert err.count("corrector convergence") == 1 and "[ERROR]" not in err and "cvode.c" not in err, err
+    assert (tmp_path / "out" / "base.csv").exists()
