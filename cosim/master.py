@@ -16,7 +16,7 @@ from pathlib import Path
 from . import config, execution, metrics
 from .algorithm import ALGORITHMS
 from .cli import add_common_options, run_and_leave, run_command
-from .errors import ConfigError, Interrupted
+from .errors import ConfigError, Interrupted, OutputError
 from .output import atomic_write, check_writable, lock_folder, result_path
 from .recorder import CsvRecorder, Progress
 
@@ -121,16 +121,20 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
         if result.status == "interrupted":
             break
     wall = time.perf_counter() - t0
-    figures = []
+    figures, codes = [], []
     if analysis and written:
-        figures = analyse(study, results, out, analysis, not args.no_figures and results[-1].status != "interrupted",
-                          written)
+        try:
+            figures = analyse(study, results, out, analysis,
+                              not args.no_figures and results[-1].status != "interrupted", written)
+        except OutputError as exc:   # a full disk: the summary of the runs still follows
+            print(exc.report(), file=sys.stderr)
+            codes.append(exc.exit_code)
     print(f"\n{study.path.name}: {len(results)} run(s) in {wall:.2f} s; results in {out}")
     for res, r in zip(results, runs):
         n = r.system.experiment.n_steps
         print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps" + ("" if res.status == "ok" else
                                                                            f" of {n} (unfinished)"))
-    codes = [res.error.exit_code for res in results if res.error is not None]
+    codes += [res.error.exit_code for res in results if res.error is not None]
     if args.ensemble and not codes and results[-1].status == "ok":
         figures += run_ensemble(study, args, [r.system.variant for r in runs], out, analysis)
     elif analysis and analysis.get("ensemble") and written:

@@ -108,9 +108,14 @@ def _cut_to_last_newline(path):
 @contextmanager
 def atomic_write(path, mode="w", **open_kwargs):
     """``with atomic_write(path) as fh``: ``path`` holds what was written once the block ends without
-    an exception; after one, the earlier file (if any) is left as it was."""
-    with atomic_path(path) as partial, open(partial, mode, **open_kwargs) as fh:
-        yield fh
+    an exception; after one, the earlier file (if any) is left as it was.  A write that fails (a
+    full disk, a file size limit) is an OutputError that names the file."""
+    try:
+        with atomic_path(path) as partial, open(partial, mode, **open_kwargs) as fh:
+            yield fh
+    except OSError as exc:
+        raise OutputError(f"writing {path} failed: {exc.strerror or exc}; free space or choose another "
+                          f"output folder") from None
 
 
 @contextmanager

@@ -60,6 +60,30 @@ def test_file_size_limit_or_full_disk_keeps_whole_rows(tmp_path):
     assert text.endswith("\n") and len({line.count(",") for line in text.splitlines()}) == 1   # whole rows only
 
 
+def test_a_full_disk_is_an_output_error_and_keeps_whole_rows(tmp_path):
+    """A real ENOSPC: the output folder is a tmpfs of 1 MiB, mounted in a private mount namespace
+    (``unshare -rm``, no root needed), where the run cannot finish its CSV; the folder is copied out
+    before the namespace ends."""
+    if shutil.which("unshare") is None or subprocess.run(["unshare", "-rm", "true"], capture_output=True).returncode:
+        pytest.skip("no unprivileged mount namespaces here (unshare -rm)")
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    disk.mkdir()
+    script = 'd=$0 k=$1; shift; mount -t tmpfs -o size=1m tmpfs "$d" || exit 99; "$@"; s=$?; cp -a "$d/out" "$k"; exit $s'
+    run = command(PAPER, "-v", "NDO-PD", "--stop", "6", "-q", "--no-figures", "-o", disk / "out")
+    proc = subprocess.run(["unshare", "-rm", "sh", "-c", script, str(disk), str(kept), *run], cwd=ROOT, env=env(),
+                          capture_output=True, text=True, timeout=120)
+    if proc.returncode == 99:
+        pytest.skip(f"tmpfs cannot be mounted in a user namespace here: {proc.stderr.strip()}")
+    assert proc.returncode == OUTPUT, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "output error: writing " in proc.stderr and "No space left on device" in proc.stderr, proc.stderr
+    assert "NDO-PD       failed" in proc.stdout and "(unfinished)" in proc.stdout
+    text = (kept / "NDO-PD.csv").read_text()
+    assert 1000 < len(text.splitlines()) < 6000
+    assert text.endswith("\n") and len({line.count(",") for line in text.splitlines()}) == 1   # whole rows only
+    assert not list(kept.glob("*.part"))
+
+
 def test_two_runs_into_one_output_folder(tmp_path, capsys, fmus):
     out = tmp_path / "out"
     out.mkdir()
