@@ -37,7 +37,7 @@ FMUS = {**PYTHON_FMUS, **{name + FMI3: script for name, script in PYTHON_FMUS.it
 #: What ``python -m fmus.build`` builds by FMI version (2: with the native plants where a C compiler is).
 BY_VERSION = {2: [n for n in FMUS if not n.endswith(FMI3)], 3: [n for n in FMUS if n.endswith(FMI3)]}
 
-__all__ = ["FMUS", "BuildError", "ensure_built", "fmu_path", "main"]
+__all__ = ["FMUS", "BuildError", "ensure_built", "fmu_path", "main", "pythonfmu_job"]
 
 
 def fmu_path(name, build_dir=BUILD_DIR):
@@ -63,19 +63,22 @@ def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
     names = list(names or BY_VERSION[2])
     with toolchain.build_lock(build_dir):
         todo = [n for n in names if force or toolchain.stale(fmu_path(n, build_dir), sources(n))]
-        toolchain.build_pythonfmus([_pythonfmu(n, build_dir) for n in todo if n not in build_native.NATIVE])
+        toolchain.build_pythonfmus([pythonfmu_job(n, fmu_path(n, build_dir))
+                                    for n in todo if n not in build_native.NATIVE])
         for name in todo:
             if name in build_native.NATIVE:
                 build_native.build(name, fmu_path(name, build_dir))
     return {name: fmu_path(name, build_dir) for name in names}
 
 
-def _pythonfmu(name, build_dir):
-    """The build job of a pythonfmu FMU; NAME_fmi3 builds the same script with pythonfmu3 under its own names."""
+def pythonfmu_job(name, target, suffix="", bundle=None):
+    """The build job of the pythonfmu FMU ``name`` into ``target``: NAME_fmi3 builds the same script with
+    pythonfmu3 under its own names; ``suffix`` is added to the module names, ``bundle`` to the resources
+    (fmus/arm_build.py: an arm's digest and its arm file)."""
     script = FMUS[name]
     fmi = 3 if name.endswith(FMI3) else 2
-    module = script.stem + (FMI3 if fmi == 3 else "")
-    return toolchain.PythonFmu(script, fmu_path(name, build_dir), {f"{module}_lib": SHARED}, fmi=fmi, module=module)
+    module = script.stem + (FMI3 if fmi == 3 else "") + suffix
+    return toolchain.PythonFmu(script, target, {f"{module}_lib": SHARED, **(bundle or {})}, fmi=fmi, module=module)
 
 
 def main(argv=None):

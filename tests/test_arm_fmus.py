@@ -4,9 +4,13 @@ n-joint variables, true output dependencies and a clean ``fmpy validate``; the F
 code's numbers; the observer's error decays as the matrix exponential for n = 3 and 6; the paper's
 arm through the n-joint code agrees with the closed-form FMUs (NDO-PD over 10 s); FMUs are cached
 by the arm's content; a bad arm, an arm on a file or on the native plant are config errors, all at once.
+The FMI 3.0 builds for an arm (NAME_fmi3, arrays of n): the FMI 2.0 builds' variables and dependencies, and
+their studies' numbers (examples/planar3_fmi3.json byte for byte, the PUMA 560 over a short run).
 """
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,21 +22,22 @@ from scipy.linalg import expm
 from conftest import Fmu
 from cosim import config, execution, loader
 from cosim.errors import ConfigError
-from fmus import arm_build, arms
+from cosim.recorder import MemoryRecorder
+from fmus import arm_build, arms, build
 from fmus.shared import chain, plant
 from studies.arm_studies import paper_with_arm
 
 ROOT = Path(__file__).resolve().parent.parent
 ARMS = ROOT / "examples" / "arms"
-NAMES = arm_build.ARM_FMUS
+NAMES = tuple(build.PYTHON_FMUS)                 # the FMI 2.0 builds; NAME_fmi3 the FMI 3.0 ones
 
 
 @pytest.fixture(scope="module")
 def built():
-    """{arm: {name: (path, unzipdir, model description)}} for planar3 and the PUMA 560."""
+    """{arm: {name: (path, unzipdir, model description)}} for planar3 and the PUMA 560, FMI 2.0 and 3.0."""
     found = {}
     for name in ("planar3", "puma560"):
-        paths = arm_build.ensure_built(NAMES, ARMS / f"{name}.json")
+        paths = arm_build.ensure_built(arm_build.ARM_FMUS, ARMS / f"{name}.json")
         found[name] = {k: (p, extract(str(p)), read_model_description(str(p))) for k, p in paths.items()}
     return found
 
@@ -100,8 +105,6 @@ def test_observer_error_decays_as_the_matrix_exponential(built, arm):
 
 def joint_angles(path, variant, stop):
     """plant.q of every communication point of one run, (steps + 1) x 2."""
-    from cosim.recorder import MemoryRecorder
-
     rec = MemoryRecorder()
     result = execution.Run(config.load(path).system(variant, {"stop": stop})).execute([rec])
     assert result.status == "ok"
@@ -129,6 +132,7 @@ def test_arm_problems_are_config_errors_reported_together(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"name": "x", "dh": "craig", "gravity": [0, 0], "joints": []}))
     system = {"components": {"plant": {"fmu": "builtin:plant", "arm": "bad.json"},
+                             "plant3": {"fmu": "builtin:plant_fmi3", "arm": "bad.json"},
                              "native": {"fmu": "builtin:native_plant", "arm": str(ARMS / "planar3.json")},
                              "missing": {"fmu": "builtin:observer", "arm": "nowhere.json"}},
               "experiment": {"stop": 1.0, "step": 0.001}}
@@ -137,8 +141,9 @@ def test_arm_problems_are_config_errors_reported_together(tmp_path):
     with pytest.raises(ConfigError) as info:
         loader.load_fmus(config.load(path).system())
     text = info.value.report()
-    assert "3 of the system's FMUs cannot be used" in text
+    assert "4 of the system's FMUs cannot be used" in text
     assert "$.components.plant: builtin:plant cannot be provided" in text and "$.dh: 'craig' is not one of" in text
+    assert "$.components.plant3: builtin:plant_fmi3 cannot be provided" in text
     assert "builtin:native_plant takes no 'arm' build option" in text
     assert "$.components.missing: builtin:observer cannot be provided: cannot read the arm description" in text
 
@@ -150,3 +155,65 @@ def test_an_arm_on_an_fmu_file_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError) as info:
         config.load(path)
     assert info.value.problems == ["$.components.p.arm: only a builtin FMU takes build options; 'plant.fmu' is a file"]
+
+
+# --- FMI 3.0 builds for an arm -------------------------------------------------------------------
+def with_fmi3_blocks(data, folder=None):
+    """A system description's data with every builtin block an FMI 3.0 build (NAME_fmi3), its arm paths
+    taken from ``folder`` when given (for a copy written elsewhere)."""
+    data = json.loads(json.dumps(data))
+    for component in data["components"].values():
+        component["fmu"] += build.FMI3
+        if folder is not None:
+            component["arm"] = str(Path(folder) / component["arm"])
+    return data
+
+
+@pytest.mark.parametrize("arm", ["planar3", "puma560"])
+def test_fmi3_builds_have_arrays_of_n_and_the_fmi2_builds_variables_and_dependencies(built, arm):
+    n = {"planar3": 3, "puma560": 6}[arm]
+    for name in NAMES:
+        path, _, md = built[arm][name + build.FMI3]
+        assert validate_fmu(str(path)) == [], name
+        assert md.fmiVersion == "3.0" and path.name == f"{name}_fmi3.fmu" and path.parent == built[arm][name][0].parent
+        fmi2 = built[arm][name][2]
+        assert set(loader.FmuFile(path).variables) - {"time"} == {v.name for v in fmi2.modelVariables}, name
+        shapes = {v.name: [int(d.start) for d in v.dimensions] for v in md.modelVariables if v.dimensions}
+        assert set(map(tuple, shapes.values())) <= {(n,), (n, n)} and len(shapes) >= 3, name
+        assert shapes.get("Kff", [n, n]) == [n, n] and ("Kff" in shapes) == (name == "controller")
+        deps = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md.outputs}
+        assert deps == {o.variable.name.split("[")[0]: sorted({d.name.split("[")[0] for d in o.dependencies})
+                        for o in fmi2.outputs}, name
+
+
+def study_csvs(path, folder, stop):
+    """{file name: bytes} of the CSV files that the command line writes for the study ``path``."""
+    done = subprocess.run([sys.executable, "-m", "cosim.master", str(path), "-o", str(folder), "-q", "--no-figures",
+                           "--stop", str(stop)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).glob("*.csv"))}
+
+
+def test_planar3_fmi3_is_planar3_with_fmi3_blocks_and_writes_its_csv_files_byte_for_byte(tmp_path):
+    fmi2, fmi3 = (json.loads((ROOT / "examples" / f).read_text()) for f in ("planar3.json", "planar3_fmi3.json"))
+    assert {k: v for k, v in fmi3.items() if k not in ("name", "description")} == \
+        {k: v for k, v in with_fmi3_blocks(fmi2).items() if k not in ("name", "description")}
+    first, second = (study_csvs(ROOT / "examples" / f, tmp_path / f, 0.3) for f in ("planar3.json", "planar3_fmi3.json"))
+    assert {"NDO-NTSMC.csv", "NTSMC.csv", "NDO-PD.csv", "metrics.csv"} <= set(first) and first == second
+
+
+def test_puma560_with_fmi3_blocks_gives_the_fmi2_numbers(tmp_path):
+    """Every variant of the 6-DOF study over 0.1 s: the same recorded values, bit for bit."""
+    path = tmp_path / "puma560_fmi3.json"
+    path.write_text(json.dumps(with_fmi3_blocks(json.loads((ROOT / "examples" / "puma560.json").read_text()),
+                                                ROOT / "examples")))
+    study = config.load(ROOT / "examples" / "puma560.json")
+    for variant in study.variant_names:
+        frames = []
+        for source in (ROOT / "examples" / "puma560.json", path):
+            rec = MemoryRecorder()
+            assert execution.Run(config.load(source).system(variant, {"stop": 0.1})).execute([rec]).status == "ok"
+            frames.append(rec.frame())
+        assert list(frames[0].columns) == list(frames[1].columns) and "plant.q[6]" in frames[0].columns
+        assert len(frames[0]) == 101 and np.array_equal(frames[0].to_numpy(), frames[1].to_numpy()), variant
+        assert frames[0]["plant.q[6]"].iloc[-1] != frames[0]["plant.q[6]"].iloc[0]

@@ -485,4 +485,5 @@ def test_arm_on_an_fmu_file_or_the_native_plant(capsys, tmp_path):
           "  - $.components.plant.arm: only a builtin FMU takes build options; 'plant.fmu' is a file")
     check(capsys, tmp_path, arm_system(tmp_path, arm, "builtin:native_plant"),
           "config error: $.components.plant: builtin:native_plant cannot be provided: builtin:native_plant takes no "
-          "'arm' build option")
+          "'arm' build option: only builtin:plant, builtin:observer, builtin:controller, builtin:trajectory and their "
+          "FMI 3.0 builds (builtin:plant_fmi3, ...) are built for an arm; the native plant is the paper's 2-DOF arm only")

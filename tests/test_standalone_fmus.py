@@ -1,5 +1,6 @@
 """Each of our FMUs on its own, outside our master: fmpy.simulate_fmu with the FMU's default
-experiment (a host written in C, with no Python of its own: tests/test_c_host.py).
+experiment (a host written in C, with no Python of its own: tests/test_c_host.py), and the FMUs built
+for an arm, FMI 2.0 and 3.0, over a short run.
 
 simulate_fmu runs in a child process: it unloads the FMU's library when done, which a pythonfmu
 binary does not survive inside a process that goes on using Python (see cosim/component.py).
@@ -8,11 +9,12 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 
-from fmus import build_native, toolchain
+from fmus import arm_build, build_native, toolchain
 from fmus.build import FMI3, FMUS, ensure_built
 
 SIMULATE = """
@@ -23,6 +25,7 @@ print(json.dumps({"rows": len(result), "time": result["time"].tolist(),
                   **{n: result[n].tolist() for n in names if n != "time"}}))
 """
 PYTHON_FMUS = [n for n in FMUS if n not in build_native.NATIVE]
+ARMS = Path(__file__).resolve().parent.parent / "examples" / "arms"
 
 
 def simulate(path, fmi_type="CoSimulation", **options):
@@ -57,15 +60,37 @@ def _flat(values):
     return [x for v in values for x in (v if isinstance(v, list) else [v])]
 
 
-@pytest.mark.parametrize("name", [n for n in FMUS if n.endswith(FMI3)])
-def test_fmi3_builds_run_standalone_as_the_fmi2_builds(results, name):
-    """The FMI 3.0 build (array ports) of a block gives fmpy the numbers of its FMI 2.0 build, bit for bit."""
-    fmi3, fmi2 = results[name], results[name[:-len(FMI3)]]
+def assert_same_numbers(fmi3, fmi2):
+    """fmpy's results of an FMI 3.0 build (one list per row for an array) equal those of the FMI 2.0 build
+    (name[1], name[2], ...), bit for bit."""
     assert fmi3["time"] == fmi2["time"]
     for column, values in fmi3.items():
         if column not in ("rows", "time"):
             assert [list(row) for row in values] == [list(row) for row in zip(
                 *[fmi2[f"{column}[{i + 1}]"] for i in range(len(values[0]))])], column
+
+
+@pytest.mark.parametrize("name", [n for n in FMUS if n.endswith(FMI3)])
+def test_fmi3_builds_run_standalone_as_the_fmi2_builds(results, name):
+    """The FMI 3.0 build (array ports) of a block gives fmpy the numbers of its FMI 2.0 build, bit for bit."""
+    assert_same_numbers(results[name], results[name[:-len(FMI3)]])
+
+
+@pytest.fixture(scope="module")
+def arm_results():
+    """Each block built for the 3-link planar arm, FMI 2.0 and 3.0, in fmpy for 0.2 s (200 steps)."""
+    paths = arm_build.ensure_built(arm_build.ARM_FMUS, ARMS / "planar3.json")
+    return {name: simulate(path, stop_time=0.2) for name, path in paths.items()}
+
+
+@pytest.mark.parametrize("name", [n for n in arm_build.ARM_FMUS if n.endswith(FMI3)])
+def test_fmi3_arm_builds_run_standalone_as_the_fmi2_arm_builds(arm_results, name):
+    """Built for an arm, the FMI 3.0 build (arrays of 3) gives fmpy the numbers of the FMI 2.0 build, bit for bit;
+    the falling plant, the observer's estimate and the controller's gravity torque are not zero."""
+    fmi3, fmi2 = arm_results[name], arm_results[name[:-len(FMI3)]]
+    assert fmi3["rows"] == 201 and len(fmi3[next(c for c in fmi3 if c not in ("rows", "time"))][0]) == 3
+    assert_same_numbers(fmi3, fmi2)
+    assert any(x != 0.0 for column, values in fmi2.items() if column not in ("rows", "time") for x in values)
 
 
 def test_trajectory_is_the_sine_of_its_parameters(results):
