@@ -7,8 +7,9 @@
               forward-dynamics evaluations, crossings and us per step, and the two searches' distance
   step cost   each FMU's doStep + setReal + getReal per step (CPU time, one instrumented run), for
               the paper's closed-form FMUs and for the n-joint code on the paper arm (n = 2), the
-              3-link planar arm and the PUMA 560; NDO-PD is smooth, NDO-NTSMC's switching law makes
-              joints reverse within steps, which costs the plant crossing searches (docs/equations.md 2)
+              3-link planar arm (also with FMI 3.0 blocks, examples/planar3_fmi3.json, and their cost
+              over the FMI 2.0 blocks') and the PUMA 560; NDO-PD is smooth, NDO-NTSMC's switching law
+              makes joints reverse within steps, which costs the plant crossing searches (docs/equations.md 2)
   6-DOF study every variant of examples/puma560.json, co-simulated, wall and CPU time (goal: < 30 s
               for 3 runs x 10 s at 1 ms, issue 14)
 """
@@ -24,7 +25,8 @@ from studies.arm_studies import paper_with_arm
 from .split import instrumented, wrapper_cost
 from .timing import ROOT, Section, best_of, cosim, us
 
-STUDIES = {"planar3": ROOT / "examples" / "planar3.json", "puma560": ROOT / "examples" / "puma560.json"}
+STUDIES = {"planar3": ROOT / "examples" / "planar3.json", "puma560": ROOT / "examples" / "puma560.json",
+           "planar3_fmi3": ROOT / "examples" / "planar3_fmi3.json"}
 BLOCKS = ("plant", "observer", "controller")
 
 
@@ -139,12 +141,17 @@ def measure(args, tmp, summary):
     s = Section(f"arms: FMU step cost for n = 2, 3, 6 (one instrumented run of {stop:g} s each, CPU time)")
     s.line(f"{'arm':28s} {'n':>2s} {'variant':10s} " + " ".join(f"{b:>10s}" for b in BLOCKS) + "  [us per step]")
     cases = [("paper, closed form", 2, ROOT / "paper.json"), ("paper arm, n-joint code", 2, paper_with_arm(Path(tmp))),
-             ("3-link planar", 3, STUDIES["planar3"]), ("PUMA 560", 6, STUDIES["puma560"])]
+             ("3-link planar", 3, STUDIES["planar3"]), ("3-link planar, FMI 3.0", 3, STUDIES["planar3_fmi3"]),
+             ("PUMA 560", 6, STUDIES["puma560"])]
     costs = {}
     for label, n, path in cases:
         for variant in ("NDO-PD", "NDO-NTSMC"):
             c = costs[label, variant] = step_costs(path, variant, stop, tmp)
             s.line(f"{label:28s} {n:2d} {variant:10s} " + " ".join(f"{c[b]:10.1f}" for b in BLOCKS))
+    for variant in ("NDO-PD", "NDO-NTSMC"):
+        fmi3, fmi2 = costs["3-link planar, FMI 3.0", variant], costs["3-link planar", variant]
+        s.line(f"FMI 3.0 / FMI 2.0 blocks, 3-link planar, {variant:10s} " + " ".join(
+            f"{b} {fmi3[b] / fmi2[b]:.2f}" for b in BLOCKS) + f"; all three {sum(fmi3.values()) / sum(fmi2.values()):.2f}")
     summary["arms"] = costs
 
     s = Section(f"arms: the 6-DOF study, examples/puma560.json, every variant, stop {args.stop:g} s, no recording")

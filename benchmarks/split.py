@@ -5,6 +5,7 @@ from contextlib import contextmanager
 
 from cosim import algorithm, kernel, recorder
 from cosim.component import Component
+from cosim.fmi3_component import Component3
 
 from .timing import Section, cosim, timed, us
 
@@ -30,9 +31,10 @@ def _timing_wrapper(name, original, counters):
 
 @contextmanager
 def instrumented(counters):
-    """Time Component.do_step/set_real/get_real, Port.fill and CsvRecorder.sample, per component."""
-    patched = [(Component, "do_step"), (Component, "set_real"), (Component, "get_real"),
-               (algorithm.Port, "fill"), (recorder.CsvRecorder, "sample")]
+    """Time Component.do_step/set_real/get_real (and FMI 3.0's Component3's own), Port.fill and
+    CsvRecorder.sample, per component."""
+    patched = [(cls, name) for cls in (Component, Component3) for name in ("do_step", "set_real", "get_real")]
+    patched += [(algorithm.Port, "fill"), (recorder.CsvRecorder, "sample")]
     originals = [(cls, name, getattr(cls, name)) for cls, name in patched]
     for cls, name, original in originals:
         setattr(cls, name, _timing_wrapper(name, original, counters))

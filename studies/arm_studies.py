@@ -3,6 +3,8 @@
 Writes docs/arms.md (every number in it) and docs/figures/<study>/fig*.png:
   * examples/planar3.json and examples/puma560.json, every variant, 10 s: metrics (eq. 34, torque
     total variation, observer response) and Figures 3-6, with each run's time;
+  * the same with FMI 3.0 blocks (examples/planar3_fmi3.json, the PUMA 560 by the same substitution,
+    with_fmi3_blocks): whether the CSV files are byte-identical, the largest difference, the time ratio;
   * paper.json with every FMU built for examples/arms/paper2.json: NDO-PD against the closed-form FMUs
     (max |q - q_closed| over 10 s), and for the chaotic switching laws (NDO-NTSMC, NTSMC) the RMS and
     torque total variation of an ensemble of runs with q0 moved by k 1e-12 rad (k = 0..K-1), for
@@ -20,6 +22,7 @@ import numpy as np
 
 from cosim import config, execution, figures, metrics
 from cosim.recorder import CsvRecorder
+from fmus.build import FMI3
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDIES = ("planar3", "puma560")
@@ -51,11 +54,23 @@ def paper_with_arm(folder):
     return path
 
 
-def study_section(name, stop, tmp, fig_dir):
+def with_fmi3_blocks(data, base=None):
+    """A system description's data with every block the FMI 3.0 build for its arm (builtin:NAME_fmi3), the
+    arm paths taken from the folder ``base`` when given (for a copy written elsewhere)."""
+    data = json.loads(json.dumps(data))
+    for component in data["components"].values():
+        component["fmu"] += FMI3
+        if base is not None:
+            component["arm"] = str(Path(base) / component["arm"])
+    return data
+
+
+def study_section(name, stop, tmp, fig_dir, cpu):
+    """The lines of one study; ``cpu`` gets each variant's run time."""
     path = ROOT / "examples" / f"{name}.json"
     study = config.load(path)
     analysis = study.data["analysis"]
-    frames, lines, cpu = {}, [], {}
+    frames, lines = {}, []
     for variant in study.variant_names:
         frames[variant], cpu[variant] = run(path, variant, stop, tmp / f"{name}_{variant}.csv")
     lines += [f"### {study.data['name']}", "", f"`python -m cosim.master examples/{name}.json` "
@@ -73,6 +88,31 @@ def study_section(name, stop, tmp, fig_dir):
     fig_dir.mkdir(parents=True, exist_ok=True)
     for figure in figures.all_figures(frames, analysis, fig_dir):
         lines.append(f"![{figure.stem}](figures/{name}/{figure.name})")
+    return lines + [""]
+
+
+def fmi3_section(stop, tmp, cpu):
+    """Each study again with FMI 3.0 blocks, against its FMI 2.0 run's CSV file (in ``tmp``) and time (``cpu``)."""
+    lines = ["### FMI 3.0 blocks", "",
+             "Each study with every block the FMI 3.0 build for its arm (`builtin:NAME_fmi3` with `\"arm\"`, Float64 "
+             f"arrays of n; `examples/planar3_fmi3.json`, and the PUMA 560 by the same substitution), {stop:g} s, "
+             "against the FMI 2.0 run above:", "",
+             "| study | controller | CSV file | max abs difference | CPU time FMI 3.0 / FMI 2.0 |", "| --- | --- | --- | --- | --- |"]
+    for name in STUDIES:
+        path = ROOT / "examples" / f"{name}_fmi3.json"
+        if not path.exists():
+            path = tmp / f"{name}_fmi3.json"
+            path.write_text(json.dumps(with_fmi3_blocks(json.loads((ROOT / "examples" / f"{name}.json").read_text()),
+                                                        ROOT / "examples")))
+        for variant in config.load(path).variant_names:
+            fmi2, fmi3 = tmp / f"{name}_{variant}.csv", tmp / f"{name}_fmi3_{variant}.csv"
+            frame, seconds = run(path, variant, stop, fmi3)
+            reference = metrics.read_csv(fmi2)
+            assert list(frame) == list(reference), f"{name} {variant}: other columns with FMI 3.0 blocks"
+            apart = np.abs(np.array([frame[c] for c in frame]) - np.array([reference[c] for c in reference]))
+            same = "byte-identical" if fmi2.read_bytes() == fmi3.read_bytes() else "differs"
+            lines.append(f"| {name} | {variant} | {same} | {np.max(apart, initial=0.0, where=~np.isnan(apart)):.1e} | "
+                         f"{seconds / cpu[name][variant]:.2f} |")
     return lines + [""]
 
 
@@ -118,8 +158,10 @@ def main(argv=None):
         lines = ["# n-joint arms: the shipped studies", "",
                  "Written by `python -m studies.arm_studies` (do not edit by hand); README section "
                  "\"Any serial arm\" explains the choices.", ""]
+        cpu = {name: {} for name in STUDIES}
         for name in STUDIES:
-            lines += study_section(name, stop, tmp, out / "figures" / name)
+            lines += study_section(name, stop, tmp, out / "figures" / name, cpu[name])
+        lines += fmi3_section(stop, tmp, cpu)
         lines += agreement_section(stop, ensemble, tmp)
     (out / "arms.md").write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {out / 'arms.md'}")

@@ -25,7 +25,7 @@ from cosim.errors import ConfigError
 from cosim.recorder import MemoryRecorder
 from fmus import arm_build, arms, build
 from fmus.shared import chain, plant
-from studies.arm_studies import paper_with_arm
+from studies.arm_studies import paper_with_arm, with_fmi3_blocks
 
 ROOT = Path(__file__).resolve().parent.parent
 ARMS = ROOT / "examples" / "arms"
@@ -158,17 +158,6 @@ def test_an_arm_on_an_fmu_file_is_a_config_error(tmp_path):
 
 
 # --- FMI 3.0 builds for an arm -------------------------------------------------------------------
-def with_fmi3_blocks(data, folder=None):
-    """A system description's data with every builtin block an FMI 3.0 build (NAME_fmi3), its arm paths
-    taken from ``folder`` when given (for a copy written elsewhere)."""
-    data = json.loads(json.dumps(data))
-    for component in data["components"].values():
-        component["fmu"] += build.FMI3
-        if folder is not None:
-            component["arm"] = str(Path(folder) / component["arm"])
-    return data
-
-
 @pytest.mark.parametrize("arm", ["planar3", "puma560"])
 def test_fmi3_builds_have_arrays_of_n_and_the_fmi2_builds_variables_and_dependencies(built, arm):
     n = {"planar3": 3, "puma560": 6}[arm]
