@@ -76,7 +76,7 @@ def study_section(name, stop, tmp, fig_dir, cpu):
     lines += [f"### {study.data['name']}", "", f"`python -m cosim.master examples/{name}.json` "
               f"(arm: `examples/{study.data['components']['plant']['arm']}`), {stop:g} s at h = 1 ms. "
               f"RMS is eq. (34) over t >= {analysis['from_time']:g} s.", "",
-              "| controller | joint | RMS [rad] | max abs e [rad] | torque TV [N.m/s] | observer t98 [s] | overshoot [%] |",
+              "| controller | joint | RMS [rad] | max abs e [rad] | torque TV [N.m/s] | observer t2% [s] | overshoot [%] |",
               "| --- | --- | --- | --- | --- | --- | --- |"]
     for variant, frame in frames.items():
         for m in metrics.run_metrics(frame, analysis):
