@@ -44,7 +44,7 @@ class ArmController(fmi_support.ArmSlave):
                   + self.vector("dqd", INPUT, "rad/s", "desired joint angular velocity")
                   + self.vector("ddqd", INPUT, "rad/s2", "desired joint angular acceleration")
                   + self.vector("f_hat", INPUT, "N.m", "disturbance estimate from the observer"))
-        outputs = self.vector("tau", OUTPUT, "N.m", "joint torque to apply", getter=self._torque, size=n)
+        outputs = self.vector("tau", OUTPUT, "N.m", "joint torque to apply", values=self._torques, size=n)
         self.depends(outputs, inputs)
         self.scalar("law", PARAMETER, None, "control law: 0 = NTSMC (eqs. 22-26), 1 = PD (eq. 33)", integer=True)
         self.vector("c1", PARAMETER, None, "sliding-surface coefficient C1 (22)")
@@ -69,11 +69,14 @@ class ArmController(fmi_support.ArmSlave):
     def inputs_changed(self):
         self._tau = None
 
-    def _torque(self, i):
+    def build_model(self):
+        return arm.bind(self._chain, self)
+
+    def _torques(self):
         if not self._initialized:  # read in initialization mode: refuse bad parameters with the same message
             self._check()
         if self._tau is None:
-            p = self._chain or {name: getattr(self, name) for name in arm.TABLE1}
+            p = self.model()
             if self.law == control.PD:
                 tau = control.pd(self.q, self.dq, self.qd, self.dqd, self.ddqd, p, self.kp, self.kd,
                                  self.pd_compensation)
@@ -82,7 +85,7 @@ class ArmController(fmi_support.ArmSlave):
                                     self.alpha, (self.chi0, self.chi1, self.chi2), self.u2_eps, self.u2_phi,
                                     self.u2_norm)
             self._tau = control.feedforward(tau, self.Kff, self.f_hat)
-        return self._tau[i]
+        return self._tau
 
     def exit_initialization_mode(self):
         self._check()

@@ -34,7 +34,7 @@ class DisturbanceObserver(fmi_support.ArmSlave):
                   + self.vector("dq", INPUT, "rad/s", "measured joint angular velocity")
                   + self.vector("tau", INPUT, "N.m", "torque applied to the joint"))
         outputs = self.vector("f_hat", OUTPUT, "N.m", "estimated disturbance torque (f_hat of eq. 7)",
-                              getter=self._estimate, size=n)
+                              values=self._estimates, size=n)
         self.depends(outputs, [name for name in inputs if name.startswith("dq[")])
         self.scalar("r", PARAMETER, "kg.m2/s", "observer gain r of eqs. (9)-(10)")
         self.vector("f_hat0", PARAMETER, "N.m", "initial disturbance estimate")
@@ -42,16 +42,16 @@ class DisturbanceObserver(fmi_support.ArmSlave):
             self.scalar(name, PARAMETER, arm.PARAMETER_UNITS[name], "nominal model: " + arm.PARAMETER_DESCRIPTIONS[name])
         self.scalar("n_substeps", PARAMETER, None, "RK4 sub-steps per communication step", integer=True)
 
-    def _parameters(self):
-        return self._chain or {name: getattr(self, name) for name in arm.TABLE1}
+    def build_model(self):
+        return arm.bind(self._chain, self)
 
-    def _estimate(self, i):
+    def _estimates(self):
         if self.z is None:  # initialization mode: the initial estimate
-            return self.f_hat0[i]
-        return self.z[i] + self.r * self.dq[i]
+            return self.f_hat0
+        return ndo.estimate(self.z, self.dq, self.r)
 
     def exit_initialization_mode(self):
-        problems = [] if self._chain else arm.check_parameters(self._parameters())
+        problems = [] if self._chain else arm.check_parameters(self.model().p)
         if not self.r > 0.0:
             problems.append(f"r = {self.r} must be > 0")
         if self.n_substeps < 1:
@@ -62,7 +62,7 @@ class DisturbanceObserver(fmi_support.ArmSlave):
 
     def do_step(self, current_time, step_size):
         self.z = ndo.step(self.z, self.q, self.dq, self.dq_start, self.tau, step_size, self.n_substeps,
-                          self._parameters(), self.r)
+                          self.model(), self.r)
         self.dq_start = list(self.dq)
         return True
 

@@ -38,8 +38,8 @@ class ManipulatorPlant(fmi_support.ArmSlave):
             else:
                 self.vector(v.name, causality, v.unit, v.description)
 
-    def _parameters(self):
-        return self._chain or {name: getattr(self, name) for name in arm.TABLE1}
+    def build_model(self):
+        return arm.bind(self._chain, self)
 
     def inputs_changed(self):
         if not getattr(self, "_running", False):
@@ -55,7 +55,7 @@ class ManipulatorPlant(fmi_support.ArmSlave):
 
     def do_step(self, current_time, step_size):
         self.q, self.dq, self.tau_f = plant.step(self.q, self.dq, self.tau, step_size, self.n_substeps,
-                                                 self._parameters(), self.eta_v, self.mu_c)
+                                                 self.model(), self.eta_v, self.mu_c)
         return True
 
     def internal_state(self):

@@ -113,3 +113,9 @@ def model(p):
     """The dynamics to use: ``p`` itself when it is a model (chain.Chain, ClosedForm), else the closed
     form with the Table 1 parameters ``p``."""
     return ClosedForm(p) if isinstance(p, dict) else p
+
+
+def bind(chain, slave):
+    """The model an FMU steps with: its bundled ``chain`` (chain.Chain), or else the closed form with
+    the Table 1 parameters that are attributes of ``slave``."""
+    return chain or ClosedForm({name: getattr(slave, name) for name in TABLE1})

@@ -74,11 +74,11 @@ class ArmSlave(SlaveCommon, Fmi3Slave):
                             variability=Fmi3Variability.fixed if fixed else Fmi3Variability.continuous,
                             getter=lambda: getattr(self, name), setter=self._setter(name, causality)), unit)
 
-    def vector(self, name, causality, unit, description, getter=None, size=None):
+    def vector(self, name, causality, unit, description, values=None, size=None):
         """Register the list attribute ``name`` (or an output of ``size`` elements computed on read by
-        ``getter(i)``) as a Float64 array; returns the element names name[1] .. name[n]."""
+        ``values()``, which returns them all) as a Float64 array; returns the element names name[1] .. name[n]."""
         n = size or len(getattr(self, name))
-        get = (lambda: [getter(i) for i in range(n)]) if getter else (lambda: list(getattr(self, name)))
+        get = (lambda: list(values())) if values else (lambda: list(getattr(self, name)))
         variability = Fmi3Variability.fixed if causality == PARAMETER else Fmi3Variability.continuous
         self._register(_array(name, [n], causality=causality, variability=variability, description=description,
                               getter=get, setter=self._setter(name, causality, list)), unit)
@@ -100,6 +100,7 @@ class ArmSlave(SlaveCommon, Fmi3Slave):
 
     def _register(self, variable, unit):
         self.register_variable(variable, nested=False)
+        self._parameter(variable.name, variable.causality)
         self._units[variable.name] = unit
 
     # --- model description ---------------------------------------------------------------

@@ -27,7 +27,10 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._getters = {}   # value reference -> getter, for every Real variable registered below
+        self._reads = {}     # value reference -> (reader of its vector, index, length) of every Real variable
         self._places = {}    # value reference -> (attribute, index, index) of every settable Real variable
+        self._parameter_vrs = set()
+        self._plans = {}     # (get or set, value references) -> the plan of that call, made on its first use
 
     # --- variables -----------------------------------------------------------------------
     def scalar(self, name, causality, unit, description, integer=False):
@@ -39,23 +42,26 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
         var = kind(name, causality=causality, variability=variability, description=description,
                    getter=lambda: getattr(self, name), setter=lambda v: self._set(name, v))
         self.register_variable(var)
+        self._parameter(name, causality)
         if not integer:
-            self._fast_access(var, (name, None, None))
+            self._fast_access(var, (lambda: (getattr(self, name),), 0, 1), (name, None, None), causality)
         self._units[name] = unit
 
-    def vector(self, name, causality, unit, description, getter=None, size=None):
+    def vector(self, name, causality, unit, description, values=None, size=None):
         """Register variables name[1] .. name[n] (structured naming): the list attribute ``name``,
-        or an output of ``size`` elements computed on read by ``getter(i)``."""
+        or an output of ``size`` elements computed on read by ``values()``, which returns them all."""
         variability = Fmi2Variability.fixed if causality == PARAMETER else Fmi2Variability.continuous
+        read = values or (lambda: getattr(self, name))
+        n = size or len(getattr(self, name))
+        self._parameter(name, causality)
         names = []
-        for i in range(size or len(getattr(self, name))):
+        for i in range(n):
             vname = f"{name}[{i + 1}]"
-            get = (lambda i=i: getter(i)) if getter else (lambda i=i: getattr(self, name)[i])
             setter = None if causality == OUTPUT else (lambda v, i=i: self._set_item(name, i, v))
             var = Real(vname, causality=causality, variability=variability, description=f"{description}, joint {i + 1}",
-                       getter=get, setter=setter)
+                       getter=lambda i=i: read()[i], setter=setter)
             self.register_variable(var, nested=False)
-            self._fast_access(var, (name, i, None) if setter else None)
+            self._fast_access(var, (read, i, n), (name, i, None) if setter else None, causality)
             self._units[vname] = unit
             names.append(vname)
         return names
@@ -63,6 +69,7 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
     def matrix(self, name, causality, unit, description):
         """Register the list-of-rows attribute ``name`` as variables name[i,j]."""
         rows = getattr(self, name)
+        self._parameter(name, causality)
         for i, row in enumerate(rows):
             for j in range(len(row)):
                 vname = f"{name}[{i + 1},{j + 1}]"
@@ -71,49 +78,94 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
                            getter=lambda i=i, j=j: getattr(self, name)[i][j],
                            setter=lambda v, i=i, j=j: self._set_matrix_item(name, i, j, v))
                 self.register_variable(var, nested=False)
-                self._fast_access(var, (name, i, j))
+                self._fast_access(var, (lambda i=i: getattr(self, name)[i], j, len(row)), (name, i, j), causality)
                 self._units[vname] = unit
 
-    def _fast_access(self, var, place):
+    def _fast_access(self, var, read, place, causality):
         self._getters[var.value_reference] = var.getter
+        self._reads[var.value_reference] = read
         if place is not None:
             self._places[var.value_reference] = place
+            if causality == PARAMETER:
+                self._parameter_vrs.add(var.value_reference)
 
-    # --- the FMI calls of every step: pythonfmu's get_real/set_real through one table ----------------
+    # --- the FMI calls of every step: pythonfmu's get_real/set_real through one plan per call ----------
     def get_real(self, vrs):
-        """As pythonfmu's (the same getters in the same order), without its per-variable dispatch."""
-        getters = self._getters
-        try:
-            found = [getters[vr] for vr in vrs]
-        except KeyError:    # a variable that is not ours or not Real: pythonfmu's way, with its error
+        """As pythonfmu's (the same values in the same order), each vector read once per call: the
+        plan of a list of value references is made on its first call and kept."""
+        plan = self._plans.get(("get", *vrs))
+        if plan is None:
+            plan = self._plans[("get", *vrs)] = self._read_plan(vrs)
+        if plan is False:   # a variable that is not ours or not Real: pythonfmu's way, with its error
             return super().get_real(vrs)
-        return [float(get()) for get in found]
+        values = []
+        for read, indices in plan:
+            if indices is None:
+                values += read()
+            else:
+                vector = read()
+                values += [vector[i] for i in indices]
+        return [float(v) for v in values]
+
+    def _read_plan(self, vrs):
+        """[(reader, indices or None for the whole vector in order)] of consecutive reads of one vector."""
+        reads = self._reads
+        if any(vr not in reads for vr in vrs):
+            return False
+        plan = []
+        for vr in vrs:
+            read, i, n = reads[vr]
+            if plan and plan[-1][0] is read:
+                plan[-1][1].append(i)
+            else:
+                plan.append((read, [i], n))
+        return [(read, None if indices == list(range(n)) else indices) for read, indices, n in plan]
 
     def set_real(self, vrs, values):
         """As pythonfmu's setters one by one, but ``inputs_changed`` once per call: it recomputes from
-        all current values, so once after the last value is the same as once after each."""
-        places = self._places
-        try:
-            found = [places[vr] for vr in vrs]
-        except KeyError:
+        all current values, so once after the last value is the same as once after each.  Consecutive
+        elements of one vector are set as one slice of its list."""
+        plan = self._plans.get(("set", *vrs))
+        if plan is None:
+            plan = self._plans[("set", *vrs)] = self._write_plan(vrs)
+        if plan is False or len(values) != len(vrs):
             return super().set_real(vrs, values)
-        for (name, i, j), value in zip(found, values):
+        writes, parameters = plan
+        for name, i, j, k, m in writes:
             if i is None:
-                setattr(self, name, value)
+                setattr(self, name, values[k])
             elif j is None:
-                getattr(self, name)[i] = value
+                getattr(self, name)[i:i + m] = values[k:k + m]
             else:
-                getattr(self, name)[i][j] = value
-        if found:
+                getattr(self, name)[i][j] = values[k]
+        if parameters:
+            self.parameters_changed()
+        if writes:
             self.inputs_changed()
+
+    def _write_plan(self, vrs):
+        """([(attribute, i, j, first value, count)] with runs of vector elements merged, whether a
+        parameter is among them), or False when a variable is not ours."""
+        places = self._places
+        if any(vr not in places for vr in vrs):
+            return False
+        writes = []
+        for k, vr in enumerate(vrs):
+            name, i, j = places[vr]
+            if writes and j is None and i is not None and writes[-1][0] == name and writes[-1][2] is None \
+                    and writes[-1][1] is not None and writes[-1][1] + writes[-1][4] == i:
+                writes[-1][4] += 1
+            else:
+                writes.append([name, i, j, k, 1])
+        return [tuple(w) for w in writes], any(vr in self._parameter_vrs for vr in vrs)
 
     def _set_item(self, name, i, value):
         getattr(self, name)[i] = value
-        self.inputs_changed()
+        self._changed(name)
 
     def _set_matrix_item(self, name, i, j, value):
         getattr(self, name)[i][j] = value
-        self.inputs_changed()
+        self._changed(name)
 
     def log(self, msg, status=Fmi2Status.ok, category=None, debug=None):
         """pythonfmu hands the text to the host's logger as a printf format: escape its '%'."""

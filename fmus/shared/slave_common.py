@@ -1,6 +1,6 @@
-"""What our slaves share whatever their FMI version: the input-change hook, declared output
-dependencies, one clear message for unusable parameters, and an FMU state that includes the
-model's internal state.  fmi_support (pythonfmu, FMI 2.0) and fmi3_support (pythonfmu3, FMI 3.0)
+"""What our slaves share whatever their FMI version: the input-change hook, the model built from
+the parameters once (again only after a parameter is set), declared output dependencies, one
+clear message for unusable parameters, and an FMU state that includes the model's internal state.  fmi_support (pythonfmu, FMI 2.0) and fmi3_support (pythonfmu3, FMI 3.0)
 put it in front of their library's slave class.  Standard library only.
 """
 
@@ -20,13 +20,39 @@ class SlaveCommon:
         super().__init__(**kwargs)
         self._units = {}
         self._dependencies = {}
+        self._parameter_names = set()
+        self._model = None
+
+    def _parameter(self, name, causality):
+        """Note that the attribute ``name`` is registered as a variable of ``causality`` (an enum member
+        of pythonfmu or pythonfmu3)."""
+        if causality.name == "parameter":
+            self._parameter_names.add(name)
 
     def _set(self, name, value):
         setattr(self, name, value)
+        self._changed(name)
+
+    def _changed(self, name):
+        if name in self._parameter_names:
+            self.parameters_changed()
         self.inputs_changed()
 
     def inputs_changed(self):
         """Hook: an input or parameter was set (outputs that feed through must be recomputed)."""
+
+    def parameters_changed(self):
+        """A parameter was set: the model is built again when it is next used."""
+        self._model = None
+
+    def model(self):
+        """``build_model()``, kept until a parameter is set: the step need not gather its parameters."""
+        if self._model is None:
+            self._model = self.build_model()
+        return self._model
+
+    def build_model(self):
+        """Hook: the model object the step calls, made from the current parameter values."""
 
     def depends(self, outputs, inputs):
         """Declare that ``outputs`` feed through directly from ``inputs`` (and from nothing else)."""

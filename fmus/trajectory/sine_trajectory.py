@@ -23,11 +23,11 @@ class SineTrajectory(fmi_support.ArmSlave):
         self.offset = [0.0] * n
         self.time = 0.0
         self._cache = None
-        outputs = (self.vector("qd", OUTPUT, "rad", "desired joint angle", getter=lambda i: self._ref()[0][i], size=n)
+        outputs = (self.vector("qd", OUTPUT, "rad", "desired joint angle", values=lambda: self._ref()[0], size=n)
                    + self.vector("dqd", OUTPUT, "rad/s", "desired joint angular velocity",
-                                 getter=lambda i: self._ref()[1][i], size=n)
+                                 values=lambda: self._ref()[1], size=n)
                    + self.vector("ddqd", OUTPUT, "rad/s2", "desired joint angular acceleration",
-                                 getter=lambda i: self._ref()[2][i], size=n))
+                                 values=lambda: self._ref()[2], size=n))
         self.depends(outputs, [])
         self.vector("amplitude", PARAMETER, "rad", "amplitude")
         self.vector("omega", PARAMETER, "rad/s", "angular frequency")
