@@ -14,7 +14,9 @@
 
 Only the standard library at import: fmpy and pythonfmu are imported where they are used.
 """
+import importlib.util
 import json
+import py_compile
 import re
 import shutil
 import subprocess
@@ -238,6 +240,24 @@ def staged_script(script, fmi):
     return text
 
 
+def with_bytecode(fmu, target):
+    """Copy the FMU ``fmu`` to ``target`` with the bytecode of each Python file in its resources beside it,
+    as checked-hash .pyc files (PEP 552): this interpreter then imports them without compiling the sources
+    again after every extraction, and only while each source is the one it was compiled from (another
+    Python version looks for its own file name and compiles, as without them)."""
+    with tempfile.TemporaryDirectory(prefix="bytecode_") as folder, zipfile.ZipFile(fmu) as zin, \
+            zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
+        source, compiled = Path(folder) / "source.py", Path(folder) / "compiled.pyc"
+        for entry in zin.infolist():
+            data = zin.read(entry)
+            zout.writestr(entry, data)
+            if entry.filename.startswith("resources/") and entry.filename.endswith(".py"):
+                source.write_bytes(data)
+                py_compile.compile(str(source), str(compiled), entry.filename, doraise=True,
+                                   invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+                zout.writestr(_renamed(entry, importlib.util.cache_from_source(entry.filename)), compiled.read_bytes())
+
+
 def _build_pythonfmu(script, target, bundle, state, fmi=2, module=None):
     """Build one pythonfmu (or pythonfmu3) FMU in this interpreter (the child of build_pythonfmus)."""
     if fmi == 3:
@@ -266,7 +286,7 @@ def _build_pythonfmu(script, target, bundle, state, fmi=2, module=None):
             built = FmuBuilder.build_FMU(staged, dest=stage / target.name, project_files=[stage / name for name in bundle],
                                          **options)
             with atomic_path(target) as partial:
-                shutil.copyfile(built, partial)
+                with_bytecode(built, partial)
         finally:   # the next FMU may bundle other modules under the same names: it imports them afresh
             for name, loaded in list(sys.modules.items()):
                 if str(getattr(loaded, "__file__", None) or "").startswith(str(stage)):

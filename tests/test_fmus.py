@@ -1,5 +1,6 @@
 """The four FMUs through fmpy's FMU2Slave: same numbers as the shared code, valid model descriptions,
 true ModelStructure, complete FMU state, parameter checks, isolation of the bundled model code."""
+import importlib.util
 import math
 import sys
 import zipfile
@@ -27,6 +28,24 @@ def assign(name, values):
 
 
 # --- model descriptions -----------------------------------------------------------------------------
+@pytest.mark.parametrize("name", FMUS)
+def test_every_python_file_comes_with_bytecode_checked_against_its_source(fmu_paths, name):
+    """fmus.toolchain bundles checked-hash .pyc files (PEP 552) for this interpreter: each is the
+    compilation of the source beside it (the hash of that source), so a host imports it only while
+    the source is unchanged and need not compile the FMU's Python after every extraction."""
+    with zipfile.ZipFile(fmu_paths[name]) as zf:
+        files = set(zf.namelist())
+        sources = [f for f in files if f.startswith("resources/") and f.endswith(".py")]
+        assert sources
+        for source in sources:
+            pyc = importlib.util.cache_from_source(source)
+            assert pyc in files, pyc
+            data, text = zf.read(pyc), zf.read(source)
+            assert data[:4] == importlib.util.MAGIC_NUMBER
+            assert int.from_bytes(data[4:8], "little") == 0b11       # hash-based, checked
+            assert data[8:16] == importlib.util.source_hash(text)
+
+
 @pytest.mark.parametrize("name", FMUS)
 def test_fmpy_validation_passes(fmu_paths, name):
     assert validate_fmu(fmu_paths[name]) == []
@@ -455,6 +474,55 @@ def test_values_set_together_or_one_by_one_give_the_same_outputs(open_fmu):
     for name, value in inputs.items():
         c2.set({name: value})
     assert c1.get(["tau[1]", "tau[2]"]) == c2.get(["tau[1]", "tau[2]"])
+
+
+def test_values_read_in_any_order_or_subset_are_the_single_reads(open_fmu):
+    """ArmSlave reads each vector once per getReal: any order, subset or repetition of the variables
+    gives the values that one variable per call gives (the controller's tau is computed on read)."""
+    c = open_fmu("controller").initialize()
+    c.set({f"{v}[{i}]": 0.1 * k + 0.05 * i for k, v in enumerate(("q", "dq", "qd", "dqd", "ddqd", "f_hat"))
+           for i in (1, 2)})
+    p = open_fmu("plant").initialize()
+    p.set({"tau[1]": 3.0, "tau[2]": -1.0})
+    p.step(H)
+    for fmu, names in ((c, ["tau[2]", "tau[1]", "tau[2]", "c1[2]", "chi1", "Kff[2,1]", "kp"]),
+                       (p, ["tau_f[2]", "q[1]", "q[2]", "dq[2]", "m2", "eta_v[1]", "dq[1]", "q[1]"])):
+        single = [fmu.get([name])[0] for name in names]
+        assert fmu.get(names) == single
+        assert fmu.get(names[1:4]) == single[1:4]
+
+
+def test_vector_elements_set_in_any_order_land_where_they_are_named(open_fmu):
+    """A run of consecutive elements is set as one slice; reversed, partial and scattered sets are not."""
+    c = open_fmu("controller").initialize()
+    c.set({"q[2]": 0.7, "q[1]": -0.3, "dq[2]": 0.2, "qd[1]": 0.1})
+    assert c.get(["q[1]", "q[2]", "dq[1]", "dq[2]", "qd[1]", "qd[2]"]) == [-0.3, 0.7, 0.0, 0.2, 0.1, 0.0]
+
+
+@pytest.mark.parametrize("name", ["controller", "observer", "plant"])
+def test_a_parameter_set_after_the_model_was_built_is_used(open_fmu, name):
+    """The model is built from the parameters once and kept: setting a parameter later (in
+    initialization mode, after an output was read) builds it again, as a fresh instance would."""
+    outputs = {"controller": ["tau[1]", "tau[2]"], "observer": ["f_hat[1]", "f_hat[2]"],
+               "plant": ["q[1]", "q[2]", "dq[1]", "dq[2]"]}[name]
+    inputs = {"controller": {"q[1]": 0.2, "dq[2]": 0.4, "qd[1]": 0.5}, "observer": {"dq[1]": 0.3, "tau[2]": 2.0},
+              "plant": {"tau[1]": 5.0, "tau[2]": -3.0}}[name]
+    late, fresh = open_fmu(name), open_fmu(name)
+    for fmu in (late, fresh):
+        fmu.call("setupExperiment", None, 0.0)
+        fmu.call("enterInitializationMode")
+    late.get(outputs)              # the controller builds its model here
+    for fmu in (late, fresh):
+        fmu.set({"m2": 3.5, "l1": 1.25})
+        fmu.set(inputs)
+        fmu.call("exitInitializationMode")
+        fmu.time = 0.0
+        fmu.step(H)
+    assert late.get(outputs) == fresh.get(outputs)
+    default = open_fmu(name).initialize()
+    default.set(inputs)
+    default.step(H)
+    assert default.get(outputs) != late.get(outputs)
 
 
 def test_setting_an_output_or_reading_an_integer_as_real_is_an_error(open_fmu):
