@@ -3,8 +3,8 @@
   build_pythonfmus  pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0) FMUs, always in a child interpreter:
                     once an FMU has run in a process, ``import pythonfmu`` can resolve to the copy
                     inside that FMU's resources, which has no binaries to put into a new FMU; then
-                    each FMI 2.0 one gets fmus/pyloader as its Linux binary, so that it runs in any
-                    FMI host (docs/interop.md); the FMI 3.0 ones keep pythonfmu3's binary
+                    each gets fmus/pyloader (with the FMI layer of its version) as its Linux binary,
+                    so that it runs in any FMI host (docs/interop.md)
   build_c_fmu       a C FMU: one shared library built by the C compiler that ``compiler()`` finds,
                     the modelDescription.xml and, optionally, the sources, in one zip archive
   (cosim.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
@@ -37,11 +37,15 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The headers of each FMI version that fmpy ships (in fmpy/c-code).
 FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
-#: The Linux binary of every pythonfmu FMU we build; pythonfmu's own binary goes beside it, unchanged.
-PYLOADER = ROOT / "fmus" / "pyloader" / "pyloader.c"
+#: The Linux binary of every pythonfmu FMU we build: the shared part, the header, the FMI 2.0 and 3.0
+#: layers and the writer of their forwarded functions; pythonfmu's own binary goes beside it, unchanged.
+PYLOADER = ROOT / "fmus" / "pyloader"
+PYLOADER_SOURCES = tuple(PYLOADER / name for name in ("pyloader.c", "pyloader.h", "fmi2.c", "fmi3.c", "forwarding.py"))
 PYTHONFMU_BINARY = "libpythonfmu-export.so"
+#: The package that builds the FMUs of each FMI version, and where it keeps its Linux binary.
+PYTHONFMU = {2: ("pythonfmu", "linux64"), 3: ("pythonfmu3", "x86_64-linux")}
 #: What every pythonfmu FMU is built from besides its own files (a change makes it stale).
-PYTHONFMU_SOURCES = (PYLOADER,)
+PYTHONFMU_SOURCES = PYLOADER_SOURCES
 
 
 class BuildError(Exception):
@@ -152,9 +156,9 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
 
 # --- pythonfmu -------------------------------------------------------------------------------------
 def build_pythonfmus(fmus):
-    """Build the PythonFmu list ``fmus`` (in one child interpreter), each FMI 2.0 one with fmus/pyloader
-    as its Linux binary; BuildError with the child's stderr on failure.  Where the loader cannot be compiled
-    (no C compiler, no Python headers), the FMUs keep pythonfmu's binary and a note says so."""
+    """Build the PythonFmu list ``fmus`` (in one child interpreter), each with fmus/pyloader as its Linux
+    binary; BuildError with the child's stderr on failure.  Where the loader cannot be compiled (no C
+    compiler, no Python headers), the FMUs keep pythonfmu's binary and a note says so."""
     if not fmus:
         return
     with tempfile.TemporaryDirectory(prefix="pythonfmus_") as stage:
@@ -167,16 +171,17 @@ def build_pythonfmus(fmus):
         if done.returncode != 0:
             names = ", ".join(Path(f.target).name for f in fmus)
             raise BuildError(f"building {names} failed:\n{done.stderr.strip()}")
-        loader, why_not = build_pyloader(stage / "pyloader.so") if any(f.fmi == 2 for f in fmus) else (None, None)
-        if loader is None and why_not:
-            print(f"fmus.toolchain: {why_not}: the pythonfmu FMUs keep pythonfmu's own Linux binary, which runs "
-                  f"only in Python hosts (docs/interop.md)", file=sys.stderr)
+        loaders = {fmi: build_pyloader(stage / f"pyloader{fmi}.so", fmi=fmi) for fmi in sorted({f.fmi for f in fmus})}
+        for fmi, (loader, why_not) in loaders.items():
+            if loader is None:
+                print(f"fmus.toolchain: {why_not}: the FMI {fmi}.0 pythonfmu FMUs keep pythonfmu's own Linux "
+                      f"binary, which runs only in Python hosts (docs/interop.md)", file=sys.stderr)
         for f, b in zip(fmus, built):
             with atomic_path(f.target) as partial:
-                if loader is None or f.fmi == 3:     # fmus/pyloader fronts pythonfmu's FMI 2.0 binary only
+                if loaders[f.fmi][0] is None:
                     shutil.copyfile(b, partial)
                 else:
-                    embed_pyloader(b, partial, loader)
+                    embed_pyloader(b, partial, loaders[f.fmi][0], f.fmi)
 
 
 def pyloader_config(home=None):
@@ -188,10 +193,21 @@ def pyloader_config(home=None):
     return "".join(f"#define {k} {json.dumps(v)}\n" for k, v in values.items())
 
 
-def build_pyloader(binary, home=None):
-    """Compile fmus/pyloader into ``binary`` for this interpreter's Python (or the prefix ``home``):
-    (binary, None), or (None, why) where this machine cannot compile it (no C compiler, no Python.h).
+def pythonfmu_binary(fmi=2):
+    """The Linux binary that pythonfmu (``fmi=3``: pythonfmu3) puts into the FMUs it builds."""
+    from importlib.metadata import distribution   # not ``import pythonfmu``: an FMU's copy may be on sys.path
+
+    package, platform = PYTHONFMU[fmi]
+    return Path(distribution(package).locate_file(f"{package}/resources/binaries/{platform}/{PYTHONFMU_BINARY}"))
+
+
+def build_pyloader(binary, home=None, fmi=2):
+    """Compile fmus/pyloader with its FMI ``fmi`` layer into ``binary`` for this interpreter's Python (or
+    the prefix ``home``), forwarding every FMI function of pythonfmu's binary: (binary, None), or (None,
+    why) where this machine cannot compile it (no C compiler, no Python.h, no nm).
     ``-z defs`` makes any direct use of the Python C API a link error: it is looked up at run time."""
+    from .pyloader import forwarding
+
     include = Path(sysconfig.get_paths()["include"])
     if compiler() is None:
         return None, NO_COMPILER
@@ -199,22 +215,32 @@ def build_pyloader(binary, home=None):
         return None, f"no Python.h in {include} (Debian: apt-get install python3-dev)"
     if sys.platform != "linux":
         return None, f"fmus/pyloader is for Linux, not {sys.platform}"
+    try:
+        functions = forwarding.exported(pythonfmu_binary(fmi), f"fmi{fmi}")
+    except (OSError, subprocess.CalledProcessError) as exc:
+        return None, f"cannot list the functions of {pythonfmu_binary(fmi)} with nm (binutils): {exc}"
+    layer = f"fmi{fmi}.c"
+    forwarded = forwarding.forwarded_header(fmi_headers(fmi) / f"fmi{fmi}FunctionTypes.h", functions, fmi)
     with tempfile.TemporaryDirectory(prefix="pyloader_") as folder:
-        _compile(Path(folder), {PYLOADER.name: PYLOADER, "pyloader_config.h": pyloader_config(home)}, binary,
+        _compile(Path(folder), {"pyloader.c": PYLOADER / "pyloader.c", "pyloader.h": PYLOADER / "pyloader.h",
+                                layer: PYLOADER / layer, "forwarded.h": forwarded,
+                                "pyloader_config.h": pyloader_config(home)}, binary,
                  include=[include], flags=["-O2", "-std=gnu11", "-fvisibility=hidden", "-Wall", "-Wextra",
-                                           "-Wl,-z,defs"], libs=["-ldl", "-lpthread"], what="fmus/pyloader")
+                                           "-Wl,-z,defs"], libs=["-ldl", "-lpthread"], what="fmus/pyloader",
+                 fmi=fmi)
     return binary, None
 
 
-def embed_pyloader(fmu, target, loader):
-    """Write the pythonfmu FMU ``fmu`` to ``target`` with ``loader`` as its Linux binary and
-    pythonfmu's binary beside it as PYTHONFMU_BINARY; every other entry is copied as it is."""
+def embed_pyloader(fmu, target, loader, fmi=2):
+    """Write the pythonfmu (``fmi=3``: pythonfmu3) FMU ``fmu`` to ``target`` with ``loader`` as its Linux
+    binary and pythonfmu's binary beside it as PYTHONFMU_BINARY; every other entry is copied as it is."""
+    platform = PYTHONFMU[fmi][1]
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         model = ET.fromstring(zin.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
-        binary = f"binaries/linux64/{model}.so"
+        binary = f"binaries/{platform}/{model}.so"
         for entry in zin.infolist():
             if entry.filename == binary:
-                zout.writestr(_renamed(entry, f"binaries/linux64/{PYTHONFMU_BINARY}"), zin.read(entry))
+                zout.writestr(_renamed(entry, f"binaries/{platform}/{PYTHONFMU_BINARY}"), zin.read(entry))
                 zout.writestr(_renamed(entry, binary), Path(loader).read_bytes())
             else:
                 zout.writestr(entry, zin.read(entry))

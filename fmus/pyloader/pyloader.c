@@ -1,6 +1,7 @@
-/* pyloader: the Linux binary of every pythonfmu FMU this project builds (fmus/toolchain.py puts it at
- * binaries/linux64/<modelIdentifier>.so and pythonfmu's own binary, unchanged, beside it as
- * libpythonfmu-export.so).
+/* pyloader: the shared part of the Linux binary of every pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0)
+ * FMU this project builds.  fmus/toolchain.py compiles it with the FMI layer of the FMU's version
+ * (fmi2.c or fmi3.c, which forward the FMI calls), puts the result at binaries/<platform>/
+ * <modelIdentifier>.so and pythonfmu's own binary, unchanged, beside it as libpythonfmu-export.so.
  *
  * pythonfmu's binary leaves the Python C API undefined, so a host that is not Python cannot load it;
  * started by itself, its interpreter looks for the standard library through PATH, is finalized at exit
@@ -12,11 +13,11 @@
  *      Python that built it, with global symbols (the standard library's C extensions need them), and
  *      initializes it, isolated from the environment and without signal handlers; it owns that
  *      interpreter and never finalizes it;
- *   3. loads pythonfmu's binary.
+ *   3. loads pythonfmu's binary and has the FMI layer look up its functions.
  * It does this in its constructor, under the dynamic loader's lock, so that FMUs loaded at the same
- * time by several threads cannot initialize Python twice.  A failure is kept, and fmi2Instantiate
- * reports it through the host's logger and returns NULL.  Every FMI call is forwarded; a thread that
- * calls without a Python thread state is given one that lasts until the thread exits.
+ * time by several threads cannot initialize Python twice.  A failure is kept, and the layer's
+ * instantiate functions report it through the host's logger and return NULL.  A thread that calls
+ * without a Python thread state is given one that lasts until the thread exits (pyloader_attach).
  */
 #include <Python.h> /* types and version macros only: every Python function is looked up at run time */
 
@@ -30,7 +31,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#include "fmi2Functions.h"
+#include "pyloader.h"
 #include "pyloader_config.h" /* PYLOADER_HOME, PYLOADER_SONAME, PYLOADER_MULTIARCH: the building Python */
 
 #define SETTING "FMU_PYTHONHOME"
@@ -39,13 +40,13 @@
 #define PYTHON_NAME "CPython " Py_STRINGIFY(PY_MAJOR_VERSION) "." Py_STRINGIFY(PY_MINOR_VERSION)
 #define STDLIB "python" Py_STRINGIFY(PY_MAJOR_VERSION) "." Py_STRINGIFY(PY_MINOR_VERSION)
 
-static char problem[4096]; /* why this FMU cannot run here; empty when it can */
-static int ready;
+char pyloader_problem[4096];
+int pyloader_ready;
 
 static void fail(const char *format, ...) {
     va_list ap;
     va_start(ap, format);
-    vsnprintf(problem, sizeof problem, format, ap);
+    vsnprintf(pyloader_problem, sizeof pyloader_problem, format, ap);
     va_end(ap);
 }
 
@@ -218,7 +219,7 @@ static int find_python(void) {
 /* --- thread states ------------------------------------------------------------------------------ */
 static pthread_key_t thread_key;
 static int have_key;
-static __thread int attached;
+__thread int pyloader_attached;
 
 /* At thread exit.  Not PyGILState_Release: Python's own thread-local slot may be cleared already. */
 static void release_thread_state(void *state) {
@@ -230,27 +231,15 @@ static void release_thread_state(void *state) {
 
 /* Give this thread a Python thread state that outlives the call, unless it has one: pythonfmu's
  * PyGILState_Ensure then only takes the GIL instead of creating and destroying a thread state. */
-static void attach(void) {
-    attached = 1;
+void pyloader_attach(void) {
+    pyloader_attached = 1;
     if (py_PyGILState_GetThisThreadState()) return;
     py_PyGILState_Ensure();
     PyThreadState *state = py_PyEval_SaveThread();
     if (have_key) pthread_setspecific(thread_key, state);
 }
 
-#define ATTACH() do { if (!attached) attach(); } while (0)
-
-/* --- 3. pythonfmu's binary, and the forwarded FMI functions ------------------------------------- */
-#define FMI_CALLS(X) X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetDebugLogging) X(fmi2SetupExperiment) \
-    X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) \
-    X(fmi2GetReal) X(fmi2GetInteger) X(fmi2GetBoolean) X(fmi2GetString) X(fmi2SetReal) X(fmi2SetInteger) \
-    X(fmi2SetBoolean) X(fmi2SetString) X(fmi2GetFMUstate) X(fmi2SetFMUstate) X(fmi2FreeFMUstate) \
-    X(fmi2SerializedFMUstateSize) X(fmi2SerializeFMUstate) X(fmi2DeSerializeFMUstate) \
-    X(fmi2GetDirectionalDerivative) X(fmi2SetRealInputDerivatives) X(fmi2GetRealOutputDerivatives) \
-    X(fmi2DoStep) X(fmi2CancelStep) X(fmi2GetStatus) X(fmi2GetRealStatus) X(fmi2GetIntegerStatus) \
-    X(fmi2GetBooleanStatus) X(fmi2GetStringStatus)
-#define DECLARE_INNER(name) static name##TYPE *inner_##name;
-FMI_CALLS(DECLARE_INNER)
+/* --- 3. pythonfmu's binary ---------------------------------------------------------------------- */
 static void (*drop_holder)(void); /* pythonfmu's finalizePythonInterpreter */
 static pthread_mutex_t instantiating = PTHREAD_MUTEX_INITIALIZER;
 
@@ -268,93 +257,32 @@ static int load_inner(void) {
         fail("cannot load pythonfmu's binary %s: %s", path, dlerror());
         return 0;
     }
-#define LOOK_UP_INNER(name) if (!(inner_##name = (name##TYPE *)dlsym(inner, #name))) { \
-        fail("%s has no %s", path, #name); return 0; }
-    FMI_CALLS(LOOK_UP_INNER)
+    const char *missing = pyloader_bind(inner);
+    if (missing) {
+        fail("%s has no %s", path, missing);
+        return 0;
+    }
     drop_holder = (void (*)(void))dlsym(inner, "finalizePythonInterpreter");
     return 1;
 }
 
+void pyloader_instantiating(void) {
+    PYLOADER_ATTACH();
+    pthread_mutex_lock(&instantiating);
+}
+
+/* pythonfmu's interpreter holder found Python running, so it holds nothing; destroyed now, it is not
+ * destroyed twice at exit (static destructor, then its unload hook), which corrupted the heap */
+void pyloader_instantiated(void) {
+    if (drop_holder) drop_holder();
+    pthread_mutex_unlock(&instantiating);
+}
+
 __attribute__((constructor)) static void pyloader_load(void) {
     have_key = pthread_key_create(&thread_key, release_thread_state) == 0;
-    ready = find_python() && load_inner();
+    pyloader_ready = find_python() && load_inner();
 }
 
 __attribute__((destructor)) static void pyloader_unload(void) {
     if (have_key) pthread_key_delete(thread_key); /* pythonfmu's binary and Python stay loaded */
 }
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
-                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging) {
-    if (!ready) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError", "%s", problem);
-        else
-            fprintf(stderr, "%s: %s\n", name ? name : "fmi2Instantiate", problem);
-        return NULL;
-    }
-    ATTACH();
-    pthread_mutex_lock(&instantiating);
-    fmi2Component c = inner_fmi2Instantiate(name, type, guid, resources, functions, visible, logging);
-    /* pythonfmu's interpreter holder found Python running, so it holds nothing; destroyed now, it is
-     * not destroyed twice at exit (static destructor, then its unload hook), which corrupted the heap */
-    if (drop_holder) drop_holder();
-    pthread_mutex_unlock(&instantiating);
-    return c;
-}
-
-void fmi2FreeInstance(fmi2Component c) {
-    if (!c || !ready) return;
-    ATTACH();
-    inner_fmi2FreeInstance(c);
-}
-
-#define FORWARD(name, params, args) \
-    fmi2Status name params { \
-        if (!c || !ready) return fmi2Error; \
-        ATTACH(); \
-        return inner_##name args; \
-    }
-FORWARD(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]), (c, on, n, cats))
-FORWARD(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean has_tol, fmi2Real tol, fmi2Real start,
-                              fmi2Boolean has_stop, fmi2Real stop), (c, has_tol, tol, start, has_stop, stop))
-FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (c))
-FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
-FORWARD(fmi2Terminate, (fmi2Component c), (c))
-FORWARD(fmi2Reset, (fmi2Component c), (c))
-FORWARD(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v))
-FORWARD(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v))
-FORWARD(fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v))
-FORWARD(fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v))
-FORWARD(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v))
-FORWARD(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]),
-        (c, vr, n, v))
-FORWARD(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]),
-        (c, vr, n, v))
-FORWARD(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]),
-        (c, vr, n, v))
-FORWARD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
-FORWARD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s))
-FORWARD(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate *s), (c, s))
-FORWARD(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t *size), (c, s, size))
-FORWARD(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size), (c, s, b, size))
-FORWARD(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s),
-        (c, b, size, s))
-FORWARD(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                       const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]),
-        (c, u, nu, z, nz, dv, dz))
-FORWARD(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                      const fmi2Integer order[], const fmi2Real v[]), (c, vr, n, order, v))
-FORWARD(fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                       const fmi2Integer order[], fmi2Real v[]), (c, vr, n, order, v))
-FORWARD(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior), (c, t, h, no_prior))
-FORWARD(fmi2CancelStep, (fmi2Component c), (c))
-FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *v), (c, s, v))
-FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *v), (c, s, v))
-FORWARD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *v), (c, s, v))
-FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v), (c, s, v))
-FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *v), (c, s, v))
