@@ -1,4 +1,4 @@
-/* A minimal FMI 2.0 co-simulation master in C, with no Python of its own: it loads FMU binaries the
+/* A minimal FMI 2.0 and 3.0 co-simulation master in C, with no Python of its own: it loads FMU binaries the
  * usual way (dlopen, RTLD_NOW | RTLD_LOCAL) and runs them with its own Gauss-Seidel loop, the way
  * tests/support/c_host.py describes.  It shows what our FMUs need in a host that is not Python.
  *
@@ -6,10 +6,12 @@
  *            [--preload LIBRARY] [--maps]
  *
  * PLAN is a text file, one directive per line:
- *   fmu NAME UNZIP_DIR BINARY GUID     an FMU instance (in this order: instantiation, columns)
+ *   fmu NAME UNZIP_DIR BINARY GUID [3] an FMU instance (in this order: instantiation, columns); 3: FMI 3.0
  *   set NAME real|int VR VALUE         a start value, set in initialization mode
  *   out NAME VR LABEL                  an output of NAME: exchanged and recorded as column LABEL
  *   in NAME VR FROM FROM_VR            the input VR of NAME takes the output FROM_VR of FROM
+ * An FMI 3.0 array is one VR: its elements are consecutive lines with that VR (row-major), set, got and
+ * connected element by element in that order, in one fmi3Set/GetFloat64 (Int32) call per FMU and list.
  *   order NAME...                      the Gauss-Seidel order
  *   run START STOP STEP                the grid t_k = START + k STEP
  * Each cycle loads, initializes, runs, frees and unloads every FMU.  Initialization is the master's
@@ -31,13 +33,15 @@
 #include <time.h>
 
 #include "fmi2Functions.h"
+#include "fmi3Functions.h"
 
 #define MAX 64
 
 typedef struct {
     char name[64], dir[2048], binary[2048], guid[128];
+    int fmi3;
     void *lib;
-    fmi2Component c;
+    void *c;
     fmi2InstantiateTYPE *instantiate;
     fmi2FreeInstanceTYPE *free_instance;
     fmi2SetupExperimentTYPE *setup;
@@ -48,11 +52,22 @@ typedef struct {
     fmi2GetRealTYPE *get_real;
     fmi2SetIntegerTYPE *set_integer;
     fmi2DoStepTYPE *do_step;
+    fmi3InstantiateCoSimulationTYPE *instantiate3;
+    fmi3FreeInstanceTYPE *free_instance3;
+    fmi3EnterInitializationModeTYPE *enter3;
+    fmi3ExitInitializationModeTYPE *exit_init3;
+    fmi3TerminateTYPE *terminate3;
+    fmi3SetFloat64TYPE *set_float64;
+    fmi3GetFloat64TYPE *get_float64;
+    fmi3SetInt32TYPE *set_int32;
+    fmi3DoStepTYPE *do_step3;
     int n_set, set_int[MAX];
     fmi2ValueReference set_vr[MAX];
     double set_value[MAX];
     int n_out, n_in, in_from[MAX], in_index[MAX];
     fmi2ValueReference out_vr[MAX], in_vr[MAX], in_from_vr[MAX];
+    int n_out_vrs, n_in_vrs; /* the lists without repeats (FMI 3.0 arrays) */
+    fmi2ValueReference out_vrs[MAX], in_vrs[MAX];
     char out_label[MAX][64];
     double out[MAX], in[MAX];
 } Fmu;
@@ -75,6 +90,10 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
     fprintf(stderr, "\n");
 }
 
+static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
+    fprintf(stderr, "[%s %d %s] %s\n", env ? ((const char *)env) : "?", status, category ? category : "", message);
+}
+
 static int find(const char *name) {
     for (int i = 0; i < n_fmus; i++)
         if (strcmp(fmus[i].name, name) == 0) return i;
@@ -90,8 +109,10 @@ static void read_plan(const char *path) {
         char a[2048], b[2048], c[2048], d[128];
         unsigned vr, vr2;
         if (sscanf(line, "%15s", kind) != 1) continue;
-        if (strcmp(kind, "fmu") == 0 && sscanf(line, "fmu %63s %2047s %2047s %127s", a, b, c, d) == 4) {
+        int fmi = 2;
+        if (strcmp(kind, "fmu") == 0 && sscanf(line, "fmu %63s %2047s %2047s %127s %d", a, b, c, d, &fmi) >= 4) {
             Fmu *m = &fmus[n_fmus++];
+            m->fmi3 = fmi == 3;
             snprintf(m->name, sizeof m->name, "%.63s", a);
             snprintf(m->dir, sizeof m->dir, "%s", b);
             snprintf(m->binary, sizeof m->binary, "%s", c);
@@ -125,20 +146,36 @@ static void read_plan(const char *path) {
     for (int i = 0; i < n_fmus; i++)     /* each input's source: the index among its FMU's outputs */
         for (int j = 0; j < fmus[i].n_in; j++) {
             Fmu *src = &fmus[fmus[i].in_from[j]];
-            int k = 0;
-            while (k < src->n_out && src->out_vr[k] != fmus[i].in_from_vr[j]) k++;
+            int k = 0, element = 0;         /* the how-many-th element of an FMI 3.0 array */
+            for (int e = 0; e < j; e++)
+                element += fmus[i].in_vr[e] == fmus[i].in_vr[j] && fmus[i].in_from_vr[e] == fmus[i].in_from_vr[j];
+            while (k < src->n_out && (src->out_vr[k] != fmus[i].in_from_vr[j] || element-- > 0)) k++;
             if (k == src->n_out) { fprintf(stderr, "plan: %s has no output %u\n", src->name, fmus[i].in_from_vr[j]); exit(1); }
             fmus[i].in_index[j] = k;
         }
+    for (int i = 0; i < n_fmus; i++) {
+        Fmu *m = &fmus[i];
+        for (int j = 0; j < m->n_out; j++)
+            if (!j || m->out_vr[j] != m->out_vr[j - 1]) m->out_vrs[m->n_out_vrs++] = m->out_vr[j];
+        for (int j = 0; j < m->n_in; j++)
+            if (!j || m->in_vr[j] != m->in_vr[j - 1]) m->in_vrs[m->n_in_vrs++] = m->in_vr[j];
+    }
 }
 
-#define CHECK(call) do { if ((call) > fmi2Warning) { fprintf(stderr, "%s: %s failed\n", m->name, #call); exit(3); } } while (0)
+#define CHECK(call) do { if ((int)(call) > (int)fmi2Warning) { fprintf(stderr, "%s: %s failed\n", m->name, #call); exit(3); } } while (0)
 #define LOAD(field, symbol) if (!(m->field = dlsym(m->lib, #symbol))) { \
     fprintf(stderr, "%s: missing %s\n", m->binary, #symbol); exit(2); }
 
 static void load(Fmu *m) {
     m->lib = dlopen(m->binary, RTLD_NOW | RTLD_LOCAL);
     if (!m->lib) { fprintf(stderr, "dlopen failed: %s\n", dlerror()); exit(2); }
+    if (m->fmi3) {
+        LOAD(instantiate3, fmi3InstantiateCoSimulation) LOAD(free_instance3, fmi3FreeInstance)
+        LOAD(enter3, fmi3EnterInitializationMode) LOAD(exit_init3, fmi3ExitInitializationMode)
+        LOAD(terminate3, fmi3Terminate) LOAD(set_float64, fmi3SetFloat64) LOAD(get_float64, fmi3GetFloat64)
+        LOAD(set_int32, fmi3SetInt32) LOAD(do_step3, fmi3DoStep)
+        return;
+    }
     LOAD(instantiate, fmi2Instantiate) LOAD(free_instance, fmi2FreeInstance) LOAD(setup, fmi2SetupExperiment)
     LOAD(enter, fmi2EnterInitializationMode) LOAD(exit_init, fmi2ExitInitializationMode)
     LOAD(terminate, fmi2Terminate) LOAD(set_real, fmi2SetReal) LOAD(get_real, fmi2GetReal)
@@ -147,11 +184,41 @@ static void load(Fmu *m) {
 
 static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
 
-static void pull(Fmu *m) { if (m->n_out) CHECK(m->get_real(m->c, m->out_vr, m->n_out, m->out)); }
+/* The FMI calls of the loop, for either version: n_vrs value references (without repeats), n values. */
+static int get_reals(Fmu *m, const fmi2ValueReference *vrs, int n_vrs, double *v, int n) {
+    return m->fmi3 ? m->get_float64(m->c, vrs, (size_t)n_vrs, v, (size_t)n) : m->get_real(m->c, vrs, (size_t)n, v);
+}
+
+static int set_reals(Fmu *m, const fmi2ValueReference *vrs, int n_vrs, const double *v, int n) {
+    return m->fmi3 ? m->set_float64(m->c, vrs, (size_t)n_vrs, v, (size_t)n) : m->set_real(m->c, vrs, (size_t)n, v);
+}
+
+static int set_ints(Fmu *m, fmi2ValueReference vr, const int *v, int n) {
+    return m->fmi3 ? m->set_int32(m->c, &vr, 1, v, (size_t)n) : m->set_integer(m->c, &vr, (size_t)n, v);
+}
+
+static int do_step(Fmu *m, double t) {
+    fmi3Boolean event, terminate, early;
+    fmi3Float64 last;
+    return m->fmi3 ? m->do_step3(m->c, t, h, fmi3True, &event, &terminate, &early, &last)
+                   : m->do_step(m->c, t, h, fmi2True);
+}
+
+static void pull(Fmu *m) { if (m->n_out) CHECK(get_reals(m, m->out_vrs, m->n_out_vrs, m->out, m->n_out)); }
 
 static void fill_push(Fmu *m) {
     for (int j = 0; j < m->n_in; j++) m->in[j] = fmus[m->in_from[j]].out[m->in_index[j]];
-    if (m->n_in) CHECK(m->set_real(m->c, m->in_vr, m->n_in, m->in));
+    if (m->n_in) CHECK(set_reals(m, m->in_vrs, m->n_in_vrs, m->in, m->n_in));
+}
+
+/* The start values: one call per value reference (all elements of an FMI 3.0 array at once). */
+static void set_starts(Fmu *m) {
+    for (int j = 0, n; j < m->n_set; j += n) {
+        int ints[MAX];
+        for (n = 0; j + n < m->n_set && m->set_vr[j + n] == m->set_vr[j]; n++) ints[n] = (int)m->set_value[j + n];
+        if (m->set_int[j]) CHECK(set_ints(m, m->set_vr[j], ints, n));
+        else CHECK(set_reals(m, &m->set_vr[j], 1, &m->set_value[j], n));
+    }
 }
 
 static void propagate(void) {   /* outputs consistent at t_0, in dependency order */
@@ -173,7 +240,7 @@ static void *steps(void *unused) {
         for (int i = 0; i < n_order; i++) {
             Fmu *m = &fmus[order[i]];
             fill_push(m);
-            CHECK(m->do_step(m->c, t, h, fmi2True));
+            CHECK(do_step(m, t));
             pull(m);
         }
         record(k, start + (double)k * h);
@@ -192,22 +259,23 @@ static void cycle(int worker, int timed) {
     for (int i = 0; i < n_fmus; i++) {
         Fmu *m = &fmus[i];
         load(m);
-        snprintf(uri, sizeof uri, "file://%s/resources", m->dir);
-        m->c = m->instantiate(m->name, fmi2CoSimulation, m->guid, uri, &callbacks, fmi2False, fmi2True);
-        if (!m->c) { fprintf(stderr, "%s: fmi2Instantiate failed\n", m->name); exit(3); }
-        CHECK(m->setup(m->c, fmi2False, 0.0, start, fmi2True, stop));
-        CHECK(m->enter(m->c));
-        for (int j = 0; j < m->n_set; j++) {
-            if (m->set_int[j]) {
-                fmi2Integer v = (fmi2Integer)m->set_value[j];
-                CHECK(m->set_integer(m->c, &m->set_vr[j], 1, &v));
-            } else {
-                CHECK(m->set_real(m->c, &m->set_vr[j], 1, &m->set_value[j]));
-            }
+        if (m->fmi3) {   /* FMI 3.0: a resource path, not a URI */
+            snprintf(uri, sizeof uri, "%s/resources/", m->dir);
+            m->c = m->instantiate3(m->name, m->guid, uri, fmi3False, fmi3True, fmi3False, fmi3False, NULL, 0,
+                                   m->name, logger3, NULL);
+            if (!m->c) { fprintf(stderr, "%s: fmi3InstantiateCoSimulation failed\n", m->name); exit(3); }
+            CHECK(m->enter3(m->c, fmi3False, 0.0, start, fmi3True, stop));
+        } else {
+            snprintf(uri, sizeof uri, "file://%s/resources", m->dir);
+            m->c = m->instantiate(m->name, fmi2CoSimulation, m->guid, uri, &callbacks, fmi2False, fmi2True);
+            if (!m->c) { fprintf(stderr, "%s: fmi2Instantiate failed\n", m->name); exit(3); }
+            CHECK(m->setup(m->c, fmi2False, 0.0, start, fmi2True, stop));
+            CHECK(m->enter(m->c));
         }
+        set_starts(m);
     }
     propagate();
-    for (int i = 0; i < n_fmus; i++) { Fmu *m = &fmus[i]; CHECK(m->exit_init(m->c)); }
+    for (int i = 0; i < n_fmus; i++) { Fmu *m = &fmus[i]; CHECK(m->fmi3 ? m->exit_init3(m->c) : m->exit_init(m->c)); }
     propagate();
     record(0, start);
     double wall = seconds(CLOCK_MONOTONIC), cpu = seconds(CLOCK_PROCESS_CPUTIME_ID);
@@ -222,8 +290,8 @@ static void cycle(int worker, int timed) {
                 seconds(CLOCK_MONOTONIC) - wall, seconds(CLOCK_PROCESS_CPUTIME_ID) - cpu);
     for (int i = 0; i < n_fmus; i++) {
         Fmu *m = &fmus[i];
-        m->terminate(m->c);
-        m->free_instance(m->c);
+        if (m->fmi3) { m->terminate3(m->c); m->free_instance3(m->c); }
+        else { m->terminate(m->c); m->free_instance(m->c); }
         dlclose(m->lib);
     }
 }

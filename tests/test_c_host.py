@@ -7,6 +7,7 @@ fmus/pyloader, which finds a Python and then runs pythonfmu's binary (docs/inter
 load/unload cycles and repeated runs (the exit crash), steps from a worker thread, a missing or
 wrong Python (one message, a NULL instance), another Python named by FMU_PYTHONHOME, and Python hosts,
 which keep their own interpreter: no second libpython, also where Python is linked into the program.
+The FMI 3.0 builds (pythonfmu3, array ports) run in the same host through fmi3Get/SetFloat64 arrays.
 """
 import ast
 import shutil
@@ -21,11 +22,13 @@ import pytest
 
 from conftest import read_rows
 from fmus import toolchain
+from fmus.build import FMI3
 from support import c_host
 
 PYTHON_FMUS = ["trajectory", "plant", "observer", "controller"]
 VARIANTS = ["NDO-NTSMC", "NTSMC", "NDO-PD"]
 NOT_FOUND = "/nonexistent/python"     # the prefix a loader is built for, to play a machine without it
+PAPER_FMI3 = "examples/paper_fmi3.json"   # paper.json with the FMI 3.0 blocks
 DEBIAN = Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0")
 
 
@@ -47,18 +50,28 @@ def fmus(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def moved(fmus, tmp_path_factory):
-    """Our Python FMUs as on a machine without the Python that built them: their loader looks for it in
-    NOT_FOUND."""
-    folder = tmp_path_factory.mktemp("moved")
-    loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND)
+def fmus3(tmp_path_factory):
+    """The FMI 3.0 builds of our Python FMUs extracted, under the component names: {name: (unzip dir, md)}."""
+    extracted = c_host.extract_fmus([n + FMI3 for n in PYTHON_FMUS], tmp_path_factory.mktemp("fmus3"))
+    return {name[:-len(FMI3)]: found for name, found in extracted.items()}
+
+
+def moved_copies(fmus, folder, fmi=2):
+    """Copies of ``fmus`` as on a machine without the Python that built them: their loader looks for it
+    in NOT_FOUND."""
+    loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND, fmi=fmi)
     copies = {}
     for name in PYTHON_FMUS:
         d, md = fmus[name]
         shutil.copytree(d, folder / name)
-        shutil.copyfile(loader, folder / name / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so")
+        shutil.copyfile(loader, folder / name / "binaries" / c_host.platform(md) / f"{md.coSimulation.modelIdentifier}.so")
         copies[name] = (folder / name, md)
     return copies
+
+
+@pytest.fixture(scope="module")
+def moved(fmus, tmp_path_factory):
+    return moved_copies(fmus, tmp_path_factory.mktemp("moved"))
 
 
 def master_rows(paper_study, variant, n):
@@ -77,8 +90,9 @@ def assert_bit_for_bit(stdout, columns, expected):
     assert bits == [[struct.pack("<d", x) for x in row] for row in expected]
 
 
-def plan(tmp_path, fmus, variant="NDO-NTSMC", stop=1.0, **swap):
-    return c_host.write_plan(tmp_path / "plan.txt", variant, {**fmus, **{k: fmus[v] for k, v in swap.items()}}, stop)
+def plan(tmp_path, fmus, variant="NDO-NTSMC", stop=1.0, study="paper.json", **swap):
+    return c_host.write_plan(tmp_path / "plan.txt", variant, {**fmus, **{k: fmus[v] for k, v in swap.items()}}, stop,
+                             study=study)
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
@@ -118,7 +132,8 @@ def test_fifty_process_runs_all_exit_cleanly(host, fmus, tmp_path):
     assert len({r.stdout for r in runs}) == 1 and not any(r.stderr for r in runs)
 
 
-def test_no_invalid_memory_access_up_to_exit(host, fmus, tmp_path):
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_no_invalid_memory_access_up_to_exit(host, fmus, fmus3, tmp_path, fmi):
     """valgrind over two short load/run/unload cycles stepped by worker threads (whose thread states
     are released when they exit), and the exit: with pythonfmu's binary alone, its interpreter holder
     is released again at exit after its static destructor freed it (pythonfmu issues 228, 229; valgrind
@@ -126,16 +141,17 @@ def test_no_invalid_memory_access_up_to_exit(host, fmus, tmp_path):
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind is not installed")
-    done = subprocess.run([valgrind, "-q", "--error-exitcode=9", str(host), str(plan(tmp_path, fmus, stop=0.002)),
+    path = plan(tmp_path, fmus, stop=0.002) if fmi == 2 else plan(tmp_path, fmus3, stop=0.002, study=PAPER_FMI3)
+    done = subprocess.run([valgrind, "-q", "--error-exitcode=9", str(host), str(path),
                            "--print", "none", "--cycles", "2", "--thread", "worker"], capture_output=True, text=True,
                           env={}, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
 
 
-def expect_no_python(done, *words):
+def expect_no_python(done, *words, instantiate="fmi2Instantiate"):
     """One log message naming what was looked for, a NULL instance, an orderly exit."""
     assert done.returncode == 3, (done.returncode, done.stderr)
-    assert "trajectory: fmi2Instantiate failed" in done.stderr and "Fatal Python" not in done.stderr
+    assert f"trajectory: {instantiate} failed" in done.stderr and "Fatal Python" not in done.stderr
     message = next(line for line in done.stderr.splitlines() if "logStatusError" in line)
     for word in words:
         assert word in message, message
@@ -274,3 +290,46 @@ def test_pythonfmus_binaries_ship_unchanged(fmus):
         assert (linux / toolchain.PYTHONFMU_BINARY).read_bytes() == (shipped / "linux64" / "libpythonfmu-export.so").read_bytes()
         assert (d / "binaries" / "win64" / f"{md.coSimulation.modelIdentifier}.dll").read_bytes() == \
                (shipped / "win64" / "pythonfmu-export.dll").read_bytes()
+
+
+# --- the FMI 3.0 builds (pythonfmu3) ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", ["NDO-NTSMC", "NTSMC"])
+def test_fmi3_paper_loop_in_a_c_host_with_an_empty_environment(host, fmus3, paper_study, tmp_path, variant):
+    """The master's CSV of paper_fmi3.json is paper.json's byte for byte (tests/test_fmi3_blocks.py)."""
+    done = c_host.run(host, plan(tmp_path, fmus3, variant, stop=0.5, study=PAPER_FMI3))
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert_bit_for_bit(done.stdout, *master_rows(paper_study, variant, 501))
+
+
+def test_fmi3_load_unload_cycles_stepped_by_a_worker_thread(host, fmus3, paper_study, tmp_path):
+    done = c_host.run(host, plan(tmp_path, fmus3, "NDO-PD", stop=0.1, study=PAPER_FMI3), "--cycles", "5",
+                      "--thread", "worker")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert_bit_for_bit(done.stdout, *master_rows(paper_study, "NDO-PD", 101))
+
+
+def test_fmi3_no_python_where_the_fmus_were_built(host, fmus3, tmp_path):
+    """fmi3InstantiateCoSimulation logs what was looked for through the FMI 3.0 log callback, returns NULL."""
+    (tmp_path / "moved").mkdir()
+    moved3 = moved_copies(fmus3, tmp_path / "moved", fmi=3)
+    done = c_host.run(host, plan(tmp_path, moved3, stop=0.01, study=PAPER_FMI3))
+    expect_no_python(done, "no usable Python", f"looked for {NOT_FOUND}/lib/libpython3.11.so.1.0",
+                     "set FMU_PYTHONHOME", instantiate="fmi3InstantiateCoSimulation")
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_front_exports_what_pythonfmus_binary_exports(fmus, fmus3, fmi):
+    """Every function of pythonfmu's (pythonfmu3's) binary (nm -D), no more; that binary ships beside it
+    unchanged.  pythonfmu3 0.3.4 exports all 75 functions of fmi3FunctionTypes.h, pythonfmu 0.7 the 34 of
+    FMI 2.0 co-simulation."""
+    from fmus.pyloader.forwarding import exported
+
+    shipped, prefix = toolchain.pythonfmu_binary(fmi), f"fmi{fmi}"
+    for name in PYTHON_FMUS:
+        d, md = (fmus if fmi == 2 else fmus3)[name]
+        linux = d / "binaries" / c_host.platform(md)
+        assert exported(linux / f"{md.coSimulation.modelIdentifier}.so", prefix) == exported(shipped, prefix)
+        assert (linux / toolchain.PYTHONFMU_BINARY).read_bytes() == shipped.read_bytes()
+    assert len(exported(shipped, prefix)) == {2: 34, 3: 75}[fmi]

@@ -4,6 +4,7 @@ The plan is written from paper.json and the FMUs' model descriptions (read with 
 names are expanded to their elements and the host does its own Gauss-Seidel stepping, so nothing of
 our master takes part.  Used by tests/test_c_host.py and benchmarks/c_host.py.
 """
+import itertools
 import json
 import subprocess
 from pathlib import Path
@@ -36,9 +37,9 @@ def extract_fmus(names, folder):
             for n in names}
 
 
-def paper_variant(variant):
-    """paper.json's variant as (components, {component: {parameter: value}}, connections, order)."""
-    data = json.loads((ROOT / "paper.json").read_text())
+def paper_variant(variant, study="paper.json"):
+    """The ``study``'s variant as (components, {component: {parameter: value}}, connections, order)."""
+    data = json.loads((ROOT / study).read_text())
     change = data["variants"][variant]
     components = [c for c in data["components"] if c not in change.get("remove", [])]
     parameters = {c: {**data["components"][c]["parameters"], **change.get("parameters", {}).get(c, {})}
@@ -49,12 +50,20 @@ def paper_variant(variant):
 
 
 def _elements(md, name):
-    """The variables that ``name`` stands for: itself, or name[1], name[2], ... in order."""
+    """The scalars that ``name`` stands for, as (variable, element name) in order: itself, or name[1],
+    name[2], ... (FMI 2.0 variables, or the elements of an FMI 3.0 array, which share its variable),
+    or the one element ``name`` of an FMI 3.0 array."""
     variables = {v.name: v for v in md.modelVariables}
+    array = variables.get(name.split("[")[0])
+    if array is not None and array.dimensions:
+        if name != array.name:
+            return [(array, name)]
+        shape = [range(1, int(d.start) + 1) for d in array.dimensions]
+        return [(array, f"{name}[{','.join(map(str, i))}]") for i in itertools.product(*shape)]
     if name in variables:
-        return [variables[name]]
+        return [(variables[name], name)]
     found = [v for v in md.modelVariables if v.name.startswith(name + "[")]
-    return sorted(found, key=lambda v: [int(i) for i in v.name[len(name) + 1:-1].split(",")])
+    return [(v, v.name) for v in sorted(found, key=lambda v: [int(i) for i in v.name[len(name) + 1:-1].split(",")])]
 
 
 def _flat(name, value):
@@ -65,23 +74,30 @@ def _flat(name, value):
     return [(f"{name}[{i + 1}]", x) for i, x in enumerate(value)]
 
 
-def write_plan(path, variant, extracted, stop, step=1e-3, binary=None):
-    """The plan of paper.json's ``variant`` for 0..``stop``: ``extracted`` maps each component to the
-    (unzip dir, model description) of its FMU; ``binary(unzip dir, model description)`` picks the
-    library to load (default: the FMU's binaries/linux64/<modelIdentifier>.so)."""
-    components, parameters, connections, order = paper_variant(variant)
-    binary = binary or (lambda d, md: d / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so")
+def platform(md):
+    """The binaries/ folder of the FMU's Linux binary (FMI 2.0 or 3.0)."""
+    return "x86_64-linux" if md.fmiVersion.startswith("3") else "linux64"
+
+
+def write_plan(path, variant, extracted, stop, step=1e-3, binary=None, study="paper.json"):
+    """The plan of the ``study``'s ``variant`` for 0..``stop``: ``extracted`` maps each component to the
+    (unzip dir, model description) of its FMU (FMI 2.0 or 3.0); ``binary(unzip dir, model description)``
+    picks the library to load (default: the FMU's binaries/<platform>/<modelIdentifier>.so)."""
+    components, parameters, connections, order = paper_variant(variant, study)
+    binary = binary or (lambda d, md: d / "binaries" / platform(md) / f"{md.coSimulation.modelIdentifier}.so")
     lines = []
     for c in components:
         d, md = extracted[c]
-        lines.append(f"fmu {c} {d} {binary(d, md)} {md.guid}")
+        lines.append(f"fmu {c} {d} {binary(d, md)} {md.guid}{' 3' if md.fmiVersion.startswith('3') else ''}")
         for name, value in (p for k, v in parameters[c].items() for p in _flat(k, v)):
-            (v,) = _elements(md, name)
-            lines.append(f"set {c} {'int' if v.type == 'Integer' else 'real'} {v.valueReference} {float(value)!r}")
-        lines += [f"out {c} {v.valueReference} {c}.{v.name}" for v in md.modelVariables if v.causality == "output"]
+            ((v, _),) = _elements(md, name)
+            kind = "int" if v.type in ("Integer", "Int32") else "real"
+            lines.append(f"set {c} {kind} {v.valueReference} {float(value)!r}")
+        lines += [f"out {c} {v.valueReference} {c}.{element}" for output in md.modelVariables
+                  if output.causality == "output" for v, element in _elements(md, output.name)]
     for source, target in connections:
         (a, x), (b, y) = source.split(".", 1), target.split(".", 1)
-        for s, t in zip(_elements(extracted[a][1], x), _elements(extracted[b][1], y), strict=True):
+        for (s, _), (t, _) in zip(_elements(extracted[a][1], x), _elements(extracted[b][1], y), strict=True):
             lines.append(f"in {b} {t.valueReference} {a} {s.valueReference}")
     lines += [f"order {' '.join(order)}", f"run 0.0 {stop!r} {step!r}"]
     Path(path).write_text("\n".join(lines) + "\n")
