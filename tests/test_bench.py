@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== masters",
+SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== C host, FMI 3.0 blocks", "== masters",
             "== scaling", "== memory", "== libcosim", "== arms", "== whole process", "== sweep throughput", "== targets"]
 
 
