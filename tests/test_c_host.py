@@ -137,7 +137,8 @@ def test_no_invalid_memory_access_up_to_exit(host, fmus, fmus3, tmp_path, fmi):
     """valgrind over two short load/run/unload cycles stepped by worker threads (whose thread states
     are released when they exit), and the exit: with pythonfmu's binary alone, its interpreter holder
     is released again at exit after its static destructor freed it (pythonfmu issues 228, 229; valgrind
-    reported 3 invalid reads in finalizePythonInterpreter from _dl_fini in such a run)."""
+    reported 3 invalid reads in finalizePythonInterpreter from _dl_fini in such a run; with pythonfmu3's
+    binary alone and the FMI 3.0 blocks, 2)."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind is not installed")
