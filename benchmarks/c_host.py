@@ -66,7 +66,7 @@ class Fmi3PlanLoop:
             elif kind == "out":
                 self.fmus[words[0]]["out"].append(int(words[1]))
             elif kind == "in":
-                self.fmus[words[0]]["in"].append((int(words[1]), words[2], int(words[3])))
+                self.fmus[words[0]]["in"].append((int(words[1]), words[2], int(words[3]), int(words[4])))
             elif kind == "order":
                 self.order = words
             elif kind == "run":
@@ -78,8 +78,7 @@ class Fmi3PlanLoop:
         in_vrs = [group[0][0] for group in _runs(m["in"])]
         out_vrs = [group[0][0] for group in _runs([(vr,) for vr in m["out"]])]
         copies = []
-        for j, (vr, source, source_vr) in enumerate(m["in"]):
-            element = m["in"][:j].count((vr, source, source_vr))     # the how-many-th element of an array
+        for j, (vr, source, source_vr, element) in enumerate(m["in"]):
             index = [k for k, v in enumerate(self.fmus[source]["out"]) if v == source_vr][element]
             copies.append((j, outputs[source], index))
         return Port(slave.fmi3SetFloat64, slave.fmi3DoStep, slave.fmi3GetFloat64, slave.component,

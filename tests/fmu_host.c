@@ -9,7 +9,8 @@
  *   fmu NAME UNZIP_DIR BINARY GUID [3] an FMU instance (in this order: instantiation, columns); 3: FMI 3.0
  *   set NAME real|int VR VALUE         a start value, set in initialization mode
  *   out NAME VR LABEL                  an output of NAME: exchanged and recorded as column LABEL
- *   in NAME VR FROM FROM_VR            the input VR of NAME takes the output FROM_VR of FROM
+ *   in NAME VR FROM FROM_VR [ELEMENT]  the input VR of NAME takes the output FROM_VR of FROM (its
+ *                                      element ELEMENT, from 0, where FROM_VR is an FMI 3.0 array)
  * An FMI 3.0 array is one VR: its elements are consecutive lines with that VR (row-major), set, got and
  * connected element by element in that order, in one fmi3Set/GetFloat64 (Int32) call per FMU and list.
  *   order NAME...                      the Gauss-Seidel order
@@ -64,7 +65,7 @@ typedef struct {
     int n_set, set_int[MAX];
     fmi2ValueReference set_vr[MAX];
     double set_value[MAX];
-    int n_out, n_in, in_from[MAX], in_index[MAX];
+    int n_out, n_in, in_from[MAX], in_element[MAX], in_index[MAX];
     fmi2ValueReference out_vr[MAX], in_vr[MAX], in_from_vr[MAX];
     int n_out_vrs, n_in_vrs; /* the lists without repeats (FMI 3.0 arrays) */
     fmi2ValueReference out_vrs[MAX], in_vrs[MAX];
@@ -109,7 +110,7 @@ static void read_plan(const char *path) {
         char a[2048], b[2048], c[2048], d[128];
         unsigned vr, vr2;
         if (sscanf(line, "%15s", kind) != 1) continue;
-        int fmi = 2;
+        int fmi = 2, element = 0;
         if (strcmp(kind, "fmu") == 0 && sscanf(line, "fmu %63s %2047s %2047s %127s %d", a, b, c, d, &fmi) >= 4) {
             Fmu *m = &fmus[n_fmus++];
             m->fmi3 = fmi == 3;
@@ -127,8 +128,9 @@ static void read_plan(const char *path) {
             snprintf(m->out_label[m->n_out], 64, "%.63s", b);
             m->out_vr[m->n_out++] = vr;
             n_columns++;
-        } else if (strcmp(kind, "in") == 0 && sscanf(line, "in %63s %u %63s %u", a, &vr, b, &vr2) == 4) {
+        } else if (strcmp(kind, "in") == 0 && sscanf(line, "in %63s %u %63s %u %d", a, &vr, b, &vr2, &element) >= 4) {
             Fmu *m = &fmus[find(a)];
+            m->in_element[m->n_in] = element;
             m->in_vr[m->n_in] = vr;
             m->in_from[m->n_in] = find(b);
             m->in_from_vr[m->n_in++] = vr2;
@@ -146,9 +148,7 @@ static void read_plan(const char *path) {
     for (int i = 0; i < n_fmus; i++)     /* each input's source: the index among its FMU's outputs */
         for (int j = 0; j < fmus[i].n_in; j++) {
             Fmu *src = &fmus[fmus[i].in_from[j]];
-            int k = 0, element = 0;         /* the how-many-th element of an FMI 3.0 array */
-            for (int e = 0; e < j; e++)
-                element += fmus[i].in_vr[e] == fmus[i].in_vr[j] && fmus[i].in_from_vr[e] == fmus[i].in_from_vr[j];
+            int k = 0, element = fmus[i].in_element[j];
             while (k < src->n_out && (src->out_vr[k] != fmus[i].in_from_vr[j] || element-- > 0)) k++;
             if (k == src->n_out) { fprintf(stderr, "plan: %s has no output %u\n", src->name, fmus[i].in_from_vr[j]); exit(1); }
             fmus[i].in_index[j] = k;

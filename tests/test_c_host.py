@@ -320,6 +320,16 @@ def test_fmi3_no_python_where_the_fmus_were_built(host, fmus3, tmp_path):
                      "set FMU_PYTHONHOME", instantiate="fmi3InstantiateCoSimulation")
 
 
+def test_fmi2_and_fmi3_blocks_in_one_c_host_share_one_python(host, fmus, fmus3, paper_study, tmp_path):
+    """examples/mixed_fmi2_fmi3.json (trajectory and observer FMI 3.0, plant and controller FMI 2.0): both
+    fronts run on the one interpreter the first of them started."""
+    mixed = {**fmus, "trajectory": fmus3["trajectory"], "observer": fmus3["observer"]}
+    done = c_host.run(host, plan(tmp_path, mixed, stop=0.5, study="examples/mixed_fmi2_fmi3.json"), "--maps")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert_bit_for_bit(done.stdout, *master_rows(paper_study, "NDO-NTSMC", 501))
+    assert len(mapped(done.stderr)) == 1
+
+
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_the_front_exports_what_pythonfmus_binary_exports(fmus, fmus3, fmi):
     """Every function of pythonfmu's (pythonfmu3's) binary (nm -D), no more; that binary ships beside it

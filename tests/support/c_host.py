@@ -50,20 +50,19 @@ def paper_variant(variant, study="paper.json"):
 
 
 def _elements(md, name):
-    """The scalars that ``name`` stands for, as (variable, element name) in order: itself, or name[1],
-    name[2], ... (FMI 2.0 variables, or the elements of an FMI 3.0 array, which share its variable),
-    or the one element ``name`` of an FMI 3.0 array."""
+    """The scalars that ``name`` stands for, as (variable, element name, element's place in the variable)
+    in order: itself, or name[1], name[2], ... (FMI 2.0 variables, or the elements of an FMI 3.0 array,
+    which share its variable, row-major), or the one element ``name`` of an FMI 3.0 array."""
     variables = {v.name: v for v in md.modelVariables}
     array = variables.get(name.split("[")[0])
     if array is not None and array.dimensions:
-        if name != array.name:
-            return [(array, name)]
         shape = [range(1, int(d.start) + 1) for d in array.dimensions]
-        return [(array, f"{name}[{','.join(map(str, i))}]") for i in itertools.product(*shape)]
+        every = [(array, f"{array.name}[{','.join(map(str, i))}]", k) for k, i in enumerate(itertools.product(*shape))]
+        return every if name == array.name else [e for e in every if e[1] == name.replace(" ", "")]
     if name in variables:
-        return [(variables[name], name)]
+        return [(variables[name], name, 0)]
     found = [v for v in md.modelVariables if v.name.startswith(name + "[")]
-    return [(v, v.name) for v in sorted(found, key=lambda v: [int(i) for i in v.name[len(name) + 1:-1].split(",")])]
+    return [(v, v.name, 0) for v in sorted(found, key=lambda v: [int(i) for i in v.name[len(name) + 1:-1].split(",")])]
 
 
 def _flat(name, value):
@@ -90,15 +89,15 @@ def write_plan(path, variant, extracted, stop, step=1e-3, binary=None, study="pa
         d, md = extracted[c]
         lines.append(f"fmu {c} {d} {binary(d, md)} {md.guid}{' 3' if md.fmiVersion.startswith('3') else ''}")
         for name, value in (p for k, v in parameters[c].items() for p in _flat(k, v)):
-            ((v, _),) = _elements(md, name)
+            ((v, _, _),) = _elements(md, name)
             kind = "int" if v.type in ("Integer", "Int32") else "real"
             lines.append(f"set {c} {kind} {v.valueReference} {float(value)!r}")
         lines += [f"out {c} {v.valueReference} {c}.{element}" for output in md.modelVariables
-                  if output.causality == "output" for v, element in _elements(md, output.name)]
+                  if output.causality == "output" for v, element, _ in _elements(md, output.name)]
     for source, target in connections:
         (a, x), (b, y) = source.split(".", 1), target.split(".", 1)
-        for (s, _), (t, _) in zip(_elements(extracted[a][1], x), _elements(extracted[b][1], y), strict=True):
-            lines.append(f"in {b} {t.valueReference} {a} {s.valueReference}")
+        for (s, _, k), (t, _, _) in zip(_elements(extracted[a][1], x), _elements(extracted[b][1], y), strict=True):
+            lines.append(f"in {b} {t.valueReference} {a} {s.valueReference} {k}")
     lines += [f"order {' '.join(order)}", f"run 0.0 {stop!r} {step!r}"]
     Path(path).write_text("\n".join(lines) + "\n")
     return path
