@@ -75,6 +75,8 @@ def torques(runs, analysis, path, zoom=(2.3, 2.9)):
                 detail.plot(t[sel], tau[sel], color=COLORS[c], lw=0.7, alpha=0.9)
             body = np.concatenate([vector(f, analysis["torque"])[j][np.asarray(f["time"]) > 0.5]
                                    for f in runs.values()])
+            if not body.size:      # a run that ends before 0.5 s: its whole record
+                body = np.concatenate([vector(f, analysis["torque"])[j] for f in runs.values()])
             lo, hi = np.percentile(body, [0.5, 99.5])
             pad = 0.15 * (hi - lo + 1e-9)
             full.set_ylim(lo - pad, hi + pad)

@@ -256,6 +256,16 @@ def test_metrics_window_after_the_stop_time_warns(capsys):
     assert "warning: $.analysis.from_time = 2 s is after the stop time 1 s of variant 'NDO-PD': its metrics are NaN" in err
 
 
+
+def test_a_run_shorter_than_the_figures_windows_still_draws_them(tmp_path, capsys):
+    """--stop 0.1 ends before Figure 4's y-range window (t > 0.5 s) and both zooms: exit 0 and every
+    figure (it was exit 1, internal error: IndexError, after the CSVs were written)."""
+    out = tmp_path / "out"
+    code, _, err = main(capsys, PAPER, "-v", "NDO-PD", "--stop", "0.1", "-q", "-o", out)
+    assert code == 0, err
+    assert sorted(p.name for p in out.glob("fig*.png")) == ["fig3_observer.png", "fig4_torque.png",
+                                                            "fig5_tracking.png", "fig6_error.png"]
+
 # --- paths and files -------------------------------------------------------------------------------
 @pytest.mark.parametrize("kind, phrase", [("directory", "is a directory, not an FMU file"),
                                           ("device", "is a character device, not an FMU file"),
