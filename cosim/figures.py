@@ -20,8 +20,16 @@ def _joint_axes(n, title, rows=1):
     return fig, axes[:, 0]
 
 
+TITLE_GAP = 0.15      # inches between a figure's title and its top axes, at least
+
+
 def _save(fig, path):
     fig.tight_layout()
+    if fig._suptitle is not None:     # tight_layout lets a tall figure's top axes touch the title
+        height = fig.get_figheight()
+        gap = fig._suptitle.get_window_extent().y0 / fig.dpi - max(ax.get_position().y1 for ax in fig.axes) * height
+        if gap < TITLE_GAP:
+            fig.subplots_adjust(top=fig.subplotpars.top - (TITLE_GAP - gap) / height)
     with atomic_write(path, "wb") as fh:   # never a truncated PNG under its name
         fig.savefig(fh, format="png")
     plt.close(fig)
