@@ -1,11 +1,25 @@
-/* The FMI 2.0 co-simulation functions a minimal test FMU does not need: OK where there is nothing
- * to do, fmi2Error where the feature is not supported.  Shared by the C test FMUs; each defines
- * fmi2Instantiate, fmi2FreeInstance, fmi2SetupExperiment, fmi2DoStep, fmi2GetReal and fmi2SetReal.  An FMU
- * that implements a group defines its FMI2_STUBS_HAVE_* macro before including this header (FMI2_STUBS_HAVE_TERMINATE:
- * fmi2Terminate). */
+/* What every C test FMU has in common, and the FMI 2.0 co-simulation functions a minimal test FMU
+ * does not need: OK where there is nothing to do, fmi2Error where the feature is not supported.
+ * Included at the end of each C test FMU, which defines fmi2Instantiate (a calloc'ed Instance),
+ * fmi2DoStep, fmi2GetReal and fmi2SetReal; fmi2FreeInstance frees the Instance, and
+ * fmi2SetupExperiment sets its ``time`` member to the start time.  An FMU that implements a group
+ * itself defines its FMI2_STUBS_HAVE_* macro before including this header (FMI2_STUBS_HAVE_SETUP:
+ * fmi2SetupExperiment; FMI2_STUBS_HAVE_TERMINATE: fmi2Terminate; ...). */
 #ifndef FMI2_STUBS_H
 #define FMI2_STUBS_H
+#include <stdlib.h>
 #include "fmi2Functions.h"
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+#ifndef FMI2_STUBS_HAVE_SETUP
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd,
+                               fmi2Real stop) {
+    ((Instance *)c)->time = start;
+    return fmi2OK;
+}
+#endif
 
 #define OK(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2OK; }
 #define NO(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }

@@ -49,7 +49,7 @@ def ensure_built(folder=DEFAULT_FOLDER):
                                 if toolchain.stale(paths[name], [script, *BUNDLE.values(), *toolchain.PYTHONFMU_SOURCES])])
     if toolchain.compiler() is None:
         paths["noop_c"] = None
-    elif toolchain.stale(paths["noop_c"], [C_SOURCE, Path(__file__).resolve()]):
+    elif toolchain.stale(paths["noop_c"], [C_SOURCE, ROOT / "tests" / "fmi2_stubs.h", Path(__file__).resolve()]):
         toolchain.build_c_fmu(paths["noop_c"], C_IDENTIFIER, C_XML, {C_SOURCE.name: C_SOURCE}, include=[ROOT / "tests"],
                               flags=["-O2"])
     return paths

@@ -40,9 +40,6 @@ typedef struct {
                                            status == fmi2OK ? "logAll" : "logStatusError", __VA_ARGS__)
 #define TRACE(c, call) do { if ((c)->logging) LOG(c, fmi2OK, "%s at t = %.17g", call, (c)->v.time); } while (0)
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging) {
     Instance *c;
@@ -60,8 +57,6 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     TRACE(c, "fmi2Instantiate");
     return c;
 }
-
-void fmi2FreeInstance(fmi2Component c) { free(c); }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
     ((Instance *)c)->logging = on;
@@ -182,6 +177,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return fmi2OK;
 }
 
+#define FMI2_STUBS_HAVE_SETUP
 #define FMI2_STUBS_HAVE_TYPED
 #define FMI2_STUBS_HAVE_STATE
 #define FMI2_STUBS_HAVE_LOGGING

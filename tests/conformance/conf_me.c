@@ -22,9 +22,6 @@ typedef struct {
 #define ERROR(c, ...) ((c)->cb.logger((c)->cb.componentEnvironment, (c)->name, fmi2Error, "logStatusError", \
                                       __VA_ARGS__), fmi2Error)
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging) {
     Instance *c;
@@ -37,14 +34,6 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c->r[T_EVENT] = -1.0;
     c->r[T_TERM] = -1.0;
     return c;
-}
-
-void fmi2FreeInstance(fmi2Component c) { free(c); }
-
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd,
-                               fmi2Real stop) {
-    ((Instance *)c)->time = start;
-    return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((Instance *)c)->mode = INIT; return fmi2OK; }
