@@ -17,7 +17,9 @@ import random
 import time
 from pathlib import Path
 
-from cosim import config, execution, kernel, recorder
+from cosim.description import config
+from cosim.results import recorder
+from cosim.run import execution, step_loop
 from fmus import arms
 from fmus.shared import chain, plant
 from studies.arm_studies import paper_with_arm
@@ -36,7 +38,7 @@ def step_costs(path, variant, stop, tmp):
     n = run.system.experiment.n_steps
     _, inside = wrapper_cost()
     counters = {}
-    with instrumented(counters), kernel.python_loop():   # the compiled loop makes its calls in C, unseen
+    with instrumented(counters), step_loop.python_loop():   # the compiled loop makes its calls in C, unseen
         cosim(run, [recorder.CsvRecorder(Path(tmp) / "arms_split.csv")])
     return {b: us(sum(max(0.0, s - c * inside) for (name, k), (s, c) in counters.items()
                       if name == b and k in ("do_step", "set_real", "get_real")), n) for b in BLOCKS}

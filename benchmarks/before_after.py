@@ -45,7 +45,7 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=2, help="rounds; the best of each is kept (default 2)")
     p.add_argument("--cpu", type=int, default=0, help="the core every run is pinned to (default 0)")
     args = p.parse_args(argv)
-    from cosim import config
+    from cosim.description import config
 
     checkouts = {"before": Path(args.other).resolve(), "after": ROOT}
     variants = config.load(ROOT / args.config).variant_names

@@ -3,8 +3,9 @@ around them, against the master's step loop; the difference is the master's over
 import gc
 import time
 
-from cosim import algorithm, config, execution
-from cosim.interfaces import make_component
+from cosim.description import config
+from cosim.fmi.factory import make_component
+from cosim.run import algorithms, execution
 
 from . import inprocess_paper
 from .timing import Section, Timing, best_of, chain_config, pc, stepping, timed, us
@@ -32,8 +33,8 @@ class BareLoop:
                 c.enter_initialization()
                 c.set_start_values(self.run.structure.start_values[name])
                 c.exit_initialization(exp.start)
-            exchange = algorithm.Exchange(self.run.structure, components)
-            algo = algorithm.GaussSeidel(self.run.structure, exchange, exp)
+            exchange = algorithms.Exchange(self.run.structure, components)
+            algo = algorithms.GaussSeidel(self.run.structure, exchange, exp)
             algo.initialize(exp.start)
             plan = [self._plan(port) for (port,) in algo.groups]
             w0, c0 = pc(), time.process_time()
@@ -132,5 +133,5 @@ def measure(args, runs, bench_fmus, tmp, summary):
             rows[f"{label} x{n_fmus}"] = rows.pop(label)
     s.line("bare: the same fmi2SetReal/fmi2DoStep/fmi2GetReal calls through fmpy with preallocated buffers")
     s.line("and nothing else; ours: the master's step loop (timed from the first sample); overhead = ours - bare,")
-    s.line("negative where the compiled step loop (cosim.kernel) makes the calls for less than fmpy's ctypes calls cost")
+    s.line("negative where the compiled step loop (cosim.run.step_loop) makes the calls for less than fmpy's ctypes calls cost")
     summary["floor"] = rows

@@ -17,7 +17,7 @@ COLUMNS = (["trajectory." + f"{v}[{i}]" for v in ("qd", "dqd", "ddqd") for i in 
 
 
 def parameters(prepared, name):
-    """Parameter name -> value of component ``name`` of a prepared run (cosim.execution.Run): the
+    """Parameter name -> value of component ``name`` of a prepared run (cosim.run.execution.Run): the
     start values of its FMU's model description, with the system description's values over them;
     vectors as lists, matrices as lists of rows, typed as the FMU's variables."""
     variables = prepared.files[name].variables
@@ -49,7 +49,7 @@ def _torque(c, q, dq, qd, dqd, ddqd, f_hat):
 
 
 def run(prepared, out=None):
-    """Run the loop of a prepared run (cosim.execution.Run) over its time grid; write the CSV rows
+    """Run the loop of a prepared run (cosim.run.execution.Run) over its time grid; write the CSV rows
     to the open file ``out`` (or keep none) and return the last row.  Columns: time, the trajectory
     and plant outputs, then observer.f_hat[i] when there is an observer, then controller.tau[i]."""
     exp = prepared.system.experiment

@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from cosim import config, execution  # noqa: E402
-from cosim.recorder import Observer  # noqa: E402
+from cosim.description import config
+from cosim.results.recorder import Observer  # noqa: E402
+from cosim.run import execution  # noqa: E402
 
 PING = ("import os, sys\nr, w = int(sys.argv[1]), int(sys.argv[2])\nwhile True:\n    d = os.read(r, 65536)\n"
         "    if not d: break\n    os.write(w, d)\n")

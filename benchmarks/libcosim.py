@@ -11,7 +11,7 @@ import sys
 import xml.etree.ElementTree as ET
 import zipfile
 
-from cosim import config, ssp
+from cosim.description import config, ssp_export
 from fmus.toolchain import PYTHONFMU_BINARY
 
 from .timing import ROOT, Section, Timing, best_of, us
@@ -29,7 +29,7 @@ def measure(args, tmp, summary):
     except ImportError:
         s.line("skipped: libcosimpy is not installed (pip install libcosimpy)")
         return
-    archive = ssp.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
+    archive = ssp_export.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
     results = {}
 
     def child(kind, *argv):
@@ -64,7 +64,7 @@ def measure(args, tmp, summary):
     summary["libcosim"] = {"ours": t_ours, "libcosim": t_them, "ratio": r, "before": t_ours / t_before}
 
 
-def with_pythonfmus_binary(ssp, target):
+def with_pythonfmus_binary(ssp_export, target):
     """A copy of the archive ``ssp`` whose pythonfmu FMUs have pythonfmu's binary back as their Linux
     binary, as pythonfmu builds them (fmus.toolchain.embed_pyloader undone)."""
     def undo(fmu):
@@ -79,7 +79,7 @@ def with_pythonfmus_binary(ssp, target):
                     zout.writestr(f"binaries/linux64/{model}.so" if name == inner else name, zin.read(name))
         return out.getvalue()
 
-    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
+    with zipfile.ZipFile(ssp_export) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         for name in zin.namelist():
             data = zin.read(name)
             zout.writestr(name, undo(data) if name.endswith(".fmu") else data)

@@ -8,7 +8,8 @@ import statistics
 import subprocess
 import sys
 
-from cosim import kernel, ssp
+from cosim.description import ssp_export
+from cosim.run import step_loop
 
 from .timing import ROOT, Section, chain_config, us
 
@@ -36,12 +37,12 @@ def measure(args, bench_fmus, tmp, summary):
         s.line("skipped: no C compiler to build the no-op C FMU")
         return
     have = {"ecos": _available("ecospy"), "libcosim": _available("libcosimpy"), "python": True,
-            "compiled": kernel.library() is not None}
+            "compiled": step_loop.library() is not None}
     s.line(f"{'N':>4s} " + " ".join(f"{m:>9s}" for m in MASTERS) + "   [us per FMU per step, wall; CPU in brackets]")
     table = {}
     for n in args.rings:
         config_path = chain_config(tmp, bench_fmus["noop_c"], n, steps * 1e-3)
-        archive = ssp.export(config_path, None, str(tmp / f"ring{n}.ssp"))
+        archive = ssp_export.export(config_path, None, str(tmp / f"ring{n}.ssp"))
         runs = {"ecos": ("ecos", [archive, 1e-3, steps], None),
                 "libcosim": ("libcosim", [archive, 1_000_000, steps], None),
                 "python": ("ours", [config_path, "base", steps * 1e-3, 1e-3, "gauss-seidel"],
@@ -60,8 +61,8 @@ def measure(args, bench_fmus, tmp, summary):
     missing = [m for m in MASTERS if not have[m]]
     if missing:
         s.line(f"not available here: {', '.join(missing)} (ecospy + tbb, libcosimpy: the test extra; compiled: "
-               f"{kernel.why()})")
+               f"{step_loop.why()})")
     s.line("Ecos and libcosim read the ring's SSP export; python: our master's Python step loop (as before issue 16),")
-    s.line("compiled: cosim.kernel; all Gauss-Seidel except libcosim (its fixed-step algorithm, Jacobi-like; a ring of")
+    s.line("compiled: cosim.run.step_loop; all Gauss-Seidel except libcosim (its fixed-step algorithm, Jacobi-like; a ring of")
     s.line("FMUs without feedthrough gives the same calls); each figure is the stepping time / (N x steps)")
     summary["masters"] = table

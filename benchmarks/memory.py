@@ -4,7 +4,9 @@ import gc
 import os
 from pathlib import Path
 
-from cosim import config, execution, recorder
+from cosim.description import config
+from cosim.results import recorder
+from cosim.run import execution
 
 from .timing import Section, cosim
 

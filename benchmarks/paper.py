@@ -3,7 +3,8 @@ step loop and by the Python step loop (before issue 16), against the same equati
 loop (inprocess_paper.py); all three must write the same CSV, byte for byte."""
 from pathlib import Path
 
-from cosim import config, execution, kernel
+from cosim.description import config
+from cosim.run import execution, step_loop
 
 from . import inprocess_paper
 from .timing import Section, Timing, best_of, pc, recorded, timed, us
@@ -31,7 +32,7 @@ def measure(args, tmp, summary):
                 return timed(inprocess_paper.run, run, out)
 
         def python_loop():
-            with kernel.python_loop():
+            with step_loop.python_loop():
                 return recorded(run, python_csv)()
 
         t_cosim, t_python, t_loop = best_of(args.repeat, recorded(run, ours_csv), python_loop, in_process)
@@ -54,7 +55,7 @@ def measure(args, tmp, summary):
     s.line(f"(whole study in CPU time: co-sim {total['cosim'].cpu:.3f} s, Python loop {total['python'].cpu:.3f} s, "
            f"in-process {total['inprocess'].cpu:.3f} s)")
     s.line("times in s, best of the repeats; load: FMU extraction and structure checks; co-sim: Run.execute with the")
-    s.line(f"compiled step loop ({kernel.why() or 'cosim.kernel'}), i.e. instantiate, initialize, step, record;")
+    s.line(f"compiled step loop ({step_loop.why() or 'cosim.run.step_loop'}), i.e. instantiate, initialize, step, record;")
     s.line("Python loop: the same with the Python step loop (before issue 16); in-process: the same equations in one")
     s.line("loop writing the same CSV; results: the three CSV files compared byte for byte")
     summary["study"] = total

@@ -13,7 +13,8 @@ import subprocess
 import sys
 import time
 
-from cosim import config, kernel, ssp
+from cosim.description import config, ssp_export
+from cosim.run import step_loop
 
 from .timing import ROOT, Section, Timing, best_of
 
@@ -48,7 +49,7 @@ def whole_process(args, tmp, summary):
     names = ["ours, compiled loop", "ours, Python loop"]
     try:
         import libcosimpy  # noqa: F401
-        archive = ssp.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
+        archive = ssp_export.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
         runs.append(_process(["-m", "benchmarks.timed_run", "libcosim", archive, round(h * 1e9), n]))
         names.append("libcosim")
     except ImportError:
@@ -91,5 +92,5 @@ def measure(args, tmp, summary):
         whole_process(args, tmp, summary)
     if "sweep" not in args.skip:
         sweep_throughput(args, tmp, summary)
-    if kernel.library() is None:
-        Section.line(f"(no compiled step loop here: {kernel.why()}; both columns ran the Python loop)")
+    if step_loop.library() is None:
+        Section.line(f"(no compiled step loop here: {step_loop.why()}; both columns ran the Python loop)")

@@ -1,6 +1,7 @@
 """Section "scaling": rings of 1 to 30 copies of a small pythonfmu FMU, and runs of 1e3 to 1e5 steps:
 the marginal cost of one more FMU and of one more step."""
-from cosim import config, execution
+from cosim.description import config
+from cosim.run import execution
 
 from .timing import Section, best_of, chain_config, recorded, us
 

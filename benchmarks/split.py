@@ -3,9 +3,10 @@ getReal, of the master's copying and recording, and of the rest of the master.""
 import time
 from contextlib import contextmanager
 
-from cosim import algorithm, kernel, recorder
-from cosim.component import Component
-from cosim.fmi3_component import Component3
+from cosim.fmi.fmi2_cs import FMI2CoSimulation
+from cosim.fmi.fmi3 import FMI3CoSimulation
+from cosim.results import recorder
+from cosim.run import algorithms, step_loop
 
 from .timing import Section, cosim, timed, us
 
@@ -31,10 +32,10 @@ def _timing_wrapper(name, original, counters):
 
 @contextmanager
 def instrumented(counters):
-    """Time Component.do_step/set_real/get_real (and FMI 3.0's Component3's own), Port.fill and
+    """Time FMI2CoSimulation.do_step/set_real/get_real (and FMI3CoSimulation's own), Port.fill and
     CsvRecorder.sample, per component."""
-    patched = [(cls, name) for cls in (Component, Component3) for name in ("do_step", "set_real", "get_real")]
-    patched += [(algorithm.Port, "fill"), (recorder.CsvRecorder, "sample")]
+    patched = [(cls, name) for cls in (FMI2CoSimulation, FMI3CoSimulation) for name in ("do_step", "set_real", "get_real")]
+    patched += [(algorithms.Port, "fill"), (recorder.CsvRecorder, "sample")]
     originals = [(cls, name, getattr(cls, name)) for cls, name in patched]
     for cls, name, original in originals:
         setattr(cls, name, _timing_wrapper(name, original, counters))
@@ -70,7 +71,7 @@ def measure(args, runs, tmp, summary):
     s = Section(f"per-step split: {variant}, {n} steps (one instrumented run of the Python step loop, CPU time)")
     added, inside = wrapper_cost()
     counters = {}
-    with instrumented(counters), kernel.python_loop():   # the compiled loop makes its calls in C, unseen
+    with instrumented(counters), step_loop.python_loop():   # the compiled loop makes its calls in C, unseen
         total = cosim(run, [recorder.CsvRecorder(tmp / "split.csv")]).cpu
     calls = sum(c for _, c in counters.values())
     cost = {key: max(0.0, seconds - calls_ * inside) for key, (seconds, calls_) in counters.items()}

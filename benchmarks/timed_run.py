@@ -61,8 +61,9 @@ def ecos(ssp, step, n_steps):
 
 
 def ours(config_path, variant, stop, step, algorithm):
-    from cosim import config, execution
-    from cosim.recorder import Observer
+    from cosim.description import config
+    from cosim.results.recorder import Observer
+    from cosim.run import execution
 
     class Clock(Observer):
         def start(self, columns, n_samples):

@@ -7,7 +7,7 @@ import platform
 import time
 from pathlib import Path
 
-from cosim import recorder
+from cosim.results import recorder
 
 ROOT = Path(__file__).resolve().parents[1]
 pc = time.perf_counter

@@ -59,8 +59,8 @@ def run_command(body, args, where="outside a run", outcome="finished runs are wr
 
 
 def run_and_leave(main):
-    """A console command: ``main()``, an FMU's exit() reported (cosim.watchdog), then leave_process."""
-    from .watchdog import install_exit_hook
+    """A console command: ``main()``, an FMU's exit() reported (cosim.run.watchdog), then leave_process."""
+    from .run.watchdog import install_exit_hook
 
     install_exit_hook()     # safe: leave_process ends the process with os._exit
     try:

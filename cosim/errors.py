@@ -1,5 +1,12 @@
 """Errors the master reports to the user, each with its documented exit code."""
+import difflib
 import signal
+
+
+def did_you_mean(word, candidates):
+    """' (did you mean \'x\'?)' for the closest of candidates, or '': every unknown-name message's hint."""
+    close = difflib.get_close_matches(str(word), list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
 
 
 class CosimError(Exception):

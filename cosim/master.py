@@ -13,19 +13,22 @@ import sys
 import time
 from pathlib import Path
 
-from . import config, execution, metrics
-from .algorithm import ALGORITHMS
+from paper_analysis import metrics
+
 from .cli import add_common_options, run_and_leave, run_command
+from .description import config
 from .errors import ConfigError, Interrupted, OutputError
-from .output import atomic_write, check_writable, lock_folder, result_path
-from .recorder import CsvRecorder, Progress
+from .results.output import atomic_write, check_writable, lock_folder, result_path
+from .results.recorder import CsvRecorder, Progress
+from .run import execution
+from .run.algorithms import ALGORITHMS
 
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
                                 epilog="Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, "
                                        "4 simulation failure, 5 output not writable, 130 SIGINT, 143 SIGTERM.")
-    p.add_argument("config", help="JSON system description (see cosim/schema/system.schema.json), or an SSP: "
+    p.add_argument("config", help="JSON system description (see cosim/description/schema/system.schema.json), or an SSP: "
                                   "a .ssp, or a folder with SystemStructure.ssd and resources/")
     p.add_argument("-o", "--output", help="output folder (default: results/<config name>/ next to the config)")
     p.add_argument("-v", "--variant", action="append", help="run only this variant (repeatable)")
@@ -63,7 +66,7 @@ RESERVED_NAMES = ("metrics", "observer_steps", "ensemble")
 def load_description(path):
     """A JSON system description, or an SSP (its importer is imported only for a file that is not .json)."""
     if Path(path).suffix.lower() != ".json":
-        from . import ssp_import
+        from .description import ssp_import
 
         if ssp_import.is_ssp(path):
             return ssp_import.load(path)
@@ -147,7 +150,8 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
 
 def run_ensemble(study, args, variants, out, analysis):
     """The ensemble: runs, its summary table (ensemble.csv, printed) and its figure."""
-    from . import ensemble
+    from paper_analysis import ensemble
+
     from .sweep import DaskExecutor, SerialExecutor
 
     executor = SerialExecutor if args.serial else (lambda plan: DaskExecutor(plan, args.scheduler, args.workers))
@@ -174,7 +178,7 @@ def run_ensemble(study, args, variants, out, analysis):
                   f"{ensemble.band(tv, 3) if tv else '-':>30s} {rms['failed'] if rms else 0:6d}")
     if args.no_figures or not analysis:
         return []
-    from . import figures
+    from paper_analysis import figures
 
     return [figures.ensemble(frame, plan, analysis, out / "ensemble.png")]
 
@@ -231,7 +235,7 @@ def analyse(study, results, out, analysis, make_figures, written):
     print_table(rows, analysis, paper_obs)
     if not make_figures:
         return []
-    from . import figures
+    from paper_analysis import figures
 
     return figures.all_figures(frames, analysis, out)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.config import read_json, schema_problems
+from cosim.description.config import read_json, schema_problems
 from cosim.errors import ConfigError
 
 from .frames import body, rot_x, rot_z, transform

@@ -9,7 +9,7 @@ from . import build
 
 
 class Builtins:
-    """The provider interface of cosim.loader: ``names()`` and ``paths(requests)``."""
+    """The provider interface of cosim.fmi.loader: ``names()`` and ``paths(requests)``."""
 
     def names(self):
         return list(build.FMUS)

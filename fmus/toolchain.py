@@ -7,7 +7,7 @@
                     so that it runs in any FMI host (docs/interop.md)
   build_c_fmu       a C FMU: one shared library built by the C compiler that ``compiler()`` finds,
                     the modelDescription.xml and, optionally, the sources, in one zip archive
-  (cosim.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
+  (cosim.results.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
    failed build never leaves a half-written FMU under the final name)
   build_lock        one build at a time per build folder, across processes
   stale             a build output that is missing or older than one of its sources
@@ -23,14 +23,14 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
-import zipfile
 import xml.etree.ElementTree as ET
+import zipfile
 from collections import namedtuple
 from contextlib import contextmanager
 from pathlib import Path
 
-from cosim.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
-from cosim.output import atomic_path
+from cosim.results.output import atomic_path
+from cosim.run.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
 
 #: The folder that holds this package: the child interpreter imports this module from there.
 ROOT = Path(__file__).resolve().parent.parent
@@ -195,7 +195,9 @@ def pyloader_config(home=None):
 
 def pythonfmu_binary(fmi=2):
     """The Linux binary that pythonfmu (``fmi=3``: pythonfmu3) puts into the FMUs it builds."""
-    from importlib.metadata import distribution   # not ``import pythonfmu``: an FMU's copy may be on sys.path
+    from importlib.metadata import (
+        distribution,  # not ``import pythonfmu``: an FMU's copy may be on sys.path
+    )
 
     package, platform = PYTHONFMU[fmi]
     return Path(distribution(package).locate_file(f"{package}/resources/binaries/{platform}/{PYTHONFMU_BINARY}"))

@@ -2,7 +2,7 @@
 
 Every choice our FMUs offer (the regularization and the matrix norm of u2, the PD's compensation)
 runs as a co-simulation ensemble: 32 runs per controller from perturbed initial states
-(cosim.ensemble), since the switching laws are chaotic.  The printed forms the FMUs do not offer
+(paper_analysis.ensemble), since the switching laws are chaotic.  The printed forms the FMUs do not offer
 (the Coriolis vector, the friction sign, Gamma, the sliding surface) run once each in the
 independent loop of studies/reference.py.  Cells are RMS (34) over t >= 2 s and the torque's total
 variation per second (TV), per joint.  docs/ambiguities.md is written from the result by
@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import config, ensemble
+from cosim.description import config
 from cosim.sweep import DaskExecutor
+from paper_analysis import ensemble
 
 from . import reference
 
@@ -83,7 +84,7 @@ def run_ensembles(rows, samples, stop=None):
 
 def one_reference_run(args):
     variant, kwargs = args
-    from cosim.metrics import tracking
+    from paper_analysis.metrics import tracking
 
     try:
         with np.errstate(all="ignore"):

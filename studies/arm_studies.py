@@ -20,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import config, execution, figures, metrics
-from cosim.recorder import CsvRecorder
+from cosim.description import config
+from cosim.results.recorder import CsvRecorder
+from cosim.run import execution
 from fmus.build import FMI3
+from paper_analysis import figures, metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDIES = ("planar3", "puma560")

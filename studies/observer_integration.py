@@ -19,9 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import config, execution, metrics
-from cosim.recorder import MemoryRecorder
+from cosim.description import config
+from cosim.results.recorder import MemoryRecorder
+from cosim.run import execution
 from fmus.shared import arm, ndo, plant
+from paper_analysis import metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 FINE = 32

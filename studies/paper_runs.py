@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import expm
 
-from cosim import config, ensemble, master, metrics
+from cosim import master
+from cosim.description import config
 from cosim.sweep import DaskExecutor
 from fmus.shared import arm
+from paper_analysis import ensemble, metrics
 
 from . import reference
 
@@ -149,8 +151,8 @@ REFERENCE_CASES = {   # name -> (variant, controller parameters)
 
 def _compare(args):
     path, variant, controller, stop = args
-    from cosim import execution
-    from cosim.recorder import MemoryRecorder
+    from cosim.results.recorder import MemoryRecorder
+    from cosim.run import execution
 
     system = config.load(path).system(variant, {"stop": stop})
     system.components["controller"].parameters.update(controller)

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import config, execution
-from cosim.recorder import MemoryRecorder
+from cosim.description import config
+from cosim.results.recorder import MemoryRecorder
+from cosim.run import execution
 
 ROOT = Path(__file__).resolve().parent.parent
 

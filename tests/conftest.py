@@ -35,7 +35,7 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     """Leave without finalizing the interpreter once pytest has reported: a pythonfmu library
     loaded into this process can corrupt the heap at interpreter teardown (glibc abort, exit 134),
-    which would fail a run whose tests all passed (see cosim.component.leave_process)."""
+    which would fail a run whose tests all passed (see cosim.fmi.fmi2_cs.leave_process)."""
     if _EXIT_STATUS:
         leave_process(_EXIT_STATUS[-1])
 

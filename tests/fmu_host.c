@@ -16,7 +16,7 @@
  *   order NAME...                      the Gauss-Seidel order
  *   run START STOP STEP                the grid t_k = START + k STEP
  * Each cycle loads, initializes, runs, frees and unloads every FMU.  Initialization is the master's
- * (cosim/algorithm.py): inputs at t_0 propagated in initialization mode and again after it; each step
+ * (cosim/run/algorithms.py): inputs at t_0 propagated in initialization mode and again after it; each step
  * fills, sets, steps and gets every FMU in order.  With --thread worker the steps run on a new thread.
  * Prints the rows ("t,v1,...", %.17g) of the first cycle; every later cycle must give the same rows.
  * --time prints the wall and CPU time of the step loop of the last cycle on stderr; --preload loads a

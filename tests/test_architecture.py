@@ -13,9 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from cosim import config, execution, loader
-from cosim.algorithm import ALGORITHMS, DEFAULT_ALGORITHM, Algorithm
+from cosim.description import config
 from cosim.errors import ConfigError
+from cosim.fmi import loader
+from cosim.run import execution
+from cosim.run.algorithms import ALGORITHMS, DEFAULT_ALGORITHM, Algorithm
 from cosim.sweep import cli as sweep_cli
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -85,8 +87,8 @@ def test_the_import_graph_has_no_cycles():
 
 def test_the_import_check_sees_an_import_inside_a_function(tmp_path):
     source = tmp_path / "x.py"
-    source.write_text("def f():\n    from fmus import build\n    from . import loader\n")
-    assert imports("cosim.x", source) >= {"fmus", "fmus.build", "cosim.loader"}
+    source.write_text("def f():\n    from fmus import build\n    from .fmi import loader\n")
+    assert imports("cosim.x", source) >= {"fmus", "fmus.build", "cosim.fmi.loader"}
 
 
 def test_no_module_is_over_400_lines():
@@ -98,6 +100,7 @@ def test_no_module_is_over_400_lines():
 def test_the_schema_file_lists_the_registered_algorithms():
     on_disk = json.loads(config.SCHEMA_PATH.read_text(encoding="utf-8"))
     assert on_disk["$defs"]["experiment_settings"]["properties"]["algorithm"]["enum"] == list(ALGORITHMS)
+    assert on_disk["$defs"]["experiment_settings"]["properties"]["algorithm"]["default"] == DEFAULT_ALGORITHM
     assert config.Experiment(stop=1.0, step=0.1).algorithm == DEFAULT_ALGORITHM
     assert sum(cls.default for cls in ALGORITHMS.values()) == 1
     assert all(issubclass(cls, Algorithm) and cls.name == name for name, cls in ALGORITHMS.items())

@@ -15,14 +15,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Fmu
 from fmpy import extract, read_model_description
 from fmpy.validation import validate_fmu
 from scipy.linalg import expm
 
-from conftest import Fmu
-from cosim import config, execution, loader
+from cosim.description import config
 from cosim.errors import ConfigError
-from cosim.recorder import MemoryRecorder
+from cosim.fmi import loader
+from cosim.results.recorder import MemoryRecorder
+from cosim.run import execution
 from fmus import arm_build, arms, build
 from fmus.shared import chain, plant
 from studies.arm_studies import paper_with_arm, with_fmi3_blocks

@@ -41,8 +41,9 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from cosim import config, execution  # noqa: E402
-from cosim.recorder import CsvRecorder  # noqa: E402
+from cosim.description import config
+from cosim.results.recorder import CsvRecorder  # noqa: E402
+from cosim.run import execution  # noqa: E402
 from fmus.shared import linalg  # noqa: E402
 
 GOLDEN = Path(__file__).resolve().parent / "data" / "bit_identical.json"

@@ -123,7 +123,7 @@ def test_help():
 def test_the_boundary_layer_study_is_paper_json_with_its_two_values():
     """paper_boundary_layer.json extends paper.json: every variant is paper.json's, with only the boundary layer of
     u2 changed, and it says in its name that the paper has no such thing."""
-    from cosim import config
+    from cosim.description import config
 
     literal, practical = config.load(ROOT / "paper.json"), config.load(ROOT / "paper_boundary_layer.json")
     assert practical.variant_names == literal.variant_names

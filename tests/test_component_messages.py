@@ -3,10 +3,11 @@ from pathlib import Path
 
 import pytest
 
-from cosim import config, execution
-from cosim.component import Component
-from cosim.loader import load_fmus
+from cosim.description import config
 from cosim.errors import FmuError
+from cosim.fmi.fmi2_cs import FMI2CoSimulation
+from cosim.fmi.loader import load_fmus
+from cosim.run import execution
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -28,7 +29,7 @@ def test_messages_of_two_instances_stay_apart():
     components = {}
     files = load_fmus(system)
     for name in ("plant", "observer"):  # both exist before either logs
-        components[name] = Component(name, files[name])
+        components[name] = FMI2CoSimulation(name, files[name])
         components[name].instantiate(0.0, 0.01)
     for name, c in components.items():
         c.enter_initialization()

@@ -11,11 +11,12 @@ import sys
 
 import numpy as np
 import pytest
-
-from cosim import config, execution
-from cosim.recorder import CsvRecorder
 from conformance.build import fmu
 from support.harness import Memory
+
+from cosim.description import config
+from cosim.results.recorder import CsvRecorder
+from cosim.run import execution
 
 
 def experiment(stop, step, **more):
@@ -161,25 +162,26 @@ def test_fmu_logging_is_off_by_default_and_on_per_component(cs, tmp_path):
     for logging in (None, True):
         spec = {"fmu": cs, **({"logging": logging} if logging else {})}
         prepared = prepare(tmp_path, {"c": spec}, record=["c.x"])
-        from cosim import component as component_module
+        from cosim.fmi import fmi2_cs as component_module
         seen = []
-        original = component_module.Component._log
-        component_module.Component._log = lambda self, *a: (seen.append(a[-1]), original(self, *a))
+        original = component_module.FMI2CoSimulation._log
+        component_module.FMI2CoSimulation._log = lambda self, *a: (seen.append(a[-1]), original(self, *a))
         try:
             assert prepared.execute().status == "ok"
         finally:
-            component_module.Component._log = original
+            component_module.FMI2CoSimulation._log = original
         logged[logging] = len(seen)
     assert logged[None] == 0 and logged[True] > 20
 
 
 def test_fmu_logging_flag_turns_on_every_component(cs, tmp_path, capsys, monkeypatch):
-    from cosim import component as component_module
     from errorfmus.cosimerr_harness import main
 
+    from cosim.fmi import fmi2_cs as component_module
+
     asked = []
-    instantiate = component_module.Component.instantiate
-    monkeypatch.setattr(component_module.Component, "instantiate",
+    instantiate = component_module.FMI2CoSimulation.instantiate
+    monkeypatch.setattr(component_module.FMI2CoSimulation, "instantiate",
                         lambda self, *a, **kw: (asked.append(kw["logging"]), instantiate(self, *a, **kw))[1])
     path = tmp_path / "two.json"
     path.write_text(json.dumps({"components": {"a": {"fmu": cs}, "b": {"fmu": cs, "logging": False}},
@@ -193,10 +195,10 @@ def test_fmu_logging_flag_turns_on_every_component(cs, tmp_path, capsys, monkeyp
 
 def test_error_messages_are_shown_with_logging_off(cs, tmp_path, monkeypatch):
     """The failing call's own message comes through although routine logging is off."""
-    from cosim.component import Component
+    from cosim.fmi.fmi2_cs import FMI2CoSimulation
 
-    instantiate = Component.instantiate       # the FMU is told an earlier stop: it fails the last step
-    monkeypatch.setattr(Component, "instantiate", lambda self, start, stop, **kw: instantiate(self, start, 0.95, **kw))
+    instantiate = FMI2CoSimulation.instantiate       # the FMU is told an earlier stop: it fails the last step
+    monkeypatch.setattr(FMI2CoSimulation, "instantiate", lambda self, start, stop, **kw: instantiate(self, start, 0.95, **kw))
     result = prepare(tmp_path, {"c": {"fmu": cs}}, exp=experiment(1.0, 0.1), record=["c.x"]).execute()
     assert result.status == "failed"
     assert result.error.problems == ["[error] fmi2DoStep: t + h = 1 is past the stop time 0.94999999999999996 "
@@ -235,7 +237,7 @@ def test_loop_converges_with_the_default_settings_to_its_fixed_point(cs, tmp_pat
 
 def test_loop_passes_per_solve(cs, tmp_path, monkeypatch):
     """The passes each solve takes (the closing note's figures): at most 4 for these linear loops."""
-    from cosim import loops
+    from cosim.run import loops
 
     solves = []
     solve = loops.Loop.solve

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-
-from cosim.loader import FmuFile
-from cosim.model_exchange import ModelExchangeComponent
 from conformance.build import fmu
+from scipy.integrate import solve_ivp
 from test_conformance import experiment, fmpy_simulate, prepare, run
+
+from cosim.fmi.fmi2_me import FMI2ModelExchange
+from cosim.fmi.loader import FmuFile
 
 T = 10.0
 
@@ -56,7 +56,7 @@ def errors_by_step(me, reference, steps, tolerance=1e-8):
     f = FmuFile(me)
     out = {}
     for h in steps:
-        c = ModelExchangeComponent("m", f, tolerance=tolerance)
+        c = FMI2ModelExchange("m", f, tolerance=tolerance)
         c.instantiate(0.0, T)
         c.enter_initialization()
         c.exit_initialization(0.0)

@@ -1,4 +1,4 @@
-"""Ensembles over perturbed initial states (cosim/ensemble.py): a chaotic result is a distribution.
+"""Ensembles over perturbed initial states (paper_analysis/ensemble.py): a chaotic result is a distribution.
 
 The master's --ensemble runs the perturbed runs through cosim.sweep; here 4 runs per variant of
 0.6 s, in this process.  A sampled switching law spreads its torque variation by percents within
@@ -12,8 +12,10 @@ import matplotlib.image
 import pandas as pd
 import pytest
 
-from cosim import config, ensemble, master
+from cosim import master
+from cosim.description import config
 from cosim.errors import ConfigError
+from paper_analysis import ensemble
 
 ROOT = Path(__file__).resolve().parents[1]
 

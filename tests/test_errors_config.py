@@ -10,13 +10,12 @@ import json
 import shutil
 
 import pytest
-
-from cosim import config
-from cosim.errors import ConfigError
-from fmus import build
-
 from errorfmus import cosimerr_builder
 from errorfmus.cosimerr_harness import ROOT, main, run_cli, write_system
+
+from cosim.description import config
+from cosim.errors import ConfigError
+from fmus import build
 
 CONFIG = 2
 

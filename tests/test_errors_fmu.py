@@ -13,13 +13,12 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
-from cosim import loader
-from cosim.loader import FmuFile
-from cosim.errors import FmuError
-
 from errorfmus import cosimerr_builder
 from errorfmus.cosimerr_harness import main, write_system
+
+from cosim.errors import FmuError
+from cosim.fmi import loader
+from cosim.fmi.loader import FmuFile
 
 FMU = 3
 

@@ -12,13 +12,12 @@ import subprocess
 import time
 
 import pytest
-
-from cosim.component import Component
-from cosim.loader import FmuFile
-
 from errorfmus import cosimerr_builder
 from errorfmus.cosimerr_harness import ROOT, command, env, run_cli, write_system
 from test_errors_runtime import CLOCK, assert_on_grid, read_csv
+
+from cosim.fmi.fmi2_cs import FMI2CoSimulation
+from cosim.fmi.loader import FmuFile
 
 FMU, SIMULATION = 3, 4
 SEGFAULT, ABORT, EXIT, BUSY, SLEEP, TERMINATE_HANGS, BAD_FORMAT, SLOW_THEN_SEGFAULT = 1, 2, 3, 4, 5, 6, 7, 8
@@ -171,7 +170,7 @@ def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
 def test_format_string_in_a_pythonfmu_log_message(crash_fmus):
     """pythonfmu passes the text as a printf format; the master shows it as text (a '%s' read as a
     format made the master read a missing argument and crash)."""
-    comp = Component("f", FmuFile(crash_fmus["py"]))
+    comp = FMI2CoSimulation("f", FmuFile(crash_fmus["py"]))
     comp.instantiate(0.0, 1.0, logging=True)
     comp.enter_initialization()
     comp.set_start_values({"mode": 6, "at": 0.0})

@@ -12,13 +12,13 @@ import tempfile
 import zipfile
 
 import pytest
-
-from cosim import figures, kernel
-from cosim.output import lock_folder
-
 from errorfmus import cosimerr_builder
 from errorfmus.cosimerr_harness import ROOT, command, env, main, run_cli, write_system
 from test_errors_runtime import CLOCK, read_csv
+
+from cosim.results.output import lock_folder
+from cosim.run import step_loop
+from paper_analysis import figures
 
 CONFIG, FMU, OUTPUT = 2, 3, 5
 PAPER = ROOT / "paper.json"
@@ -168,7 +168,7 @@ def test_warning_statuses_without_a_message_are_shown(tmp_path, capsys, monkeypa
         pytest.skip("no C compiler")
     if how == "python loop":
         monkeypatch.setenv("COSIM_STEP_LOOP", "python")
-        monkeypatch.setattr(kernel, "_LIBRARY", {})
+        monkeypatch.setattr(step_loop, "_LIBRARY", {})
     system = write_system(tmp_path, {"f": {"fmu": str(fmu), **({"isolated": True} if how == "isolated" else {})}},
                           experiment=CLOCK, outputs={"variables": ["f.y"]})
     code, _, err = main(capsys, system, "-q", "-o", tmp_path / "out")

@@ -14,12 +14,11 @@ import subprocess
 import time
 
 import pytest
-
-from cosim import execution
-from fmus import build
-
 from errorfmus import cosimerr_builder
 from errorfmus.cosimerr_harness import ROOT, command, env, main, run_cli, write_system
+
+from cosim.run import execution
+from fmus import build
 
 FMU, SIMULATION, OUTPUT = 3, 4, 5
 CLOCK = {"start": 0.0, "stop": 1.0, "step": 0.1}

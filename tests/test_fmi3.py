@@ -7,15 +7,15 @@ import math
 
 import numpy as np
 import pytest
-
-from cosim.errors import ConfigError
-from cosim.fmi3_component import Component3
-from cosim.recorder import CsvRecorder
-from cosim.signals import REAL
 from conformance.build import fmu as fmu2
 from errorfmus import cosimerr_builder
 from fmi3_fmus.build import fmu
 from test_conformance import experiment, fmpy_simulate, prepare, run
+
+from cosim.errors import ConfigError
+from cosim.fmi.fmi3 import FMI3CoSimulation
+from cosim.fmi.value_types import REAL
+from cosim.results.recorder import CsvRecorder
 
 #: The outputs of the test FMU that fmpy records (not String and Binary), as fmpy names them.
 OUTPUTS = ["y", "M", "count", "positive", "f32_out"] + [f"out_{t}" for t in
@@ -163,7 +163,7 @@ def test_algebraic_loop_through_fmi2_and_fmi3_fmus_with_state_rollback(types, tm
 def test_fmu_state_get_set_and_serialize(types, tmp_path):
     """getFMUState / setFMUState and serialize / deserialize: repeating steps from a restored state gives
     the same outputs, bit for bit."""
-    component = Component3("c", prepare(tmp_path, {"c": {"fmu": types}}).structure.files["c"])
+    component = FMI3CoSimulation("c", prepare(tmp_path, {"c": {"fmu": types}}).structure.files["c"])
     component.instantiate(0.0, 1.0)
     component.enter_initialization()
     component.exit_initialization(0.0)

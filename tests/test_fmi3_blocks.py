@@ -7,13 +7,13 @@ from importlib.metadata import version
 from pathlib import Path
 
 import pytest
+from conftest import PAPER_STOP
 from fmpy.validation import validate_fmu
 
-from cosim.component import Component
-from cosim.fmi3_component import Component3
-from cosim.loader import FmuFile
-from cosim.signals import REAL
-from conftest import PAPER_STOP
+from cosim.fmi.fmi2_cs import FMI2CoSimulation
+from cosim.fmi.fmi3 import FMI3CoSimulation
+from cosim.fmi.loader import FmuFile
+from cosim.fmi.value_types import REAL
 from fmus import build
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,7 +49,7 @@ def test_pythonfmu3_default_array_setter_fails_with_numpy_2_4():
     """The trap our slave class avoids: pythonfmu3 0.3.4's own setter of an array variable calls
     np.reshape(..., newshape=...), which numpy 2.4 removed."""
     import numpy as np
-    from pythonfmu3 import Dimension, Fmi3Causality, Fmi3Slave, Float64
+    from pythonfmu3 import Dimension, Float64, Fmi3Causality, Fmi3Slave
 
     class Probe(Fmi3Slave):
         def __init__(self, **kwargs):
@@ -82,7 +82,7 @@ def test_array_inputs_of_our_fmus_are_set_and_give_the_fmi2_numbers(paths):
     equals the FMI 2.0 observer's, bit for bit, over 50 steps."""
     inputs = ["q[1]", "q[2]", "dq[1]", "dq[2]", "tau[1]", "tau[2]"]
     runs = []
-    for component in (Component3("o3", FmuFile(paths["observer_fmi3"])), Component("o2", FmuFile(paths["observer"]))):
+    for component in (FMI3CoSimulation("o3", FmuFile(paths["observer_fmi3"])), FMI2CoSimulation("o2", FmuFile(paths["observer"]))):
         _started(component)
         into, values, n = component.buffer(REAL, inputs)
         out, f_hat, m = component.buffer(REAL, ["f_hat[1]", "f_hat[2]"])
@@ -101,7 +101,7 @@ def test_array_inputs_of_our_fmus_are_set_and_give_the_fmi2_numbers(paths):
 def test_fmu_state_round_trips_bit_identically(paths):
     """Plant: save (and serialize) the state, step, perturb, restore: the same steps again give the same q,
     directly and through deserialize."""
-    plant = _started(Component3("p", FmuFile(paths["plant_fmi3"])))
+    plant = _started(FMI3CoSimulation("p", FmuFile(paths["plant_fmi3"])))
     tau, torque, n = plant.buffer(REAL, ["tau[1]", "tau[2]"])
     q, angles, m = plant.buffer(REAL, ["q[1]", "q[2]"])
 

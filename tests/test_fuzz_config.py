@@ -16,14 +16,13 @@ import os
 from collections import Counter
 
 import pytest
+from errorfmus.cosimerr_harness import ROOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cosim import config
-from cosim.algorithm import ALGORITHMS
+from cosim.description import config
 from cosim.errors import ConfigError, CosimError
-
-from errorfmus.cosimerr_harness import ROOT
+from cosim.run.algorithms import ALGORITHMS
 
 PAPER = json.loads((ROOT / "paper.json").read_text(encoding="utf-8"))
 EXAMPLES = int(os.environ.get("COSIM_FUZZ_EXAMPLES", "200"))  # CI: 200; a longer campaign: more

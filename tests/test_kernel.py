@@ -1,4 +1,4 @@
-"""The compiled step loop (cosim.kernel) against the Python step loop: the same numbers, bit for bit.
+"""The compiled step loop (cosim.run.step_loop) against the Python step loop: the same numbers, bit for bit.
 
 Every run here is made twice, once with the compiled loop and once with the Python loop (which
 the compiled one replaces), and everything a user sees is compared: the CSV bytes, the final
@@ -17,15 +17,16 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from cosim import algorithm, compiler, config, execution, kernel
-from cosim.recorder import CsvRecorder
 from conformance.build import fmu as conformance_fmu
 from errorfmus import cosimerr_builder
 from support import build_test_fmus
 
+from cosim.description import config
+from cosim.results.recorder import CsvRecorder
+from cosim.run import algorithms, compiler, execution, step_loop
+
 ROOT = Path(__file__).resolve().parent.parent
-pytestmark = pytest.mark.skipif(kernel.library() is None, reason=f"no compiled step loop: {kernel.why()}")
+pytestmark = pytest.mark.skipif(step_loop.library() is None, reason=f"no compiled step loop: {step_loop.why()}")
 
 
 def run_both(monkeypatch, tmp_path, path, variant=None, overrides=None, record=True, expect_kernel=True):
@@ -33,7 +34,7 @@ def run_both(monkeypatch, tmp_path, path, variant=None, overrides=None, record=T
     outcomes = []
     for loop in ("compiled", "python"):
         made, exchanges = [], []
-        original_make, original_exchange = kernel.CompiledLoop.make.__func__, algorithm.Exchange
+        original_make, original_exchange = step_loop.CompiledLoop.make.__func__, algorithms.Exchange
 
         def make(cls, *args):
             made.append(None if loop == "python" else original_make(cls, *args))
@@ -44,7 +45,7 @@ def run_both(monkeypatch, tmp_path, path, variant=None, overrides=None, record=T
             return exchanges[-1]
 
         with monkeypatch.context() as m:
-            m.setattr(kernel.CompiledLoop, "make", classmethod(make))
+            m.setattr(step_loop.CompiledLoop, "make", classmethod(make))
             m.setattr(execution.algorithms, "Exchange", exchange)
             system = config.load(path).system(variant, overrides or {})
             csv = tmp_path / f"{loop}.csv"
@@ -65,7 +66,7 @@ def write(tmp_path, data, name="system.json"):
     return path
 
 
-@pytest.mark.parametrize("algo", list(algorithm.ALGORITHMS))
+@pytest.mark.parametrize("algo", list(algorithms.ALGORITHMS))
 @pytest.mark.parametrize("record", [True, False], ids=["recorded", "unrecorded"])
 def test_the_paper_study_is_bit_identical(monkeypatch, tmp_path, algo, record):
     for variant in config.load(ROOT / "paper.json").variant_names:
@@ -82,12 +83,12 @@ def test_decimation_factors_offsets_and_an_inexact_last_step(monkeypatch, tmp_pa
     data["connections"] = [dict(c, factor=1.25, offset=-0.5) if c["to"] == "controller.q" else c
                            for c in data["connections"]]
     data["experiment"].update(stop=0.35, step=0.005)
-    for algo in algorithm.ALGORITHMS:
+    for algo in algorithms.ALGORITHMS:
         csv, *_ = run_both(monkeypatch, tmp_path, write(tmp_path, data), overrides={"algorithm": algo})
         assert csv.count(b"\n") == 1 + 1 + 70 // 7
 
 
-@pytest.mark.parametrize("algo", list(algorithm.ALGORITHMS))
+@pytest.mark.parametrize("algo", list(algorithms.ALGORITHMS))
 def test_a_model_exchange_component_is_stepped_by_python_beside_the_kernel(monkeypatch, tmp_path, algo):
     data = json.loads((ROOT / "examples" / "native_plant.json").read_text())
     data["components"]["plant"]["interface"] = "model-exchange"
@@ -95,7 +96,7 @@ def test_a_model_exchange_component_is_stepped_by_python_beside_the_kernel(monke
     run_both(monkeypatch, tmp_path, write(tmp_path, data), overrides={"algorithm": algo})
 
 
-@pytest.mark.parametrize("algo", list(algorithm.ALGORITHMS))
+@pytest.mark.parametrize("algo", list(algorithms.ALGORITHMS))
 def test_fmi3_components_are_stepped_by_python_beside_the_kernel(monkeypatch, tmp_path, algo):
     run_both(monkeypatch, tmp_path, ROOT / "examples" / "mixed_fmi2_fmi3.json", overrides={"stop": 0.1, "algorithm": algo})
 
@@ -118,13 +119,13 @@ def test_typed_signals(monkeypatch, tmp_path):
                             {"from": "b.y", "to": "c.u", "factor": 0.001}],
             "experiment": {"start": 0.0, "stop": 1.0, "step": 0.1}}
     path = write(tmp_path, data)
-    for algo in algorithm.ALGORITHMS:
+    for algo in algorithms.ALGORITHMS:
         run_both(monkeypatch, tmp_path, path, overrides={"algorithm": algo}, record=False)
         run_both(monkeypatch, tmp_path, path, overrides={"algorithm": algo}, expect_kernel=False)
 
 
 def test_a_run_with_a_timeout_takes_the_python_loop(monkeypatch, tmp_path):
-    """cosim.watchdog times each step and finds a stuck call by its Python frame."""
+    """cosim.run.watchdog times each step and finds a stuck call by its Python frame."""
     for overrides in ({"step_timeout": 60.0}, {"run_timeout": 600.0}):
         run_both(monkeypatch, tmp_path, ROOT / "paper.json", "NDO-PD", {"stop": 0.05, **overrides}, expect_kernel=False)
 
@@ -134,7 +135,7 @@ def one(fmu, parameters, stop=1.0, step=0.01):
             "experiment": {"start": 0.0, "stop": stop, "step": step}, "outputs": {"variables": []}}
 
 
-@pytest.mark.parametrize("algo", list(algorithm.ALGORITHMS))
+@pytest.mark.parametrize("algo", list(algorithms.ALGORITHMS))
 def test_failures_and_terminate_requests_end_the_run_as_in_python(monkeypatch, tmp_path, algo):
     cases = [(cosimerr_builder.build("cosimerr_failing_step"), {"fail_time": 0.5}, "failed"),
              (cosimerr_builder.build("cosimerr_failing_step"), {"fail_time": 0.5, "mode": 1}, "failed"),
@@ -152,7 +153,7 @@ def test_failures_and_terminate_requests_end_the_run_as_in_python(monkeypatch, t
 def test_without_a_compiler_the_python_loop_runs(monkeypatch, tmp_path):
     monkeypatch.setattr(compiler, "compiler", lambda: None)
     with pytest.raises(compiler.CompileError, match="no C compiler"):
-        kernel.build(tmp_path / "cache")
+        step_loop.build(tmp_path / "cache")
     assert not (tmp_path / "cache").exists()
 
 

@@ -20,11 +20,10 @@ import math
 
 import numpy as np
 import pytest
-
-from cosim import component
-from cosim.errors import ConfigError, SimulationError
-
 from support.harness import description, run
+
+from cosim.errors import ConfigError, SimulationError
+from cosim.fmi import fmi2_cs
 
 # --- 1. split mass-spring-damper --------------------------------------------------------------
 LEFT = {"m1": 1.0, "k1": 10.0, "c1": 0.1, "x0": 1.0, "v0": 0.0, "n_substeps": 8}
@@ -196,7 +195,7 @@ def test_gauss_seidel_solves_the_loop_at_every_step(tmp_path):
 def test_loop_answer_needs_the_state_rollback(tmp_path, monkeypatch):
     """Control: if the master did not roll A back, z would advance once more per iteration,
     the loop inputs would never settle, and the first step would fail."""
-    monkeypatch.setattr(component.Component, "restore_state", lambda self, state: None)
+    monkeypatch.setattr(fmi2_cs.FMI2CoSimulation, "restore_state", lambda self, state: None)
     result, memory, _ = run(tmp_path, loop_description())
     assert result.status == "failed" and "did not converge at t = 0 s" in str(result.error)
 

@@ -8,12 +8,11 @@ import csv
 
 import numpy as np
 import pytest
-
-from cosim import execution
-from cosim.errors import ConfigError
-from cosim.recorder import CsvRecorder
-
 from support.harness import description, run, system
+
+from cosim.errors import ConfigError
+from cosim.results.recorder import CsvRecorder
+from cosim.run import execution
 
 
 def config_error(tmp_path, data):

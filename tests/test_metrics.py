@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim import metrics, step_response
+from paper_analysis import metrics, step_response
 
 ANALYSIS = {"position": "p.q", "reference": "r.qd", "torque": "c.tau", "from_time": 2.0,
             "disturbance": "p.f", "estimate": "o.f"}
@@ -29,7 +29,7 @@ def test_rms_of_a_sinusoidal_error_over_whole_periods():
     assert m["torque_tv"] == pytest.approx(4 * 5 * 1.0, rel=1e-3)  # 4 amplitudes per period, 1 period/s
 
 
-# --- observer step responses (cosim.step_response) on synthetic responses with known values -------------
+# --- observer step responses (paper_analysis.step_response) on synthetic responses with known values -------------
 H = 1e-4
 WINDOW = 1.0
 
@@ -175,8 +175,9 @@ def test_coupling_through_a_symmetric_gain_is_the_off_diagonal_of_its_exponentia
 # --- the paper's NDO-PD run ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def paper_ndo_pd():
-    from cosim import config, execution
-    from cosim.recorder import MemoryRecorder
+    from cosim.description import config
+    from cosim.results.recorder import MemoryRecorder
+    from cosim.run import execution
 
     system = config.load(Path(__file__).resolve().parents[1] / "paper.json").system("NDO-PD", {"stop": 4.0})
     recorder = MemoryRecorder()

@@ -1,4 +1,4 @@
-"""Model-exchange FMUs integrated by the master (cosim.model_exchange, CVODE with root finding).
+"""Model-exchange FMUs integrated by the master (cosim.fmi.fmi2_me, CVODE with root finding).
 
 The native plant exposes its Coulomb friction switches as state events.  Checked against a
 closed form (a sliding joint coming to rest), against the co-simulation interface of the same
@@ -8,17 +8,17 @@ import math
 import zipfile
 
 import pytest
+from test_native_plant import ROOT, Rows, run
 
-from cosim import config, execution
-from cosim.component import Component
-from cosim.loader import FmuFile
+from cosim.description import config
 from cosim.errors import FmuError
-from cosim.model_exchange import ModelExchangeComponent
+from cosim.fmi.fmi2_cs import FMI2CoSimulation
+from cosim.fmi.fmi2_me import FMI2ModelExchange
+from cosim.fmi.loader import FmuFile
+from cosim.run import execution
 from fmus import toolchain
 from fmus.build import ensure_built
 from fmus.shared import arm
-
-from test_native_plant import ROOT, Rows, run
 
 OUTPUTS = ["q[1]", "q[2]", "dq[1]", "dq[2]", "tau_f[1]", "tau_f[2]"]
 
@@ -65,8 +65,8 @@ def test_sliding_joint_stops_at_the_closed_form_time(native):
         return q0 + (v0 + mu / eta) * m11 / eta * (1.0 - math.exp(-eta * t / m11)) - mu / eta * t
 
     values = {"g": 0.0, "dq0[1]": v0}
-    me = started(ModelExchangeComponent("me", native, tolerance=1e-12), 1.5, values)
-    cs = started(Component("cs", native), 1.5, values)
+    me = started(FMI2ModelExchange("me", native, tolerance=1e-12), 1.5, values)
+    cs = started(FMI2CoSimulation("cs", native), 1.5, values)
     h = 0.01
     out_me, out_cs = drive([me, cs], 150, h, lambda t: (0.0, 0.0))
     err_me = max(abs(row[0] - q1((k + 1) * h)) for k, row in enumerate(out_me))
@@ -87,11 +87,11 @@ def test_model_exchange_agrees_with_co_simulation(native):
     def torque(t):
         return 60.0 * math.sin(1.3 * t) + 30.0, 25.0 * math.sin(2.1 * t + 1.0) + 10.0 * math.cos(7.0 * t)
 
-    cs = started(Component("cs", native), 3.0, {"n_substeps": 16})
+    cs = started(FMI2CoSimulation("cs", native), 3.0, {"n_substeps": 16})
     reference, = drive([cs], 3000, 1e-3, torque)
     errors = {}
     for tolerance in (1e-8, 1e-10, 1e-12):
-        me = started(ModelExchangeComponent("me", native, tolerance=tolerance), 3.0, {})
+        me = started(FMI2ModelExchange("me", native, tolerance=tolerance), 3.0, {})
         out, = drive([me], 3000, 1e-3, torque)
         q = max(abs(a[i] - b[i]) for a, b in zip(out, reference) for i in (0, 1))
         dq = max(abs(a[i] - b[i]) for a, b in zip(out, reference) for i in (2, 3))
@@ -149,7 +149,7 @@ def test_model_exchange_asked_of_a_co_simulation_only_fmu():
 
 def test_save_and_restore_state(native):
     """Rolling back (algebraic loops) repeats a step exactly."""
-    me = started(ModelExchangeComponent("me", native, tolerance=1e-10), 1.0, {})
+    me = started(FMI2ModelExchange("me", native, tolerance=1e-10), 1.0, {})
     (ivr, ival, ni), (ovr, oval, no) = me.real_buffer(["tau[1]", "tau[2]"]), me.real_buffer(OUTPUTS)
     ival[0], ival[1] = 40.0, -5.0
     me.set_real(ivr, ival, ni)

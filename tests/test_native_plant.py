@@ -9,14 +9,15 @@ import math
 import zipfile
 
 import pytest
+from conftest import PAPER_STOP, read_rows
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cosim import config, execution
-from conftest import PAPER_STOP, read_rows
-from cosim.recorder import Observer
+from cosim.description import config
+from cosim.results.recorder import Observer
+from cosim.run import execution
 from fmus import build_native, toolchain
 from fmus.build import ensure_built
 from fmus.shared import arm, plant, plant_interface

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import config, execution
-from cosim.recorder import MemoryRecorder
+from cosim.description import config
+from cosim.results.recorder import MemoryRecorder
+from cosim.run import execution
 from studies import reference
 
 ROOT = Path(__file__).resolve().parent.parent

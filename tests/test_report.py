@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim import config, execution
-from cosim.recorder import MemoryRecorder
+from cosim.description import config
+from cosim.results.recorder import MemoryRecorder
+from cosim.run import execution
 from studies import paper_runs, report
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""SSP import (cosim.ssp_import): our own exports run bit-identically to the JSON they came from, an
+"""SSP import (cosim.description.ssp_import): our own exports run bit-identically to the JSON they came from, an
 SSP written by hand from the SSP 1.0 documentation runs as the same system written as JSON and as its
 closed form, and the command line's options work on an SSP as on JSON."""
 import json
@@ -9,9 +9,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
-
 from conformance.build import fmu
 from errorfmus.cosimerr_harness import main
+
 from fmus import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -20,7 +20,7 @@ HANDWRITTEN = ROOT / "tests" / "data" / "ssp_handwritten"
 
 def export(tmp_path, config, variant, *args):
     out = tmp_path / f"{variant}.ssp"
-    done = subprocess.run([sys.executable, "-m", "cosim.ssp", str(config), "-v", variant, "-o", str(out), *args],
+    done = subprocess.run([sys.executable, "-m", "cosim.description.ssp_export", str(config), "-v", variant, "-o", str(out), *args],
                           capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     return out

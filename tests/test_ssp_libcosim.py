@@ -1,4 +1,4 @@
-"""Our system in another master: SSP 1.0 export (python -m cosim.ssp) run by libcosim.
+"""Our system in another master: SSP 1.0 export (python -m cosim.description.ssp_export) run by libcosim.
 
 libcosim (Open Simulation Platform, package libcosimpy) loads the .ssp with its own SSP parser
 and steps the FMUs with its fixed-step algorithm, which is Jacobi: every FMU steps from the
@@ -15,10 +15,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from test_native_plant import ROOT, run
 
 from fmus import toolchain
-
-from test_native_plant import ROOT, run
 
 pytest.importorskip("libcosimpy", reason="libcosimpy (the Open Simulation Platform's libcosim) is not installed")
 RUNNER = Path(__file__).resolve().parent / "libcosim_run.py"
@@ -28,7 +27,7 @@ TOLERANCE = 1e-9
 
 def export(tmp_path, config, variant, stop, step):
     out = tmp_path / f"{variant}.ssp"
-    done = subprocess.run([sys.executable, "-m", "cosim.ssp", str(config), "-v", variant, "-o", str(out),
+    done = subprocess.run([sys.executable, "-m", "cosim.description.ssp_export", str(config), "-v", variant, "-o", str(out),
                            "--stop", repr(stop), "--step", repr(step)], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str(out)
@@ -98,7 +97,7 @@ def test_libcosim_runs_the_renamed_native_plant_with_unit_conversions(tmp_path):
 
 
 def test_export_errors_are_one_message(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "cosim.ssp", str(ROOT / "paper.json"), "-v", "NDO-NTMSC",
+    done = subprocess.run([sys.executable, "-m", "cosim.description.ssp_export", str(ROOT / "paper.json"), "-v", "NDO-NTMSC",
                            "-o", str(tmp_path / "x.ssp")], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 2
     assert "no variant 'NDO-NTMSC'" in done.stderr and "Traceback" not in done.stderr

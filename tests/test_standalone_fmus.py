@@ -3,7 +3,7 @@ experiment (a host written in C, with no Python of its own: tests/test_c_host.py
 for an arm, FMI 2.0 and 3.0, over a short run.
 
 simulate_fmu runs in a child process: it unloads the FMU's library when done, which a pythonfmu
-binary does not survive inside a process that goes on using Python (see cosim/component.py).
+binary does not survive inside a process that goes on using Python (see cosim/fmi/fmi2_cs.py).
 """
 import json
 import math

@@ -21,10 +21,10 @@ from pathlib import Path
 import pytest
 
 from cosim import master, sweep
+from cosim.errors import ConfigError, OutputError
 from cosim.sweep import cli as sweep_cli
 from cosim.sweep import executors as sweep_executors
 from cosim.sweep import worker as sweep_worker
-from cosim.errors import ConfigError, OutputError
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "paper.json"
@@ -387,7 +387,7 @@ def synthetic_results(plan, fail_every=5):
       "variants": ["NDO-NTSMC", "NDO-PD"]}, ["observer.r.png", "distribution.png"]),
 ])
 def test_figures_are_png_files_per_axis(tmp_path, spec, names):
-    from cosim.sweep import figures as sweep_figures
+    from paper_analysis import sweep_figures
 
     plan = plan_of(tmp_path, **spec)
     made = sweep_figures.all_figures(plan, synthetic_results(plan), tmp_path)

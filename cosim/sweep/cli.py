@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..cli import add_common_options, run_and_leave, run_command
 from ..errors import OutputError
-from ..output import check_writable, lock_folder
+from ..results.output import check_writable, lock_folder
 from .executors import DaskExecutor, SerialExecutor
 from .plan import make_plan
 from .results import RESULTS_FILE, read_results
@@ -117,13 +117,13 @@ def summary(plan, out):
 
 
 def _figures(plan, out):
-    from . import figures
+    from paper_analysis import sweep_figures
 
     path = out / RESULTS_FILE
     if not path.exists():
         raise OutputError(f"no results to draw: {path} does not exist; run the sweep first")
     frame = read_results(path)
-    made = figures.all_figures(plan, frame[frame["run_id"].isin({r.run_id for r in plan.runs})], out)
+    made = sweep_figures.all_figures(plan, frame[frame["run_id"].isin({r.run_id for r in plan.runs})], out)
     for f in made:
         print(f"  figure: {f}")
     return 0

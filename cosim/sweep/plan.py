@@ -13,12 +13,14 @@ import random
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .. import execution, metrics
+from paper_analysis import metrics
+
 from ..errors import ConfigError
-from ..loader import load_fmus
+from ..fmi.loader import load_fmus
+from ..run import execution
 from .spec import Sweep
 
-#: The columns of a run's result row before its metrics (cosim.metrics names those).
+#: The columns of a run's result row before its metrics (paper_analysis.metrics names those).
 RUN_COLUMNS = ["status", "error", "steps", "wall_s"]
 
 

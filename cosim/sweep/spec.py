@@ -1,4 +1,4 @@
-"""The sweep file: its schema (``cosim/schema/sweep.schema.json``, whose experiment and analysis
+"""The sweep file: its schema (``cosim/description/schema/sweep.schema.json``, whose experiment and analysis
 blocks are the system description's own definitions), its axes, and loading it with every
 problem reported at once."""
 import json
@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import config
-from ..errors import ConfigError
+from ..description import config
+from ..errors import ConfigError, did_you_mean
 
-SCHEMA_PATH = Path(__file__).resolve().parent.parent / "schema" / "sweep.schema.json"
+SCHEMA_PATH = Path(__file__).resolve().parent.parent / "description" / "schema" / "sweep.schema.json"
 
 
 @dataclass
@@ -82,7 +82,7 @@ def load(path):
     variants = data.get("variants") or study.variant_names
     for i, v in enumerate(variants):
         if v not in study.variant_names:
-            problems.append(f"$.variants[{i}]: {system_path.name} has no variant '{v}'{config.did_you_mean(v, study.variant_names)}; "
+            problems.append(f"$.variants[{i}]: {system_path.name} has no variant '{v}'{did_you_mean(v, study.variant_names)}; "
                             f"its variants are {', '.join(study.variant_names)}")
     randoms = [a for a in axes if a.kind == "random"]
     if randoms and "samples" not in data:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import Interrupted
-from ..progress import ProgressLine
+from ..results.progress import ProgressLine
 from .results import RESULTS_FILE, ResultsFile
 
 FMUS_FILE = "fmus.json"     # SHA-256 of the FMUs runs.csv was started with

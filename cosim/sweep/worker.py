@@ -6,15 +6,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import execution, metrics
+from paper_analysis import metrics
+
 from ..errors import CosimError, FmuError, Interrupted
-from ..loader import FmuFile, scratch_folder
-from ..recorder import Observer
+from ..fmi.loader import FmuFile, scratch_folder
+from ..results.recorder import Observer
+from ..run import execution
 from .plan import with_parameters
 
 
 class MetricsObserver(Observer):
-    """Keeps the samples of a run in memory and computes the metrics of cosim.metrics at its end."""
+    """Keeps the samples of a run in memory and computes the metrics of paper_analysis.metrics at its end."""
 
     def __init__(self, analysis):
         self.analysis = analysis

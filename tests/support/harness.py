@@ -3,8 +3,9 @@ import json
 
 import numpy as np
 
-from cosim import config, execution
-from cosim.recorder import Observer
+from cosim.description import config
+from cosim.results.recorder import Observer
+from cosim.run import execution
 
 from .build_test_fmus import fmu
 

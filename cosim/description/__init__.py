@@ -1,0 +1,9 @@
+"""Floor 2, the description: what the user wrote, read and checked before any FMU is touched.
+
+  config       the JSON system description (schema/system.schema.json, or one that extends another)
+  jsonfile     reading JSON files safely (size, depth, duplicate keys, NaN)
+  checks       limits of a run (steps, rows) checked at load time
+  ssp_import   an SSP 1.0 system (a .ssp or a folder) read as a system description
+  ssp_export   one variant exported as an SSP 1.0 archive (python -m cosim.description.ssp_export)
+  schema/      the JSON Schemas: system, extension, sweep
+"""

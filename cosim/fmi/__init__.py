@@ -1,0 +1,11 @@
+"""Floor 1, the FMUs: where they come from, what they declare, one instance and every FMI call.
+
+  loader            FMU files: paths and builtin:NAME providers (entry point group cosim.builtin_fmus), checks
+  value_types       the value types of signals (FMI 2.0 and 3.0): one table, a binding per FMI version
+  fmi2_cs           an FMI 2.0 co-simulation instance (FMI2CoSimulation): every FMI call through one wrapper
+  fmi2_me           an FMI 2.0 model-exchange instance (FMI2ModelExchange), integrated with CVODE
+  fmi3_description  FMI 3.0 model descriptions: arrays as named elements, structural dimensions
+  fmi3              FMI 3.0 instances (FMI3CoSimulation, FMI3ModelExchange): whole arrays per call
+  factory           which of those classes runs a component (FMI version, interface, isolation)
+  isolation/        an FMU in a process of its own: proxy, host and the pipe protocol between them
+"""

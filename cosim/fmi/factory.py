@@ -1,0 +1,35 @@
+"""Which component class runs a system member: its FMU's FMI version and the interface the
+description chooses ("interface"), or the one the FMU has (co-simulation first)."""
+from ..errors import FmuError
+from .fmi2_cs import FMI2CoSimulation
+from .fmi2_me import FMI2ModelExchange
+from .fmi3 import FMI3CoSimulation, FMI3ModelExchange
+
+#: FMI version -> (co-simulation class, model-exchange class)
+CLASSES = {2: (FMI2CoSimulation, FMI2ModelExchange), 3: (FMI3CoSimulation, FMI3ModelExchange)}
+
+
+def uses_model_exchange(fmu_file, spec=None):
+    return getattr(spec, "interface", None) == "model-exchange" or fmu_file.md.coSimulation is None
+
+
+def make_component(name, fmu_file, spec=None):
+    """The component for one system member: model exchange when the FMU has no co-simulation
+    interface or the description asks for it ("interface": "model-exchange")."""
+    interface = getattr(spec, "interface", None)
+    if interface == "co-simulation" and fmu_file.md.coSimulation is None:
+        raise FmuError(f"component '{name}': the description asks for co-simulation, but {fmu_file.path} has "
+                       f"no CoSimulation interface; remove \"interface\" to integrate it as model exchange")
+    co_simulation, model_exchange = CLASSES[fmu_file.fmi]
+    if uses_model_exchange(fmu_file, spec):
+        if fmu_file.md.modelExchange is None:
+            raise FmuError(f"component '{name}': the description asks for model exchange, but {fmu_file.path} "
+                           f"has no ModelExchange interface; remove \"interface\" to use co-simulation")
+        return model_exchange(name, fmu_file, tolerance=getattr(spec, "tolerance", None))
+    return co_simulation(name, fmu_file)
+
+
+def can_save_state(fmu_file, spec=None):
+    """Whether the interface this member runs through can save and restore its state."""
+    interface = fmu_file.md.modelExchange if uses_model_exchange(fmu_file, spec) else fmu_file.md.coSimulation
+    return bool(interface is not None and interface.canGetAndSetFMUstate)

@@ -1,0 +1,28 @@
+"""Components whose FMU runs in a process of its own, as libcosim's and Ecos' proxy FMUs do.
+
+An FMU that crashes (a segfault, abort() or exit() inside an FMI call) or hangs then takes
+only its own process with it: the master names the component, the call and the time, and
+writes every completed step.  ``component`` makes the component of one system member, in this
+process or in its own; ``cosim.fmi.isolation.proxy`` is the master's side, ``cosim.fmi.isolation.host``
+the FMU's process, ``cosim.fmi.isolation.protocol`` the wire between them.
+"""
+from ...errors import FmuError
+from ..factory import make_component
+
+
+def load_component(name, fmu_file, spec=None):
+    """The in-process component of one system member; a binary that cannot be loaded is an FMU error."""
+    try:
+        return make_component(name, fmu_file, spec)
+    except (OSError, AttributeError) as exc:   # dlopen failed, or an FMI function is missing
+        raise FmuError(f"component '{name}': {fmu_file.path}: the FMU's binary cannot be used: {exc}") from None
+
+
+def component(name, fmu_file, spec=None, isolated=False, timeout=None, deadline=None):
+    """The component of one system member: in its own process when ``isolated`` (``timeout`` per call,
+    and the ``time.monotonic()`` ``deadline`` of the run, bound every call then)."""
+    if isolated:
+        from .proxy import ProcessComponent
+
+        return ProcessComponent(name, fmu_file, spec, timeout, deadline)
+    return load_component(name, fmu_file, spec)

@@ -1,0 +1,256 @@
+"""``ProcessComponent``: a component whose FMU runs in a process of its own.
+
+It has the interface of ``cosim.fmi.fmi2_cs.Component`` (the algorithms cannot tell them apart,
+FMU state save and restore included), and forwards every call to ``cosim.fmi.isolation.host``
+over two pipes.  When that process dies or a call does not return within the step timeout,
+the error names the component, the FMI call, the signal or exit code and the time, and the
+master goes on (the run fails with exit code 4; every completed step is recorded).
+
+Inputs set with ``set_real`` are sent with the next message, and the outputs read after a
+step come back with the step's reply: one round trip per FMU and communication step.
+"""
+import ctypes
+import mmap
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections import deque
+from pathlib import Path
+
+from ...errors import FmuError, SimulationError
+from . import protocol as p
+
+LOAD_TIMEOUT = 120.0      # starting the interpreter and loading the FMU's library
+#: Calls outside the step loop: a failure there is an FMU error (exit 3), as in-process.
+SETUP_CALLS = ("load", "instantiate", "enter_initialization", "exit_initialization", "set_start_values", "close",
+               "free")
+
+
+def _environment():
+    """The child imports this cosim, wherever it was imported from."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[3])
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    return env
+
+
+def describe_exit(code):
+    """'died of SIGSEGV (segmentation fault)' or 'exited with code 0'."""
+    if code is None:
+        return "stopped answering"
+    if code < 0:
+        try:
+            sig = signal.Signals(-code)
+            return f"died of {sig.name} ({signal.strsignal(sig).lower()})"
+        except ValueError:
+            return f"died of signal {-code}"
+    return f"exited with code {code}"
+
+
+class ProcessComponent:
+    """One FMU instance in a process of its own, driven like an in-process component."""
+
+    def __init__(self, name, fmu_file, spec=None, timeout=None, deadline=None, log_limit=200):
+        from ..factory import can_save_state
+
+        self.name, self.file, self.md = name, fmu_file, fmu_file.md
+        self.variables = fmu_file.variables
+        self.messages = deque(maxlen=log_limit)
+        self.can_save_state = can_save_state(fmu_file, spec)
+        self.time = None
+        self.timeout, self.deadline = timeout, deadline
+        self.fmu = None               # the fmpy object lives in the other process
+        self._buffers = {}            # id(value references) -> (number, the array, kept alive)
+        self._pending = []            # inputs set since the last message
+        self._after_step = -1         # the buffer read right after each step
+        self._cached = None           # (buffer number, bytes) read with the last step
+        self._stepped = False
+        self._dead = None             # the error once the process is gone
+        self._call_file = tempfile.TemporaryFile()
+        self._call_file.write(bytes([p.CALL_NAMES.index("load")]))
+        self._call_file.flush()
+        self._call_byte = mmap.mmap(self._call_file.fileno(), 1)
+        from_master, to_child = os.pipe()       # (read end, write end)
+        from_child, to_master = os.pipe()
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "cosim.fmi.isolation.host", str(from_master), str(to_master),
+             str(self._call_file.fileno()), str(os.getpid())],
+            pass_fds=(from_master, to_master, self._call_file.fileno()), env=_environment(),
+            stdin=subprocess.DEVNULL, process_group=0)
+        os.close(from_master)
+        os.close(to_master)
+        self.channel = p.Channel(from_child, to_child)
+        self._owed = 1                # the reply to "load", read with the first call's
+        self._send(p.CALL, pickle.dumps(("load", (name, fmu_file, spec), {})), "load")
+
+    # --- the wire -----------------------------------------------------------------------
+    def _send(self, kind, payload, method):
+        if self._dead is not None:
+            raise self._dead
+        if kind in (p.SET_AND_STEP, p.SET_AND_GET, p.CALL):   # the inputs set since the last message go first
+            payload = p.SLOT.pack(len(self._pending)) + b"".join(self._pending) + payload
+            self._pending.clear()
+        try:
+            self.channel.send(kind + payload)
+        except OSError:
+            raise self._lost(method) from None
+
+    def _request(self, kind, payload, method):
+        self._send(kind, payload, method)
+        while True:
+            timeout, why = (LOAD_TIMEOUT, "loading") if self._owed else (self.timeout, "step_timeout")
+            if self.deadline is not None and not self._owed:
+                left = max(self.deadline - time.monotonic(), 0.0)
+                if timeout is None or left < timeout:
+                    timeout, why = left, "run_timeout"
+            try:
+                frame = self.channel.recv(timeout)
+            except p.Closed:
+                raise self._lost(method) from None
+            except p.TimedOut:
+                raise self._lost(method, timed_out=(timeout, why)) from None
+            except BaseException:       # Interrupted by a second signal: the call is abandoned
+                self._kill()
+                self._dead = SimulationError(f"component '{self.name}': its process was stopped by the interruption")
+                raise
+            if frame[:1] == p.LOG_MESSAGE:
+                self.messages.append(frame[1:].decode("utf-8", "replace"))
+                continue
+            failed = frame[1] != p.OK
+            if self._owed:
+                self._owed -= 1
+                if failed:
+                    self._dead = p.unpack_error(frame[2:])
+                    self._kill()
+                    raise self._dead
+                continue
+            if failed:
+                raise p.unpack_error(frame[2:])
+            return frame[2:]
+
+    def _call(self, method, *args, **kwargs):
+        result = self._request(p.CALL, pickle.dumps((method, args, kwargs)), method)
+        return pickle.loads(result)
+
+    def _lost(self, method, timed_out=None):
+        """The error for a process that died or hung during ``method``; the process is gone after it."""
+        call = p.FMI_CALLS.get(p.CALL_NAMES[self._call_byte[0]], method)
+        at = f" at t = {self.time:.9g} s" if self.time is not None else ""
+        error = FmuError if p.CALL_NAMES[self._call_byte[0]] in SETUP_CALLS else SimulationError
+        if timed_out is not None:
+            self._kill()
+            limit, why = timed_out
+            what = (f"{call} did not return within {limit:g} s (step_timeout){at}; its process was killed"
+                    if why != "run_timeout" else f"{call} was still running when the run reached its run_timeout{at}; "
+                                                 f"its process was killed")
+        else:
+            try:
+                code = self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._kill()
+                code = None
+            what = f"its process {describe_exit(code)} in {call}{at}"
+        self._dead = error(f"component '{self.name}': {what}; the FMU's log:",
+                           list(self.messages) or ["(the FMU logged nothing)"])
+        self.channel.close()
+        return self._dead
+
+    def _kill(self):
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+
+    def _number(self, names, n):
+        entry = self._buffers.get(id(names))
+        if entry is None:
+            entry = self._buffers[id(names)] = (len(self._buffers), names)
+            self._send(p.REGISTER_BUFFER, p.REGISTER.pack(entry[0], n) + p.pack_names(names), "set_real")
+        return entry[0]
+
+    # --- the interface of Component -------------------------------------------------------
+    def real_buffer(self, names):
+        """The variables travel by name: the FMU's process makes the buffer of its own component
+        (FMI 2.0 value references, or FMI 3.0 whole arrays) from them."""
+        return tuple(names), (ctypes.c_double * len(names))(), len(names)
+
+    def set_real(self, vrs, values, n):
+        self._pending.append(p.SLOT.pack(self._number(vrs, n)) + bytes(values))
+        self._cached = None
+        self._stepped = False
+
+    def get_real(self, vrs, values, n):
+        number = self._number(vrs, n)
+        if self._stepped and self._after_step != number:
+            self._after_step = number       # read with every later step's reply
+        self._stepped = False
+        if self._cached is not None and self._cached[0] == number and not self._pending:
+            data = self._cached[1]
+        else:
+            data = self._request(p.SET_AND_GET, p.SLOT.pack(number), "get_real")
+        self._cached = None
+        ctypes.memmove(values, data, 8 * n)
+
+    def do_step(self, t, h):
+        self.time = t
+        data = self._request(p.SET_AND_STEP, p.STEP.pack(t, h, self._after_step), "do_step")
+        self._cached = (self._after_step, data) if self._after_step >= 0 else None
+        self._stepped = True
+        self.time = t + h
+
+    def instantiate(self, start, stop, *args, **kwargs):
+        self._call("instantiate", start, stop, *args, **kwargs)
+        self.time = None
+
+    def enter_initialization(self):
+        self._call("enter_initialization")
+
+    def set_start_values(self, values):
+        self._call("set_start_values", values)
+
+    def exit_initialization(self, start):
+        self._call("exit_initialization", start)
+        self.time = start
+
+    def save_state(self):
+        return self._call("save_state")
+
+    def restore_state(self, state):
+        self._cached = None
+        self._call("restore_state", state)
+
+    def free_state(self, state):
+        self._call("free_state", state)
+
+    def close(self):
+        """Terminate and free the instance, then end the process; a hang here raises the timeout's error."""
+        try:
+            if self._dead is None:
+                self._call("close")
+        finally:
+            self.channel.close()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._kill()
+            self._call_byte.close()
+            self._call_file.close()
+
+    def __getattr__(self, name):
+        """Any other attribute or method of the component in the other process."""
+        if name.startswith("_"):
+            raise AttributeError(name)
+        kind, *value = pickle.loads(self._request(p.ATTRIBUTE, pickle.dumps(name), name))
+        if kind == "value":
+            return value[0]
+
+        def forward(*args, **kwargs):
+            result, arrays = self._call(name, *args, **kwargs)
+            for target, data in zip(args, arrays):
+                if data is not None:
+                    ctypes.memmove(target, data, len(data))
+            return result
+        return forward

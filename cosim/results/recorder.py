@@ -1,0 +1,116 @@
+"""Observers of a run: they see the columns once, then every recorded sample, then the end.
+
+``CsvRecorder`` streams rows to ``<name>.csv.part`` and renames it to ``<name>.csv`` when the
+run ends, successfully or not: memory stays flat, a crash never leaves a truncated file under
+the final name, and what was computed before a handled failure is kept.  Rows reach the file
+at least every ``FLUSH_INTERVAL`` seconds of wall time, so a crash of the process loses at most
+that much; a write that fails (a full disk, a file size limit) ends the run with an output
+error, and the file keeps its whole rows only.
+"""
+import csv
+import time
+from pathlib import Path
+
+from ..errors import OutputError
+from .output import AtomicFile
+from .progress import ProgressLine
+
+FLUSH_INTERVAL = 0.1   # [s] of wall time
+
+
+class Observer:
+    def start(self, columns, n_samples):
+        pass
+
+    def sample(self, k, row):
+        pass
+
+    def samples(self, first, rows):
+        """Consecutive samples first, first + 1, ... at once (the compiled step loop records blocks)."""
+        for k, row in enumerate(rows, first):
+            self.sample(k, row)
+
+    def end(self, status):
+        pass
+
+    def flush(self):
+        """Write out what is buffered (called from the watchdog's thread while a step is slow)."""
+
+
+class CsvRecorder(Observer):
+    def __init__(self, path):
+        self.path = Path(path)
+        self._file = None
+        self.rows = 0
+        self.committed = False     # the file is under its final name
+
+    def start(self, columns, n_samples):
+        self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._file.file, lineterminator="\n")
+        self._next_flush = time.perf_counter() + FLUSH_INTERVAL
+        self._guard(self._writer.writerow, ["time"] + list(columns))
+
+    def sample(self, k, row):
+        self._guard(self._writer.writerow, row)  # floats are written with repr: full precision, round-trip exact
+        self.rows += 1
+        if time.perf_counter() > self._next_flush:
+            self._guard(self._file.file.flush)
+            self._next_flush = time.perf_counter() + FLUSH_INTERVAL
+
+    def _guard(self, write, *args):
+        try:
+            write(*args)
+        except OSError as exc:
+            raise OutputError(f"writing {self._file.partial} failed after {self.rows} row(s): {exc.strerror}; "
+                              f"the rows written so far are kept in {self.path}; free space or choose another "
+                              f"folder with -o") from None
+
+    def flush(self):
+        try:
+            self._file.file.flush()
+        except (AttributeError, OSError, ValueError):  # not started, ended, or the disk is full
+            pass
+
+    def end(self, status):
+        if self._file is not None:   # also after a failure: what was computed is kept, in whole rows
+            self._file.commit(whole_lines=True)
+            self._file = None
+            self.committed = True
+
+
+class MemoryRecorder(Observer):
+    """Keeps the samples in memory (for studies and tests); ``frame()`` returns them as a DataFrame."""
+
+    def start(self, columns, n_samples):
+        self.columns = ["time"] + list(columns)
+        self.rows = []
+
+    def sample(self, k, row):
+        self.rows.append(row)
+
+    def samples(self, first, rows):
+        self.rows.extend(rows)
+
+    def frame(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=self.columns)
+
+
+class Progress(Observer):
+    """The run's progress on stderr: a bar over the communication points, then how the run ended."""
+
+    def __init__(self, label, stream=None):
+        self.label, self.stream = label, stream
+
+    def start(self, columns, n_samples):
+        self.line = ProgressLine(self.label, n_samples - 1, self.stream)
+
+    def sample(self, k, row):
+        self.line.update(k, f"t = {row[0]:8.4f} s")
+
+    def samples(self, first, rows):
+        self.sample(first + len(rows) - 1, rows[-1])
+
+    def end(self, status):
+        self.line.end(f"{status:<10s} in {self.line.elapsed:.2f} s")
