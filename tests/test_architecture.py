@@ -189,3 +189,35 @@ def test_one_experiment_definition_for_descriptions_sweeps_and_the_experiment_ty
     sweep_schema = spec.schema()
     assert sweep_schema["properties"]["experiment"]["$ref"] == "system.schema.json#/$defs/experiment_settings"
     assert sweep_schema["properties"]["analysis"]["$ref"] == "system.schema.json#/$defs/analysis_settings"
+
+
+#: The floors of cosim, from the ground up (cosim/__init__.py): a module imports its own floor and those below.
+FLOORS = {"cosim.errors": 0, "cosim.fmi": 1, "cosim.description": 2, "cosim.run": 3, "cosim.results": 4}
+TOP = 5   # the commands: cosim.cli, cosim.master, cosim.sweep
+#: The documented upward arrows (cosim/__init__.py): SSP export resolves connections with the system structure,
+#: writes its archive atomically and is a command of its own.
+UPWARD = {("cosim.description.ssp_export", "cosim.run.system"), ("cosim.description.ssp_export", "cosim.results.output"),
+          ("cosim.description.ssp_export", "cosim.cli")}
+
+
+def floor(module):
+    return next((level for prefix, level in FLOORS.items() if module == prefix or module.startswith(prefix + ".")), TOP)
+
+
+def test_cosim_reads_in_four_floors_with_no_upward_arrow_but_the_documented_ones():
+    edges = {(n, m) for n, deps in graph().items() if n.startswith("cosim.") for m in deps
+             if m.startswith("cosim.") and not n.startswith(m + ".") and floor(m) > floor(n)}
+    assert edges == UPWARD
+    assert {floor(n) for n in modules() if n.startswith("cosim.")} == set(range(TOP + 1))
+
+
+def test_every_module_of_cosim_is_in_its_floors_map():
+    """The module map of each floor's __init__ lists every module of that floor, and nothing that is not there."""
+    for package in ("cosim.fmi", "cosim.description", "cosim.run", "cosim.results"):
+        folder = ROOT / package.replace(".", "/")
+        doc = ast.get_docstring(ast.parse((folder / "__init__.py").read_text(encoding="utf-8")), clean=False)
+        listed = {line.split()[0].rstrip("/") for line in doc.splitlines()[1:] if line.startswith("  ") and
+                  not line.startswith("   ")}
+        present = {p.stem for p in folder.glob("*.py") if p.stem != "__init__"} | {
+            p.name for p in folder.iterdir() if p.is_dir() and p.name != "__pycache__"}
+        assert listed == present, package

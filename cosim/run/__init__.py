@@ -3,8 +3,9 @@
   system      the system structure: connections checked against the FMUs, start values, order, loops
   algorithms  the registry of master algorithms (Gauss-Seidel, Jacobi): how they exchange and step
   loops       algebraic loops: Gauss-Seidel passes with Aitken acceleration and state rollback
-  step_loop   the step loop compiled from step_loop.c (compiler finds the C compiler), bit for bit
-              the Python loop of execution, which runs where it cannot
+  step_loop   the step loop compiled from step_loop.c, bit for bit the Python loop of execution,
+              which runs where it cannot
+  compiler    the system C compiler that builds step_loop.c (and the tests' C FMUs)
   execution   one run: initialization, the exact time grid t_k = t_0 + k h, signals, result observers
   watchdog    ends a run stuck in an FMU call (step and run timeouts, a second signal, exit() in an FMU)
 """
