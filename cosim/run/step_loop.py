@@ -125,7 +125,7 @@ def library():
 
 def why():
     """Why there is no compiled kernel in this process (None when there is one)."""
-    return "within kernel.python_loop()" if library() is None and _FORCED else _LIBRARY["why"]
+    return "within step_loop.python_loop()" if library() is None and _FORCED else _LIBRARY["why"]
 
 
 def compiled(port):
