@@ -1,9 +1,9 @@
 """What every command of the master shares: exit codes, signals, --debug, and leaving the process.
 
 ``run_command(body, args, where, outcome)`` runs ``body(args)`` and turns what it raises into one
-message on stderr and the documented exit code: a CosimError its own code, SIGINT 130 and
-SIGTERM 143 (an ``Interrupted`` raised by the handler installed here), anything else 1 with
-the traceback only under ``--debug``.  ``where`` and ``outcome`` say what an interruption
+message on stderr and its exit code (the table cosim.errors.EXIT_CODES): a CosimError its own
+code, SIGINT and SIGTERM theirs (an ``Interrupted`` raised by the handler installed here),
+anything else an internal error, with the traceback only under ``--debug``.  ``where`` and ``outcome`` say what an interruption
 outside a run means for this command.
 """
 import atexit
@@ -13,7 +13,7 @@ import sys
 import threading
 import traceback
 
-from .errors import CosimError, Interrupted
+from .errors import CosimError, Interrupted, code_of
 
 
 def add_common_options(parser, progress=True):
@@ -25,11 +25,11 @@ def add_common_options(parser, progress=True):
 
 
 def report_internal(exc, debug):
-    """A bug of ours: one line on stderr, the traceback only with --debug; exit code 1."""
+    """A bug of ours: one line on stderr, the traceback only with --debug; the internal error's exit code."""
     if debug:
         traceback.print_exception(exc)
     print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)", file=sys.stderr)
-    return 1
+    return code_of("internal error")
 
 
 def _raise_interrupted(signum, frame):

@@ -1,9 +1,8 @@
 """Command line of the co-simulation master: ``python -m cosim.master paper.json``.
 
 Runs every variant of a system description (or those named with --variant), writes one CSV per
-run, a metrics table and the figures, and prints a summary.  Exit codes: 0 success, 1 internal
-error, 2 config error, 3 FMU error, 4 simulation failure, 5 output folder not writable,
-130 interrupted (SIGINT), 143 terminated (SIGTERM).
+run, a metrics table and the figures, and prints a summary.  Its exit codes are the table
+cosim.errors.EXIT_CODES (--help lists them).
 """
 import argparse
 import csv
@@ -17,7 +16,7 @@ from paper_analysis import metrics
 
 from .cli import add_common_options, run_and_leave, run_command
 from .description import config
-from .errors import ConfigError, Interrupted, OutputError
+from .errors import ConfigError, Interrupted, OutputError, epilog
 from .results.output import atomic_write, check_writable, lock_folder, result_path
 from .results.recorder import CsvRecorder, Progress
 from .run import execution
@@ -26,8 +25,7 @@ from .run.algorithms import ALGORITHMS
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
-                                epilog="Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, "
-                                       "4 simulation failure, 5 output not writable, 130 SIGINT, 143 SIGTERM.")
+                                epilog=epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", help="JSON system description (see cosim/description/schema/system.schema.json), or an SSP: "
                                   "a .ssp, or a folder with SystemStructure.ssd and resources/")
     p.add_argument("-o", "--output", help="output folder (default: results/<config name>/ next to the config)")
@@ -160,7 +158,7 @@ def run_ensemble(study, args, variants, out, analysis):
     plan, outcome = ensemble.run(study, out / "ensemble", executor, args.ensemble, variants, overrides,
                                  progress=not args.quiet)
     if not outcome.complete:
-        signum = signal.SIGTERM if outcome.exit_code == 143 else signal.SIGINT
+        signum = signal.SIGTERM if outcome.exit_code == Interrupted.SIGNALS[signal.SIGTERM][1] else signal.SIGINT
         raise Interrupted(signum, f"the finished ensemble runs are in {out / 'ensemble'}; the same command resumes",
                           "during the ensemble")
     frame = ensemble.results(out / "ensemble", plan)

@@ -1,6 +1,7 @@
 """Every measured number in README.md and docs/ comes from a run: ``python -m studies.report``.
 
-Text that reports a measurement sits in a marked region of README.md or docs/*.md,
+Text that reports a measurement (or a table the code owns: the exit codes of cosim.errors) sits in a
+marked region of README.md or docs/*.md,
 
     <!-- begin NAME (written by python -m studies.report) -->
     ...
@@ -25,6 +26,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from cosim import errors
 
 from . import ambiguities, observer_integration, paper_runs, paper_text, step_convergence
 
@@ -70,6 +73,8 @@ REGIONS = {
     "ambiguities-intro": (ambiguities.render_intro, ["ambiguities"]),
     "ambiguities-table": (ambiguities.render_table, ["ambiguities"]),
     "ambiguities-findings": (ambiguities.render_findings, ["ambiguities"]),
+    "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
+    "exit-codes-catalogue": (errors.render_table, []),
 }
 
 

@@ -13,7 +13,7 @@ element for (algorithm, loop settings, order, recorded variables; a component's 
 logging) as annotations of this master, which cosim.description.ssp_import reads back.  The written SSD is checked
 against the SSP 1.0 schema that fmpy ships before the archive is written.
 
-Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, 5 output not writable.
+Its exit codes are those of cosim.errors.EXIT_CODES but the run's and the cluster's (--help lists them).
 """
 import argparse
 import zipfile
@@ -27,7 +27,7 @@ from xml.etree.ElementTree import (
 )
 
 from ..cli import add_common_options, run_and_leave, run_command
-from ..errors import OutputError
+from ..errors import OutputError, code_of, epilog
 from ..fmi.loader import load_fmus
 from ..fmi.value_types import TYPES
 from ..results.output import atomic_write
@@ -179,7 +179,8 @@ def _check_schema(xml):
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m cosim.description.ssp_export", description=__doc__.splitlines()[0],
-                                epilog="Exit codes: 0 ok, 1 internal error, 2 config error, 3 FMU error, 5 output not writable.")
+                                epilog=epilog(leave_out=[code_of(n) for n in ("simulation error", "cluster error")]),
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", help="JSON system description")
     p.add_argument("-v", "--variant", help="variant to export (default: the first)")
     p.add_argument("-o", "--output", help="the .ssp to write (default: build/<config>-<variant>.ssp next to it)")

@@ -14,8 +14,8 @@ the rows before a step that hangs or crashes are on disk.  Under the compiled st
 (cosim.run.step_loop, which runs only where no step or run timeout is set) it finds the call in
 progress through the loop, and hands the observers the rows of the loop's block first.
 Then the observers write what they have (the CSV of the completed steps), the error is
-printed, and the process leaves at once with the documented exit code (4 for a timeout or an
-exit, 130/143 for the signals): the stuck call cannot be abandoned any other way.  A component
+printed, and the process leaves at once with the documented exit code (a simulation error's for a
+timeout or an exit, the signal's for a signal): the stuck call cannot be abandoned any other way.  A component
 that runs in its own process (cosim.fmi.isolation) times out by itself and the study goes on.
 """
 import ctypes

@@ -1,17 +1,17 @@
 """The command line of sweeps: ``python -m cosim.sweep SWEEP.json``.
 
-Exit codes: 0 the study completed (failed runs are recorded results, not errors), 1 internal
-error, 2 config error, 3 FMU error, 5 output not writable, 6 cluster unreachable or unusable,
-130 interrupted (SIGINT), 143 terminated (SIGTERM).
+Its exit codes are those of cosim.errors.EXIT_CODES but 4 (a failed run is a recorded result, not an
+error); --help lists them.
 """
 import argparse
+import signal
 import sys
 import time
 from collections import Counter
 from pathlib import Path
 
 from ..cli import add_common_options, run_and_leave, run_command
-from ..errors import OutputError
+from ..errors import Interrupted, OutputError, code_of, epilog
 from ..results.output import check_writable, lock_folder
 from .executors import DaskExecutor, SerialExecutor
 from .plan import make_plan
@@ -22,9 +22,8 @@ from .study import run_plan
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m cosim.sweep", description="Parameter sweeps and Monte Carlo studies of a system description, run on dask.distributed.",
-                                epilog="Exit codes: 0 study complete (failed runs are recorded), 1 internal error, "
-                                       "2 config error, 3 FMU error, 5 output not writable, 6 cluster error, "
-                                       "130 SIGINT, 143 SIGTERM.")
+                                epilog=epilog(leave_out=[code_of("simulation error")]),
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep", help="JSON sweep file (see docs/sweeps.md)")
     p.add_argument("-o", "--output", help="output folder (default: results/<sweep file name>/ next to the sweep file)")
     where = p.add_mutually_exclusive_group()
@@ -90,7 +89,7 @@ def _run_into(args, sweep, plan, out):
         left = outcome.planned - outcome.skipped - outcome.ran
         print(f"interrupted: {left} of {outcome.planned} runs not done; every finished run is in "
               f"{out / RESULTS_FILE}; run the same command again to resume", file=sys.stderr)
-        return outcome.exit_code or 130
+        return outcome.exit_code or Interrupted.SIGNALS[signal.SIGINT][1]
     summary(plan, out)
     if not args.no_figures:
         _figures(plan, out)

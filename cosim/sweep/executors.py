@@ -11,7 +11,7 @@ import signal
 import threading
 import time
 
-from ..errors import CosimError
+from ..errors import CosimError, code_of
 from .worker import bundle, execute, one_line, run_on_worker
 
 CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler, handshake included
@@ -216,7 +216,7 @@ class DieWithClient(WorkerPlugin):
 class ClusterError(CosimError):
     """The dask cluster cannot be reached or used."""
 
-    exit_code = 6
+    exit_code = code_of("cluster error")
     kind = "cluster error"
 
 
