@@ -157,6 +157,35 @@ static int jacobi(Port *ports, int n, python_fn python, double t, double h, Wher
     return 0;
 }
 
+/* The layout the ctypes declarations of step_loop.py must have: it reads this table when it loads the
+ * library and runs the Python loop instead where one entry differs. */
+typedef struct {
+    const char *name;
+    long value;
+} Fact;
+
+#define SIZE(T) {"sizeof(" #T ")", (long)sizeof(T)}
+#define FIELD(T, f) {"offsetof(" #T ", " #f ")", (long)offsetof(T, f)}, \
+                    {"sizeof(" #T "." #f ")", (long)sizeof(((T *)0)->f)}
+#define VALUE(e) {#e, (long)(e)}
+
+static const Fact LAYOUT[] = {
+    SIZE(Port), FIELD(Port, instance), FIELD(Port, set_real), FIELD(Port, do_step), FIELD(Port, get_real),
+    FIELD(Port, in_vrs), FIELD(Port, in_values), FIELD(Port, n_in), FIELD(Port, out_vrs), FIELD(Port, out_values),
+    FIELD(Port, n_out), FIELD(Port, sources), FIELD(Port, factors), FIELD(Port, offsets), FIELD(Port, errors),
+    FIELD(Port, time), FIELD(Port, warnings), FIELD(Port, warned), FIELD(Port, warned_in), FIELD(Port, warned_at),
+    SIZE(Where), FIELD(Where, step), FIELD(Where, port), FIELD(Where, phase), FIELD(Where, failed),
+    FIELD(Where, status), FIELD(Where, errors_before),
+    VALUE(FILL), VALUE(PUSH), VALUE(STEP), VALUE(PULL),
+    VALUE(NONE), VALUE(FAILED_PUSH), VALUE(FAILED_STEP), VALUE(FAILED_PULL), VALUE(NON_FINITE), VALUE(FAILED_PYTHON),
+};
+
+/* The table above: *facts points to it; returns its length. */
+int cosim_layout(const Fact **facts) {
+    *facts = LAYOUT;
+    return (int)(sizeof LAYOUT / sizeof LAYOUT[0]);
+}
+
 static double seconds(void) {
     struct timespec now;
     timespec_get(&now, TIME_UTC);

@@ -14,9 +14,12 @@ error is then raised as the Python path raises it, after the rows before it are 
 
 The C file is compiled on first use with the system compiler (cosim.run.compiler) into a cache
 folder ($COSIM_CACHE, else $XDG_CACHE_HOME/cosim or ~/.cache/cosim); without a compiler the
-Python loop runs.  COSIM_STEP_LOOP=python chooses the Python loop.  The kernel is called
-from the run's own thread with the interpreter lock released, so a pythonfmu FMU's calls find
-that thread's Python state (cheap), and other threads (a watchdog, dask) keep running.
+Python loop runs.  The C file exports the layout of its structs and the values of its enums
+(cosim_layout); a library whose layout differs from the ctypes declarations here is not used
+(``why`` says where they differ) and the Python loop runs.  COSIM_STEP_LOOP=python chooses the
+Python loop.  The kernel is called from the run's own thread with the interpreter lock released,
+so a pythonfmu FMU's calls find that thread's Python state (cheap), and other threads (a
+watchdog, dask) keep running.
 """
 import ctypes
 import hashlib
@@ -63,18 +66,57 @@ class Where(ctypes.Structure):
                 ("status", ctypes.c_int), ("errors_before", ctypes.c_int)]
 
 
+class Fact(ctypes.Structure):
+    """One entry of step_loop.c's layout table (cosim_layout)."""
+
+    _fields_ = [("name", ctypes.c_char_p), ("value", ctypes.c_long)]
+
+
+def python_layout():
+    """The layout the declarations above give, named as step_loop.c's cosim_layout names its own."""
+    facts = {}
+    for struct in (Port, Where):
+        facts[f"sizeof({struct.__name__})"] = ctypes.sizeof(struct)
+        for field, _ in struct._fields_:
+            facts[f"offsetof({struct.__name__}, {field})"] = getattr(struct, field).offset
+            facts[f"sizeof({struct.__name__}.{field})"] = getattr(struct, field).size
+    names = ("FILL", "PUSH", "STEP", "PULL", "NONE", "FAILED_PUSH", "FAILED_STEP", "FAILED_PULL", "NON_FINITE",
+             "FAILED_PYTHON")
+    facts.update((name, globals()[name]) for name in names)
+    return facts
+
+
+def c_layout(lib):
+    """{name: value} of the compiled library's layout table."""
+    lib.cosim_layout.restype = ctypes.c_int
+    lib.cosim_layout.argtypes = [ctypes.POINTER(ctypes.POINTER(Fact))]
+    table = ctypes.POINTER(Fact)()
+    return {table[i].name.decode(): table[i].value for i in range(lib.cosim_layout(ctypes.byref(table)))}
+
+
+def layout_differences(lib):
+    """Where the library's structs and enums differ from the ctypes declarations ([] where they agree)."""
+    try:
+        theirs = c_layout(lib)
+    except AttributeError:
+        return ["the library has no layout table (cosim_layout)"]
+    ours = python_layout()
+    return [f"{name}: C {theirs.get(name, 'none')}, Python {ours.get(name, 'none')}"
+            for name in dict.fromkeys([*ours, *theirs]) if theirs.get(name) != ours.get(name)]
+
+
 def cache_folder():
     base = os.environ.get("COSIM_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
     return Path(base)
 
 
-def build(folder=None):
+def build(folder=None, source_file=SOURCE):
     """The compiled kernel's path in ``folder`` (default: the cache), compiled when missing; raises
-    compiler.CompileError or OSError."""
+    compiler.CompileError or OSError.  The name holds a hash of the source: a changed .c is a new file."""
     cc = compiler.compiler()
     if cc is None:
         raise compiler.CompileError(compiler.NO_COMPILER)
-    source = SOURCE.read_bytes()
+    source = Path(source_file).read_bytes()
     key = hashlib.sha256(b"\0".join([source, " ".join(FLAGS).encode(), cc.encode(), platform.machine().encode(),
                                      platform.system().encode()])).hexdigest()[:16]
     suffix = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
@@ -85,7 +127,7 @@ def build(folder=None):
         fd, partial = tempfile.mkstemp(prefix=target.name + ".", suffix=".part", dir=folder)
         os.close(fd)
         try:   # a unique partial file: processes that build at once (dask workers) each rename a whole one
-            compiler.shared_library([SOURCE], partial, flags=FLAGS)
+            compiler.shared_library([Path(source_file)], partial, flags=FLAGS)
             os.replace(partial, target)
         finally:
             Path(partial).unlink(missing_ok=True)
@@ -112,15 +154,27 @@ def library():
             why = "COSIM_STEP_LOOP=python"
         else:
             try:
-                lib = ctypes.CDLL(str(build()))
-                lib.cosim_steps.restype = ctypes.c_long
-                lib.cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, PYTHON_STEP,
-                                            *[ctypes.c_double] * 4, *[ctypes.c_long] * 4, ctypes.c_void_p,
-                                            ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where)]
+                lib, why = load(build())
             except (compiler.CompileError, OSError) as exc:
                 lib, why = None, f"the compiled step loop is not available: {exc}"
         _LIBRARY.update(library=lib, why=why)
     return _LIBRARY["library"]
+
+
+def load(path):
+    """(the kernel at ``path``, None), or (None, why) where its layout differs from the declarations here;
+    raises OSError where it cannot be loaded."""
+    lib = ctypes.CDLL(str(path))
+    differ = layout_differences(lib)
+    if differ:
+        return None, (f"the compiled step loop is not used: {Path(path).name} does not match the ctypes "
+                      f"declarations of cosim/run/step_loop.py ({'; '.join(differ[:4])}"
+                      f"{f'; {len(differ) - 4} more' if len(differ) > 4 else ''}); the Python loop runs")
+    lib.cosim_steps.restype = ctypes.c_long
+    lib.cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, PYTHON_STEP,
+                                *[ctypes.c_double] * 4, *[ctypes.c_long] * 4, ctypes.c_void_p,
+                                ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where)]
+    return lib, None
 
 
 def why():

@@ -1,0 +1,73 @@
+"""step_loop.c and step_loop.py declare the ports twice: the library exports its layout (cosim_layout)
+and step_loop.py refuses one whose structs or enums differ from its ctypes declarations, with the
+reason, and runs the Python loop instead of crashing.  The wrong layouts here are edits of the real
+source, compiled into a folder of the test (a changed source is a new cache entry)."""
+import json
+from pathlib import Path
+
+import pytest
+
+from cosim.description import config
+from cosim.results.recorder import MemoryRecorder
+from cosim.run import compiler, execution, step_loop
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.skipif(compiler.compiler() is None, reason="no C compiler")
+
+
+def edited(tmp_path, old, new):
+    """A copy of step_loop.c with ``old`` replaced by ``new``, compiled into tmp_path/cache."""
+    source = step_loop.SOURCE.read_text(encoding="utf-8")
+    assert source.count(old) == 1
+    path = tmp_path / "step_loop.c"
+    path.write_text(source.replace(old, new), encoding="utf-8")
+    return step_loop.build(tmp_path / "cache", path)
+
+
+def test_the_real_library_matches_the_declarations(tmp_path):
+    lib, why = step_loop.load(step_loop.build(tmp_path / "cache"))
+    assert lib is not None and why is None
+    c = step_loop.c_layout(lib)
+    assert c == step_loop.python_layout()
+    assert c["sizeof(Port)"] > c["offsetof(Port, warned_at)"] and c["FAILED_PYTHON"] == 5   # a table, not empty
+
+
+def test_a_changed_source_is_a_new_cache_entry(tmp_path):
+    real = step_loop.build(tmp_path / "cache")
+    other = edited(tmp_path, "int warned;  ", "long warned; ")
+    assert real != other and real.exists() and other.exists()
+    assert step_loop.build(tmp_path / "cache") == real      # the same source: the same file, not built again
+
+
+@pytest.mark.parametrize("old, new, named", [
+    ("    int warned;  ", "    long warned; ", ["offsetof(Port, warned_in): C ", "sizeof(Port.warned): C 8, Python 4"]),
+    ("enum { NONE, FAILED_PUSH, FAILED_STEP,", "enum { NONE, FAILED_STEP, FAILED_PUSH,",
+     ["FAILED_PUSH: C 2, Python 1", "FAILED_STEP: C 1, Python 2"]),
+    ("    volatile int phase; ", "    volatile long phase;", ["offsetof(Where, failed)", "sizeof(Where.phase)"]),
+    ("int cosim_layout(", "int cosim_layout_gone(", ["has no layout table (cosim_layout)"]),
+])
+def test_a_library_of_another_layout_is_refused_with_the_reason(tmp_path, old, new, named):
+    lib, why = step_loop.load(edited(tmp_path, old, new))
+    assert lib is None
+    assert why.startswith("the compiled step loop is not used: cosim_kernel_") and why.endswith("the Python loop runs")
+    for words in named:
+        assert words in why
+
+
+def test_a_refused_library_leaves_the_run_to_the_python_loop(monkeypatch, tmp_path):
+    """The same run gives the same numbers with the Python loop, and ``why`` says why."""
+    wrong = edited(tmp_path, "    int warned;  ", "    long warned; ")
+    system = config.load(ROOT / "paper.json").system("NDO-PD", {"stop": 0.05})
+    runs, original = {}, step_loop.CompiledLoop.make.__func__
+    for name, path in (("refused", wrong), ("compiled", step_loop.build(tmp_path / "cache"))):
+        monkeypatch.setattr(step_loop, "_LIBRARY", {})
+        monkeypatch.setattr(step_loop, "build", lambda folder=None, source_file=None, path=path: path)
+        made = []
+        monkeypatch.setattr(step_loop.CompiledLoop, "make",
+                            classmethod(lambda cls, *args: made.append(original(cls, *args)) or made[-1]))
+        recorder = MemoryRecorder()
+        assert execution.Run(system).execute([recorder]).status == "ok"
+        runs[name] = (json.dumps(recorder.frame().to_dict("list")), made[-1] is not None, step_loop.why())
+    assert runs["refused"][1] is False and "sizeof(Port.warned): C 8, Python 4" in runs["refused"][2]
+    assert runs["compiled"][1:] == (True, None)
+    assert runs["refused"][0] == runs["compiled"][0]
