@@ -51,6 +51,7 @@ def test_paper_study_exits_cleanly(paper_run):
     done, _ = paper_run
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
+    assert "is not connected" not in done.stderr   # NTSMC's observer is removed on purpose: no warning
     for variant in VARIANTS:
         assert re.search(rf"^\s+{variant}\s+ok\s+{N} steps$", done.stdout, re.MULTILINE), done.stdout
 

@@ -207,7 +207,7 @@ def test_error_messages_are_shown_with_logging_off(cs, tmp_path, monkeypatch):
 
 def test_unconnected_input_warning_shows_the_value_the_run_uses(cs, tmp_path):
     result, memory = run(tmp_path, {"c": {"fmu": cs, "parameters": {"u": 1.5, "gain": 2.0}}}, record=["c.y"])
-    assert "input c.u is not connected: it keeps its start value 1.5" in result.warnings
+    assert "base: input c.u is not connected: it keeps its start value 1.5" in result.warnings
     assert memory["c.y"][-1] == 3.0
 
 

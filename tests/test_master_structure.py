@@ -5,11 +5,13 @@ inputs) and the dependency order that makes Gauss-Seidel propagate a value throu
 direct-feedthrough FMUs within one step, where Jacobi delays it by one step per hop.
 """
 import csv
+import json
 
 import numpy as np
 import pytest
 from support.harness import description, run, system
 
+from cosim.description import config
 from cosim.errors import ConfigError
 from cosim.results.recorder import CsvRecorder
 from cosim.run import execution
@@ -123,11 +125,27 @@ def test_all_connection_problems_are_reported_at_once(tmp_path):
 
 
 # --- unconnected inputs ----------------------------------------------------------------------
+def test_an_input_the_variant_leaves_open_on_purpose_is_no_warning(tmp_path):
+    """NTSMC's case: a variant that removes an input's source (or disconnects it) means it; an input
+    left open by no one's intent is still a warning, naming the variant it is in."""
+    data = description({"g1": ("gain", {}), "g2": ("gain", {}), "g3": ("gain", {})}, [{"from": "g1.y", "to": "g2.u"}])
+    data["variants"] = {"full": {}, "cut": {"remove": ["g1"]}, "off": {"disconnect": ["g2.u"]}}
+    path = tmp_path / "variants.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    study = config.load(path)
+    warnings = {v: execution.Run(study.system(v)).structure.warnings for v in study.variant_names}
+    g1 = "input g1.u is not connected: it keeps its start value 0"
+    g3 = "input g3.u is not connected: it keeps its start value 0"
+    assert warnings == {"full": [f"full: {g1}", f"full: {g3}"], "cut": [f"cut: {g3}"],
+                        "off": [f"off: {g1}", f"off: {g3}"]}
+    assert execution.Run(study.system("cut")).structure.left_open == {("g2", "u"): "its source component 'g1' is removed"}
+
+
 def test_unconnected_input_is_a_warning_and_keeps_its_start_value(tmp_path):
     data = description({"g": ("gain", {"offset": 2.5})}, [], record=["g.y"])
     result, memory, prepared = run(tmp_path, data)
     assert result.status == "ok"
-    expected = "input g.u is not connected: it keeps its start value 0"
+    expected = "base: input g.u is not connected: it keeps its start value 0"   # the variant it is in
     assert prepared.structure.warnings == [expected]
     assert result.warnings == [expected]
     assert np.all(memory["g.y"] == 2.5)

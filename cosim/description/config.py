@@ -109,6 +109,8 @@ class System:
     record: list
     decimation: int
     base_dir: Path
+    #: input (a connection's "to", as written) -> why the variant left it without a source on purpose
+    left_open: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -335,12 +337,16 @@ def _build_system(study, variant_name, variant, overrides):
         for key, value in params.items():
             components[comp].parameters.update(expand_value(key, value))
     disconnected = set(variant.get("disconnect", []))
-    connections = []
+    connections, left_open = [], {}
     for where, items in (("$.connections", data.get("connections") or []),
                          (f"$.variants.{variant_name}.connections", variant.get("connections", []))):
         for i, c in enumerate(items):
             ends = (c["from"].split(".", 1)[0], c["to"].split(".", 1)[0])
-            if removed & set(ends) or c["to"] in disconnected:
+            if ends[1] in removed:
+                continue
+            if ends[0] in removed or c["to"] in disconnected:
+                left_open[c["to"]] = (f"its source component '{ends[0]}' is removed" if ends[0] in removed
+                                      else "it is in the variant's \"disconnect\"")
                 continue
             connections.append(Connection(c["from"], c["to"], c.get("factor", 1.0), c.get("offset", 0.0),
                                           f"{where}[{i}]"))
@@ -354,4 +360,4 @@ def _build_system(study, variant_name, variant, overrides):
     checks.run_size(experiment, decimation, 1 + len(connections) + len(outputs.get("variables", [])), variant_name)
     record = [v for v in outputs.get("variables", []) if v.split(".", 1)[0] in components]
     return System(data.get("name", study.path.stem), variant_name, components, connections, experiment, record,
-                  decimation, base_dir)
+                  decimation, base_dir, left_open)

@@ -52,13 +52,16 @@ class SystemStructure:
             raise ConfigError(f"{system.name} [{system.variant}]: {len(problems)} problem(s) with the "
                               f"components and connections", problems)
         self.inputs = {c: [l for l in self.links if l.target[0] == c] for c in system.components}
+        #: (component, FMU variable) of the inputs the variant left without a source on purpose -> why
+        self.left_open = {t: why for ref, why in system.left_open.items()
+                          for t in self.resolve(ref, "", [])}
         for name, f in self.files.items():
             connected = {l.target[1] for l in self.inputs[name]}
             for v in f.variables.values():
-                if v.causality == "input" and v.name not in connected:
+                if v.causality == "input" and v.name not in connected and (name, v.name) not in self.left_open:
                     start = self.start_values[name].get(v.name, v.start)
-                    self.warnings.append(f"input {name}.{v.name} is not connected: it keeps its start value "
-                                         f"{start if start is not None else '(none)'}")
+                    self.warnings.append(f"{system.variant}: input {name}.{v.name} is not connected: it keeps its "
+                                         f"start value {start if start is not None else '(none)'}")
         self.groups, self.loops = self._exchange_order()
         self.order = [c for g in self.groups for c in g]
 
