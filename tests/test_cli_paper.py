@@ -48,10 +48,11 @@ def paper_run(paper_study):
 
 
 def test_paper_study_exits_cleanly(paper_run):
-    done, _ = paper_run
+    done, out = paper_run
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
     assert "is not connected" not in done.stderr   # NTSMC's observer is removed on purpose: no warning
+    assert not (out / ".cosim.lock").exists()      # the output folder's lock goes with the run
     for variant in VARIANTS:
         assert re.search(rf"^\s+{variant}\s+ok\s+{N} steps$", done.stdout, re.MULTILINE), done.stdout
 

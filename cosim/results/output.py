@@ -30,17 +30,27 @@ LOCK_FILE = ".cosim.lock"
 
 @contextmanager
 def lock_folder(folder):
-    """``with lock_folder(folder)``: this process is the only writer of ``folder`` (the kernel releases
-    the lock when the process ends, however it ends); a second run into it is refused (exit 5)."""
-    fh = open(folder / LOCK_FILE, "a+")
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        fh.seek(0)
-        owner = fh.read().strip() or "another process"
-        fh.close()
-        raise OutputError(f"{folder} is being written by another run ({owner}); wait for it to end or choose "
-                          f"another folder with -o") from None
+    """``with lock_folder(folder)``: this process is the only writer of ``folder``; a second run into it
+    is refused (exit 5).  The lock is a flock on ``folder/.cosim.lock``, which the kernel releases
+    when the process ends, however it ends; the file is removed when the block ends.
+
+    Removing it is safe: the owner unlinks the file while it still holds the lock, and a process
+    that locked a file it opened before that unlink sees that the path no longer names the file it
+    holds, and opens the path again.  A file left by a process that was killed is locked anew."""
+    path = folder / LOCK_FILE
+    while True:
+        fh = open(path, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            owner = fh.read().strip() or "another process"
+            fh.close()
+            raise OutputError(f"{folder} is being written by another run ({owner}); wait for it to end or "
+                              f"choose another folder with -o") from None
+        if _same_file(fh, path):
+            break
+        fh.close()                  # its owner removed it after we opened it: the lock of a file no one sees
     fh.seek(0)
     fh.truncate()
     fh.write(f"process {os.getpid()}\n")
@@ -48,7 +58,20 @@ def lock_folder(folder):
     try:
         yield
     finally:
-        fh.close()
+        try:
+            path.unlink(missing_ok=True)    # before the lock is released (see above)
+        finally:
+            fh.close()
+
+
+def _same_file(fh, path):
+    """Whether ``path`` still names the file open as ``fh``."""
+    try:
+        named = os.stat(path)
+    except FileNotFoundError:
+        return False
+    held = os.fstat(fh.fileno())
+    return (named.st_dev, named.st_ino) == (held.st_dev, held.st_ino)
 
 
 def result_path(folder, name, suffix, reserved=()):
