@@ -5,9 +5,11 @@ runs as a co-simulation ensemble: 32 runs per controller from perturbed initial 
 (paper_analysis.ensemble), since the switching laws are chaotic.  The printed forms the FMUs do not offer
 (the Coriolis vector, the friction sign, Gamma, the sliding surface) run once each in the
 independent loop of studies/reference.py.  Cells are RMS (34) over t >= 2 s and the torque's total
-variation per second (TV), per joint.  docs/ambiguities.md is written from the result by
-studies/report.py (this command measures and writes it).
+variation per second (TV), per joint.  This command measures and prints; docs/ambiguities.md is
+written by ``python -m studies.report --only ambiguities``, which keeps the data in docs/data (the
+report imports this module, never the other way round).
 """
+import argparse
 import copy
 import math
 import sys
@@ -273,10 +275,16 @@ def _norm(data, m):
 
 
 def main(argv=None):
-    """Measure and write docs/ambiguities.md (python -m studies.report --only ambiguities)."""
-    from .report import main as report
-
-    return report(["--only", "ambiguities", *(argv if argv is not None else sys.argv[1:])])
+    """Measure and print what docs/ambiguities.md shows (python -m studies.report --only ambiguities writes it)."""
+    p = argparse.ArgumentParser(prog="python -m studies.ambiguities", description=__doc__.splitlines()[0],
+                                epilog="to measure and write docs/ambiguities.md: python -m studies.report --only "
+                                       "ambiguities")
+    p.add_argument("--samples", type=int, default=32, help="runs per ensemble (default: 32)")
+    p.add_argument("--stop", type=float, help="a shorter stop time [s] (a quick look; not the documented numbers)")
+    args = p.parse_args(argv)
+    data = measure(args.samples, min(8, args.samples), args.stop)
+    print("\n\n".join([render_intro(data), render_table(data), render_findings(data)]))
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """The architecture as facts that can be checked: who imports whom, who owns which fact.
 
 The import graph is read from the source with ``ast`` (imports inside functions count too): the
-master (cosim) never imports our FMUs (fmus), and no two modules import each other, directly or
-through others.  Facts with one owner: the algorithm names (the registry, which the schema file
+master (cosim) never imports our FMUs (fmus), and no two modules (of cosim, fmus and studies) import
+each other, directly or through others.  Facts with one owner: the algorithm names (the registry, which the schema file
 lists for editors), the experiment settings (the system schema's definition, which the sweep
 schema refers to).  The parsed description is never rewritten by the structure built from it.
 """
@@ -21,7 +21,7 @@ from cosim.run.algorithms import ALGORITHMS, DEFAULT_ALGORITHM, Algorithm
 from cosim.sweep import cli as sweep_cli
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("cosim", "fmus")
+PACKAGES = ("cosim", "fmus", "studies")
 MAX_LINES = 400
 
 
