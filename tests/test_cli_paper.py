@@ -119,7 +119,7 @@ def test_help():
     done = cli("--help", timeout=60)
     assert done.returncode == 0
     assert done.stdout.startswith("usage: python -m cosim.master")
-    assert "--validate" in done.stdout and "Exit codes" in done.stdout
+    assert "--validate" in done.stdout and "\nexit codes:\n  0    success" in done.stdout   # from cosim.errors
 
 
 def test_the_boundary_layer_study_is_paper_json_with_its_two_values():
