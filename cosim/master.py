@@ -95,6 +95,7 @@ def run_study(args):
             print(f"{r.system.variant}: {len(s.links)} connections, order {' -> '.join(s.order)}, "
                   f"algorithm {r.system.experiment.algorithm}, {r.system.experiment.n_steps} steps"
                   + (f", algebraic loops {s.loops}" if s.loops else ""))
+            print(f"  tolerance: {tolerances(s)}")
         print(f"{study.path.name}: valid")
         return 0
     # absolute: an FMU that changes the working directory must not move the results
@@ -135,6 +136,8 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
         n = r.system.experiment.n_steps
         print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps" + ("" if res.status == "ok" else
                                                                            f" of {n} (unfinished)"))
+        if any(value is not None for value, _ in r.structure.tolerances.values()):
+            print(f"  {'':12s} tolerance: {tolerances(r.structure)}")
     codes += [res.error.exit_code for res in results if res.error is not None]
     if args.ensemble and not codes and results[-1].status == "ok":
         figures += run_ensemble(study, args, [r.system.variant for r in runs], out, analysis)
@@ -144,6 +147,12 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
     for f in figures:
         print(f"  figure: {f}")
     return max(codes) if codes else 0
+
+
+def tolerances(structure):
+    """'plant 1e-05 (the FMU's DefaultExperiment), observer none ...': what each component is given."""
+    return ", ".join(f"{name} {value:g} ({source})" if value is not None else f"{name} none"
+                     for name, (value, source) in structure.tolerances.items())
 
 
 def run_ensemble(study, args, variants, out, analysis):

@@ -2,7 +2,7 @@
 description chooses ("interface"), or the one the FMU has (co-simulation first)."""
 from ..errors import FmuError
 from .fmi2_cs import FMI2CoSimulation
-from .fmi2_me import FMI2ModelExchange
+from .fmi2_me import DEFAULT_TOLERANCE, FMI2ModelExchange
 from .fmi3 import FMI3CoSimulation, FMI3ModelExchange
 
 #: FMI version -> (co-simulation class, model-exchange class)
@@ -11,6 +11,20 @@ CLASSES = {2: (FMI2CoSimulation, FMI2ModelExchange), 3: (FMI3CoSimulation, FMI3M
 
 def uses_model_exchange(fmu_file, spec=None):
     return getattr(spec, "interface", None) == "model-exchange" or fmu_file.md.coSimulation is None
+
+
+def tolerance(fmu_file, spec):
+    """The relative tolerance a member runs with, and where it comes from.  Co-simulation: the
+    description's, else the FMU's DefaultExperiment tolerance (what its exporter intended; fmpy does the
+    same), else none (toleranceDefined = false, as fmpy).  Model exchange: CVODE's (cosim.fmi.fmi2_me)."""
+    if uses_model_exchange(fmu_file, spec):
+        return (spec.tolerance, "description") if spec.tolerance else (DEFAULT_TOLERANCE, "CVODE's default")
+    if spec.tolerance is not None:
+        return spec.tolerance, "description"
+    experiment = fmu_file.md.defaultExperiment
+    if experiment is not None and experiment.tolerance is not None:
+        return float(experiment.tolerance), "the FMU's DefaultExperiment"
+    return None, "none: the FMU declares no default"
 
 
 def make_component(name, fmu_file, spec=None):

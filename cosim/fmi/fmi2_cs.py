@@ -62,6 +62,22 @@ def _formatting_logger():
     return callbacks.logger
 
 
+def binary_failure(name, fmu_file, exc):
+    """The FMU error for a binary that cannot be loaded, in the dynamic loader's own words: a library it
+    needs is missing, it is built for another platform, or it lacks an FMI function."""
+    text = str(exc)
+    if isinstance(exc, AttributeError):   # ctypes: "<library>: undefined symbol: fmi2DoStep"
+        symbol = text.rpartition("undefined symbol: ")[2] or text
+        return FmuError(f"component '{name}': the binary of {fmu_file.path} lacks the FMI function {symbol}; "
+                        f"the FMU is incomplete: export it again, or ask its vendor for one that implements "
+                        f"the interface its modelDescription.xml declares")
+    fix = ("install the library it names (ldd on the binary lists what is missing), or use an FMU built for "
+           "this platform" if "cannot open shared object" in text or "No such file" in text else
+           "use an FMU with a binary for this platform (fmpy.platform), or its sources")
+    return FmuError(f"component '{name}': the binary of {fmu_file.path} cannot be loaded: "
+                    f"{text.removeprefix('Failed to load shared library ')}; {fix}")
+
+
 class FMI2CoSimulation:
     """One instance of an FMU in the system, with its value references resolved once."""
 
@@ -79,8 +95,11 @@ class FMI2CoSimulation:
         interface = getattr(self.md, self.interface)
         self.can_save_state = bool(interface.canGetAndSetFMUstate)
         #: the fmpy object of this instance, for tools that call FMI functions directly (benchmarks, kernels)
-        self.fmu = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
-                                      modelIdentifier=interface.modelIdentifier, instanceName=name)
+        try:
+            self.fmu = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
+                                       modelIdentifier=interface.modelIdentifier, instanceName=name)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception (dlopen) or AttributeError (symbol)
+            raise binary_failure(name, fmu_file, exc) from None
         self._log_number = next(_LOG_NUMBERS)    # the componentEnvironment: routes the FMU's log messages
         _LOG_TARGETS[self._log_number] = self._log
         self._make_callbacks()

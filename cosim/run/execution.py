@@ -120,7 +120,8 @@ class Run:
                                                        timeouts[name], watchdog.deadline)
             for name, comp in components.items():
                 spec = system.components[name]
-                comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging), tolerance=spec.tolerance)
+                comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging),
+                                 tolerance=self.structure.tolerances[name][0])
                 comp.enter_initialization()
                 comp.set_start_values(self.structure.start_values[name])
             exchange = algorithms.Exchange(self.structure, components)

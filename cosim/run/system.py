@@ -14,6 +14,7 @@ import re
 from dataclasses import dataclass
 
 from ..errors import ConfigError, did_you_mean
+from ..fmi.factory import tolerance
 from ..fmi.value_types import REAL, TYPES, can_feed, feeds
 
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>[0-9, ]+)\]$")
@@ -64,6 +65,8 @@ class SystemStructure:
                                          f"start value {start if start is not None else '(none)'}")
         self.groups, self.loops = self._exchange_order()
         self.order = [c for g in self.groups for c in g]
+        #: component -> (tolerance, where it comes from): what each co-simulation FMU is given
+        self.tolerances = {name: tolerance(f, system.components[name]) for name, f in self.files.items()}
 
     def _structural(self, name, fmu_file):
         """The structural parameters (FMI 3.0) the description sets for a component, as FMU names; a value
