@@ -348,9 +348,24 @@ def test_extension_unknown_key_and_unknown_component(capsys, tmp_path):
     write(tmp_path, base(), "base.json")
     check(capsys, tmp_path, {"extends": "base.json", "parameter": {}},
           "$: unknown key 'parameter' (did you mean 'parameters'?); allowed: $schema, extends, name, description, "
-          "parameters, analysis")
+          "components, parameters, variants, experiment, analysis")
     check(capsys, tmp_path, {"extends": "base.json", "parameters": {"controler": {"kp": 1.0}}},
           "$.parameters.controler: base.json has no component 'controler' (did you mean 'controller'?)")
+    check(capsys, tmp_path, {"extends": "base.json", "components": {"plnt": {"interface": "model-exchange"}}},
+          "$.components.plnt: base.json has no component 'plnt' (did you mean 'plant'?); an extension changes "
+          "only the components of the file it extends")
+
+
+def test_variant_changes_a_component_the_base_lacks(capsys, tmp_path):
+    """A variant's component entry without an fmu changes a base component, so its name must be one; in a
+    description and in an extension's variants alike."""
+    data = base()
+    data["variants"] = {"me": {"components": {"plnt": {"interface": "model-exchange"}}}}
+    message = ("$.variants.me.components.plnt: the base system has no component 'plnt' (did you mean 'plant'?); "
+               "a component that a variant adds needs an \"fmu\"")
+    check(capsys, tmp_path, data, message)
+    write(tmp_path, base(), "base.json")
+    check(capsys, tmp_path, {"extends": "base.json", "variants": data["variants"]}, message)
 
 
 def test_extension_that_extends_itself(capsys, tmp_path):
@@ -374,6 +389,26 @@ def test_extension_keeps_fmu_paths_relative_to_the_extended_file(tmp_path):
     system = config.load(ext).system()
     assert system.components["ref"].parameters == {"omega[1]": 2.0, "omega[2]": 3.0}
     assert system.name == "extended" and (tmp_path / "results" / "ext" / "base.csv").exists()
+
+
+def test_extension_paths_are_relative_to_the_file_that_writes_them(tmp_path):
+    """An FMU path the extension writes (a component's, a new variant's) is taken from the extension's folder;
+    the extended file's (its components' and its variants') stay taken from its own folder."""
+    folder, other = tmp_path / "study", tmp_path / "other"
+    for f in (folder / "fmus", other / "mine"):
+        f.mkdir(parents=True)
+        shutil.copy(build.fmu_path("trajectory"), f / "ref.fmu")
+    write_system(folder, {"ref": {"fmu": "fmus/ref.fmu"}}, experiment={"stop": 0.1, "step": 0.01},
+                 variants={"a": {"components": {"two": {"fmu": "fmus/ref.fmu"}}}})
+    ext = write(other, {"extends": "../study/system.json", "components": {"ref": {"fmu": "mine/ref.fmu"}},
+                        "variants": {"b": {"components": {"three": {"fmu": "mine/ref.fmu"}}}}}, "ext.json")
+    code, _, err = run_cli(ext, "-q", "--no-figures", cwd=tmp_path)
+    assert code == 0, err
+    study = config.load(ext)
+    a, b = study.system("a"), study.system("b")
+    assert a.components["ref"].fmu == b.components["ref"].fmu == str(other / "mine" / "ref.fmu")
+    assert a.components["two"].fmu == str(folder / "fmus" / "ref.fmu")
+    assert b.components["three"].fmu == str(other / "mine" / "ref.fmu")
 
 
 def test_every_problem_at_once(capsys, tmp_path):

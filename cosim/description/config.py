@@ -1,7 +1,8 @@
 """Read a JSON system description and check it: every problem at once, each with its JSON path.
 
 The format is described by ``schema/system.schema.json``; a description may instead extend another
-one with new parameter values (``schema/extension.schema.json``; ``paper_boundary_layer.json``).  What needs the FMUs themselves
+one with what differs from it (``schema/extension.schema.json``; ``paper_boundary_layer.json``; the merge
+rules are ``merge``'s).  What needs the FMUs themselves
 (variable names, causalities, units) is checked later, in ``system``.
 """
 import copy
@@ -16,7 +17,7 @@ from referencing import Registry, Resource
 
 from ..errors import ConfigError, did_you_mean
 from ..fmi.loader import BUILTIN_PREFIX
-from . import checks
+from . import checks, merge
 from .jsonfile import json_path, read_json, unknown_keys  # noqa: F401 (the sweep and SSP use them here)
 
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
@@ -154,8 +155,9 @@ def load(path):
 
 def _extended(path, data, chain=()):
     """A description that extends another (schema/extension.schema.json): the other's data with the
-    extension's parameter values over its base system and its analysis settings over the other's; the
-    extended file's relative FMU paths made absolute, so that they stay relative to it."""
+    extension's components, parameter values, variants and experiment merged over it (cosim.description.merge)
+    and its analysis settings over the other's; the extended file's relative paths made absolute, so that
+    they stay relative to it (the extension's own stay relative to the extension)."""
     chain = list(chain)
     schema = json.loads(EXTENSION_SCHEMA_PATH.read_text(encoding="utf-8"))
     problems = schema_problems(data, schema, _parameter_hint)
@@ -174,22 +176,41 @@ def _extended(path, data, chain=()):
         return base, [f"{base_path.name} (extended by {path.name}): {p}" for p in problems] or [
             f"$.extends: {base_path.name} is not a system description with components"]
     merged = copy.deepcopy(base)
-    for spec in merged["components"].values():
-        fmu = spec.get("fmu") if isinstance(spec, dict) else None
-        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
-            spec["fmu"] = str(base_path.parent / fmu)
-    for comp, values in (data.get("parameters") or {}).items():
-        if comp not in merged["components"]:
-            problems.append(f"$.parameters.{comp}: {base_path.name} has no component '{comp}'"
-                            f"{did_you_mean(comp, merged['components'])}")
-        else:
-            merged["components"][comp].setdefault("parameters", {}).update(values)
+    _absolute_paths(merged, base_path.parent)
+    for where, changes in (("$.components", data.get("components") or {}),
+                           ("$.parameters", {c: {"parameters": v} for c, v in (data.get("parameters") or {}).items()})):
+        missing = [c for c in changes if c not in merged["components"]]
+        problems += [f"{where}.{c}: {base_path.name} has no component '{c}'{did_you_mean(c, merged['components'])}; "
+                     f"an extension changes only the components of the file it extends" for c in missing]
+        merged["components"] = merge.components(merged["components"],
+                                                {c: v for c, v in changes.items() if c not in missing})
+    variants = merged.get("variants") if isinstance(merged.get("variants"), dict) else {}
+    for name, change in (data.get("variants") or {}).items():
+        variants[name] = merge.variant(variants[name], change) if name in variants else change
+    if variants:
+        merged["variants"] = variants
+    if "experiment" in data:
+        merged["experiment"] = {**(merged.get("experiment") or {}), **data["experiment"]}
     for key in ("name", "description"):
         if key in data:
             merged[key] = data[key]
     if "analysis" in data:
         merged["analysis"] = {**(merged.get("analysis") or {}), **data["analysis"]}
     return merged, problems
+
+
+def _absolute_paths(data, folder):
+    """The relative FMU and build-option paths of a description's components and of its variants'
+    components, taken from ``folder``: what an extension inherits keeps pointing where its own file said."""
+    variants = data.get("variants") if isinstance(data.get("variants"), dict) else {}
+    specs = list(data["components"].values()) + [
+        spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
+        for spec in v["components"].values()]
+    for spec in (s for s in specs if isinstance(s, dict)):
+        for key in ("fmu",) + BUILD_OPTIONS:
+            value = spec.get(key)
+            if isinstance(value, str) and not value.startswith(BUILTIN_PREFIX) and not Path(value).is_absolute():
+                spec[key] = str(folder / value)
 
 
 def system_schema():
@@ -226,7 +247,14 @@ def _semantic_problems(data):
     components = set(data["components"])
     variants = data.get("variants") or {}
     specs = [(f"$.components.{n}", c) for n, c in data["components"].items()]
-    specs += [(f"$.variants.{v}.components.{n}", c) for v, d in variants.items() for n, c in d.get("components", {}).items()]
+    for v, d in variants.items():
+        for n, change in d.get("components", {}).items():
+            where = f"$.variants.{v}.components.{n}"
+            if n in components or "fmu" in change:   # a change merged over the base's component, or a new one
+                specs.append((where, merge.component(data["components"][n], change) if n in components else change))
+            else:
+                problems.append(f"{where}: the base system has no component '{n}'{did_you_mean(n, components)}; "
+                                f"a component that a variant adds needs an \"fmu\"")
     for where, spec in specs:
         problems += [f"{where}.{key}: only a builtin FMU takes build options; '{spec['fmu']}' is a file"
                      for key in BUILD_OPTIONS if key in spec and not spec["fmu"].startswith(BUILTIN_PREFIX)]
@@ -327,8 +355,7 @@ def _component(name, spec, base_dir):
 def _build_system(study, variant_name, variant, overrides):
     data = copy.deepcopy(study.data)
     base_dir = study.path.parent
-    specs = dict(data["components"])
-    specs.update(variant.get("components", {}))
+    specs = merge.components(data["components"], variant.get("components", {}))
     removed = set(variant.get("remove", []))
     components = {n: _component(n, s, base_dir) for n, s in specs.items() if n not in removed}
     for comp, params in variant.get("parameters", {}).items():

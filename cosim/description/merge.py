@@ -1,0 +1,45 @@
+"""How a change merges over what it changes: a variant's component over the base system's, and an
+extending description's components, variants and experiment over the extended one's.
+
+One rule everywhere: keys over keys, ``parameters`` value by value (a component's, and a variant's by
+component).  A value that is not an object where an object is expected is replaced, not merged: the
+schema check of the merged description then names it.
+"""
+
+
+def _over(base, change):
+    """``change``'s keys over ``base``'s (both objects), or ``change`` itself."""
+    return {**base, **change} if isinstance(base, dict) and isinstance(change, dict) else change
+
+
+def component(base, change):
+    """A component with ``change`` over ``base``: keys over keys, ``parameters`` value by value."""
+    merged = _over(base, change)
+    if isinstance(merged, dict) and isinstance(base, dict) and "parameters" in base and "parameters" in change:
+        merged["parameters"] = _over(base["parameters"], change["parameters"])
+    return merged
+
+
+def components(base, changes):
+    """Components by name with ``changes`` merged over those ``base`` has; the others are added."""
+    merged = dict(base)
+    for name, change in changes.items():
+        merged[name] = component(base[name], change) if name in base else change
+    return merged
+
+
+def variant(base, change):
+    """A variant with ``change`` over ``base``: ``components`` by component (component()), ``parameters`` by
+    component and value by value, ``experiment`` key by key; ``description``, ``remove``, ``connections`` and
+    ``disconnect`` replaced."""
+    merged = _over(base, change)
+    if not (isinstance(merged, dict) and isinstance(base, dict)):
+        return merged
+    if isinstance(base.get("components"), dict) and isinstance(change.get("components"), dict):
+        merged["components"] = components(base["components"], change["components"])
+    if isinstance(base.get("parameters"), dict) and isinstance(change.get("parameters"), dict):
+        merged["parameters"] = {**base["parameters"], **{
+            comp: _over(base["parameters"].get(comp, {}), values) for comp, values in change["parameters"].items()}}
+    if "experiment" in change:
+        merged["experiment"] = _over(base.get("experiment", {}), change["experiment"])
+    return merged
