@@ -78,7 +78,7 @@ def test_the_paper_study_is_bit_identical(monkeypatch, tmp_path, algo, record):
 def test_decimation_factors_offsets_and_an_inexact_last_step(monkeypatch, tmp_path):
     """A C plant in the kernel, a converted connection, every 7th step recorded, stop 0.35 at h = 0.005
     (the last step is shortened to land on the stop time)."""
-    data = json.loads((ROOT / "examples" / "native_plant.json").read_text())
+    data = config.load(ROOT / "examples" / "native_plant.json").data   # paper.json with the C plant, merged
     data["outputs"] = {"decimation": 7}
     data["connections"] = [dict(c, factor=1.25, offset=-0.5) if c["to"] == "controller.q" else c
                            for c in data["connections"]]
@@ -90,7 +90,7 @@ def test_decimation_factors_offsets_and_an_inexact_last_step(monkeypatch, tmp_pa
 
 @pytest.mark.parametrize("algo", list(algorithms.ALGORITHMS))
 def test_a_model_exchange_component_is_stepped_by_python_beside_the_kernel(monkeypatch, tmp_path, algo):
-    data = json.loads((ROOT / "examples" / "native_plant.json").read_text())
+    data = config.load(ROOT / "examples" / "native_plant.json").data   # paper.json with the C plant, merged
     data["components"]["plant"]["interface"] = "model-exchange"
     data["experiment"].update(stop=0.1)
     run_both(monkeypatch, tmp_path, write(tmp_path, data), overrides={"algorithm": algo})
