@@ -115,7 +115,7 @@ def measure(samples=32, scan_samples=8, stop=None):
             "reference": run_references(PRINTED, stop),
             "labels": {key: label for key, label, _, _ in COSIM + PRINTED},
             "variants": {key: list(names) for key, _, names, _ in COSIM + PRINTED},
-            "paper": {"NDO-NTSMC": [0.0049, 0.0017], "NTSMC": [0.0677, 0.0545], "NDO-PD": [0.0236, 0.0149]}}
+            "paper": config.load(ROOT / "paper.json").data["analysis"]["paper_rms"]}
 
 
 # --- docs/ambiguities.md ---------------------------------------------------------------------------
@@ -210,14 +210,17 @@ def render_findings(data):
                    f"    {m(key, 'NTSMC', 'rms', 0):.1e} / {m(key, 'NTSMC', 'rms', 1):.1e} rad (NTSMC).")
     out.append("  * " + _ordering(data))
     benefit = [100 * (1 - m("bl", "NDO-NTSMC", "rms", j) / m("bl", "NTSMC", "rms", j)) for j in range(2)]
+    table2 = data["paper"]   # Table 2: paper.json's analysis.paper_rms, recorded with the measurement
+    paper = [100 * (1 - table2["NDO-NTSMC"][j] / table2["NTSMC"][j]) for j in range(2)]
     out.append(f"  * With that layer the observer's benefit is {benefit[0]:.1f} % / {benefit[1]:.1f} % less error "
-               f"(the paper: 92.8 % / 96.9 %).\n"
+               f"(the paper: {paper[0]:.1f} % / {paper[1]:.1f} %).\n"
                f"    No setting reproduces Table 2 cell by cell, and nothing in the paper states a boundary layer.")
     out.append("* **R4, the matrix norm in u2.** " + _norm(data, m))
     pd = [m(k, "NDO-PD", "rms", j) for k in ("baseline", "pd-gravity", "pd-full") for j in range(2)]
     out.append(f"* **R8, the PD law's compensation terms.** The PD law as printed, with only the observer\n"
-               f"  feed-forward, gives {pd[0]:.2g} / {pd[1]:.2g} rad (Table 2: 0.0236 / 0.0149). Adding gravity "
-               f"compensation\n  gives {pd[2]:.2g} / {pd[3]:.2g}, and full model compensation {pd[4]:.2g} / {pd[5]:.2g}. "
+               f"  feed-forward, gives {pd[0]:.2g} / {pd[1]:.2g} rad (Table 2: {table2['NDO-PD'][0]:g} / "
+               f"{table2['NDO-PD'][1]:g}). Adding gravity compensation\n  gives {pd[2]:.2g} / {pd[3]:.2g}, "
+               f"and full model compensation {pd[4]:.2g} / {pd[5]:.2g}. "
                f"`paper.json` keeps the printed law.")
     r11 = [m("R11", v, "rms", j, "reference") / m("reference-baseline", v, "rms", j, "reference")
            for v in SLIDING for j in range(2)]

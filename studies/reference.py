@@ -5,19 +5,26 @@ matrix, the Coriolis vector from the Christoffel symbols of M(q), G(q) from the 
 the NDO (the estimate advanced exactly with a matrix exponential towards the mean disturbance
 that the momentum balance gives over each step), NTSMC and PD.  The plant is
 integrated event-driven by scipy's DOP853 at tight tolerances: a velocity reaching zero and a
-stuck joint breaking away are located as events, instead of the FMU's fixed-step RK4.
+stuck joint breaking away are located as events, instead of the FMU's fixed-step RK4.  The arm's
+values (Table 1 and the friction of Section 5) are read from paper.json, the study's statement of them.
 
 The exchange is the master's Gauss-Seidel order (trajectory, plant, observer, controller): over
 [t_k, t_k+1] the plant sees tau_k; the observer sees q, dq at t_k+1 and tau_k; tau_k+1 is computed
 from the values at t_k+1.
 """
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-PARAMS = dict(m1=0.5, m2=1.5, l1=1.0, l2=0.8, J1=5.0, J2=5.0, g=9.81)
+_PLANT = json.loads((Path(__file__).resolve().parent.parent / "paper.json").read_text(encoding="utf-8"))[
+    "components"]["plant"]["parameters"]
+#: Table 1 of the paper and the friction (31) of Section 5, as paper.json gives them
+PARAMS = {name: _PLANT[name] for name in ("m1", "m2", "l1", "l2", "J1", "J2", "g")}
+FRICTION = {name: tuple(_PLANT[name]) for name in ("eta_v", "mu_c")}
 
 
 class Arm:
@@ -170,7 +177,7 @@ def simulate(variant="NDO-NTSMC", stop=10.0, h=1e-3, controller=None, plant=None
     c = dict(law=0, c1=0.9, beta=5, alpha=3, chi=(10.0, 20.0, 30.0), u2_eps=1e-3, u2_phi=0.0, u2_norm=0, kp=400.0,
              kd=100.0, pd_compensation=0)
     c.update(controller or {})
-    pp = dict(PARAMS, eta_v=(0.5, 0.5), mu_c=(10.0, 10.0))
+    pp = dict(PARAMS, **FRICTION)
     pp.update(plant or {})
     arm_true = Arm(**{k: pp[k] for k in PARAMS}, coriolis=coriolis)
     arm_nominal = Arm(**PARAMS, coriolis=coriolis)
