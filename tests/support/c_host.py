@@ -1,16 +1,17 @@
 """The C host (tests/fmu_host.c): compile it, write its plan for the paper loop, run it.
 
-The plan is written from paper.json and the FMUs' model descriptions (read with fmpy) alone: vector
-names are expanded to their elements and the host does its own Gauss-Seidel stepping, so nothing of
-our master takes part.  Used by tests/test_c_host.py and benchmarks/c_host.py.
+The plan is written from paper.json (read by cosim.description.config, which merges an extending
+description such as examples/paper_fmi3.json over it) and the FMUs' model descriptions (read with fmpy)
+alone: vector names are expanded to their elements and the host does its own Gauss-Seidel stepping, so
+nothing of our master's run takes part.  Used by tests/test_c_host.py and benchmarks/c_host.py.
 """
 import itertools
-import json
 import subprocess
 from pathlib import Path
 
 from fmpy import extract, read_model_description
 
+from cosim.description import config
 from fmus import toolchain
 from fmus.build import ensure_built
 
@@ -39,7 +40,7 @@ def extract_fmus(names, folder):
 
 def paper_variant(variant, study="paper.json"):
     """The ``study``'s variant as (components, {component: {parameter: value}}, connections, order)."""
-    data = json.loads((ROOT / study).read_text())
+    data = config.load(ROOT / study).data
     change = data["variants"][variant]
     components = [c for c in data["components"] if c not in change.get("remove", [])]
     parameters = {c: {**data["components"][c]["parameters"], **change.get("parameters", {}).get(c, {})}
