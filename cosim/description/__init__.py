@@ -1,6 +1,7 @@
 """Floor 2, the description: what the user wrote, read and checked before any FMU is touched.
 
   config       the JSON system description (schema/system.schema.json, or one that extends another)
+  merge        how an extending description and a variant merge over their base (one rule)
   jsonfile     reading JSON files safely (size, depth, duplicate keys, NaN)
   checks       limits of a run (steps, rows) checked at load time
   ssp_import   an SSP 1.0 system (a .ssp or a folder) read as a system description
