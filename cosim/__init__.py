@@ -18,6 +18,7 @@ the system structure (``run.system``) to write resolved connections, writes thro
   master        python -m cosim.master system.json
 
 A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.execution -> results.
-The master knows neither this project's FMUs nor its paper: FMUs reach it as builtin:NAME through
-the entry point group cosim.builtin_fmus (cosim.fmi.loader).
+The master knows neither this project's FMUs nor its analyses: FMUs reach it as builtin:NAME through
+the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses through cosim.analyses
+(cosim.results.analysis, named in the description's "analysis").
 """

@@ -48,7 +48,7 @@ def paper_with_arm(folder):
     """paper.json with every FMU built for examples/arms/paper2.json (the n-joint code, n = 2), in ``folder``."""
     data = json.loads((ROOT / "paper.json").read_text())
     for component in data["components"].values():
-        component["arm"] = str(ROOT / "examples" / "arms" / "paper2.json")
+        component["build"] = {"arm": str(ROOT / "examples" / "arms" / "paper2.json")}
     for name in ("m1", "m2", "l1", "l2", "J1", "J2", "g"):
         del data["components"]["plant"]["parameters"][name]
     path = folder / "paper_arm.json"
@@ -63,7 +63,7 @@ def with_fmi3_blocks(data, base=None):
     for component in data["components"].values():
         component["fmu"] += FMI3
         if base is not None:
-            component["arm"] = str(Path(base) / component["arm"])
+            component["build"] = {"arm": str(Path(base) / component["build"]["arm"])}
     return data
 
 
@@ -96,7 +96,7 @@ def study_section(name, stop, tmp, fig_dir, cpu):
 def fmi3_section(stop, tmp, cpu):
     """Each study again with FMI 3.0 blocks, against its FMI 2.0 run's CSV file (in ``tmp``) and time (``cpu``)."""
     lines = ["### FMI 3.0 blocks", "",
-             "Each study with every block the FMI 3.0 build for its arm (`builtin:NAME_fmi3` with `\"arm\"`, Float64 "
+             "Each study with every block the FMI 3.0 build for its arm (`builtin:NAME_fmi3` with `\"build\": {\"arm\": ...}`, Float64 "
              f"arrays of n; `examples/planar3_fmi3.json`, and the PUMA 560 by the same substitution), {stop:g} s, "
              "against the FMI 2.0 run above:", "",
              "| study | controller | CSV file | max abs difference | CPU time FMI 3.0 / FMI 2.0 |", "| --- | --- | --- | --- | --- |"]

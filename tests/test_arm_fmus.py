@@ -133,10 +133,10 @@ def test_fmus_are_cached_by_the_arms_content(tmp_path):
 def test_arm_problems_are_config_errors_reported_together(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"name": "x", "dh": "craig", "gravity": [0, 0], "joints": []}))
-    system = {"components": {"plant": {"fmu": "builtin:plant", "arm": "bad.json"},
-                             "plant3": {"fmu": "builtin:plant_fmi3", "arm": "bad.json"},
-                             "native": {"fmu": "builtin:native_plant", "arm": str(ARMS / "planar3.json")},
-                             "missing": {"fmu": "builtin:observer", "arm": "nowhere.json"}},
+    system = {"components": {"plant": {"fmu": "builtin:plant", "build": {"arm": "bad.json"}},
+                             "plant3": {"fmu": "builtin:plant_fmi3", "build": {"arm": "bad.json"}},
+                             "native": {"fmu": "builtin:native_plant", "build": {"arm": str(ARMS / "planar3.json")}},
+                             "missing": {"fmu": "builtin:observer", "build": {"arm": "nowhere.json"}}},
               "experiment": {"stop": 1.0, "step": 0.001}}
     path = tmp_path / "system.json"
     path.write_text(json.dumps(system))
@@ -152,11 +152,11 @@ def test_arm_problems_are_config_errors_reported_together(tmp_path):
 
 def test_an_arm_on_an_fmu_file_is_a_config_error(tmp_path):
     path = tmp_path / "system.json"
-    path.write_text(json.dumps({"components": {"p": {"fmu": "plant.fmu", "arm": "a.json"}},
+    path.write_text(json.dumps({"components": {"p": {"fmu": "plant.fmu", "build": {"arm": "a.json"}}},
                                 "experiment": {"stop": 1.0, "step": 0.001}}))
     with pytest.raises(ConfigError) as info:
         config.load(path)
-    assert info.value.problems == ["$.components.p.arm: only a builtin FMU takes build options; 'plant.fmu' is a file"]
+    assert info.value.problems == ["$.components.p.build: only a builtin FMU takes build options; 'plant.fmu' is a file"]
 
 
 # --- FMI 3.0 builds for an arm -------------------------------------------------------------------

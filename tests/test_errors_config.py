@@ -493,7 +493,7 @@ def test_conversion_into_a_non_real_input(capsys, tmp_path):
 # --- arms: builtin FMUs built for an arm description or a URDF ----------------------------------
 def arm_system(tmp_path, arm, fmu="builtin:plant"):
     data = base()
-    data["components"]["plant"] = {"fmu": fmu, "arm": arm}
+    data["components"]["plant"] = {"fmu": fmu, "build": {"arm": arm}}
     return data
 
 
@@ -516,7 +516,7 @@ def test_urdf_that_is_not_a_serial_revolute_chain(capsys, tmp_path):
 def test_arm_on_an_fmu_file_or_the_native_plant(capsys, tmp_path):
     arm = str(ROOT / "examples" / "arms" / "planar3.json")
     check(capsys, tmp_path, arm_system(tmp_path, arm, "plant.fmu"),
-          "  - $.components.plant.arm: only a builtin FMU takes build options; 'plant.fmu' is a file")
+          "  - $.components.plant.build: only a builtin FMU takes build options; 'plant.fmu' is a file")
     check(capsys, tmp_path, arm_system(tmp_path, arm, "builtin:native_plant"),
           "config error: $.components.plant: builtin:native_plant cannot be provided: builtin:native_plant takes no "
           "'arm' build option: only builtin:plant, builtin:observer, builtin:controller, builtin:trajectory and their "

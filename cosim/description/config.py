@@ -1,7 +1,7 @@
 """Read a JSON system description and check it: every problem at once, each with its JSON path.
 
 The format is described by ``schema/system.schema.json``; a description may instead extend another
-one with what differs from it (``schema/extension.schema.json``; ``paper_boundary_layer.json``; the merge
+one with what differs from it (``schema/extension.schema.json``; the merge
 rules are ``merge``'s).  What needs the FMUs themselves
 (variable names, causalities, units) is checked later, in ``system``.
 """
@@ -23,9 +23,6 @@ from .jsonfile import json_path, read_json, unknown_keys  # noqa: F401 (the swee
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
 EXTENSION_SCHEMA_PATH = SCHEMA_PATH.with_name("extension.schema.json")
 SCHEMA_ID = "system.schema.json"   # its $id: other schemas (the sweep's) refer to its definitions by it
-#: Component keys that are build options of a builtin FMU: paths, taken from the description's folder,
-#: handed to the FMU's provider (cosim.fmi.loader) unread.
-BUILD_OPTIONS = ("arm",)
 DEFAULT_ALGORITHM = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))["$defs"]["experiment_settings"][
     "properties"]["algorithm"]["default"]
 
@@ -209,10 +206,12 @@ def _absolute_paths(data, folder):
         spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
         for spec in v["components"].values()]
     for spec in (s for s in specs if isinstance(s, dict)):
-        for key in ("fmu",) + BUILD_OPTIONS:
-            value = spec.get(key)
-            if isinstance(value, str) and not value.startswith(BUILTIN_PREFIX) and not Path(value).is_absolute():
-                spec[key] = str(folder / value)
+        fmu, build = spec.get("fmu"), spec.get("build")
+        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
+            spec["fmu"] = str(folder / fmu)
+        if isinstance(build, dict):
+            spec["build"] = {k: str(folder / v) if isinstance(v, str) and not Path(v).is_absolute() else v
+                             for k, v in build.items()}
 
 
 def system_schema():
@@ -258,8 +257,8 @@ def _semantic_problems(data):
                 problems.append(f"{where}: the base system has no component '{n}'{did_you_mean(n, components)}; "
                                 f"a component that a variant adds needs an \"fmu\"")
     for where, spec in specs:
-        problems += [f"{where}.{key}: only a builtin FMU takes build options; '{spec['fmu']}' is a file"
-                     for key in BUILD_OPTIONS if key in spec and not spec["fmu"].startswith(BUILTIN_PREFIX)]
+        if "build" in spec and not spec["fmu"].startswith(BUILTIN_PREFIX):
+            problems.append(f"{where}.build: only a builtin FMU takes build options; '{spec['fmu']}' is a file")
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
@@ -348,7 +347,7 @@ def _component(name, spec, base_dir):
     params = {}
     for key, value in (spec.get("parameters") or {}).items():
         params.update(expand_value(key, value))
-    options = {key: str((base_dir / spec[key]).resolve()) for key in BUILD_OPTIONS if key in spec}
+    options = {key: str((base_dir / path).resolve()) for key, path in (spec.get("build") or {}).items()}
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
                          spec.get("tolerance"), spec.get("logging"), options, bool(spec.get("isolated", False)),
                          spec.get("step_timeout"))

@@ -1,6 +1,6 @@
 """Export one variant of a system description as an SSP 1.0 archive for other FMI masters.
 
-    python -m cosim.description.ssp_export paper.json -v NDO-NTSMC -o build/paper.ssp
+    python -m cosim.description.ssp_export system.json -v VARIANT -o build/system.ssp
 
 The .ssp (a zip) holds SystemStructure.ssd and the FMUs under resources/.  The SSD lists every
 component with its input and output connectors (type and unit) and its interface

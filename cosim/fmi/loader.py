@@ -4,7 +4,7 @@ A component's ``fmu`` is a path (relative to the system description) or ``builti
 Builtin names are not known to the master: installed packages offer them under the entry-point
 group ``cosim.builtin_fmus`` (this project's ``fmus`` package does, see pyproject.toml), each
 entry point naming a provider with ``names()`` and ``paths(requests)``, which may build the FMUs
-on demand.  A request is a pair (name, options): the component's build options (``arm``), which
+on demand.  A request is a pair (name, options): the component's build options (its ``build`` object), which
 the master passes on without knowing them.  ``paths`` returns one result per request, in order: a
 path, or the exception that says why there is none (a ValueError or a ConfigError: the request is
 wrong, exit 2; anything else: the FMU cannot be made, exit 3).  ``register_provider`` adds a
