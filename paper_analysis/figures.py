@@ -1,4 +1,4 @@
-"""The paper's Figures 3-6 from recorded runs (PNG files)."""
+"""The paper's Figures 3-6 from recorded runs (PNG files); paper_analysis.style gives their look and colours."""
 import matplotlib
 
 matplotlib.use("Agg")
@@ -7,11 +7,11 @@ import numpy as np  # noqa: E402
 
 from cosim.results.output import atomic_write  # noqa: E402
 
-from .metrics import vector  # noqa: E402
+from .metrics import total_variation, vector  # noqa: E402
+from .style import STYLE, colors  # noqa: E402
 
-COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
-STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
-         "axes.spines.right": False, "legend.frameon": False, "font.size": 9}
+SMOOTH = 0.02         # s: the moving mean of Figure 4 (the torque the chattering averages to)
+RIPPLE = 99.0         # %: Figure 4's chattering amplitude is this percentile of |tau - moving mean|
 
 
 def _joint_axes(n, title, rows=1):
@@ -47,16 +47,16 @@ def observer(runs, analysis, path, zoom=(0.3, 0.7)):
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), squeeze=False, gridspec_kw={"width_ratios": [2, 1]})
         fig.suptitle("Figure 3 - disturbance observer: estimate vs. true friction torque (right: zoom)", fontsize=11)
+        color = colors(runs)
         for variant, f in frames.items():
-            c = list(runs).index(variant)          # each controller keeps its colour across the figures
             t = np.asarray(f["time"])
             sel = (t >= zoom[0]) & (t <= zoom[1])
             for j in range(n):
                 truth, estimate = vector(f, analysis["disturbance"])[j], vector(f, analysis["estimate"])[j]
                 for ax, keep in ((axes[j, 0], slice(None)), (axes[j, 1], sel)):
-                    ax.plot(t[keep], truth[keep], color=COLORS[c], lw=1.0, alpha=0.45,
+                    ax.plot(t[keep], truth[keep], color=color[variant], lw=1.0, alpha=0.45,
                             label=f"true friction ({variant})")
-                    ax.plot(t[keep], estimate[keep], color=COLORS[c], lw=0.9, ls="--",
+                    ax.plot(t[keep], estimate[keep], color=color[variant], lw=0.9, ls="--",
                             label=f"estimate $\\hat f$ ({variant})")
                 axes[j, 0].set_ylabel(f"joint {j + 1} torque [N.m]")
         for j in range(n):
@@ -69,34 +69,54 @@ def observer(runs, analysis, path, zoom=(0.3, 0.7)):
 
 
 def torques(runs, analysis, path, zoom=(2.3, 2.9)):
-    """Figure 4: controller torques (left) and a zoom around the velocity reversal at t = 2.5 s (right)."""
+    """Figure 4: each controller's torque in its own panel, on a scale shared by the joint's row, with its
+    moving mean over SMOOTH (what the chattering averages to) and a statement of its chattering (the
+    total variation TV of eq. (34)'s window, as in metrics.csv, and the ripple: the RIPPLE percentile
+    of |tau - moving mean|); the last column overlays the moving means around the reversal at 2.5 s."""
     n = len(vector(next(iter(runs.values())), analysis["torque"]))
+    start, color, k = analysis.get("from_time", 0.0), colors(runs), len(runs)
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), squeeze=False, gridspec_kw={"width_ratios": [2, 1]})
-        fig.suptitle("Figure 4 - controller output torque (right: zoom on the velocity reversal)", fontsize=11)
+        fig, axes = plt.subplots(n, k + 1, figsize=(3.4 * k + 2.8, 2.3 * n + 0.9), squeeze=False, sharey="row",
+                                 gridspec_kw={"width_ratios": [2] * k + [1.4]})
+        fig.suptitle(f"Figure 4 - controller output torque, one panel per controller (dark: {1e3 * SMOOTH:g} ms "
+                     f"moving mean; TV and ripple over t >= {start:g} s); right: the means around the reversal",
+                     fontsize=10)
         for j in range(n):
-            full, detail = axes[j]
+            body = []
             for c, (variant, f) in enumerate(runs.items()):
-                tau = vector(f, analysis["torque"])[j]
-                t = np.asarray(f["time"])
-                full.plot(t, tau, color=COLORS[c], lw=0.6, alpha=0.85, label=variant)
+                t, tau = np.asarray(f["time"]), vector(f, analysis["torque"])[j]
+                mean = _moving_mean(t, tau)
+                ax = axes[j, c]
+                ax.plot(t, tau, color=color[variant], lw=0.4, alpha=0.35)
+                ax.plot(t, mean, color=color[variant], lw=1.1)
+                window = t >= start - 1e-12
+                ripple = float(np.percentile(np.abs(tau - mean)[window], RIPPLE)) if window.any() else np.nan
+                ax.set_title(f"{variant}: TV {total_variation(t[window], tau[window]):.3g} N.m/s, ripple {ripple:.3g} N.m",
+                             fontsize=8, loc="left", color=color[variant])
+                ax.axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
                 sel = (t >= zoom[0]) & (t <= zoom[1])
-                detail.plot(t[sel], tau[sel], color=COLORS[c], lw=0.7, alpha=0.9)
-            body = np.concatenate([vector(f, analysis["torque"])[j][np.asarray(f["time"]) > 0.5]
-                                   for f in runs.values()])
-            if not body.size:      # a run that ends before 0.5 s: its whole record
-                body = np.concatenate([vector(f, analysis["torque"])[j] for f in runs.values()])
-            lo, hi = np.percentile(body, [0.5, 99.5])
+                axes[j, k].plot(t[sel], mean[sel], color=color[variant], lw=1.2, label=variant)
+                body.append(tau[t > 0.5] if (t > 0.5).any() else tau)   # a run that ends before 0.5 s: all of it
+            lo, hi = np.percentile(np.concatenate(body), [0.5, 99.5])
             pad = 0.15 * (hi - lo + 1e-9)
-            full.set_ylim(lo - pad, hi + pad)
-            detail.set_ylim(lo - pad, hi + pad)
-            full.axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
-            full.set_ylabel(f"$\\tau_{j + 1}$ [N.m]")
-            detail.set_xlim(*zoom)
-        axes[0, 0].legend(loc="upper right", ncol=len(runs))
-        axes[-1, 0].set_xlabel("time [s]  (y-range: 0.5-99.5 % of t > 0.5 s; the start-up transient is in the CSV)")
-        axes[-1, 1].set_xlabel("time [s]")
+            axes[j, 0].set_ylim(lo - pad, hi + pad)
+            axes[j, 0].set_ylabel(f"$\\tau_{j + 1}$ [N.m]")
+            axes[j, k].set_xlim(*zoom)
+        axes[0, k].legend(loc="upper right", fontsize=7)
+        for ax in axes[-1, :k]:
+            ax.set_xlabel("time [s]")
+        axes[-1, k].set_xlabel("time [s] (zoom)")
+        fig.text(0.01, 0.005, "y-range: 0.5-99.5 % of t > 0.5 s over the row's controllers; the start-up transient "
+                 "is in the CSV", fontsize=7)
         return _save(fig, path)
+
+
+def _moving_mean(t, x):
+    """The centred moving mean of x over SMOOTH seconds (the ends average over what there is)."""
+    from scipy.ndimage import uniform_filter1d
+
+    h = float(np.median(np.diff(t))) if t.size > 1 else SMOOTH
+    return uniform_filter1d(np.asarray(x, float), max(1, int(round(SMOOTH / h))), mode="nearest")
 
 
 def tracking(runs, analysis, path):
@@ -106,17 +126,17 @@ def tracking(runs, analysis, path):
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(n, 2, figsize=(11, 2.8 * n), sharex=True, squeeze=False)
         fig.suptitle("Figure 5 - trajectory tracking: (a) position, (b) velocity", fontsize=11)
-        t0 = first["time"]
+        t0, color = first["time"], colors(runs)
         for j in range(n):
             axes[j, 0].plot(t0, vector(first, analysis["reference"])[j], color="0.2", lw=1.4, label="reference")
             if analysis.get("reference_velocity"):
                 axes[j, 1].plot(t0, vector(first, analysis["reference_velocity"])[j], color="0.2", lw=1.4,
                                 label="reference")
-            for c, (variant, f) in enumerate(runs.items()):
-                axes[j, 0].plot(f["time"], vector(f, analysis["position"])[j], color=COLORS[c], lw=0.9,
+            for variant, f in runs.items():
+                axes[j, 0].plot(f["time"], vector(f, analysis["position"])[j], color=color[variant], lw=0.9,
                                 ls="--", label=variant)
                 if analysis.get("velocity"):
-                    axes[j, 1].plot(f["time"], vector(f, analysis["velocity"])[j], color=COLORS[c], lw=0.9,
+                    axes[j, 1].plot(f["time"], vector(f, analysis["velocity"])[j], color=color[variant], lw=0.9,
                                     ls="--", label=variant)
             axes[j, 0].set_ylabel(f"$q_{j + 1}$ [rad]")
             axes[j, 1].set_ylabel(f"$\\dot q_{j + 1}$ [rad/s]")
@@ -131,10 +151,11 @@ def errors(runs, analysis, path):
     n = len(vector(next(iter(runs.values())), analysis["position"]))
     with plt.rc_context(STYLE):
         fig, axes = _joint_axes(n, "Figure 6 - tracking error $|e| = |q - q_d|$")
-        for c, (variant, f) in enumerate(runs.items()):
+        color = colors(runs)
+        for variant, f in runs.items():
             for j, ax in enumerate(axes):
                 e = np.abs(vector(f, analysis["position"])[j] - vector(f, analysis["reference"])[j])
-                ax.semilogy(f["time"], np.maximum(e, 1e-12), color=COLORS[c], lw=0.8, label=variant)
+                ax.semilogy(f["time"], np.maximum(e, 1e-12), color=color[variant], lw=0.8, label=variant)
         for j, ax in enumerate(axes):
             ax.axvline(analysis.get("from_time", 0.0), color="0.5", ls=":", lw=1)
             ax.set_ylabel(f"$|e_{j + 1}|$ [rad]")
@@ -149,7 +170,7 @@ def ensemble(frame, plan, analysis, path):
     variants, joints = plan.sweep.variants, plan.joints
     ok = frame[frame["status"] == "ok"]
     rng = np.random.default_rng(0)
-    paper = analysis.get("paper_rms", {})
+    paper, color = analysis.get("paper_rms", {}), colors(variants)
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(2, joints, figsize=(4.2 * joints, 6.4), squeeze=False)
         fig.suptitle(f"Ensemble: {plan.sweep.samples} runs per variant from perturbed initial states "
@@ -164,9 +185,9 @@ def ensemble(frame, plan, analysis, path):
                     if not values.size:
                         continue
                     p10, p50, p90 = np.quantile(values, (0.1, 0.5, 0.9))
-                    ax.scatter(c + rng.uniform(-0.18, 0.18, values.size), values, s=9, color=COLORS[c], alpha=0.5, lw=0)
-                    ax.plot([c + 0.28, c + 0.28], [p10, p90], color=COLORS[c], lw=3, solid_capstyle="butt")
-                    ax.plot([c - 0.3, c + 0.36], [p50, p50], color=COLORS[c], lw=1.5)
+                    ax.scatter(c + rng.uniform(-0.18, 0.18, values.size), values, s=9, color=color[variant], alpha=0.5, lw=0)
+                    ax.plot([c + 0.28, c + 0.28], [p10, p90], color=color[variant], lw=3, solid_capstyle="butt")
+                    ax.plot([c - 0.3, c + 0.36], [p50, p50], color=color[variant], lw=1.5)
                     if name == "rms" and len(paper.get(variant, [])) > j:
                         ax.plot([c], [paper[variant][j]], marker="x", ms=8, mew=2, color="0.15")
                 ax.set_yscale("log")

@@ -95,10 +95,14 @@ def tracking(frame, analysis):
         row = {"joint": j + 1, "rms": float(np.sqrt(np.mean(e * e))) if e.size else math.nan,
                "max_error": float(np.max(np.abs(e))) if e.size else math.nan}
         if tau is not None:
-            tw, duration = tau[window], t[window][-1] - t[window][0] if e.size > 1 else math.nan
-            row["torque_tv"] = float(np.sum(np.abs(np.diff(tw))) / duration) if e.size > 1 else math.nan
+            row["torque_tv"] = total_variation(t[window], tau[window])
         rows.append(row)
     return rows
+
+
+def total_variation(t, x):
+    """Total variation of x per second, sum |x_k+1 - x_k| / (t_last - t_first) (NaN under two samples)."""
+    return float(np.sum(np.abs(np.diff(x))) / (t[-1] - t[0])) if len(x) > 1 else math.nan
 
 
 def _observer_signals(frame, analysis):

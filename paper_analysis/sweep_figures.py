@@ -18,7 +18,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 
 from cosim.results.output import atomic_write  # noqa: E402
 
-from .figures import COLORS, STYLE  # noqa: E402
+from .style import STYLE, colors  # noqa: E402
 
 METRICS = {"rms": "RMS error, eq. (34) [rad]", "torque_tv": "torque variation TV($\\tau$) [N.m/s]"}
 
@@ -61,8 +61,7 @@ def axis_figure(plan, frame, axis, path):
                                  sharex=True, layout="constrained")
         fig.suptitle(f"{plan.sweep.name}\nmetrics against {axis.name}"
                      + (f"  ({len(failed)} failed run(s), marked x)" if len(failed) else ""), fontsize=10)
-        for c, variant in enumerate(plan.sweep.variants):
-            color = COLORS[c % len(COLORS)]
+        for variant, color in colors(plan.sweep.variants).items():
             rows = ok[ok["variant"] == variant]
             for j in range(joints):
                 for k, kind in enumerate(kinds):
@@ -109,14 +108,14 @@ def distribution(plan, frame, path):
                                  layout="constrained")
         n = len(frame) // max(len(plan.sweep.variants), 1)
         fig.suptitle(f"{plan.sweep.name}\nRMS error over {n} sampled systems (seed {plan.sweep.seed})", fontsize=10)
-        for c, variant in enumerate(plan.sweep.variants):
+        for variant, color in colors(plan.sweep.variants).items():
             all_rows = frame[frame["variant"] == variant]
             for j, ax in enumerate(axes[0]):
                 y = np.sort(ok.loc[ok["variant"] == variant, f"rms[{j + 1}]"].to_numpy(float))
                 if not len(y):
                     continue
                 share = np.arange(1, len(y) + 1) / len(all_rows)   # failed runs never reach the top
-                ax.step(y, share, where="post", color=COLORS[c % len(COLORS)], lw=1.4,
+                ax.step(y, share, where="post", color=color, lw=1.4,
                         label=f"{variant} (median {np.median(y):.2e})")
         for j, ax in enumerate(axes[0]):
             ax.set_xscale("log")
