@@ -262,12 +262,13 @@ def print_table(rows, analysis, paper_obs):
     if obs:
         print(f"\nObserver after each friction step (paper: {paper_obs.get('response_time', math.nan)} s, "
               f"{paper_obs.get('overshoot_percent', math.nan)} % overshoot); means over the settled steps, "
-              f"each measured until the next change of the friction")
-        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'settled':>7s} {'t90 [s]':>8s} {'t2% [s]':>8s} "
-              f"{'overshoot [%]':>13s} {'coupling [N.m]':>14s}")
+              f"each measured until the next change of the friction; chattering: not measurable, the estimate "
+              f"overshoots by more than the step (observer_steps.csv gives each step's outcome)")
+        print(f"  {'variant':12s} {'joint':>5s} {'steps':>5s} {'settled':>7s} {'chattering':>10s} {'t90 [s]':>8s} "
+              f"{'t2% [s]':>8s} {'overshoot [%]':>13s} {'coupling [N.m]':>14s}")
         for r in obs:
             print(f"  {r['variant']:12s} {r['joint']:5d} {r['observer_steps']:5d} {r['observer_settled']:7d} "
-                  f"{r['observer_response_time']:8.3f} {r['observer_settling_time']:8.3f} "
+                  f"{r['observer_chattering']:10d} {r['observer_response_time']:8.3f} {r['observer_settling_time']:8.3f} "
                   f"{r['observer_overshoot_percent']:13.2f} {r['observer_coupling']:14.3g}")
 
 

@@ -5,7 +5,8 @@
   torque_tv     chattering: total variation of the torque per second, sum |tau_k+1 - tau_k| / T
   observer      the estimate's response to each step of the true disturbance (the Coulomb term
                 switching on or changing sign), as paper_analysis.step_response defines it: steps measured
-                (complete windows), steps settled, the means over the settled steps of the
+                (complete windows), steps settled, steps not measurable because the estimate chatters
+                by more than the step, the means over the settled steps of the
                 response time (90 %), the 2 % settling time and the overshoot (%), and the largest
                 coupling (N.m) into this joint's estimate from the other joints' steps
 
@@ -22,7 +23,7 @@ import numpy as np
 from . import step_response
 
 TRACKING = ("rms", "max_error", "torque_tv")
-OBSERVER = ("steps", "settled", "response_time", "settling_time", "overshoot_percent", "coupling")
+OBSERVER = ("steps", "settled", "chattering", "response_time", "settling_time", "overshoot_percent", "coupling")
 OBSERVER_PREFIX = "observer_"
 OBSERVER_WINDOW = 1.0       # s: the longest window a step response is measured over (analysis.observer_window)
 

@@ -1,15 +1,30 @@
 """Step responses of an estimate to a disturbance that switches between two levels (Figure 3).
 
-The textbook definitions (e.g. Ogata, Modern Control Engineering, sec. 5-3), per step:
-  response_time  from the step until the estimate first covers RISE (90 %) of it
-  settling_time  from the step until the estimate stays within BAND (2 %) of the step size of
-                 the truth, for the rest of the window (NaN: not settled before the window ends,
-                 or no response: the estimate was within the band at the step already)
+The textbook definitions (e.g. Ogata, Modern Control Engineering, sec. 5-3), per step of size d,
+each against the truth f and in units of |d| (e = estimate - f):
+  response_time  from the step until the estimate first covers RISE (90 %) of it: until
+                 (f - estimate) sign(d) <= (1 - RISE) |d|  (ln 10 tau for a first-order response)
+  settling_time  from the step until the estimate stays within BAND (2 %) of the truth,
+                 |e| <= BAND |d|, for the rest of the window  (ln 50 tau for a first-order response)
   overshoot      largest excursion of the estimate beyond the truth once the truth has reached
-                 its new level, in % of the step size (0 for a first-order response)
+                 its new level, max(e sign(d)) / |d| in %  (0 for a first-order response,
+                 exp(-pi zeta / sqrt(1 - zeta^2)) for a second-order one)
   coupling       per other joint, the largest change of that joint's estimation error from just
                  before the step until that joint's own next change, if its estimate had settled:
                  what this step does to the others' estimates (through r M^-1)
+Both times are measured against the same truth, so a settled step has reached 90 % first:
+response_time <= settling_time.  Each step gets an ``outcome``, and its three measurements are
+NaN exactly where the outcome says so:
+  settled        all three are numbers
+  not settled    the estimate is outside the band at the window's end: settling_time NaN
+                 (response_time NaN too when the estimate never covered 90 %)
+  no response    the estimate was within the band at the step already (a flip back and forth):
+                 nothing to measure, all NaN
+  chattering     the estimate goes beyond the truth by more than the step, overshoot > 100 %: it
+                 is not following the step (no stable second-order response overshoots by 100 %;
+                 a switching law's chattering does), so it is not measurable: all NaN
+  incomplete     the end of the record cuts the window: not measured, all NaN
+The summary counts the outcomes and averages each measurement over the settled steps only.
 A step is a move of the truth between its two plateaus (beyond half its half-range from
 mid-range), or from the first sample to the first plateau when the record starts in between
 (a disturbance that switches on).  Its time origin is the truth's midpoint crossing, so a move
@@ -24,6 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 RISE, BAND = 0.9, 0.02
+CHATTERING = 100.0     # %: an overshoot beyond this is not a step response (see above)
+OUTCOMES = ("settled", "not settled", "no response", "chattering", "incomplete")
 
 
 @dataclass
@@ -125,8 +142,8 @@ def steps(t, truths, estimates, horizon, band=BAND, rise=RISE):
             if not m.final or end <= m.origin or any(p is not None and p <= end for _, p in found):
                 end, ended_by = t.size, "end of run"
             row = {"joint": j + 1, "time": float(t[m.origin]), "size": m.size, "window": float(t[end - 1] - t[m.origin]),
-                   "ended_by": ended_by, "response_time": math.nan, "settling_time": math.nan,
-                   "overshoot_percent": math.nan, "coupling": {}}
+                   "ended_by": ended_by, "outcome": "incomplete", "response_time": math.nan,
+                   "settling_time": math.nan, "overshoot_percent": math.nan, "coupling": {}}
             if ended_by != "end of run":
                 row.update(_measure(t, m, end, estimates[j], errors[j], band, rise))
                 row["coupling"] = {k + 1: c for k in range(len(truths)) if k != j
@@ -149,30 +166,37 @@ def _coupling(move, end, other_moves, other_onsets, error, band):
 
 
 def _measure(t, move, end, estimate, error, band, rise):
+    """The outcome of one complete step and, where it is measurable, its three measurements."""
     size, o = move.size, move.origin
     if abs(error[o]) <= band * abs(size):    # the estimate is there already (a flip back and forth): no response
-        return {}
-    progress = (estimate[o:end] - move.before) / size
-    reached = _first(progress >= rise)
-    outside = np.flatnonzero(np.abs(error[o:end]) > band * abs(size))
+        return {"outcome": "no response"}
+    ahead = error[o:end] * math.copysign(1.0, size)     # > 0: beyond the truth, < 0: short of it
+    excess = ahead[move.first - o:]
+    overshoot = max(0.0, float(np.max(excess))) / abs(size) * 100.0 if excess.size else math.nan
+    if overshoot > CHATTERING:
+        return {"outcome": "chattering"}
+    reached = _first(ahead >= -(1.0 - rise) * abs(size))
+    outside = np.flatnonzero(np.abs(ahead) > band * abs(size))
     settled = outside.size == 0 or outside[-1] < end - o - 1
     settle = 0 if outside.size == 0 else int(outside[-1]) + 1
-    excess = error[move.first:end] * math.copysign(1.0, size)
-    return {"response_time": float(t[o + reached] - t[o]) if reached is not None else math.nan,
+    return {"outcome": "settled" if settled else "not settled",
+            "response_time": float(t[o + reached] - t[o]) if reached is not None else math.nan,
             "settling_time": float(t[o + settle] - t[o]) if settled else math.nan,
-            "overshoot_percent": max(0.0, float(np.max(excess))) / abs(size) * 100.0 if excess.size else math.nan}
+            "overshoot_percent": overshoot}
 
 
 def summary(rows, joints):
-    """Per joint: complete steps, settled steps, the means over the settled steps, and the largest
-    coupling into this joint's estimate from the other joints' steps."""
+    """Per joint: complete steps, settled steps, steps not measurable because the estimate chatters,
+    the means over the settled steps, and the largest coupling into this joint's estimate from the
+    other joints' steps."""
     out = []
     for j in range(1, joints + 1):
-        mine = [r for r in rows if r["joint"] == j and r["ended_by"] != "end of run"]
-        settled = [r for r in mine if not math.isnan(r["settling_time"])]
+        mine = [r for r in rows if r["joint"] == j and r["outcome"] != "incomplete"]
+        settled = [r for r in mine if r["outcome"] == "settled"]
         into = [r["coupling"][j] for r in rows if j in r["coupling"]]
         mean = (lambda key: float(np.mean([r[key] for r in settled])) if settled else math.nan)  # noqa: E731
-        out.append({"steps": len(mine), "settled": len(settled), "response_time": mean("response_time"),
-                    "settling_time": mean("settling_time"), "overshoot_percent": mean("overshoot_percent"),
-                    "coupling": max(into) if into else math.nan})
+        out.append({"steps": len(mine), "settled": len(settled),
+                    "chattering": sum(r["outcome"] == "chattering" for r in mine),
+                    "response_time": mean("response_time"), "settling_time": mean("settling_time"),
+                    "overshoot_percent": mean("overshoot_percent"), "coupling": max(into) if into else math.nan})
     return out

@@ -78,13 +78,19 @@ def study_section(name, stop, tmp, fig_dir, cpu):
     lines += [f"### {study.data['name']}", "", f"`python -m cosim.master examples/{name}.json` "
               f"(arm: `examples/{study.data['components']['plant']['arm']}`), {stop:g} s at h = 1 ms. "
               f"RMS is eq. (34) over t >= {analysis['from_time']:g} s.", "",
-              "| controller | joint | RMS [rad] | max abs e [rad] | torque TV [N.m/s] | observer t2% [s] | overshoot [%] |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]
+              "| controller | joint | RMS [rad] | max abs e [rad] | torque TV [N.m/s] | observer steps: settled / chattering "
+              "/ all | observer t2% [s] | overshoot [%] |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for variant, frame in frames.items():
         for m in metrics.run_metrics(frame, analysis):
+            steps = (f"{m['observer_settled']} / {m['observer_chattering']} / {m['observer_steps']}"
+                     if "observer_steps" in m else "no observer")
             lines.append(f"| {variant} | {m['joint']} | {m['rms']:.2e} | {m['max_error']:.2e} | {m['torque_tv']:.3g} | "
-                         f"{m.get('observer_settling_time', float('nan')):.3f} | "
+                         f"{steps} | {m.get('observer_settling_time', float('nan')):.3f} | "
                          f"{m.get('observer_overshoot_percent', float('nan')):.1f} |")
+    lines += ["", "The observer's t2% and overshoot are means over the settled steps (docs/equations.md, R15: a step "
+              "whose estimate chatters by more than the step is not measurable and counted apart; nan: no settled "
+              "step)."]
     lines += ["", "Run time (CPU, co-simulation with CSV recording): "
               + ", ".join(f"{v} {t:.1f} s" for v, t in cpu.items()) + f"; the study {sum(cpu.values()):.1f} s.", ""]
     fig_dir.mkdir(parents=True, exist_ok=True)

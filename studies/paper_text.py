@@ -78,8 +78,8 @@ def render_observer(paper, theory):
     ntsmc = paper["variants"]["NDO-NTSMC"]["joints"]
     text = [
         f"The observer's response to each friction step of the NDO-PD run, measured as textbooks define it "
-        f"(`paper_analysis/step_response.py`): the time to 90 % of the step, the 2 % settling time and the overshoot beyond "
-        f"the friction, each on a window that ends before the next change of the friction on either joint, at most "
+        f"(`paper_analysis/step_response.py`, docs/equations.md R15): the time until the estimate covers 90 % of the "
+        f"step, the 2 % settling time (both against the friction) and the overshoot beyond the friction, each on a window that ends before the next change of the friction on either joint, at most "
         f"1 s. In brackets: the closed form for the same step with q frozen, expm(-r M(q)^-1 t) (R12).", "", *rows, "",
         f"* The paper reports 0.175 s and {obs['overshoot_percent']} % for one step. The 2 % settling time here is "
         f"{min(x['settling_time'] for x in settled):.3f} to {max(x['settling_time'] for x in settled):.3f} s and the "

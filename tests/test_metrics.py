@@ -58,6 +58,7 @@ def test_first_order_response_settling_and_no_overshoot(tau):
     assert r["settling_time"] == pytest.approx(tau * math.log(50), abs=1.01 * H)     # stays within 2 %
     assert r["overshoot_percent"] == 0.0
     assert r["ended_by"] == "horizon" and r["window"] == pytest.approx(WINDOW, abs=1.01 * H)
+    assert r["outcome"] == "settled"
 
 
 def second_order(zeta, wn):
@@ -74,6 +75,7 @@ def test_second_order_overshoot_response_and_settling_times_are_the_closed_forms
     y = second_order(zeta, wn)
     r = one(t, truth, respond(t, truth, 0.2, y))
     assert r["overshoot_percent"] == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), rel=1e-5)
+    assert r["outcome"] == "settled"
     assert r["response_time"] == pytest.approx(brentq(lambda s: y(s) - 0.9, 0.0, math.pi / wn), abs=1.01 * H)
     dense = np.arange(0.0, 1.0, 1e-7)                 # the last time |y - 1| > 2 %, from the closed form
     assert r["settling_time"] == pytest.approx(dense[np.flatnonzero(np.abs(y(dense) - 1.0) > 0.02)[-1]], abs=1.01 * H)
@@ -128,8 +130,72 @@ def test_a_flip_back_and_forth_is_no_response_and_an_unfinished_window_is_not_me
     assert [r["ended_by"] for r in rows] == ["joint 1", "joint 1", "end of run"]
     assert math.isnan(rows[1]["settling_time"]) and math.isnan(rows[1]["response_time"])   # the estimate never left
     assert math.isnan(rows[2]["settling_time"])                    # 0.6 s + 1 s window > 1.5 s: incomplete
+    assert [r["outcome"] for r in rows] == ["settled", "not settled", "incomplete"]   # a window of one sample
     summary = step_response.summary(rows, 1)[0]
-    assert summary["steps"] == 2 and summary["settled"] == 1
+    assert summary["steps"] == 2 and summary["settled"] == 1 and summary["chattering"] == 0
+
+
+def test_an_estimate_that_is_at_the_truth_already_is_no_response():
+    t = np.arange(0.0, 1.6, 1e-3)
+    truth = np.where(t < 0.2, 0.0, 10.0)
+    r = one(t, truth, truth + 0.1)                                 # 1 % off: inside the 2 % band at the step
+    assert r["outcome"] == "no response" and all(math.isnan(r[k]) for k in ("response_time", "settling_time"))
+
+
+def chattering(t, truth, est, amplitude, start):
+    """est plus a sample-rate square wave of +-amplitude after ``start`` (a switching law's chattering)."""
+    return est + np.where(t >= start, amplitude * (-1.0) ** np.arange(t.size), 0.0)
+
+
+def test_an_estimate_that_chatters_by_more_than_the_step_is_not_measurable_and_not_averaged():
+    """A first-order response (tau = 20 ms) with +-15 N.m of chattering on a 10 N.m step: the excursion beyond the
+    truth is 150 % of the step, which no step response shows; the step is counted as chattering, and the summary's
+    overshoot is that of the one clean step, not a mean with 150 %."""
+    t = np.arange(0.0, 2.5, 1e-3)
+    truth = np.where(t < 0.2, 0.0, np.where(t < 1.1, 10.0, 0.0))
+    est = respond(t, np.where(t < 1.1, truth, 10.0), 0.2, lambda s: 1.0 - np.exp(-s / 0.02))
+    est = np.where(t < 1.1, est, 10.0 * np.exp(-(t - 1.1) / 0.02))           # the clean way back down
+    rows = step_response.steps(t, [truth], [chattering(t, truth, est, 15.0, 0.25) * (t < 1.1) + est * (t >= 1.1)],
+                               WINDOW)
+    done = [r for r in rows if r["outcome"] != "incomplete"]
+    assert [r["outcome"] for r in done] == ["chattering", "settled"]
+    assert all(math.isnan(done[0][k]) for k in ("response_time", "settling_time", "overshoot_percent"))
+    summary = step_response.summary(rows, 1)[0]
+    assert (summary["steps"], summary["settled"], summary["chattering"]) == (2, 1, 1)
+    assert summary["overshoot_percent"] == done[1]["overshoot_percent"] == 0.0
+    assert summary["settling_time"] == pytest.approx(0.02 * math.log(50), abs=1.01e-3)
+
+
+def test_an_estimate_that_chatters_by_less_than_the_step_never_settles_but_reaches_90_percent():
+    """+-3 N.m of chattering on a 10 N.m step (30 %, more than the 2 % band, less than the step): the response
+    time is the clean response's ln(10) tau up to the ripple, the settling time NaN (not settled)."""
+    t = np.arange(0.0, 1.6, 1e-4)
+    truth = np.where(t < 0.2, 0.0, 10.0)
+    est = respond(t, truth, 0.2, lambda s: 1.0 - np.exp(-s / 0.02))
+    r = one(t, truth, chattering(t, truth, est, 3.0, 0.2 + 0.02 * math.log(10) + 1e-3))
+    assert r["outcome"] == "not settled" and math.isnan(r["settling_time"])
+    assert r["response_time"] == pytest.approx(0.02 * math.log(10), abs=1.01 * H)
+    assert r["overshoot_percent"] == pytest.approx(30.0, abs=0.5)
+
+
+@pytest.mark.parametrize("drift", [-3.0, -1.0, 1.0, 3.0])
+def test_the_response_time_and_the_settling_time_share_their_reference(drift):
+    """The truth does not stay on a level after its step (the viscous part ramps, as on the arm): the 90 % time is
+    measured against the truth as the settling time is, so a settled step has reached 90 % first.  (Against the
+    plateau's median level the 90 % line can lie outside the 2 % band, and the arm's chattering steps gave t90 NaN
+    beside a finite settling time.)"""
+    t = np.arange(0.0, 1.6, 1e-4)
+    truth = np.where(t < 0.2, 0.0, 10.0 + drift * np.exp(-np.clip(t - 0.2, 0.0, None) / 0.05))
+    est = np.empty_like(t)
+    est[0] = 0.0
+    for k in range(1, t.size):                                    # a first-order filter of the truth, tau = 10 ms
+        est[k] = est[k - 1] + (truth[k] - est[k - 1]) * (1 - math.exp(-H / 0.01))
+    r = one(t, truth, est)
+    assert r["outcome"] == "settled"
+    assert 0.0 < r["response_time"] < r["settling_time"]
+    gap = truth - est                                             # the definitions, read off the signals directly
+    k90 = np.flatnonzero((gap <= 0.1 * r["size"]) & (t >= r["time"]))[0]
+    assert r["response_time"] == pytest.approx(t[k90] - r["time"], abs=1e-12)
 
 
 def test_the_measurements_do_not_depend_on_the_stop_time():
