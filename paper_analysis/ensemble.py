@@ -16,7 +16,7 @@ import numpy as np
 from cosim.errors import ConfigError
 from cosim.sweep.plan import make_plan
 from cosim.sweep.results import RESULTS_FILE, read_results
-from cosim.sweep.spec import Axis, Sweep
+from cosim.sweep.spec import Sweep, perturbation_axes
 from cosim.sweep.study import run_plan
 
 QUANTILES = (0.1, 0.5, 0.9)
@@ -36,25 +36,14 @@ def make_sweep(study, samples=None, variants=None, experiment=None):
         raise ConfigError(f"{study.path}: $.analysis.ensemble is missing: name the parameters to perturb, e.g. "
                           f"\"ensemble\": {{\"perturb\": [\"plant.q0\"], \"relative\": 2e-9}}")
     variants = list(variants or study.variant_names)
-    system = study.system(variants[0])
-    relative, axes = spec["relative"], []
-    for i, target in enumerate(spec["perturb"]):
-        comp, _, var = target.partition(".")
-        given = system.components[comp].parameters if comp in system.components else {}
-        elements = sorted((n for n in given if n == var or n.startswith(var + "[")), key=_element_order)
-        if not elements:
-            raise ConfigError(f"{study.path}: $.analysis.ensemble.perturb[{i}]: '{target}' has no value in the "
-                              f"system description; give it in $.components.{comp}.parameters")
-        axes += [Axis(f"{comp}.{name}", "random", distribution=("uniform", [1.0 - relative, 1.0 + relative]),
-                      mode="scale", targets=[f"{comp}.{name}"], label=f"{comp}.{name} / nominal") for name in elements]
+    axes, problems = perturbation_axes(study.system(variants[0]), spec["perturb"], spec["relative"],
+                                       "$.analysis.ensemble.perturb")
+    if problems:
+        raise ConfigError(f"{study.path}: {problems[0]}")
     analysis = dict(study.data.get("analysis") or {})
     return Sweep(study.path.with_name(study.path.stem + "_ensemble.json"), f"{study.data.get('name', study.path.stem)}: "
                  f"ensemble", study.path, variants, dict(experiment or {}), analysis, axes,
                  int(samples or spec.get("samples", DEFAULT_SAMPLES)), int(spec.get("seed", 0)), study)
-
-
-def _element_order(name):
-    return int(name[name.index("[") + 1:-1].split(",")[0]) if "[" in name else 0
 
 
 def run(study, out, executor, samples=None, variants=None, experiment=None, progress=True, plan=None):

@@ -2,8 +2,10 @@
 
   <axis>.png        per joint: RMS tracking error (and torque total variation, a chattering
                     measure) against the axis; a grid axis shows the median over the other axes
-                    with a min-max band, a random axis every run as a dot; failed runs are marked
-                    x along the top; the dotted line is the nominal value
+                    with a min-max band, or, when the sweep has replicates (an ensemble per grid
+                    point), every replicate as a dot with the median and the 10-90 % band; a random
+                    axis every run as a dot; failed runs are marked x along the top; the dotted
+                    line is the nominal value
   distribution.png  (random axes) empirical CDF of the RMS error over the sampled plants
   map.png           (exactly two grid axes) the RMS error over the grid, per controller and joint
 """
@@ -20,6 +22,7 @@ from cosim.results.output import atomic_write  # noqa: E402
 
 from .style import STYLE, colors  # noqa: E402
 
+BAND = (0.1, 0.9)     # the quantiles of the band over a grid point's replicates
 METRICS = {"rms": "RMS error, eq. (34) [rad]", "torque_tv": "torque variation TV($\\tau$) [N.m/s]"}
 
 
@@ -53,7 +56,7 @@ def _legend(fig, axes):
 def axis_figure(plan, frame, axis, path):
     """Metrics against one axis, per variant and joint."""
     kinds = [k for k in METRICS if f"{k}[1]" in frame.columns]
-    joints = plan.joints
+    joints, replicates = plan.joints, plan.sweep.replicates
     ok = frame[frame["status"] == "ok"]
     failed = frame[frame["status"] != "ok"]
     with plt.rc_context(STYLE):
@@ -72,10 +75,12 @@ def axis_figure(plan, frame, axis, path):
                     elif len(x):
                         xs = np.unique(x)
                         groups = [y[x == v] for v in xs]
+                        if replicates:
+                            ax.plot(x, y, ".", ms=2.5, alpha=0.45, color=color)
                         ax.plot(xs, [np.median(g) for g in groups], "o-", ms=3.5, lw=1.2, color=color, label=variant)
                         if max(len(g) for g in groups) > 1:
-                            ax.fill_between(xs, [g.min() for g in groups], [g.max() for g in groups], color=color,
-                                            alpha=0.15, lw=0)
+                            low, high = zip(*[np.quantile(g, BAND) if replicates else (g.min(), g.max()) for g in groups])
+                            ax.fill_between(xs, low, high, color=color, alpha=0.2 if replicates else 0.15, lw=0)
                     bad = failed[failed["variant"] == variant][axis.name].to_numpy(float)
                     if len(bad):
                         ax.plot(bad, np.full(len(bad), 0.97), "x", ms=6, color=color, transform=ax.get_xaxis_transform(),
@@ -94,8 +99,13 @@ def axis_figure(plan, frame, axis, path):
         for ax in axes[-1]:
             ax.set_xlabel(label(plan, axis) + ("   (dotted: nominal)" if axis.name in plan.nominal else ""))
         _legend(fig, axes)
-        if len(plan.sweep.axes) > 1 and axis.kind == "grid":
-            others = ", ".join(a.name for a in plan.sweep.axes if a is not axis)
+        studied = _studied(plan)
+        if axis.kind == "grid" and replicates:
+            others = "".join(f" and {a.name}" for a in studied if a is not axis)
+            axes[0, -1].set_title(f"dots: {replicates} replicates per point; line: median over them{others}; "
+                                  f"band: 10-90 %", fontsize=8)
+        elif len(studied) > 1 and axis.kind == "grid":
+            others = ", ".join(a.name for a in studied if a is not axis)
             axes[0, -1].set_title(f"line: median over {others}; band: min-max", fontsize=8)
         return _save(fig, path)
 
@@ -160,6 +170,11 @@ def grid_map(plan, frame, path):
         return _save(fig, path)
 
 
+def _studied(plan):
+    """The axes a figure is about: all but the replicates' perturbations."""
+    return [a for a in plan.sweep.axes if not a.replicate]
+
+
 def _near(values, v):
     return int(np.argmin(np.abs(np.asarray(values, float) - float(v))))
 
@@ -168,8 +183,9 @@ def all_figures(plan, frame, folder):
     """Every figure the study allows; returns their paths."""
     if not plan.metric_columns or frame.empty:
         return []
-    made = [axis_figure(plan, frame, axis, folder / f"{_slug(axis.name)}.png") for axis in plan.sweep.axes]
-    if plan.sweep.random_axes:
+    studied = _studied(plan)
+    made = [axis_figure(plan, frame, axis, folder / f"{_slug(axis.name)}.png") for axis in studied]
+    if any(a.kind == "random" for a in studied):
         made.append(distribution(plan, frame, folder / "distribution.png"))
     if len(plan.sweep.grid_axes) == 2 and not plan.sweep.random_axes:
         made.append(grid_map(plan, frame, folder / "map.png"))

@@ -27,6 +27,7 @@ class Axis:
     label: str = ""
     log: bool = False          # a log-spaced axis (figures use a log x axis)
     repeated: int = 0          # grid values given more than once (each runs once)
+    replicate: bool = False    # a perturbation of the sweep's replicates (not a quantity studied)
 
     def draw(self, u):
         """The value at quantile u in (0, 1) of the distribution."""
@@ -61,6 +62,34 @@ class Sweep:
     def random_axes(self):
         return [a for a in self.axes if a.kind == "random"]
 
+    @property
+    def replicates(self):
+        """Replicates per grid point (``samples`` draws of the replicate axes), or 0 without them."""
+        return self.samples if any(a.replicate for a in self.axes) else 0
+
+
+def perturbation_axes(system, perturb, relative, where, replicate=False):
+    """(axes, problems): one random axis per element of each parameter named in ``perturb``
+    ("component.variable", a vector name for all its elements), that scales the element by 1 + u, u
+    uniform in [-relative, relative] and drawn for each element independently.  Only elements the
+    system description gives a value are perturbed; ``where`` names ``perturb`` in messages."""
+    axes, problems = [], []
+    for i, target in enumerate(perturb):
+        comp, _, var = target.partition(".")
+        given = system.components[comp].parameters if comp in system.components else {}
+        elements = sorted((n for n in given if n == var or n.startswith(var + "[")), key=_element_order)
+        if not elements:
+            problems.append(f"{where}[{i}]: '{target}' has no value in the system description; give it in "
+                            f"$.components.{comp}.parameters")
+        axes += [Axis(f"{comp}.{name}", "random", distribution=("uniform", [1.0 - relative, 1.0 + relative]),
+                      mode="scale", targets=[f"{comp}.{name}"], label=f"{comp}.{name} / nominal", replicate=replicate)
+                 for name in elements]
+    return axes, problems
+
+
+def _element_order(name):
+    return int(name[name.index("[") + 1:-1].split(",")[0]) if "[" in name else 0
+
 
 def load(path):
     """Parse and check a sweep file and the system it names; raise ConfigError listing every problem."""
@@ -89,11 +118,20 @@ def load(path):
         problems.append(f"$: random axes ({', '.join(a.name for a in randoms)}) need \"samples\": the number of draws")
     if not randoms and "samples" in data:
         problems.append("$.samples: there is no random axis to draw samples of; remove \"samples\" or add a \"random\" axis")
+    samples, seed, replicates = int(data.get("samples", 1)), int(data.get("seed", 0)), data.get("replicates")
+    if replicates and randoms:
+        problems.append("$.replicates: a sweep with random axes samples already; give \"replicates\" to a grid sweep "
+                        "only (or make the perturbation a random axis)")
+    elif replicates and not problems:
+        more, wrong = perturbation_axes(study.system(variants[0]), replicates["perturb"], replicates["relative"],
+                                        "$.replicates.perturb", replicate=True)
+        axes, problems = axes + more, wrong
+        samples, seed = int(replicates["samples"]), int(replicates.get("seed", seed))
     if problems:
         raise ConfigError(f"{path}: {len(problems)} problem(s) in the sweep file", problems)
     analysis = {**(study.data.get("analysis") or {}), **(data.get("analysis") or {})}
     return Sweep(path.resolve(), data.get("name", path.stem), system_path, variants, dict(data.get("experiment") or {}),
-                 analysis, axes, int(data.get("samples", 1)), int(data.get("seed", 0)), study)
+                 analysis, axes, samples, seed, study)
 
 
 def schema():
