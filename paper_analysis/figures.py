@@ -28,7 +28,10 @@ def _save(fig, path):
     fig.tight_layout()
     if fig._suptitle is not None:     # tight_layout lets a tall figure's top axes touch the title
         height = fig.get_figheight()
-        gap = fig._suptitle.get_window_extent().y0 / fig.dpi - max(ax.get_position().y1 for ax in fig.axes) * height
+        top = max([ax.get_position().y1 * height for ax in fig.axes]     # the axes, or their titles above them
+                  + [t.get_window_extent().y1 / fig.dpi for ax in fig.axes
+                     for t in (ax.title, ax._left_title, ax._right_title) if t.get_text()])
+        gap = fig._suptitle.get_window_extent().y0 / fig.dpi - top
         if gap < TITLE_GAP:
             fig.subplots_adjust(top=fig.subplotpars.top - (TITLE_GAP - gap) / height)
     with atomic_write(path, "wb") as fh:   # never a truncated PNG under its name
