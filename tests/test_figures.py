@@ -74,3 +74,15 @@ def test_figure_4_gives_each_controller_a_panel_on_a_shared_scale_and_states_its
     ripple = [float(ax.get_title(loc="left").split("ripple ")[1].split(" ")[0]) for ax in panels]
     assert ripple[0] == pytest.approx(0.0, abs=0.01) and ripple[1] == pytest.approx(30.0, rel=1e-2)
     assert math.isclose(metrics.tracking(runs["NTSMC"], ANALYSIS)[0]["torque_tv"], 60.0 / H, rel_tol=1e-2)
+
+
+def test_a_tall_figure_4_keeps_its_panel_titles_below_the_figure_title(monkeypatch, tmp_path):
+    """Six joints (the PUMA 560): the top panels' titles stay TITLE_GAP below the figure's title (they touched it)."""
+    kept = []
+    monkeypatch.setattr(figures.plt, "close", kept.append)
+    t = np.arange(0.0, 3.0, H)
+    frame = pd.DataFrame({"time": t, **{f"c.tau[{j}]": np.sin(j * t) for j in range(1, 7)}})
+    figures.torques({v: frame for v in ("NDO-NTSMC", "NTSMC", "NDO-PD")}, ANALYSIS, tmp_path / "fig4.png")
+    fig, = kept
+    titles = max(ax._left_title.get_window_extent().y1 for ax in fig.axes if ax.get_title(loc="left"))
+    assert (fig._suptitle.get_window_extent().y0 - titles) / fig.dpi >= figures.TITLE_GAP - 1e-6
