@@ -48,7 +48,9 @@ def test_quick_benchmark_prints_every_section():
 
 DEFAULTS = """
 import json, pathlib, sys
-from cosim import config, execution, recorder
+from cosim.description import config
+from cosim.results import recorder
+from cosim.run import execution
 from benchmarks import inprocess_paper
 
 folder = pathlib.Path(sys.argv[1])

@@ -179,8 +179,9 @@ def test_the_study_without_a_compiler_writes_the_same_csv_bytes(tmp_path):
 
 PROBE = """
 import sys
-from cosim import kernel, master
+from cosim import master
 from cosim.cli import leave_process
-print("compiled" if kernel.library() is not None else "python", flush=True)
+from cosim.run import step_loop
+print("compiled" if step_loop.library() is not None else "python", flush=True)
 leave_process(master.main(["paper.json", "--stop", "0.3", "-q", "--no-figures", "-o", sys.argv[1]]))
 """
