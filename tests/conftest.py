@@ -3,7 +3,8 @@
 The FMUs are loaded with fmpy's ``FMU2Slave`` (the same low-level interface a master uses),
 with a logger callback that records every message, so tests can check what an FMU reports.
 BLAS runs single-threaded: the tests' matrices are tiny, and a thread pool only adds overhead
-(and competes with the FMUs for the two cores of the CI machine).
+(and competes with the FMUs for the two cores of the CI machine).  Every test runs with SIGINT and
+SIGTERM as in a pytest started from a terminal (``terminal_signals``), whatever started it.
 """
 import os
 
@@ -11,6 +12,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 import shutil  # noqa: E402 - after the BLAS settings
+import signal  # noqa: E402
 import tempfile  # noqa: E402
 from ctypes import byref
 
@@ -38,6 +40,24 @@ def pytest_unconfigure(config):
     which would fail a run whose tests all passed (see cosim.fmi.fmi2_cs.leave_process)."""
     if _EXIT_STATUS:
         leave_process(_EXIT_STATUS[-1])
+
+
+@pytest.fixture(autouse=True)
+def terminal_signals():
+    """SIGINT raises KeyboardInterrupt and SIGTERM has its default action in this process, during every test.
+
+    A shell starts a background job (``cmd &`` in a script, ``nohup``, some CI runners) with SIGINT
+    ignored, and an ignored signal stays ignored across fork and exec: in this process, where Python
+    then installs no KeyboardInterrupt handler, and in every command a test starts.  The master keeps
+    an inherited SIG_IGN outside a run, as Python does, so a test of what Ctrl-C does would then see
+    nothing happen.  A handler set here is reset to SIG_DFL in a child at exec, so the children get
+    the dispositions of a terminal too; the ones this process had are restored after the test."""
+    wanted = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+    before = {signum: signal.signal(signum, handler) for signum, handler in wanted.items()}
+    yield
+    for signum, handler in before.items():
+        if handler is not None:        # None: set outside Python; leave what the test left
+            signal.signal(signum, handler)
 
 
 #: The four pythonfmu FMUs this suite tests (fmus.build may know more, e.g. native ones).
