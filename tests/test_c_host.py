@@ -123,8 +123,10 @@ def test_ten_load_unload_cycles_in_one_process(host, fmus, paper_study, tmp_path
     assert_bit_for_bit(done.stdout, *master_rows(paper_study, "NDO-NTSMC", 101))
 
 
+@pytest.mark.slow
 def test_fifty_process_runs_all_exit_cleanly(host, fmus, tmp_path):
-    """pythonfmu's interpreter holder, destroyed twice at exit, used to abort ('free(): corrupted ...')."""
+    """pythonfmu's interpreter holder, destroyed twice at exit, used to abort ('free(): corrupted ...').
+    Slow: every C host run of this file checks the same clean exit once; this repeats it 50 times."""
     path = plan(tmp_path, fmus, stop=0.01)
     with ThreadPoolExecutor(2) as pool:     # two at a time: CI has two cores
         runs = list(pool.map(lambda _: c_host.run(host, path, "--print", "last"), range(50)))
@@ -132,6 +134,7 @@ def test_fifty_process_runs_all_exit_cleanly(host, fmus, tmp_path):
     assert len({r.stdout for r in runs}) == 1 and not any(r.stderr for r in runs)
 
 
+@pytest.mark.slow     # valgrind: 10-20 s each; the clean exit itself is checked by every C host run here
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_no_invalid_memory_access_up_to_exit(host, fmus, fmus3, tmp_path, fmi):
     """valgrind over two short load/run/unload cycles stepped by worker threads (whose thread states
