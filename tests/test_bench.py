@@ -1,18 +1,58 @@
-"""Smoke test of the benchmark: ``python -m benchmarks --quick`` runs and prints every section.
+"""Smoke test of the benchmark: ``python -m benchmarks`` runs and prints every section.
 
 No figure is checked (timings are printed, never asserted).  What is checked can fail for a
 reason: a section missing or crashing, and the in-process loop of benchmarks/inprocess_paper.py
 computing other numbers than the co-simulation (it must write the same CSV, byte for byte: when
 an FMU's equations or the master's initialization change on purpose, that loop must follow),
 also where it takes every parameter from the FMUs' defaults.
+
+The default run is the whole report on the smallest sizes that still exercise every code path
+(SMALL: two ring sizes and two step counts, so that the marginal costs exist; one sweep sample
+of one variant); ``--quick`` as a user runs it is the same check, marked slow (.ci/run runs it).
 """
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== C host, FMI 3.0 blocks", "== masters",
             "== scaling", "== memory", "== libcosim", "== arms", "== whole process", "== sweep throughput", "== targets"]
+
+#: ``python -m benchmarks --quick --no-pin`` with the sizes of the report cut down: parse_args's results
+#: are replaced (every section reads its sizes from them), and the sweep section's Monte Carlo study
+#: gets one sample of one variant (it sets its --quick sizes itself, in the file it writes).
+SMALL = """
+import json, sys
+from pathlib import Path
+from benchmarks import __main__ as bench, process
+
+parse_args, run_process = bench.parse_args, process._process
+
+
+def small(argv):
+    args = parse_args(argv)
+    args.stop, args.chains, args.rings, args.chain_steps = 0.02, [1, 2], [1], 20
+    args.steps, args.memory_steps = [20, 40], 200
+    return args
+
+
+def one_sample(argv, env=None):
+    if "cosim.sweep" in argv:
+        path = Path(argv[2])
+        source = json.loads(path.read_text())
+        study = json.loads(Path(source["system"]).read_text())
+        source.update(samples=1, variants=[next(iter(study["variants"]))], experiment={"stop": 0.02},
+                      analysis={"from_time": 0.01})
+        path.write_text(json.dumps(source))
+    return run_process(argv, env)
+
+
+bench.parse_args, process._process = small, one_sample
+sys.argv[1:] = ["--quick", "--no-pin"]
+bench.cli()
+"""
 
 
 def section(out, title):
@@ -20,9 +60,8 @@ def section(out, title):
     return out.split(f"\n== {title}", 1)[1].split("\n== ", 1)[0]
 
 
-def test_quick_benchmark_prints_every_section():
-    done = subprocess.run([sys.executable, "-m", "benchmarks", "--quick"], cwd=ROOT, capture_output=True,
-                          text=True, timeout=600)
+def check_report(done):
+    """Every section printed, the in-process loop and the plant replay computing the co-simulation's numbers."""
     assert done.returncode == 0, done.stderr[-3000:]
     assert "Traceback" not in done.stderr
     out = done.stdout
@@ -37,6 +76,7 @@ def test_quick_benchmark_prints_every_section():
         assert f"\n  {name} " in section(out, "per-step split"), name
     assert "co-simulated states: identical" in section(out, "arms: the PUMA 560 plant alone"), \
         "the plant replay of benchmarks/arms.py no longer runs the plant FMU's code"
+    assert "last outputs, C host vs fmpy's loop: identical" in section(out, "C host, FMI 3.0 blocks")
     table = section(out, "targets")
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
                    "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory",
@@ -44,6 +84,18 @@ def test_quick_benchmark_prints_every_section():
                    "issue 16: co-simulated study / in-process loop", "issue 16: ours / ecos, ring of 1",
                    "issue 16: ours / libcosim, ring of 1", "issue 16: whole process"):
         assert figure in table, figure
+
+
+def test_benchmark_prints_every_section():
+    check_report(subprocess.run([sys.executable, "-c", SMALL], cwd=ROOT, capture_output=True, text=True,
+                                timeout=600))
+
+
+@pytest.mark.slow
+def test_quick_benchmark_prints_every_section():
+    """``python -m benchmarks --quick`` exactly as docs/performance.md gives it (pinned, its own sizes)."""
+    check_report(subprocess.run([sys.executable, "-m", "benchmarks", "--quick"], cwd=ROOT, capture_output=True,
+                                text=True, timeout=600))
 
 
 DEFAULTS = """
