@@ -332,8 +332,9 @@ def test_results_of_another_study_are_not_mixed_in(tmp_path):
 
 
 def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path):
+    """6 runs of 0.5 s, Ctrl-C once two are recorded (polled every 0.1 s; a run takes about 1 s)."""
     path = write_sweep(tmp_path, variants=["NTSMC"], experiment={"stop": 0.5},
-                       parameters={"plant.mu_c": {"grid": {"linspace": [0, 20, 12]}}})
+                       parameters={"plant.mu_c": {"grid": {"linspace": [0, 20, 6]}}})
     out = tmp_path / "out"
     command = [sys.executable, "-m", "cosim.sweep", str(path), "-o", str(out), "--serial", "-q", "--no-figures"]
     proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -347,12 +348,12 @@ def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path):
     assert proc.returncode == 130, err
     assert "run the same command again to resume" in err and "Traceback" not in err
     done = rows(results)
-    assert 2 <= len(done) < 12 and all(r["status"] == "ok" for r in done)
+    assert 2 <= len(done) < 6 and all(r["status"] == "ok" for r in done)
     again = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr
-    assert f"{12 - len(done)} run(s) in" in again.stdout and f"{len(done)} finished earlier" in again.stdout
+    assert f"{6 - len(done)} run(s) in" in again.stdout and f"{len(done)} finished earlier" in again.stdout
     final = rows(results)
-    assert len(final) == 12 and len({r["run_id"] for r in final}) == 12
+    assert len(final) == 6 and len({r["run_id"] for r in final}) == 6
     assert [r for r in final if r["run_id"] in {d["run_id"] for d in done}] == done
 
 
