@@ -1,0 +1,6 @@
+"""Floor 4, the results: what a run hands its result observers, and where it goes.
+
+  recorder    the result-observer interface and its call order; streaming CSV, in-memory recorder
+  output      the output folder: checked before a run, locked while it runs, atomic writes
+  progress    the one progress line of the master and the sweep
+"""
