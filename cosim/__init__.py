@@ -11,7 +11,7 @@ the system structure (``run.system``) to write resolved connections, writes thro
   run/          one run: the system structure, master algorithms, algebraic loops, the step loop
                 (compiled C and Python), execution, the watchdog
   results/      where a run's results go: the result-observer interface, CSV and memory recorders,
-                the output folder, the progress line
+                the output folder, the progress line, the analysis plug-in interface (analysis)
   sweep/        parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep)
   errors        the errors users see, with their exit codes
   cli           what every command shares: exit codes, signals, --debug
@@ -19,5 +19,6 @@ the system structure (``run.system``) to write resolved connections, writes thro
 
 A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.execution -> results.
 The master knows neither this project's FMUs nor its paper: FMUs reach it as builtin:NAME through
-the entry point group cosim.builtin_fmus (cosim.fmi.loader).
+the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses of the runs (the paper's is
+paper_analysis) as "analysis": {"plugin": NAME} through the group cosim.analyses (cosim.results.analysis).
 """

@@ -8,13 +8,15 @@ runs go through cosim.sweep (a dask LocalCluster, an existing cluster, or in thi
 metric is then reported as its median and 10-90 % band over the runs, and two results are
 compared only where their bands separate.
 """
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 
 from cosim.errors import ConfigError
-from cosim.sweep.plan import make_plan
+from cosim.results.analysis import select
+from cosim.sweep.plan import Plan, make_plan
 from cosim.sweep.results import RESULTS_FILE, read_results
 from cosim.sweep.spec import Axis, Sweep
 from cosim.sweep.study import run_plan
@@ -47,7 +49,7 @@ def make_sweep(study, samples=None, variants=None, experiment=None):
                               f"system description; give it in $.components.{comp}.parameters")
         axes += [Axis(f"{comp}.{name}", "random", distribution=("uniform", [1.0 - relative, 1.0 + relative]),
                       mode="scale", targets=[f"{comp}.{name}"], label=f"{comp}.{name} / nominal") for name in elements]
-    analysis = dict(study.data.get("analysis") or {})
+    analysis = select(study.data.get("analysis"), study.path)
     return Sweep(study.path.with_name(study.path.stem + "_ensemble.json"), f"{study.data.get('name', study.path.stem)}: "
                  f"ensemble", study.path, variants, dict(experiment or {}), analysis, axes,
                  int(samples or spec.get("samples", DEFAULT_SAMPLES)), int(spec.get("seed", 0)), study)
@@ -59,8 +61,25 @@ def _element_order(name):
 
 def run(study, out, executor, samples=None, variants=None, experiment=None, progress=True, plan=None):
     """Run the ensemble into out/runs.csv (resumable, as every sweep) and return (plan, outcome)."""
-    plan = plan or make_plan(make_sweep(study, samples, variants, experiment))
+    plan = with_joints(plan or make_plan(make_sweep(study, samples, variants, experiment)))
     return plan, run_plan(plan, Path(out), executor(plan), progress=progress, log=lambda message: None)
+
+
+@dataclasses.dataclass
+class JointPlan(Plan):
+    """A sweep plan as this package's tables and figures read it: with ``joints``, the number of
+    joints its metric columns (rms[1], rms[2], ...) cover."""
+
+    @property
+    def joints(self):
+        return sum(1 for c in self.metric_columns if c.startswith("rms["))
+
+
+def with_joints(plan):
+    """The plan as a JointPlan (the same fields)."""
+    if isinstance(plan, JointPlan):
+        return plan
+    return JointPlan(**{f.name: getattr(plan, f.name) for f in dataclasses.fields(plan)})
 
 
 def summary(frame, plan, names=REPORTED):

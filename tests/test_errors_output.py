@@ -94,10 +94,15 @@ def test_two_runs_into_one_output_folder(tmp_path, capsys, fmus):
 
 
 def test_variant_named_like_an_output_is_refused(tmp_path, capsys, fmus):
-    path = clock(tmp_path, fmus, variants={"metrics": {}})
+    """The analysis's files (the paper's metrics.csv) are outputs no variant may take; without an
+    analysis the name is free."""
+    path = paper_with(tmp_path, lambda d: d["variants"].update(metrics=d["variants"].pop("NDO-PD")))
     code, _, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == CONFIG
     assert "config error: the name 'metrics' is taken by an output of its own (metrics.csv)" in err
+    free = clock(tmp_path, fmus, parameters={"fail_time": 5.0}, variants={"metrics": {}})
+    code, _, err = main(capsys, free, "-q", "-o", tmp_path / "out2")
+    assert code == 0 and (tmp_path / "out2" / "metrics.csv").exists(), err
 
 
 @pytest.mark.parametrize("name", ["typo", "../../escaped"])

@@ -387,10 +387,9 @@ def synthetic_results(plan, fail_every=5):
       "variants": ["NDO-NTSMC", "NDO-PD"]}, ["observer.r.png", "distribution.png"]),
 ])
 def test_figures_are_png_files_per_axis(tmp_path, spec, names):
-    from paper_analysis import sweep_figures
-
     plan = plan_of(tmp_path, **spec)
-    made = sweep_figures.all_figures(plan, synthetic_results(plan), tmp_path)
+    analysis = plan.sweep.analysis                  # what python -m cosim.sweep calls after the runs
+    made = analysis.plugin.sweep_figures(analysis.settings, plan, synthetic_results(plan), tmp_path)
     assert [p.name for p in made] == names
     for p in made:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -188,8 +188,17 @@ def _extended(path, data, chain=()):
         if key in data:
             merged[key] = data[key]
     if "analysis" in data:
-        merged["analysis"] = {**(merged.get("analysis") or {}), **data["analysis"]}
+        merged["analysis"] = merged_analysis(merged.get("analysis"), data["analysis"])
     return merged, problems
+
+
+def merged_analysis(base, over):
+    """Analysis settings ``over`` given on top of ``base`` (an extension's, a sweep's): merged key by
+    key when both name the same plug-in (or ``over`` names none), replaced when it names another."""
+    base, over = dict(base or {}), dict(over or {})
+    if over.get("plugin", base.get("plugin")) != base.get("plugin"):
+        return over
+    return {**base, **over}
 
 
 def system_schema():
@@ -198,14 +207,15 @@ def system_schema():
     return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
 
 
-def schema_problems(data, schema, hint=None):
+def schema_problems(data, schema, hint=None, prefix=()):
     """Every violation of a JSON Schema, as 'path: message', with did-you-mean hints for unknown
-    keys; ``hint(error, where)`` may give a clearer message for an error (None: the default one)."""
+    keys; ``hint(error, where)`` may give a clearer message for an error (None: the default one).
+    ``prefix``: the keys above ``data`` in its file (an analysis plug-in checks ``$.analysis``)."""
     registry = Registry().with_resource(SCHEMA_ID, Resource.from_contents(system_schema()))
     validator = jsonschema.Draft202012Validator(schema, registry=registry)
     problems = []
     for error in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path))):
-        where = json_path(error.absolute_path)
+        where = json_path([*prefix, *error.absolute_path])
         if error.validator == "additionalProperties" and isinstance(error.instance, dict):
             problems += unknown_keys(error, where)
         else:

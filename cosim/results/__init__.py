@@ -3,4 +3,6 @@
   recorder    the result-observer interface and its call order; streaming CSV, in-memory recorder
   output      the output folder: checked before a run, locked while it runs, atomic writes
   progress    the one progress line of the master and the sweep
+  analysis    the analysis plug-in interface: an analysis found by name (entry point group
+              cosim.analyses), its settings checked by its schema, and the order it is called in
 """

@@ -2,8 +2,8 @@
 
 ``python -m cosim.sweep sweeps/friction.json`` runs every combination of the sweep's grid values
 and seeded random draws, for every variant (controller), and writes one row per run to
-``runs.csv``: the swept values, the variant, the status, the error of a failed run and the metrics
-of eq. (34).  Rows are appended as runs finish; an interrupted study is resumed by running the
+``runs.csv``: the swept values, the variant, the status, the error of a failed run and the values
+of the analysis the system description names (cosim.results.analysis), which also draws the figures.  Rows are appended as runs finish; an interrupted study is resumed by running the
 same command again (finished runs, keyed by a hash of their definition, are not run again).
 Runs go to a dask LocalCluster (one single-threaded worker process per core) or to an existing
 cluster (--scheduler); the FMUs travel to the workers as bytes, so workers need this package
@@ -12,12 +12,11 @@ installed but no file of the client.  docs/sweeps.md describes the sweep file.
 Modules, in the order a study goes through them:
   spec       the sweep file: schema, axes, loading
   plan       every run of the study, checked against the FMUs, with deterministic ids
-  worker     one run anywhere: metrics, failures as rows, FMUs from bytes on a worker
+  worker     one run anywhere: the analysis's values, failures as rows, FMUs from bytes on a worker
   executors  in this process, or on dask
   results    runs.csv, appended and resumable
   study      running a plan with an executor into runs.csv
   cli        python -m cosim.sweep
-  figures    the metrics against each swept parameter
 """
 from .executors import ClusterError, DaskExecutor, SerialExecutor
 from .plan import Plan, RunSpec, make_plan, points, run_id

@@ -98,16 +98,19 @@ def _run_into(args, sweep, plan, out):
 
 
 def summary(plan, out):
-    """Per variant: runs, failures and the spread of the RMS error over the study; the commonest errors."""
+    """Per variant: runs, failures and the spread over the study of the columns the analysis picks
+    (its ``summary_columns``); the commonest errors."""
     frame = read_results(out / RESULTS_FILE)
     frame = frame[frame["run_id"].isin({r.run_id for r in plan.runs})]   # the summary reads runs.csv whole
-    rms = [c for c in plan.metric_columns if c.startswith("rms[")]
-    print(f"  {'variant':12s} {'runs':>5s} {'failed':>6s}" + "".join(f" {c + ' min/median/max [rad]':>36s}" for c in rms))
+    analysis = plan.sweep.analysis
+    spread = (analysis.plugin.summary_columns(analysis.settings, plan.metric_columns)
+              if analysis and analysis.supports("summary_columns") else {})
+    print(f"  {'variant':12s} {'runs':>5s} {'failed':>6s}" + "".join(f" {header:>36s}" for header in spread.values()))
     for variant in plan.sweep.variants:
         rows = frame[frame["variant"] == variant]
         ok = rows[rows["status"] == "ok"]
         cells = ""
-        for c in rms:
+        for c in spread:
             v = ok[c].astype(float)
             cells += (f" {v.min():11.3e} {v.median():11.3e} {v.max():11.3e} " if len(v) else f" {'-':>36s}")
         print(f"  {variant:12s} {len(rows):5d} {int((rows['status'] != 'ok').sum()):6d}{cells}")
@@ -117,13 +120,16 @@ def summary(plan, out):
 
 
 def _figures(plan, out):
-    from paper_analysis import sweep_figures
-
+    """The analysis's figures of the study (its ``sweep_figures``), from runs.csv."""
     path = out / RESULTS_FILE
     if not path.exists():
         raise OutputError(f"no results to draw: {path} does not exist; run the sweep first")
+    analysis = plan.sweep.analysis
+    if not (analysis and analysis.supports("sweep_figures")):
+        return 0
     frame = read_results(path)
-    made = sweep_figures.all_figures(plan, frame[frame["run_id"].isin({r.run_id for r in plan.runs})], out)
+    made = analysis.plugin.sweep_figures(analysis.settings, plan, frame[frame["run_id"].isin({r.run_id for r in plan.runs})],
+                                         out)
     for f in made:
         print(f"  figure: {f}")
     return 0

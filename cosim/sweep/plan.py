@@ -13,14 +13,12 @@ import random
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from paper_analysis import metrics
-
 from ..errors import ConfigError
 from ..fmi.loader import load_fmus
 from ..run import execution
 from .spec import Sweep
 
-#: The columns of a run's result row before its metrics (paper_analysis.metrics names those).
+#: The columns of a run's result row before its metrics (the analysis names those: its ``columns``).
 RUN_COLUMNS = ["status", "error", "steps", "wall_s"]
 
 
@@ -102,8 +100,7 @@ class Plan:
     runs: Runs
     bases: dict             # variant -> System as described (with the sweep's experiment)
     files: dict             # variant -> {component: FmuFile}
-    joints: int
-    metric_columns: list
+    metric_columns: list    # of the analysis (cosim.results.analysis), after RUN_COLUMNS
     units: dict             # axis name -> unit of its first target ("" for a scale factor)
     nominal: dict           # axis name -> the value that leaves the system as described
     warnings: list = field(default_factory=list)   # of the system structures (unconnected inputs ...)
@@ -151,11 +148,12 @@ def _plain(value):
 
 def make_plan(sweep):
     """Check every axis against every variant's FMUs and list the runs; raise ConfigError on problems."""
-    bases, files, structures = {}, {}, {}
+    bases, files, runs = {}, {}, {}
     for variant in sweep.variants:
         bases[variant] = sweep.study.system(variant, sweep.experiment)
         files[variant] = load_fmus(bases[variant])
-        structures[variant] = execution.Run(bases[variant], files[variant]).structure
+        runs[variant] = execution.Run(bases[variant], files[variant])
+    structures = {variant: run.structure for variant, run in runs.items()}
     problems, targets, units = [], {}, {}
     for axis in sweep.axes:
         for variant in sweep.variants:
@@ -172,9 +170,9 @@ def make_plan(sweep):
     problems = list(dict.fromkeys(problems))
     if problems:
         raise ConfigError(f"{sweep.path}: {len(problems)} problem(s) with the swept parameters", problems)
-    runs = Runs(sweep, sweep.variants, targets, {v: _definition_digest(bases[v]) for v in sweep.variants})
-    repeats = [f"{runs.repeats} run(s) repeat an identical run (repeated values?); each is run once"
-               ] if runs.repeats else []
+    planned = Runs(sweep, sweep.variants, targets, {v: _definition_digest(bases[v]) for v in sweep.variants})
+    repeats = [f"{planned.repeats} run(s) repeat an identical run (repeated values?); each is run once"
+               ] if planned.repeats else []
     nominal = {}
     for axis in sweep.axes:
         first = [found[0] for (v, name), found in targets.items() if name == axis.name and found]
@@ -182,11 +180,10 @@ def make_plan(sweep):
         if value is not None:
             nominal[axis.name] = value
     analysis = sweep.analysis
-    joints = 0
-    if analysis.get("position"):
-        joints = len(structures[sweep.variants[0]].resolve(analysis["position"], "$.analysis.position", []))
+    columns = (list(analysis.plugin.columns(analysis.settings, list(runs.values())))
+               if analysis and analysis.supports("columns") else [])
     warnings = sorted({w for st in structures.values() for w in st.warnings}) + repeats
-    return Plan(sweep, runs, bases, files, joints, metrics.metric_columns(analysis, joints), units, nominal, warnings)
+    return Plan(sweep, planned, bases, files, columns, units, nominal, warnings)
 
 
 def _targets(sweep, axis, system, files, structure, problems):

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..description import config
 from ..errors import ConfigError, did_you_mean
+from ..results.analysis import select
 
 SCHEMA_PATH = Path(__file__).resolve().parent.parent / "description" / "schema" / "sweep.schema.json"
 
@@ -47,7 +48,7 @@ class Sweep:
     system_path: Path
     variants: list
     experiment: dict
-    analysis: dict
+    analysis: object           # cosim.results.analysis.Selected, or None: rows without metrics
     axes: list
     samples: int
     seed: int
@@ -91,7 +92,8 @@ def load(path):
         problems.append("$.samples: there is no random axis to draw samples of; remove \"samples\" or add a \"random\" axis")
     if problems:
         raise ConfigError(f"{path}: {len(problems)} problem(s) in the sweep file", problems)
-    analysis = {**(study.data.get("analysis") or {}), **(data.get("analysis") or {})}
+    analysis = select(config.merged_analysis(study.data.get("analysis"), data.get("analysis")),
+                      f"{path} (over the $.analysis of {system_path.name})" if data.get("analysis") else system_path)
     return Sweep(path.resolve(), data.get("name", path.stem), system_path, variants, dict(data.get("experiment") or {}),
                  analysis, axes, int(data.get("samples", 1)), int(data.get("seed", 0)), study)
 

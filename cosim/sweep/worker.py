@@ -1,12 +1,11 @@
 """One run of a study, wherever it happens (in this process or on a dask worker): the system is
-run, its metrics computed, and every failure turned into a result row."""
+run, the analysis's values of it computed (cosim.results.analysis), and every failure turned into
+a result row."""
 import hashlib
 import time
 from dataclasses import dataclass
 
 import numpy as np
-
-from paper_analysis import metrics
 
 from ..errors import CosimError, FmuError, Interrupted
 from ..fmi.loader import FmuFile, scratch_folder
@@ -15,8 +14,9 @@ from ..run import execution
 from .plan import with_parameters
 
 
-class MetricsObserver(Observer):
-    """Keeps the samples of a run in memory and computes the metrics of paper_analysis.metrics at its end."""
+class ValuesObserver(Observer):
+    """Keeps the samples of a run in memory and, when it ends well, asks the analysis (a
+    cosim.results.analysis.Selected, or None) for the values of its row."""
 
     def __init__(self, analysis):
         self.analysis = analysis
@@ -32,9 +32,9 @@ class MetricsObserver(Observer):
         self.n = k + 1
 
     def end(self, status):
-        if status == "ok":
+        if status == "ok" and self.analysis is not None and self.analysis.supports("values"):
             frame = {name: self.data[:self.n, i] for i, name in enumerate(self.columns)}
-            self.values = metrics.flat(metrics.run_metrics(frame, self.analysis))
+            self.values = dict(self.analysis.plugin.values(self.analysis.settings, frame))
         self.data = None
 
 
@@ -45,7 +45,7 @@ def execute(system, files, analysis):
     ``Interrupted``.
     """
     t0 = time.perf_counter()
-    observer = MetricsObserver(analysis)
+    observer = ValuesObserver(analysis)
     try:
         result = execution.Run(system, files).execute([observer])
         status, steps, error = result.status, result.steps, one_line(result.error) if result.error else ""
