@@ -1,8 +1,8 @@
 """The architecture as facts that can be checked: who imports whom, who owns which fact.
 
 The import graph is read from the source with ``ast`` (imports inside functions count too): the
-master (cosim) never imports our FMUs (fmus), and no two modules import each other, directly or
-through others.  Facts with one owner: the algorithm names (the registry, which the schema file
+master (cosim) never imports our FMUs (fmus) nor the paper's analysis (paper_analysis, a plug-in
+it reaches by name only), and no two modules import each other, directly or through others.  Facts with one owner: the algorithm names (the registry, which the schema file
 lists for editors), the experiment settings (the system schema's definition, which the sweep
 schema refers to).  The parsed description is never rewritten by the structure built from it.
 """
@@ -21,7 +21,7 @@ from cosim.run.algorithms import ALGORITHMS, DEFAULT_ALGORITHM, Algorithm
 from cosim.sweep import cli as sweep_cli
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("cosim", "fmus")
+PACKAGES = ("cosim", "fmus", "paper_analysis")
 MAX_LINES = 400
 
 
@@ -62,6 +62,25 @@ def test_the_master_never_imports_our_fmus():
     offending = {name: sorted(m for m in deps if m.split(".")[0] == "fmus")
                  for name, deps in graph().items() if name.split(".")[0] == "cosim"}
     assert not {k: v for k, v in offending.items() if v}
+
+
+def test_the_master_never_imports_the_papers_analysis():
+    """The paper's analysis reaches cosim through the entry point group cosim.analyses only."""
+    edges = graph()
+    assert any(m.startswith("cosim.") for m in edges["paper_analysis.plugin"])    # the check sees that package
+    offending = {name: sorted(m for m in deps if m.split(".")[0] == "paper_analysis")
+                 for name, deps in edges.items() if name.split(".")[0] == "cosim"}
+    assert not {k: v for k, v in offending.items() if v}
+
+
+def test_the_system_schema_leaves_the_analysis_settings_to_the_plugin():
+    """The system schema knows one analysis key, the plug-in's name; the paper's settings (and Table 2)
+    are in the plug-in's schema."""
+    settings = config.system_schema()["$defs"]["analysis_settings"]
+    assert set(settings["properties"]) == {"plugin"} and settings["additionalProperties"] is True
+    from paper_analysis import plugin
+
+    assert {"position", "paper_rms", "paper_observer"} <= set(plugin.ANALYSIS.schema()["properties"])
 
 
 def test_the_import_graph_has_no_cycles():
