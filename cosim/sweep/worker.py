@@ -32,7 +32,7 @@ class ValuesObserver(Observer):
         self.n = k + 1
 
     def end(self, status):
-        if status == "ok" and self.analysis is not None and self.analysis.supports("values"):
+        if status == "ok":
             frame = {name: self.data[:self.n, i] for i, name in enumerate(self.columns)}
             self.values = dict(self.analysis.plugin.values(self.analysis.settings, frame))
         self.data = None
@@ -46,8 +46,9 @@ def execute(system, files, analysis):
     """
     t0 = time.perf_counter()
     observer = ValuesObserver(analysis)
+    wanted = analysis is not None and analysis.supports("values")   # else no samples are kept
     try:
-        result = execution.Run(system, files).execute([observer])
+        result = execution.Run(system, files).execute([observer] if wanted else [])
         status, steps, error = result.status, result.steps, one_line(result.error) if result.error else ""
         if status == "interrupted":
             raise result.error
