@@ -55,9 +55,9 @@ class PaperAnalysis:
         if steps:
             table2.write_table(out / "observer_steps.csv", steps)
         table2.print_table(rows, settings)
-        notes = ["  (one run per variant: where a law is chaotic, its RMS and TV are one sample of a distribution; "
-                 "--ensemble 32 gives the median and 10-90 % band over perturbed initial states)"
-                 ] if settings.get("ensemble") else []
+        note = ("  (one run per variant: where a law is chaotic, its RMS and TV are one sample of a distribution; "
+                "--ensemble 32 gives the median and 10-90 % band over perturbed initial states)")
+        notes = [note] if settings.get("ensemble") else []
         if not figures:
             return [], notes
         from . import figures as paper_figures
