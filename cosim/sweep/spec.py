@@ -11,6 +11,7 @@ import numpy as np
 
 from ..description import config
 from ..errors import ConfigError, did_you_mean
+from ..results.analysis import select
 
 SCHEMA_PATH = Path(__file__).resolve().parent.parent / "description" / "schema" / "sweep.schema.json"
 
@@ -48,7 +49,7 @@ class Sweep:
     system_path: Path
     variants: list
     experiment: dict
-    analysis: dict
+    analysis: object           # cosim.results.analysis.Selected, or None: rows without metrics
     axes: list
     samples: int
     seed: int
@@ -129,7 +130,8 @@ def load(path):
         samples, seed = int(replicates["samples"]), int(replicates.get("seed", seed))
     if problems:
         raise ConfigError(f"{path}: {len(problems)} problem(s) in the sweep file", problems)
-    analysis = {**(study.data.get("analysis") or {}), **(data.get("analysis") or {})}
+    analysis = select(config.merged_analysis(study.data.get("analysis"), data.get("analysis")),
+                      f"{path} (over the $.analysis of {system_path.name})" if data.get("analysis") else system_path)
     return Sweep(path.resolve(), data.get("name", path.stem), system_path, variants, dict(data.get("experiment") or {}),
                  analysis, axes, samples, seed, study)
 
