@@ -19,6 +19,6 @@ the system structure (``run.system``) to write resolved connections, writes thro
 
 A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.execution -> results.
 The master knows neither this project's FMUs nor its analyses: FMUs reach it as builtin:NAME through
-the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses of the runs (the paper's is
+the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses of the runs (this project's is
 paper_analysis) as "analysis": {"plugin": NAME} through the group cosim.analyses (cosim.results.analysis).
 """

@@ -1,4 +1,4 @@
-"""Command line of the co-simulation master: ``python -m cosim.master paper.json``.
+"""Command line of the co-simulation master: ``python -m cosim.master system.json``.
 
 Runs every variant of a system description (or those named with --variant), writes one CSV per
 run and prints a summary; the analysis the description names (its ``analysis.plugin``,
