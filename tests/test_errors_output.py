@@ -397,4 +397,4 @@ def test_library_without_the_fmi_functions(tmp_path, capsys):
     system = write_system(tmp_path, {"x": {"fmu": str(fmu)}}, outputs={"variables": ["x.y"]})
     code, _, err = run_cli(system, "-q", "-o", tmp_path / "out")
     assert code == FMU, err
-    assert "the FMU's binary cannot be used:" in err and "undefined symbol: fmi2" in err
+    assert "the binary of" in err and "lacks the FMI function fmi2" in err

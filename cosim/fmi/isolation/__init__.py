@@ -6,16 +6,7 @@ writes every completed step.  ``component`` makes the component of one system me
 process or in its own; ``cosim.fmi.isolation.proxy`` is the master's side, ``cosim.fmi.isolation.host``
 the FMU's process, ``cosim.fmi.isolation.protocol`` the wire between them.
 """
-from ...errors import FmuError
 from ..factory import make_component
-
-
-def load_component(name, fmu_file, spec=None):
-    """The in-process component of one system member; a binary that cannot be loaded is an FMU error."""
-    try:
-        return make_component(name, fmu_file, spec)
-    except (OSError, AttributeError) as exc:   # dlopen failed, or an FMI function is missing
-        raise FmuError(f"component '{name}': {fmu_file.path}: the FMU's binary cannot be used: {exc}") from None
 
 
 def component(name, fmu_file, spec=None, isolated=False, timeout=None, deadline=None):
@@ -25,4 +16,4 @@ def component(name, fmu_file, spec=None, isolated=False, timeout=None, deadline=
         from .proxy import ProcessComponent
 
         return ProcessComponent(name, fmu_file, spec, timeout, deadline)
-    return load_component(name, fmu_file, spec)
+    return make_component(name, fmu_file, spec)   # a binary that cannot load: cosim.fmi.fmi2_cs.binary_failure

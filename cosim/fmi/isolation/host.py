@@ -103,10 +103,10 @@ class Host:
 
     def call(self, method, args, kwargs):
         if method == "load":
-            from . import load_component
+            from ..factory import make_component
 
             self.mark("load")
-            self.component = load_component(*args)
+            self.component = make_component(*args)
             self.component.messages = _Forwarding(self.component.messages, self.log)
             return {"can_save_state": self.component.can_save_state}
         self.mark(method if method in p.FMI_CALLS else "call")
