@@ -66,7 +66,7 @@ def test_the_figure_shows_every_replicate_with_the_median_and_the_10_90_band(tmp
                            **{c: float(rng.lognormal(-7, 1)) for c in plan.metric_columns}} for r in plan.runs])
     kept = []
     monkeypatch.setattr(sweep_figures, "_save", lambda fig, path: kept.append(fig) or Path(path))
-    made = sweep_figures.all_figures(plan, frame, tmp_path)
+    made = sweep_figures.all_figures(ensemble.with_joints(plan), frame, tmp_path)
     assert [p.name for p in made] == ["observer.r.png"]              # no figure per perturbed element
     ax = kept[0].axes[0]                                              # joint 1, RMS
     groups = [frame.loc[frame["observer.r"] == v, "rms[1]"].to_numpy() for v in (25.0, 250.0)]
