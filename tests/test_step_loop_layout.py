@@ -61,7 +61,7 @@ def test_a_refused_library_leaves_the_run_to_the_python_loop(monkeypatch, tmp_pa
     runs, original = {}, step_loop.CompiledLoop.make.__func__
     for name, path in (("refused", wrong), ("compiled", step_loop.build(tmp_path / "cache"))):
         monkeypatch.setattr(step_loop, "_LIBRARY", {})
-        monkeypatch.setattr(step_loop, "build", lambda folder=None, source_file=None, path=path: path)
+        monkeypatch.setattr(step_loop, "build", lambda folder=None, source_file=None, force=False, path=path: path)
         made = []
         monkeypatch.setattr(step_loop.CompiledLoop, "make",
                             classmethod(lambda cls, *args: made.append(original(cls, *args)) or made[-1]))

@@ -95,15 +95,20 @@ class AtomicFile:
         self.partial = partial_path(self.path)
         self.file = open(self.partial, mode, **open_kwargs)
 
-    def commit(self, whole_lines=False):
-        """Close and rename; with ``whole_lines``, a last line cut by a failed write is dropped first."""
+    def commit(self, whole_lines=False, keep_empty=True):
+        """Close and rename; with ``whole_lines``, a last line cut by a failed write is dropped first.
+        Without ``keep_empty`` a file left empty is removed instead.  Whether a file is under ``path``."""
         try:
             self.file.close()
         except OSError:             # the buffer could not be written: what is on disk stays
             pass
         if whole_lines:
             _cut_to_last_newline(self.partial)
+        if not keep_empty and os.path.getsize(self.partial) == 0:
+            self.partial.unlink()
+            return False
         os.replace(self.partial, self.path)
+        return True
 
     def discard(self):
         self.file.close()

@@ -5,7 +5,8 @@ run ends, successfully or not: memory stays flat, a crash never leaves a truncat
 the final name, and what was computed before a handled failure is kept.  Rows reach the file
 at least every ``FLUSH_INTERVAL`` seconds of wall time, so a crash of the process loses at most
 that much; a write that fails (a full disk, a file size limit) ends the run with an output
-error, and the file keeps its whole rows only.
+error, and the file keeps its whole rows only; a file without even its whole header line (a
+disk full from the start) is removed, not left empty under the final name for an analysis to read.
 """
 import csv
 import time
@@ -43,6 +44,7 @@ class CsvRecorder(Observer):
         self._file = None
         self.rows = 0
         self.committed = False     # the file is under its final name
+        self.failure = None        # the OutputError of a failed write
 
     def start(self, columns, n_samples):
         self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
@@ -61,9 +63,11 @@ class CsvRecorder(Observer):
         try:
             write(*args)
         except OSError as exc:
-            raise OutputError(f"writing {self._file.partial} failed after {self.rows} row(s): {exc.strerror}; "
-                              f"the rows written so far are kept in {self.path}; free space or choose another "
-                              f"folder with -o") from None
+            self._strerror = exc.strerror
+            self.failure = OutputError(f"writing {self._file.partial} failed after {self.rows} row(s): "
+                                       f"{exc.strerror}; the rows written so far are kept in {self.path}; free space "
+                                       f"or choose another folder with -o")
+            raise self.failure from None
 
     def flush(self):
         try:
@@ -73,9 +77,14 @@ class CsvRecorder(Observer):
 
     def end(self, status):
         if self._file is not None:   # also after a failure: what was computed is kept, in whole rows
-            self._file.commit(whole_lines=True)
+            self._file_partial = self._file.partial
+            kept = self._file.commit(whole_lines=True, keep_empty=self.failure is None)
             self._file = None
-            self.committed = True
+            self.committed = kept
+            if not kept:             # say so in the error the run reports
+                self.failure.args = (f"writing {self._file_partial} failed before its header line was whole: "
+                                     f"{self._strerror}; no {self.path.name} is left; free space or choose another "
+                                     f"folder with -o",)
 
 
 class MemoryRecorder(Observer):

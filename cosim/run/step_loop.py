@@ -13,20 +13,17 @@ Real, or that has no compiled port, runs the Python loop.  A failed call ends th
 error is then raised as the Python path raises it, after the rows before it are recorded.
 
 The C file is compiled on first use with the system compiler (cosim.run.compiler) into a cache
-folder ($COSIM_CACHE, else $XDG_CACHE_HOME/cosim or ~/.cache/cosim); without a compiler the
-Python loop runs.  The C file exports the layout of its structs and the values of its enums
+folder (cosim.run.kernel_cache); without a compiler the Python loop runs.  The C file exports the layout of its structs and the values of its enums
 (cosim_layout); a library whose layout differs from the ctypes declarations here is not used
-(``why`` says where they differ) and the Python loop runs.  COSIM_STEP_LOOP=python chooses the
+(``why`` says where they differ) and the Python loop runs.  A cached library that does not load
+or lacks its symbols (cosim_steps, cosim_layout) is built again once.  COSIM_STEP_LOOP=python chooses the
 Python loop.  The kernel is called from the run's own thread with the interpreter lock released,
 so a pythonfmu FMU's calls find that thread's Python state (cheap), and other threads (a
 watchdog, dask) keep running.
 """
+import _ctypes
 import ctypes
-import hashlib
 import os
-import platform
-import sys
-import tempfile
 import threading
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,7 +31,7 @@ from pathlib import Path
 from fmpy.fmi1 import FMICallException
 
 from ..fmi.fmi2_cs import FMI2CoSimulation
-from . import compiler
+from . import compiler, kernel_cache
 from .algorithms import GaussSeidel, Jacobi
 
 SOURCE = Path(__file__).with_name("step_loop.c")
@@ -105,33 +102,10 @@ def layout_differences(lib):
             for name in dict.fromkeys([*ours, *theirs]) if theirs.get(name) != ours.get(name)]
 
 
-def cache_folder():
-    base = os.environ.get("COSIM_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
-    return Path(base)
-
-
-def build(folder=None, source_file=SOURCE):
-    """The compiled kernel's path in ``folder`` (default: the cache), compiled when missing; raises
-    compiler.CompileError or OSError.  The name holds a hash of the source: a changed .c is a new file."""
-    cc = compiler.compiler()
-    if cc is None:
-        raise compiler.CompileError(compiler.NO_COMPILER)
-    source = Path(source_file).read_bytes()
-    key = hashlib.sha256(b"\0".join([source, " ".join(FLAGS).encode(), cc.encode(), platform.machine().encode(),
-                                     platform.system().encode()])).hexdigest()[:16]
-    suffix = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
-    folder = Path(folder) if folder else cache_folder()
-    target = folder / f"cosim_kernel_{key}{suffix}"
-    if not target.exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, partial = tempfile.mkstemp(prefix=target.name + ".", suffix=".part", dir=folder)
-        os.close(fd)
-        try:   # a unique partial file: processes that build at once (dask workers) each rename a whole one
-            compiler.shared_library([Path(source_file)], partial, flags=FLAGS)
-            os.replace(partial, target)
-        finally:
-            Path(partial).unlink(missing_ok=True)
-    return target
+def build(folder=None, source_file=SOURCE, force=False):
+    """The compiled kernel's path in ``folder`` (default: the cache), built when missing, damaged or
+    ``force``d (cosim.run.kernel_cache); raises compiler.CompileError or OSError."""
+    return kernel_cache.build(folder or kernel_cache.folder(), source_file, FLAGS, force)
 
 
 @contextmanager
@@ -154,19 +128,32 @@ def library():
             why = "COSIM_STEP_LOOP=python"
         else:
             try:
-                lib, why = load(build())
+                lib, why = _load_cached()
             except (compiler.CompileError, OSError) as exc:
                 lib, why = None, f"the compiled step loop is not available: {exc}"
         _LIBRARY.update(library=lib, why=why)
     return _LIBRARY["library"]
 
 
+def _load_cached():
+    """(kernel, None) or (None, why) from the cache; a cached library that does not load, or lacks
+    its symbols (a stale or foreign file under the name), is built again once."""
+    try:
+        lib, why = load(build())
+    except OSError:
+        lib = None
+    if lib is not None:
+        return lib, None
+    return load(build(force=True))
+
+
 def load(path):
     """(the kernel at ``path``, None), or (None, why) where its layout differs from the declarations here;
     raises OSError where it cannot be loaded."""
     lib = ctypes.CDLL(str(path))
-    differ = layout_differences(lib)
+    differ = layout_differences(lib) + ([] if hasattr(lib, "cosim_steps") else ["the library has no cosim_steps"])
     if differ:
+        _ctypes.dlclose(lib._handle)      # a file built again under this name then loads anew
         return None, (f"the compiled step loop is not used: {Path(path).name} does not match the ctypes "
                       f"declarations of cosim/run/step_loop.py ({'; '.join(differ[:4])}"
                       f"{f'; {len(differ) - 4} more' if len(differ) > 4 else ''}); the Python loop runs")
@@ -197,6 +184,9 @@ def _fmi(fmu, name):
 
 class CompiledLoop:
     """The step loop of one run in the kernel; ``steps`` is a generator as execution's Python loop."""
+
+    _first = None        # class defaults: the watchdog may look at a loop that is still being made
+    where = None
 
     @classmethod
     def make(cls, algo, exchange, experiment, decimation, sampling):
@@ -331,8 +321,10 @@ class CompiledLoop:
     # --- for cosim.run.watchdog, from its thread or the exit hook, while the kernel is stuck in an FMU -----
     def calling(self):
         """(component, FMI function) of the call the kernel is in, or (None, None)."""
+        if self._first is None or self.where is None:
+            return None, None
         i = self.where.port
-        port = self.native.get(i) if self._first is not None else None
+        port = self.native.get(i)
         if port is None:
             return None, None
         port.component.time = self.ports[i].time
@@ -341,6 +333,8 @@ class CompiledLoop:
     def drain(self, progress=False):
         """Give the observers the rows of the steps completed so far in the block in progress (and
         count those steps in the run's progress)."""
+        if self.where is None:        # still being made (the lock is made before ``where``)
+            return
         with self._lock:
             if self._first is not None:
                 done = self.where.step - 1

@@ -131,15 +131,32 @@ class Watchdog:
                 os.close(fd)
 
     def _watch(self):
+        """The watch loop; an unexpected error in one look (a bug, a run half set up) is reported once
+        on stderr and the watch goes on: a run must never lose its step timeouts and second signal."""
         poll = min([t / 10 for t in self.timeouts.values() if t is not None] + [FLUSH_AFTER / 2])
-        marker, since, second, flushed = None, time.monotonic(), None, True
+        state = {"marker": None, "since": time.monotonic(), "second": None, "flushed": True}
+        reported = False
         while not self.done.is_set():
+            try:
+                if self._look(poll, state):
+                    return
+            except Exception as exc:  # noqa: BLE001 - see the docstring
+                if not reported:
+                    reported = True
+                    print(f"warning: the watchdog of run {self.run} met {type(exc).__name__}: {exc}; it goes on",
+                          file=sys.stderr)
+                self.done.wait(poll)
+
+    def _look(self, poll, state):
+        """One look at the run (see the module docstring); True when the run is done."""
+        marker, since, second, flushed = state["marker"], state["since"], state["second"], state["flushed"]
+        try:
             if self._wakeup and select.select([self._wakeup[0]], [], [], poll)[0]:
                 self.signals += [s for s in os.read(self._wakeup[0], 64) if s in Interrupted.SIGNALS]
             elif not self._wakeup:
                 self.done.wait(poll)
             if self.done.is_set():
-                return
+                return True
             now = time.monotonic()
             if len(self.signals) >= 2:
                 second = second or now
@@ -149,7 +166,7 @@ class Watchdog:
                 self._out_of_time(now)
             if tuple(self.progress) != marker:
                 marker, since, flushed = tuple(self.progress), now, False
-                continue
+                return False
             if not flushed and now - since > FLUSH_AFTER:   # the run is inside a step, not writing rows
                 flushed = True
                 loop = _compiled_loop(self.thread_id)
@@ -168,6 +185,9 @@ class Watchdog:
                     f"component '{comp.name}': {call} did not return within {limit:g} s (step_timeout){at}; a call "
                     f"into an FMU in the master's process cannot be stopped: the results so far are written and the "
                     f"master exits (run the component isolated to let the study go on)", list(comp.messages)))
+            return False
+        finally:
+            state.update(marker=marker, since=since, second=second, flushed=flushed)
 
     def _out_of_time(self, now):
         """Past the run's time: stop after this step; a step that does not end is the in-process hang."""

@@ -1,0 +1,71 @@
+"""The cache of compiled step-loop kernels: built once per source, checked before every use.
+
+A kernel is built into ``folder()`` ($COSIM_CACHE, else $XDG_CACHE_HOME/cosim or ~/.cache/cosim)
+as ``cosim_kernel_<hash>.so``, the hash of the source, the flags, the compiler and the platform (a
+changed .c is a new file), and ``<name>.sha256`` beside it holds the hash of the library as built.
+A library that is missing, or no longer the file that was built (cut by a crash or a full disk,
+changed since), is built again.  Processes that build at once (dask workers) each compile into a
+file of their own that is renamed into place: a reader sees a whole library or none.
+"""
+import hashlib
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+from . import compiler
+
+
+def folder():
+    base = os.environ.get("COSIM_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
+    return Path(base)
+
+
+def build(where, source_file, flags, force=False):
+    """The path of the library built from ``source_file`` in the folder ``where``, built when missing,
+    damaged or ``force``d; raises compiler.CompileError or OSError."""
+    cc = compiler.compiler()
+    if cc is None:
+        raise compiler.CompileError(compiler.NO_COMPILER)
+    source = Path(source_file).read_bytes()
+    key = hashlib.sha256(b"\0".join([source, " ".join(flags).encode(), cc.encode(), platform.machine().encode(),
+                                     platform.system().encode()])).hexdigest()[:16]
+    suffix = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
+    where = Path(where)
+    target = where / f"cosim_kernel_{key}{suffix}"
+    if force or not intact(target):
+        where.mkdir(parents=True, exist_ok=True)
+        partial, digest = _partial(where, target.name), _partial(where, digest_path(target).name)
+        try:
+            compiler.shared_library([Path(source_file)], partial, flags=flags)
+            Path(digest).write_text(_digest(partial))
+            os.replace(partial, target)      # a reader in between sees a new library and an old hash: it builds too
+            os.replace(digest, digest_path(target))
+        finally:
+            Path(partial).unlink(missing_ok=True)
+            Path(digest).unlink(missing_ok=True)
+    return target
+
+
+def digest_path(target):
+    """Where the hash of the library ``target`` as built is kept."""
+    return target.with_name(target.name + ".sha256")
+
+
+def intact(target):
+    """Whether the library ``target`` is there and is the file that was built (its recorded hash)."""
+    try:
+        return digest_path(target).read_text().strip() == _digest(target)
+    except OSError:
+        return False
+
+
+def _partial(where, name):
+    fd, partial = tempfile.mkstemp(prefix=name + ".", suffix=".part", dir=where)
+    os.close(fd)
+    return partial
+
+
+def _digest(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
