@@ -21,4 +21,9 @@ A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.exe
 The master knows neither this project's FMUs nor its analyses: FMUs reach it as builtin:NAME through
 the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses of the runs (this project's is
 paper_analysis) as "analysis": {"plugin": NAME} through the group cosim.analyses (cosim.results.analysis).
+
+A command (python -m cosim.master, ...) takes SIGINT and SIGTERM from this first import on (cosim.cli).
 """
+from .cli import hold_signals_of_a_command
+
+hold_signals_of_a_command()

@@ -5,6 +5,14 @@ message on stderr and its exit code (the table cosim.errors.EXIT_CODES): a Cosim
 code, SIGINT and SIGTERM theirs (an ``Interrupted`` raised by the handler installed here),
 anything else an internal error, with the traceback only under ``--debug``.  ``where`` and ``outcome`` say what an interruption
 outside a run means for this command.
+
+Signals, one rule: a command of this package ends on SIGINT and SIGTERM from its first import to
+its exit, whatever disposition it inherited (a background job of a shell starts with SIGINT
+ignored; ``kill -INT`` must still end it, as it ends a run).  Until ``run_command`` starts, a
+signal is only recorded (``hold_signals``: no library's ``except`` clause can swallow it during the
+imports), and ``run_command`` then ends the command with it at once; from there a signal raises
+``Interrupted``, which a blocking call (``open()`` of a FIFO, a wait for a cluster) does not outlast.
+A run records the first signal itself (cosim.run.execution) and the watchdog acts on a second.
 """
 import atexit
 import os
@@ -14,6 +22,11 @@ import threading
 import traceback
 
 from .errors import CosimError, Interrupted, code_of
+
+#: The processes that are commands of this package: ``python -m`` modules and console scripts
+#: (pyproject.toml's [project.scripts] for cosim, checked by tests/test_errors_signals.py).
+COMMANDS = {"cosim.master", "cosim.sweep", "cosim.description.ssp_export", "ndo-cosim", "ndo-sweep", "ndo-ssp"}
+_HELD = []     # the signals received before run_command took over
 
 
 def add_common_options(parser, progress=True):
@@ -36,26 +49,55 @@ def _raise_interrupted(signum, frame):
     raise Interrupted(signum)
 
 
+def _hold(signum, frame):
+    _HELD.append(signum)
+
+
+def is_command():
+    """Whether this process is one of COMMANDS: ``python -m NAME`` (read from the interpreter's own
+    command line: runpy imports a package before its __main__ says what runs) or a console script."""
+    argv = getattr(sys, "orig_argv", [])
+    if "-m" in argv[1:-1]:
+        return argv[argv.index("-m") + 1] in COMMANDS
+    return os.path.basename(sys.argv[0] if sys.argv else "") in COMMANDS
+
+
+def hold_signals():
+    """SIGINT and SIGTERM are recorded from now on, until run_command acts on them (module docstring)."""
+    if threading.current_thread() is threading.main_thread():
+        for signum in Interrupted.SIGNALS:
+            signal.signal(signum, _hold)
+
+
+def hold_signals_of_a_command():
+    """hold_signals() in a process that is a command (called by cosim/__init__.py, on the first import)."""
+    if is_command():
+        hold_signals()
+
+
 def run_command(body, args, where="outside a run", outcome="finished runs are written"):
     """``body(args)``'s exit code, every failure reported as one message (see the module docstring)."""
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _raise_interrupted) if in_main else None
+    previous = {signum: signal.signal(signum, _raise_interrupted) for signum in Interrupted.SIGNALS} if in_main else {}
     try:
+        if _HELD:                   # a signal during the imports: the command ends before it starts
+            raise Interrupted(_HELD.pop(0))
         return body(args)
     except CosimError as exc:
         print(exc.report(), file=sys.stderr)
         return exc.exit_code
     except (KeyboardInterrupt, Interrupted) as exc:
+        said = isinstance(exc, Interrupted) and exc.where      # raised with its own place and outcome
         signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
-        print(Interrupted(signum, outcome, where).report(), file=sys.stderr)
+        print((exc if said else Interrupted(signum, outcome, where)).report(), file=sys.stderr)
         return Interrupted.SIGNALS[signum][1]
     except SystemExit as exc:   # leave through leave_process all the same (see install_exit_hook)
         return exc.code if isinstance(exc.code, int) else 1
     except Exception as exc:  # noqa: BLE001 - a bug of ours
         return report_internal(exc, getattr(args, "debug", False))
     finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
 
 
 def run_and_leave(main):
@@ -81,3 +123,4 @@ def leave_process(code):
     sys.stderr.flush()
     atexit._run_exitfuncs()
     os._exit(code)
+

@@ -139,7 +139,7 @@ class Interrupted(BaseException):
                for s, label in ((signal.SIGINT, "SIGINT (Ctrl-C)"), (signal.SIGTERM, "SIGTERM"))}
 
     def __init__(self, signum, outcome="results computed so far are written", where=""):
-        self.signum = signum
+        self.signum, self.where = signum, where
         self.signal_name, self.exit_code = self.SIGNALS[signum]
         self.problems = []
         super().__init__(f"stopped by {self.signal_name}{' ' + where if where else ''}; {outcome}")

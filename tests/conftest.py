@@ -48,9 +48,9 @@ def terminal_signals():
 
     A shell starts a background job (``cmd &`` in a script, ``nohup``, some CI runners) with SIGINT
     ignored, and an ignored signal stays ignored across fork and exec: in this process, where Python
-    then installs no KeyboardInterrupt handler, and in every command a test starts.  The master keeps
-    an inherited SIG_IGN outside a run, as Python does, so a test of what Ctrl-C does would then see
-    nothing happen.  A handler set here is reset to SIG_DFL in a child at exec, so the children get
+    then installs no KeyboardInterrupt handler, and in every command a test starts.  The commands
+    take SIGINT whatever they inherit (cosim.cli), but what a test calls in this process (a function,
+    not a command) would see nothing happen.  A handler set here is reset to SIG_DFL in a child at exec, so the children get
     the dispositions of a terminal too; the ones this process had are restored after the test."""
     wanted = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
     before = {signum: signal.signal(signum, handler) for signum, handler in wanted.items()}

@@ -2,6 +2,8 @@
 (keys given twice, numbers that are not finite doubles), JSON paths and did-you-mean hints."""
 import json
 import math
+import os
+import stat
 
 from ..errors import ConfigError, did_you_mean
 
@@ -12,8 +14,14 @@ def read_json(path, what):
     """The JSON value of a description file, and the problems found while reading it (keys given
     twice, numbers that are not finite doubles); ConfigError when it cannot be read as JSON."""
     try:
-        with open(path, "rb") as fh:
+        # not blocking: a FIFO that nothing writes to reads as empty instead of hanging the open for ever
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        os.set_blocking(fd, True)
+        with open(fd, "rb") as fh:
             data = fh.read(MAX_FILE_BYTES + 1)      # /dev/zero would never end
+            if not data and stat.S_ISFIFO(os.fstat(fd).st_mode):
+                raise ConfigError(f"{path}: a pipe (FIFO) that nothing writes to: not a {what}; give the file "
+                                  f"itself, or start the writer first")
         if len(data) > MAX_FILE_BYTES:
             raise ConfigError(f"{path}: larger than {MAX_FILE_BYTES // 2 ** 20} MiB (or endless): not a {what}")
         text = data.decode("utf-8")

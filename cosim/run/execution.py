@@ -21,7 +21,8 @@ MAX_WARNINGS = 5      # FMU warnings shown per component and run
 
 
 class _Signals:
-    """While active, SIGINT and SIGTERM are recorded in ``received`` instead of raising."""
+    """While active, SIGINT and SIGTERM are recorded in ``received`` instead of raising, whatever
+    disposition the process had (an inherited SIG_IGN included: the one rule of cosim.cli)."""
 
     def __init__(self):
         self.received = None

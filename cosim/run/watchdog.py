@@ -4,7 +4,8 @@ A C function called through ctypes cannot be interrupted: the signal handlers of
 only once it returns.  A thread of its own watches the run instead:
   * a second SIGINT or SIGTERM (seen through ``signal.set_wakeup_fd``, which the interpreter
     writes to even while the main thread is stuck in C) that the run does not answer within
-    ``GRACE`` seconds;
+    ``GRACE`` seconds, or a first one it does not answer within ``PATIENCE`` seconds (every
+    command ends within seconds of one signal);
   * a communication step (or initialization, or terminate) that takes longer than the
     ``step_timeout`` of the component the run is in;
   * the FMU calling exit() (a C ``atexit`` hook: the process would otherwise end with the
@@ -31,6 +32,7 @@ from ..fmi.fmi2_cs import FMI2CoSimulation
 from .step_loop import CompiledLoop
 
 GRACE = 1.0          # [s] for the run to end by itself after a second signal
+PATIENCE = 3.0       # [s] ... after the first one
 FLUSH_AFTER = 0.1    # [s] in one step: the rows recorded before it are written out
 _ACTIVE = []         # the watchdog of the run in progress (the exit hook reports to it)
 _EXIT_HOOK = []
@@ -134,7 +136,7 @@ class Watchdog:
         """The watch loop; an unexpected error in one look (a bug, a run half set up) is reported once
         on stderr and the watch goes on: a run must never lose its step timeouts and second signal."""
         poll = min([t / 10 for t in self.timeouts.values() if t is not None] + [FLUSH_AFTER / 2])
-        state = {"marker": None, "since": time.monotonic(), "second": None, "flushed": True}
+        state = {"marker": None, "since": time.monotonic(), "first": None, "second": None, "flushed": True}
         reported = False
         while not self.done.is_set():
             try:
@@ -149,7 +151,8 @@ class Watchdog:
 
     def _look(self, poll, state):
         """One look at the run (see the module docstring); True when the run is done."""
-        marker, since, second, flushed = state["marker"], state["since"], state["second"], state["flushed"]
+        marker, since, flushed = state["marker"], state["since"], state["flushed"]
+        first, second = state["first"], state["second"]
         try:
             if self._wakeup and select.select([self._wakeup[0]], [], [], poll)[0]:
                 self.signals += [s for s in os.read(self._wakeup[0], 64) if s in Interrupted.SIGNALS]
@@ -158,9 +161,10 @@ class Watchdog:
             if self.done.is_set():
                 return True
             now = time.monotonic()
-            if len(self.signals) >= 2:
-                second = second or now
-                if now - second > GRACE:
+            if self.signals:
+                first = first or now
+                second = second or (now if len(self.signals) >= 2 else None)
+                if now - first > PATIENCE or second is not None and now - second > GRACE:
                     self.emergency(Interrupted(self.signals[-1]))
             if self.deadline is not None and now > self.deadline:
                 self._out_of_time(now)
@@ -187,7 +191,7 @@ class Watchdog:
                     f"master exits (run the component isolated to let the study go on)", list(comp.messages)))
             return False
         finally:
-            state.update(marker=marker, since=since, second=second, flushed=flushed)
+            state.update(marker=marker, since=since, first=first, second=second, flushed=flushed)
 
     def _out_of_time(self, now):
         """Past the run's time: stop after this step; a step that does not end is the in-process hang."""

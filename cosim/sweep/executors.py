@@ -66,24 +66,18 @@ class DaskExecutor:
             n = self.workers or os.cpu_count() or 1
             # processes: each pythonfmu FMU runs inside its host's Python interpreter, so every
             # worker gets an interpreter of its own; one thread, as FMU instances are not thread-safe.
-            # Worker processes start with SIGINT ignored (the setting is inherited): Ctrl-C in the
-            # terminal reaches the whole process group, and only the client should act on it.
-            try:
-                previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-            except ValueError:  # not the main thread
-                previous = None
+            # Worker processes ignore SIGINT (dask_setup below, run by each worker as its preload): Ctrl-C
+            # in the terminal reaches the whole process group, and only the client should act on it.
+            # The client's own SIGINT is never ignored, not even while the cluster starts.
             import dask
 
             # a worker holds only the run it is running, so a run that kills its worker is the one to blame:
             # it is reported at once, not retried on three more workers
-            settings = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
-            try:
-                with dask.config.set(settings):
-                    self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                dashboard_address=":0", silence_logs=logging.CRITICAL)
-            finally:
-                if previous is not None:
-                    signal.signal(signal.SIGINT, previous)
+            settings = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0,
+                        "distributed.worker.preload": [*dask.config.get("distributed.worker.preload", []), __name__]}
+            with dask.config.set(settings):
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
             self.client.register_plugin(DieWithClient(os.getpid()), name="cosim-die-with-client")
             self.name = f"dask LocalCluster, {n} worker process(es)"
@@ -113,6 +107,8 @@ class DaskExecutor:
                                    f"on every worker (pip install <this project>); the FMUs are sent to them")
 
     def __exit__(self, *exc):
+        if exc[0] is not None and self.cluster is not None:   # the study ends: runs in progress are abandoned
+            self._kill_workers()
         for closable in (self.client, self.cluster):
             if closable is not None:
                 try:
@@ -120,6 +116,17 @@ class DaskExecutor:
                 except Exception:  # noqa: BLE001 - closing after Ctrl-C may find things half gone
                     pass
         return False
+
+    def _kill_workers(self):
+        """End the local worker processes at once: a worker stuck in an FMU call would hold the
+        cluster's close for seconds (4 s measured), the command's exit with it."""
+        for nanny in list(getattr(self.cluster, "workers", {}).values()):
+            pid = getattr(getattr(nanny, "process", None), "pid", None)
+            if pid:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:       # gone already
+                    pass
 
     def results(self, runs):
         from dask.distributed import as_completed
@@ -159,6 +166,12 @@ class DaskExecutor:
         finally:
             if futures:
                 self.client.cancel([f for f, _ in futures.values()])
+
+
+def dask_setup(worker):
+    """The preload of a LocalCluster's worker processes (see DaskExecutor): SIGINT is the client's."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _connect(client_class, address):

@@ -84,24 +84,26 @@ def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
             failed_before = {i for i, status in results.done.items() if status != "ok"}
             results.forget([r.run_id for r in plan.runs if r.run_id in failed_before])
         total = len(plan.runs)
-        skipped = sum(1 for r in plan.runs if r.run_id in results.done)
-        todo = (r for r in plan.runs if r.run_id not in results.done)     # made as they are submitted
-        bar = RunProgress(total, skipped, enabled=progress)
-        failed, exit_code = 0, 0
-        if skipped < total:
-            try:
+        bar = RunProgress(total, 0, enabled=progress)
+        failed, exit_code, skipped = 0, 0, 0
+        try:
+            # a new study starts at once, however many runs it has; a resume first counts what is done
+            skipped = sum(1 for r in plan.runs if r.run_id in results.done) if results.done else 0
+            bar.done = skipped
+            todo = (r for r in plan.runs if r.run_id not in results.done)     # made as they are submitted
+            if skipped < total:
                 with executor:
                     for spec, row in executor.results(todo):
                         results.append({"run_id": spec.run_id, "variant": spec.variant, **spec.point,
                                         "sample": spec.sample, **row})
                         failed += row["status"] != "ok"
                         bar.update(row["status"])
-            except Interrupted as stop:
-                exit_code = stop.exit_code
-            except KeyboardInterrupt:
-                exit_code = Interrupted.SIGNALS[signal.SIGINT][1]
+        except Interrupted as stop:
+            exit_code = stop.exit_code
+        except KeyboardInterrupt:
+            exit_code = Interrupted.SIGNALS[signal.SIGINT][1]
         bar.close()
-        complete = all(r.run_id in results.done for r in plan.runs)
+        complete = not exit_code and all(r.run_id in results.done for r in plan.runs)
         if complete:
             results.finish([r.run_id for r in plan.runs])
         return Outcome(total, skipped, bar.new, failed, complete, exit_code, warnings)
