@@ -180,3 +180,41 @@ def test_one_signal_ends_a_run_that_hangs(hanging, tmp_path):
     assert "Traceback" not in err
     times = [float(r["time"]) for r in rows(tmp_path / "out" / "base.csv")]
     assert times == pytest.approx([0.01 * k for k in range(6)])     # every step before the hang at t = 0.05 s
+
+
+def test_a_resume_of_a_billion_runs_starts_at_once(hanging, tmp_path):
+    """A study of 10^9 random draws resumed after 3 runs: the runs go on at once (was: every run of
+    the plan made and looked up first, about 5 h here), and an interruption is the outcome's code."""
+    from cosim import sweep
+
+    path = hanging / "billion.json"
+    path.write_text(json.dumps({"system": "system.json", "samples": 1_000_000_000,
+                                "parameters": {"f.at": {"random": {"uniform": [0.2, 0.3]}}}}))
+    plan = sweep.make_plan(sweep.load(path))
+
+    class Stopping:
+        """Runs the first ``n`` runs it is given (a made-up row), then is interrupted."""
+
+        def __init__(self, n):
+            self.n, self.given = n, []
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def results(self, runs):
+            for spec in runs:
+                if len(self.given) == self.n:
+                    raise Interrupted(signal.SIGINT)
+                self.given.append(spec.index)
+                yield spec, {"status": "ok", "error": "", "steps": 10, "wall_s": 0.0}
+
+    first = sweep.run_plan(plan, tmp_path, Stopping(3), progress=False, log=lambda message: None)
+    again = Stopping(2)
+    second = sweep.run_plan(plan, tmp_path, again, progress=False, log=lambda message: None)
+    assert (first.ran, first.complete, first.exit_code) == (3, False, 130)
+    assert (second.skipped, second.ran, second.exit_code) == (3, 2, 130)
+    assert again.given == [3, 4]                      # the resume goes on where the study stopped
+    assert len(rows(tmp_path / "runs.csv")) == 5

@@ -65,6 +65,18 @@ def _fmu_warnings(out, plan, resumed):
             f"runs are kept as they are: use another -o, or delete the folder, to run them with these FMUs"]
 
 
+def _count_done(plan, done):
+    """How many of the plan's runs are in ``done``: a new study starts at once however many runs it
+    has (10^9 took hours to count), a resume stops counting once every done run is found."""
+    count = 0
+    for r in plan.runs if done else ():
+        if r.run_id in done:
+            count += 1
+            if count == len(done):
+                break
+    return count
+
+
 def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
     """Run the plan's unfinished runs with ``executor``, appending rows to out/runs.csv.
 
@@ -87,8 +99,7 @@ def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
         bar = RunProgress(total, 0, enabled=progress)
         failed, exit_code, skipped = 0, 0, 0
         try:
-            # a new study starts at once, however many runs it has; a resume first counts what is done
-            skipped = sum(1 for r in plan.runs if r.run_id in results.done) if results.done else 0
+            skipped = _count_done(plan, results.done)
             bar.done = skipped
             todo = (r for r in plan.runs if r.run_id not in results.done)     # made as they are submitted
             if skipped < total:
