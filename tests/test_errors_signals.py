@@ -184,7 +184,7 @@ def test_one_signal_ends_a_run_that_hangs(hanging, tmp_path):
 
 def test_a_resume_of_a_billion_runs_starts_at_once(hanging, tmp_path):
     """A study of 10^9 random draws resumed after 3 runs: the runs go on at once (was: every run of
-    the plan made and looked up first, about 5 h here), and an interruption is the outcome's code."""
+    the plan made and looked up first: hours), and an interruption is the outcome's code."""
     from cosim import sweep
 
     path = hanging / "billion.json"

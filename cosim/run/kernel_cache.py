@@ -35,8 +35,13 @@ def build(where, source_file, flags, force=False):
     where = Path(where)
     target = where / f"cosim_kernel_{key}{suffix}"
     if force or not intact(target):
-        where.mkdir(parents=True, exist_ok=True)
-        partial, digest = _partial(where, target.name), _partial(where, digest_path(target).name)
+        try:
+            where.mkdir(parents=True, exist_ok=True)
+            partial, digest = _partial(where, target.name), _partial(where, digest_path(target).name)
+        except OSError:
+            if force or not target.exists():
+                raise
+            return target      # a cache this process cannot write (shared, read-only): load() checks the symbols
         try:
             compiler.shared_library([Path(source_file)], partial, flags=flags)
             Path(digest).write_text(_digest(partial))

@@ -119,7 +119,7 @@ class DaskExecutor:
 
     def _kill_workers(self):
         """End the local worker processes at once: a worker stuck in an FMU call would hold the
-        cluster's close for seconds (4 s measured), the command's exit with it."""
+        cluster's close for seconds, and the command's exit with it."""
         for nanny in list(getattr(self.cluster, "workers", {}).values()):
             pid = getattr(getattr(nanny, "process", None), "pid", None)
             if pid:

@@ -67,7 +67,7 @@ def _fmu_warnings(out, plan, resumed):
 
 def _count_done(plan, done):
     """How many of the plan's runs are in ``done``: a new study starts at once however many runs it
-    has (10^9 took hours to count), a resume stops counting once every done run is found."""
+    has (counting 10^9 took hours), a resume stops counting once every done run is found."""
     count = 0
     for r in plan.runs if done else ():
         if r.run_id in done:
