@@ -15,6 +15,7 @@ the system structure (``run.system``) to write resolved connections, writes thro
   sweep/        parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep)
   errors        the errors users see, with their exit codes
   cli           what every command shares: exit codes, signals, --debug
+  supervisor    crash containment: the command a parent that outlives the process doing the run
   master        python -m cosim.master system.json
 
 A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.execution -> results.

@@ -14,6 +14,7 @@ import threading
 import traceback
 
 from .errors import CosimError, Interrupted, code_of
+from .fmi import blackbox
 
 
 def add_common_options(parser, progress=True):
@@ -80,4 +81,5 @@ def leave_process(code):
     sys.stdout.flush()
     sys.stderr.flush()
     atexit._run_exitfuncs()
+    blackbox.finished()     # a supervising parent (cosim.supervisor) passes the code on
     os._exit(code)

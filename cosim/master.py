@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .cli import add_common_options, run_and_leave, run_command
+from .cli import add_common_options, run_command
 from .description import config
 from .errors import ConfigError, OutputError, epilog
 from .results import analysis as analyses
@@ -178,8 +178,11 @@ def run_ensemble(study, args, variants, out, analysis):
 
 
 def cli():
-    """The command: ``main()``, then leave without finalizing the interpreter (see leave_process)."""
-    run_and_leave(main)
+    """The command: ``main()`` in a process its parent outlives (cosim.supervisor), then leave without
+    finalizing the interpreter (see cosim.cli.leave_process)."""
+    from .supervisor import supervise
+
+    supervise(main)
 
 
 if __name__ == "__main__":

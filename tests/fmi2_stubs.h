@@ -4,7 +4,8 @@
  * fmi2DoStep, fmi2GetReal and fmi2SetReal; fmi2FreeInstance frees the Instance, and
  * fmi2SetupExperiment sets its ``time`` member to the start time.  An FMU that implements a group
  * itself defines its FMI2_STUBS_HAVE_* macro before including this header (FMI2_STUBS_HAVE_SETUP:
- * fmi2SetupExperiment; FMI2_STUBS_HAVE_TERMINATE: fmi2Terminate; ...). */
+ * fmi2SetupExperiment; FMI2_STUBS_HAVE_TERMINATE: fmi2Terminate; FMI2_STUBS_HAVE_FREE:
+ * fmi2FreeInstance; ...). */
 #ifndef FMI2_STUBS_H
 #define FMI2_STUBS_H
 #include <stdlib.h>
@@ -12,7 +13,9 @@
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
+#ifndef FMI2_STUBS_HAVE_FREE
 void fmi2FreeInstance(fmi2Component c) { free(c); }
+#endif
 #ifndef FMI2_STUBS_HAVE_SETUP
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd,
                                fmi2Real stop) {

@@ -134,11 +134,12 @@ def test_second_signal_ends_a_hung_run(crash_fmus, tmp_path, isolated):
 
 
 def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, tmp_path):
-    """Without isolation a segfault kills the master: the rows older than 0.1 s of wall time are in
-    the .part file (here the step before the crash takes 0.3 s: every row up to t = 0.5 s)."""
+    """Without isolation and without the supervisor (COSIM_SUPERVISOR=off; tests/test_errors_crash.py has
+    it) a segfault kills the master: the rows older than 0.1 s of wall time are in the .part file (here
+    the step before the crash takes 0.3 s: every row up to t = 0.5 s)."""
     path = system(tmp_path, crash_fmus["c"], SLOW_THEN_SEGFAULT, isolated=False)
-    proc = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, env=env(), capture_output=True,
-                          text=True, timeout=60)
+    proc = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT,
+                          env={**env(), "COSIM_SUPERVISOR": "off"}, capture_output=True, text=True, timeout=60)
     assert proc.returncode == -signal.SIGSEGV
     text = (tmp_path / "out" / "base.csv.part").read_text()
     lines = text.splitlines()

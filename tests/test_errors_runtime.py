@@ -173,10 +173,10 @@ def test_loop_that_converges(fmus, tmp_path, capsys):
 
 
 # --- signals -----------------------------------------------------------------------------------
-def start_long_run(out):
+def start_long_run(out, **environment):
     """The paper study far beyond its end, in a child process; returns once rows are being written."""
     proc = subprocess.Popen(command("paper.json", "--stop", "1000", "-v", "NDO-NTSMC", "-q", "--no-figures",
-                                    "-o", out), cwd=ROOT, env=env(), stdout=subprocess.PIPE,
+                                    "-o", out), cwd=ROOT, env={**env(), **environment}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     part = out / "NDO-NTSMC.csv.part"
     deadline = time.monotonic() + 120
@@ -223,9 +223,11 @@ def test_signal_outside_a_run(tmp_path, capsys, monkeypatch, signum, code, name)
 
 
 def test_crash_never_leaves_a_truncated_csv_under_the_final_name(tmp_path):
-    """SIGKILL cannot be handled: the partial rows stay in the .part file, the final name is absent."""
+    """SIGKILL of the process doing the run (here without the supervisor, which would complete the
+    file: tests/test_errors_crash.py) cannot be handled: the partial rows stay in the .part file, the
+    final name is absent."""
     out = tmp_path / "out"
-    proc = start_long_run(out)
+    proc = start_long_run(out, COSIM_SUPERVISOR="off")
     proc.kill()
     proc.communicate(timeout=60)
     assert proc.returncode == -signal.SIGKILL

@@ -23,6 +23,7 @@ from fmpy.fmi2 import (
 )
 
 from ..errors import FmuError, SimulationError, Terminated
+from . import blackbox
 from .value_types import REAL, TYPES
 
 STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
@@ -92,6 +93,7 @@ class FMI2CoSimulation:
         self.variables = fmu_file.variables
         self.messages = deque(maxlen=log_limit)
         self.time = None
+        self._box = blackbox.register(name)       # where a crash of this process is reported (cosim.supervisor)
         interface = getattr(self.md, self.interface)
         self.can_save_state = bool(interface.canGetAndSetFMUstate)
         #: the fmpy object of this instance, for tools that call FMI functions directly (benchmarks, kernels)
@@ -135,6 +137,8 @@ class FMI2CoSimulation:
         fmpy; a warning status (the call succeeded, the FMU wants the user told) is counted and
         reported."""
         f = self._functions[fname]
+        if blackbox.HEADER is not None:
+            blackbox.at(self._box, fname, self.time)
         res = f(*args)
         if res and f.restype is ctypes.c_int:
             if res > 1:

@@ -356,7 +356,7 @@ def scratch_folder(label):
     """A new temporary folder of this process, removed at exit, and by a later process if this one is
     killed first (it holds a lock on a file named like it; a dead process's lock is free)."""
     if not _OWNER:
-        _remove_orphans()
+        remove_orphans()
         fd, name = tempfile.mkstemp(prefix=SCRATCH_PREFIX, suffix=".lock")
         fcntl.flock(fd, fcntl.LOCK_EX)
         _OWNER.append((fd, name))
@@ -366,8 +366,9 @@ def scratch_folder(label):
     return folder
 
 
-def _remove_orphans():
-    """Remove the folders of processes that were killed before they could remove them."""
+def remove_orphans():
+    """Remove the folders of processes that were killed before they could remove them (also called by
+    cosim.supervisor when the process doing a run has died)."""
     root = Path(tempfile.gettempdir())
     for lock in root.glob(f"{SCRATCH_PREFIX}*.lock"):
         try:

@@ -7,6 +7,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..errors import OutputError
+from ..fmi import blackbox
 
 
 def check_writable(folder):
@@ -55,6 +56,7 @@ def lock_folder(folder):
     fh.truncate()
     fh.write(f"process {os.getpid()}\n")
     fh.flush()
+    blackbox.locked(folder)                 # a supervising parent removes the file if this process dies
     try:
         yield
     finally:
@@ -62,6 +64,7 @@ def lock_folder(folder):
             path.unlink(missing_ok=True)    # before the lock is released (see above)
         finally:
             fh.close()
+            blackbox.locked(None)
 
 
 def _same_file(fh, path):
@@ -102,12 +105,20 @@ class AtomicFile:
         except OSError:             # the buffer could not be written: what is on disk stays
             pass
         if whole_lines:
-            _cut_to_last_newline(self.partial)
-        os.replace(self.partial, self.path)
+            commit_partial(self.path)
+        else:
+            os.replace(self.partial, self.path)
 
     def discard(self):
         self.file.close()
         self.partial.unlink(missing_ok=True)
+
+
+def commit_partial(path):
+    """``<path>.part`` cut to its whole lines and renamed to ``path`` (also by cosim.supervisor, for the
+    file of a process that died)."""
+    _cut_to_last_newline(partial_path(Path(path)))
+    os.replace(partial_path(Path(path)), path)
 
 
 def _cut_to_last_newline(path):

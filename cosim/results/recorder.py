@@ -4,7 +4,8 @@
 run ends, successfully or not: memory stays flat, a crash never leaves a truncated file under
 the final name, and what was computed before a handled failure is kept.  Rows reach the file
 at least every ``FLUSH_INTERVAL`` seconds of wall time, so a crash of the process loses at most
-that much; a write that fails (a full disk, a file size limit) ends the run with an output
+that much (none under cosim.supervisor: the rows not yet written are in memory it shares,
+cosim.fmi.blackbox); a write that fails (a full disk, a file size limit) ends the run with an output
 error, and the file keeps its whole rows only.
 """
 import csv
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 from ..errors import OutputError
+from ..fmi import blackbox
 from .output import AtomicFile
 from .progress import ProgressLine
 
@@ -46,7 +48,9 @@ class CsvRecorder(Observer):
 
     def start(self, columns, n_samples):
         self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file.file, lineterminator="\n")
+        self._spill = blackbox.Spill.open(self._file.file, self.path)   # under a supervisor: rows in shared memory
+        self._out = self._spill or self._file.file
+        self._writer = csv.writer(self._out, lineterminator="\n")
         self._next_flush = time.perf_counter() + FLUSH_INTERVAL
         self._guard(self._writer.writerow, ["time"] + list(columns))
 
@@ -54,7 +58,7 @@ class CsvRecorder(Observer):
         self._guard(self._writer.writerow, row)  # floats are written with repr: full precision, round-trip exact
         self.rows += 1
         if time.perf_counter() > self._next_flush:
-            self._guard(self._file.file.flush)
+            self._guard(self._out.flush)
             self._next_flush = time.perf_counter() + FLUSH_INTERVAL
 
     def _guard(self, write, *args):
@@ -67,12 +71,24 @@ class CsvRecorder(Observer):
 
     def flush(self):
         try:
-            self._file.file.flush()
+            self._out.flush()
         except (AttributeError, OSError, ValueError):  # not started, ended, or the disk is full
             pass
 
+    @property
+    def blackbox_slot(self):
+        """The slot of cosim.fmi.blackbox this file's rows are buffered in (-1: none)."""
+        spill = getattr(self, "_spill", None)
+        return spill.slot if spill is not None else -1
+
     def end(self, status):
         if self._file is not None:   # also after a failure: what was computed is kept, in whole rows
+            if self._spill is not None:
+                try:
+                    self._spill.close()
+                except OSError:      # the disk is full: what reached it stays, in whole rows
+                    pass
+                self._spill = None
             self._file.commit(whole_lines=True)
             self._file = None
             self.committed = True

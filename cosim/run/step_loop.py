@@ -33,6 +33,7 @@ from pathlib import Path
 
 from fmpy.fmi1 import FMICallException
 
+from ..fmi import blackbox
 from ..fmi.fmi2_cs import FMI2CoSimulation
 from . import compiler
 from .algorithms import GaussSeidel, Jacobi
@@ -234,6 +235,7 @@ class CompiledLoop:
         self._first = None                # the step the block in the kernel started after, while it runs
         self._recorded = 0                # rows of that block the observers have
         self._lock = threading.Lock()     # the watchdog's thread may record rows too (drain)
+        self._box = None                  # the blackbox's Header while this loop holds its memory
         self.where = Where()
         self.width, self.columns = 0, None
         if sampling:
@@ -285,17 +287,27 @@ class CompiledLoop:
         exp, dec, n = self.exp, self.dec, self.exp.n_steps
         args = (self.ports, len(self.ports), self.scheme, self._callback, exp.start, exp.step, exp.last_step,
                 exp.stop, n)
-        rows = ctypes.addressof(self.rows) if self.columns is not None else None
         width = self.width - 1 if self.columns is not None else 0
         most = self.max_rows * dec if self.columns is not None else n
         for i, port in self.native.items():
             self.ports[i].time = port.component.time
         self._observers, self._progress = observers, progress
-        k = 0
+        self._box = box = self._to_blackbox(observers)
+        try:
+            yield from self._blocks(args, width, most, box)
+        finally:
+            if box is not None:
+                blackbox.loop_release()
+            self._box = None
+
+    def _blocks(self, args, width, most, box):
+        n, rows, k = self.exp.n_steps, ctypes.addressof(self.rows) if self.columns is not None else None, 0
         while k < n:
             with self._lock:
                 self._first, self._recorded = k, 0
-            done = self.lib.cosim_steps(*args, k, min(n, k + most), dec, self.columns, width, rows, BLOCK_SECONDS,
+                if box is not None:
+                    box.loop_first, box.loop_recorded = k, 0
+            done = self.lib.cosim_steps(*args, k, min(n, k + most), self.dec, self.columns, width, rows, BLOCK_SECONDS,
                                         ctypes.byref(self.where))
             with self._lock:
                 self._first = None
@@ -307,8 +319,10 @@ class CompiledLoop:
                             if s.warned_in[phase]:
                                 port.component.warned(function, s.warned_at[phase])
                         s.warned = 0
-                progress[1] = done
+                self._progress[1] = done
                 self._record(k, done)
+                if box is not None:
+                    box.loop_first = -1
             if done > k:
                 yield done
             if self.where.failed != NONE:
@@ -327,6 +341,26 @@ class CompiledLoop:
             for obs in self._observers:
                 obs.samples(k // self.dec + 1 + self._recorded, values)
             self._recorded = count
+            if self._box is not None:
+                self._box.loop_recorded = count
+
+    def _to_blackbox(self, observers):
+        """Where and the rows into the shared arena (cosim.fmi.blackbox): its Header, or None."""
+        size = ctypes.sizeof(self.rows) if self.columns is not None else 0
+        memory = blackbox.loop_memory(size)
+        if memory is None:
+            return None
+        arena, where_at, rows_at = memory
+        self.where = Where.from_buffer(arena, where_at)
+        if self.columns is not None:
+            self.rows = (ctypes.c_double * len(self.rows)).from_buffer(arena, rows_at)
+        box = blackbox.HEADER
+        box.loop_width, box.loop_dec = self.width, self.dec
+        box.loop_start, box.loop_step = self.exp.start, self.exp.step
+        box.loop_slot = next((obs.blackbox_slot for obs in observers if getattr(obs, "blackbox_slot", -1) >= 0), -1)
+        for i in range(min(len(self.ports), blackbox.MAX_PORTS)):
+            box.loop_ports[i] = self.native[i].component._box if i in self.native else -1
+        return box
 
     # --- for cosim.run.watchdog, from its thread or the exit hook, while the kernel is stuck in an FMU -----
     def calling(self):

@@ -27,6 +27,7 @@ import threading
 import time
 
 from ..errors import Interrupted, SimulationError
+from ..fmi import blackbox
 from ..fmi.fmi2_cs import FMI2CoSimulation
 from .step_loop import CompiledLoop
 
@@ -199,4 +200,5 @@ class Watchdog:
               f"(no metrics or figures)", file=sys.stderr)
         sys.stderr.flush()
         sys.stdout.flush()
+        blackbox.finished()          # reported: a supervising parent passes the code on
         os._exit(error.exit_code)

@@ -2,7 +2,8 @@
  * (a crash or a hang that no Python code can catch).  mode: 0 none, 1 segfault, 2 abort(),
  * 3 exit(0), 4 busy loop, 5 sleep, 6 hang in fmi2Terminate instead, 7 log "100% done %s" as the
  * format (no argument: undefined behaviour in printf, what a careless FMU does), 8 sleep 0.3 s
- * in the step before at (a slow step) and segfault at at.  Built by cosimerr_builder.build_c. */
+ * in the step before at (a slow step) and segfault at at, 9 _exit(0) (no exit handler runs), 10 hang
+ * in fmi2FreeInstance instead.  Built by cosimerr_builder.build_c. */
 #include <signal.h>
 #include <stdlib.h>
 #include <unistd.h>
@@ -35,6 +36,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         case 1: case 8: *nowhere = 1; break;
         case 2: abort();
         case 3: exit(0);
+        case 9: _exit(0);
         case 4: for (;;) {}
         case 5: for (;;) sleep(1000);
         case 7: x->functions.logger(x->functions.componentEnvironment, x->name, fmi2OK, "logAll", "100% done %s");
@@ -67,5 +69,11 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return fmi2OK;
 }
 
+void fmi2FreeInstance(fmi2Component c) {
+    if ((int)((Instance *)c)->mode == 10) for (;;) sleep(1000);
+    free(c);
+}
+
 #define FMI2_STUBS_HAVE_TERMINATE
+#define FMI2_STUBS_HAVE_FREE
 #include "fmi2_stubs.h"

@@ -15,7 +15,8 @@ _BUILT = {}
 
 def fmu(name="types"):
     """Path of test FMU ``name`` (built once per process): ``types``, or ``clock``, the same binary with a
-    Clock output declared; the test is skipped without a C compiler."""
+    Clock output declared, or ``crash1``, ``crash2``, ``crash9``: fmi3DoStep segfaults, aborts or calls _exit(0)
+    from t = 0.5 s on; the test is skipped without a C compiler."""
     if name not in _BUILT:
         if toolchain.compiler() is None:
             pytest.skip("no C compiler for the FMI 3.0 test FMUs")
@@ -27,6 +28,8 @@ def fmu(name="types"):
                                                       'intervalVariability="constant" intervalDecimal="0.1"/>\n'
                                                       '  </ModelVariables>')
         _BUILT[name] = toolchain.build_c_fmu(folder / f"cosim3_{name}.fmu", MODEL_IDENTIFIER, xml,
-                                             {"cosim3_types.c": HERE / "cosim3_types.c"}, flags=["-O1"],
+                                             {"cosim3_types.c": HERE / "cosim3_types.c"},
+                                             flags=["-O1"] + ([f"-DCOSIM3_CRASH={name[5:]}"] if name.startswith("crash")
+                                                              else []),
                                              libs=["-lm"], fmi=3)
     return _BUILT[name]

@@ -18,6 +18,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include "fmi3Functions.h"
 
 #define TOKEN "{c0517e44-0000-4000-8000-c05e44000301}"
@@ -286,6 +287,14 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     double decay = exp(-v->a * h);
     size_t i;
     if (fabs(t - v->time) > 1e-9 * (1.0 + fabs(t))) FAIL(in, "doStep at t = %.17g, but the FMU is at %.17g", t, v->time);
+#ifdef COSIM3_CRASH     /* the crash test FMUs (build.fmu("crash1")): 1 segfault, 2 abort(), 9 _exit(0) from t = 0.5 s */
+    if (t >= 0.5 - 1e-9) {
+        volatile int *nowhere = NULL;
+        if (COSIM3_CRASH == 1) *nowhere = 1;
+        if (COSIM3_CRASH == 2) abort();
+        if (COSIM3_CRASH == 9) _exit(0);
+    }
+#endif
     for (i = 0; i < v->n; i++)
         v->x[i] = v->a > 0 ? v->x[i] * decay + v->u[i] / v->a * (1.0 - decay) : v->x[i] + v->u[i] * h;
     v->time = t + h;

@@ -1,0 +1,184 @@
+"""The flight recorder of a run: where it is and its unwritten rows, in memory shared with a parent.
+
+``cosim.supervisor`` maps an anonymous shared memory (``open_arena``) before it forks the process
+that does the run; what the run writes there survives the death of that process, however it dies
+(a segfault, abort() or _exit() in an FMU): the parent then names the component, the FMI call and
+the time, and completes the CSV files from it.  Without an arena (a sweep worker, the tests,
+COSIM_SUPERVISOR=off) every function here does nothing.
+
+  * where: every FMI call made from Python (``FMI2CoSimulation._checked``) records its component,
+    function and time (three stores); the compiled step loop keeps its own ``Where`` struct here.
+  * rows: a CSV in progress is written through a ``Spill``: its rows go into a shared buffer and
+    reach the file when the buffer is full or flushed; the parent writes what the buffer holds.
+    The rows of the compiled loop's block in progress are in the shared ``rows`` region.
+"""
+import ctypes
+import mmap
+import os
+
+NAME = 64                 # bytes of a component name (longer ones are cut)
+MAX_NAMES = 256           # components named (later ones are "an FMU")
+CALL = 40
+MAX_CALLS = 128
+MAX_PORTS = 256           # compiled loop ports mapped to components
+PATH = 4096
+SLOTS = 4                 # CSV files in progress at once
+SLOT_BYTES = 1 << 20      # buffered rows per file before they go to the OS
+ROW_BYTES = 8 << 20       # the compiled loop's block of rows (step_loop.MAX_ROW_VALUES doubles)
+WHERE_BYTES = 64          # step_loop.Where
+
+
+class Slot(ctypes.Structure):
+    _fields_ = [("active", ctypes.c_int), ("base", ctypes.c_long), ("used", ctypes.c_long),
+                ("path", ctypes.c_char * PATH)]
+
+
+class Header(ctypes.Structure):
+    _fields_ = [("finished", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
+                ("time", ctypes.c_double), ("n_names", ctypes.c_int), ("n_calls", ctypes.c_int),
+                ("names", (ctypes.c_char * NAME) * MAX_NAMES), ("calls", (ctypes.c_char * CALL) * MAX_CALLS),
+                ("loop_owned", ctypes.c_int), ("loop_first", ctypes.c_long), ("loop_recorded", ctypes.c_long),
+                ("loop_width", ctypes.c_long), ("loop_dec", ctypes.c_long), ("loop_slot", ctypes.c_int),
+                ("loop_start", ctypes.c_double), ("loop_step", ctypes.c_double),
+                ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_where", ctypes.c_char * WHERE_BYTES),
+                ("lock", ctypes.c_char * PATH), ("slots", Slot * SLOTS)]
+
+
+HEADER_BYTES = (ctypes.sizeof(Header) + 4095) // 4096 * 4096
+ROWS_AT = HEADER_BYTES
+SLOTS_AT = ROWS_AT + ROW_BYTES
+SIZE = SLOTS_AT + SLOTS * SLOT_BYTES
+
+ARENA = None              # the shared mmap, or None
+HEADER = None             # its Header
+_CALL_IDS = {}
+
+
+def open_arena():
+    """Map the shared memory (in the parent, before the fork); returns the Header."""
+    global ARENA, HEADER
+    ARENA = mmap.mmap(-1, SIZE, flags=mmap.MAP_SHARED)
+    HEADER = Header.from_buffer(ARENA)
+    HEADER.component = HEADER.call = HEADER.loop_slot = -1
+    HEADER.time = float("nan")
+    return HEADER
+
+
+def close_arena():
+    """Forget the arena (a process forked from a supervised one that is not the run: a sweep worker)."""
+    global ARENA, HEADER
+    ARENA = HEADER = None
+    _CALL_IDS.clear()
+
+
+def register(name):
+    """The number under which component ``name`` is recorded (-1: none, or no arena)."""
+    h = HEADER
+    if h is None or h.n_names >= MAX_NAMES:
+        return -1
+    i = h.n_names
+    h.names[i].value = name.encode("utf-8", "replace")[:NAME - 1]
+    h.n_names = i + 1
+    return i
+
+
+def at(component, fname, t):
+    """An FMI call from Python: component number ``component`` calls ``fname`` at time t."""
+    h = HEADER
+    call = _CALL_IDS.get(fname)
+    if call is None:
+        call = _CALL_IDS[fname] = h.n_calls if h.n_calls < MAX_CALLS else -1
+        if call >= 0:
+            h.calls[call].value = fname.encode()[:CALL - 1]
+            h.n_calls = call + 1
+    h.component, h.call, h.time = component, call, t if t is not None else float("nan")
+
+
+def finished():
+    """The run's process ends as it meant to (its exit code and message are its own)."""
+    if HEADER is not None:
+        HEADER.finished = 1
+
+
+def locked(folder):
+    """The output folder the run holds the lock of (None: released), for the parent to clean up after."""
+    if HEADER is not None:
+        HEADER.lock = os.fsencode(str(folder))[:PATH - 1] if folder is not None else b""
+
+
+def name_of(index, table):
+    return table[index].value.decode("utf-8", "replace") if 0 <= index < len(table) else None
+
+
+# --- the compiled step loop's block ---------------------------------------------------------------
+def loop_memory(rows_bytes):
+    """(arena, offset of the Where struct, offset of the rows) for a compiled loop, or None when there
+    is no arena, it is taken (runs in threads) or the rows do not fit."""
+    h = HEADER
+    if h is None or h.loop_owned or rows_bytes > ROW_BYTES:
+        return None
+    h.loop_owned, h.loop_first, h.loop_recorded = 1, -1, 0
+    return ARENA, Header.loop_where.offset, ROWS_AT
+
+
+def loop_release():
+    if HEADER is not None:
+        HEADER.loop_owned, HEADER.loop_first = 0, -1
+
+
+# --- CSV files in progress -------------------------------------------------------------------------
+class Spill:
+    """A text file's writer whose unwritten part is in the arena (``file``: the open .part file;
+    ``path`` its final name).  ``write`` appends to the shared buffer; ``flush`` hands it to the OS:
+    the slot's ``base`` is the file's length the buffer continues, so that the parent, truncating
+    to it and appending the buffer, writes every row once whatever moment the process died at."""
+
+    def __init__(self, file, path, slot):
+        self.file, self.slot = file, slot
+        self.buffer = memoryview(ARENA)[SLOTS_AT + slot * SLOT_BYTES:SLOTS_AT + (slot + 1) * SLOT_BYTES]
+        s = HEADER.slots[slot]
+        s.path = os.fsencode(str(path))[:PATH - 1]
+        s.base, s.used = 0, 0
+        s.active = 1
+        self.s = s
+
+    @classmethod
+    def open(cls, file, path):
+        """A Spill for ``file``, or None when there is no arena or no free slot (write ``file`` then)."""
+        if HEADER is None or len(os.fsencode(str(path))) >= PATH:
+            return None
+        for i, s in enumerate(HEADER.slots):
+            if not s.active:
+                return cls(file, path, i)
+        return None
+
+    def write(self, text):
+        data = text.encode("utf-8")
+        s = self.s
+        used = s.used
+        if used + len(data) > SLOT_BYTES:
+            self.flush()
+            used = 0
+            if len(data) > SLOT_BYTES:           # a row longer than the buffer: straight to the OS
+                self.file.write(text)
+                self.file.flush()
+                s.base = self.file.tell()
+                return len(text)
+        self.buffer[used:used + len(data)] = data
+        s.used = used + len(data)
+        return len(text)
+
+    def flush(self):
+        s = self.s
+        if s.used:
+            self.file.write(bytes(self.buffer[:s.used]).decode("utf-8"))
+            self.file.flush()
+            s.base, s.used = self.file.tell(), 0      # written twice at worst: the parent truncates to base
+
+    def close(self):
+        """Flush and free the slot (the caller then commits the file)."""
+        try:
+            self.flush()
+        finally:
+            self.s.active = 0
+            self.buffer.release()

@@ -1,0 +1,193 @@
+"""Crash containment without isolation: the command as a parent that outlives the process doing the run.
+
+``supervise(main)`` maps the run's flight recorder (cosim.fmi.blackbox: where the run is, the rows not
+yet written) in shared memory, then forks before any FMU is loaded; the child runs the command as
+before (cosim.cli.run_and_leave) and marks the blackbox finished when it leaves as it meant to.  A
+child that dies by a signal (a segfault or abort() in an FMU) or exits without finishing (an FMU
+calling _exit) leaves the parent to write the rows it had not written, rename every CSV in progress
+to its final name and say, in one message, which component, FMI call, signal and time: exit 4.
+
+Signals reach the parent (the child has a process group of its own) and are passed on; a child that
+has not ended ``KILL_AFTER`` seconds after the second one (an FMU stuck in a call that its watchdog
+cannot end) is killed, its rows written.  The parent removes the extracted FMUs of a child that left
+without its exit handlers (a crash, the watchdog's emergency exit) (cosim.fmi.loader.remove_orphans); a parent killed ends the child as SIGTERM does
+(PR_SET_PDEATHSIG).  COSIM_SUPERVISOR=off runs the command
+in one process (as do a system without fork and a process that already runs threads).
+"""
+import ctypes
+import os
+import select
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from .cli import run_and_leave
+from .errors import Interrupted, OutputError, code_of
+from .fmi import blackbox, loader
+from .fmi.isolation.proxy import describe_exit
+from .results.output import commit_partial, lock_folder, partial_path
+from .run import step_loop
+from .run.watchdog import GRACE
+
+KILL_AFTER = GRACE + 2.0     # [s] after the second signal
+PR_SET_PDEATHSIG = 1
+
+
+def enabled():
+    return (os.environ.get("COSIM_SUPERVISOR", "").lower() not in ("off", "0", "no") and hasattr(os, "fork")
+            and threading.active_count() == 1)
+
+
+def supervise(main):
+    """Run ``main()`` in a supervised child (see the module docstring); leaves the process."""
+    if not enabled():
+        run_and_leave(main)
+    blackbox.open_arena()
+    sys.stdout.flush(), sys.stderr.flush()
+    parent = os.getpid()
+    pid = os.fork()
+    if pid == 0:
+        _child(parent)
+        run_and_leave(main)
+    try:
+        os.setpgid(pid, pid)
+    except OSError:           # the child did it first (or has already ended)
+        pass
+    code = Parent(pid).wait()
+    sys.stdout.flush(), sys.stderr.flush()
+    os._exit(code)
+
+
+def _child(parent):
+    os.setpgid(0, 0)          # the terminal's signals go to the parent, which passes them on
+    try:                      # the parent killed: the run ends as after SIGTERM, its rows written
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:   # it died before prctl
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+class Parent:
+    """Waits for the child, passes signals on, and completes the run of a child that died."""
+
+    def __init__(self, pid):
+        self.pid, self.signals, self.killed, self.second = pid, [], False, None
+        for signum in Interrupted.SIGNALS:
+            signal.signal(signum, self._forward)
+
+    def _forward(self, signum, frame):
+        self.signals.append(signum)
+        if len(self.signals) == 2:
+            self.second = time.monotonic()
+        try:
+            os.kill(self.pid, signum)
+        except ProcessLookupError:
+            pass
+
+    def wait(self):
+        status = self._wait()
+        code = os.waitstatus_to_exitcode(status)
+        if not blackbox.HEADER.finished:
+            code = self.report(code)
+        loader.remove_orphans()    # the extracted FMUs of a child that left without its exit handlers
+        if blackbox.HEADER.lock:              # the child's lock file (its flock ended with it)
+            try:
+                with lock_folder(Path(os.fsdecode(blackbox.HEADER.lock))):
+                    pass
+            except OutputError:               # another run holds it now
+                pass
+        return code
+
+    def _wait(self):
+        """The child's wait status; it is killed ``KILL_AFTER`` s after a second signal."""
+        try:
+            fd = os.pidfd_open(self.pid)
+        except (AttributeError, OSError):     # no pidfd (not Linux 5.3+): look every 0.05 s
+            fd = None
+        try:
+            while True:
+                deadline = self.second + KILL_AFTER if self.second is not None else None
+                timeout = max(0.0, deadline - time.monotonic()) if deadline is not None else None
+                if fd is not None:
+                    select.select([fd], [], [], timeout)
+                else:
+                    time.sleep(0.05 if timeout is None else min(0.05, timeout))
+                done, status = os.waitpid(self.pid, os.WNOHANG)
+                if done:
+                    return status
+                if deadline is not None and time.monotonic() >= deadline and not self.killed:
+                    self.killed = True
+                    os.kill(self.pid, signal.SIGKILL)
+        finally:
+            if fd is not None:
+                os.close(fd)
+
+    def report(self, code):
+        """The message and exit code of a child that did not finish; its rows are written first."""
+        files = complete_files()
+        comp, call, t = where()
+        who = f"component '{comp}'" if comp else "an FMU"
+        at = f" at t = {t:.9g} s" if t == t else ""
+        written = f"the completed steps are written ({', '.join(files)})" if files else "no result file was open"
+        if self.killed:
+            signum = self.signals[-1]
+            print(f"interrupted: stopped by {Interrupted.SIGNALS[signum][0]}; {who} did not return from "
+                  f"{call or 'an FMI call'}{at} and the run's process was killed; {written}", file=sys.stderr)
+            return Interrupted.SIGNALS[signum][1]
+        print(f"simulation error: {who} ended the master's run: its process {describe_exit(code)} in "
+              f"{call or 'an FMI call'}{at}; {written}; run it isolated (\"isolated\": true or --isolate) to "
+              f"let the study go on", file=sys.stderr)
+        return code_of("simulation error")
+
+
+def where():
+    """(component, FMI call, time) the child was in when it died, from the blackbox."""
+    h = blackbox.HEADER
+    if h.loop_owned and h.loop_first >= 0:          # in the compiled step loop's block
+        w = step_loop.Where.from_buffer(blackbox.ARENA, blackbox.Header.loop_where.offset)
+        index = h.loop_ports[w.port] if 0 <= w.port < blackbox.MAX_PORTS else -1
+        if index >= 0:
+            return (blackbox.name_of(index, h.names), step_loop.FUNCTIONS.get(w.phase, "an FMI call"),
+                    h.loop_start + (w.step - 1) * h.loop_step)
+    return blackbox.name_of(h.component, h.names), blackbox.name_of(h.call, h.calls), h.time
+
+
+def complete_files():
+    """Write every CSV in progress whole: its buffered rows, the rows of the compiled loop's block,
+    then the file under its final name.  The names written."""
+    h, written = blackbox.HEADER, []
+    for i, slot in enumerate(h.slots):
+        if not slot.active:
+            continue
+        path = Path(os.fsdecode(slot.path))
+        partial = partial_path(path)
+        try:
+            with open(partial, "r+b") as fh:
+                fh.truncate(slot.base)
+                fh.seek(slot.base)
+                start = blackbox.SLOTS_AT + i * blackbox.SLOT_BYTES
+                fh.write(blackbox.ARENA[start:start + slot.used])
+                if h.loop_owned and h.loop_first >= 0 and h.loop_slot == i:
+                    fh.write(_block_rows(h).encode())
+            commit_partial(path)
+        except OSError as exc:
+            print(f"output error: completing {partial} failed: {exc.strerror}; the rows on disk are kept there",
+                  file=sys.stderr)
+            continue
+        written.append(path.name)
+    return written
+
+
+def _block_rows(h):
+    """The CSV text of the rows the compiled loop's block wrote and had not handed to the recorder."""
+    w = step_loop.Where.from_buffer(blackbox.ARENA, blackbox.Header.loop_where.offset)
+    width, dec = h.loop_width, h.loop_dec
+    count = (w.step - 1) // dec - h.loop_first // dec
+    if count <= h.loop_recorded or width <= 0:
+        return ""
+    values = (ctypes.c_double * (count * width)).from_buffer(blackbox.ARENA, blackbox.ROWS_AT)
+    return "".join(",".join(repr(v) for v in values[r * width:(r + 1) * width]) + "\n"
+                   for r in range(h.loop_recorded, count))
