@@ -7,6 +7,7 @@ The misbehaving FMUs: tests/errorfmus/cosimerr_crash.c (C, built with the system
 cosimerr_crash_py.py (pythonfmu).  Each run is 1 s of a clock with step 0.1 s that misbehaves
 at t = 0.5 s, in a child process (the command line, as a user runs it).
 """
+import os
 import signal
 import subprocess
 import time
@@ -191,3 +192,126 @@ def test_our_fmus_escape_percent_in_what_they_log():
     slave = Logging(instance_name="x", resources=None)
     slave.log("100% done %s")
     assert slave.log_queue[-1].msg == "100%% done %%s"     # printf shows it as written
+
+
+# --- isolation as a boundary ---------------------------------------------------------------------
+FORK_THEN_SEGFAULT, STRAY_FRAME = 9, 10
+
+
+def test_isolated_fmu_that_forks_a_helper_then_crashes(crash_fmus, tmp_path):
+    """The helper holds the pipe open (the master used to wait for end-of-file for ever): the death is
+    seen from the process (pidfd), and the helper, in the FMU's process group, is ended with it."""
+    pidfile = tmp_path / "helper.pid"
+    path = system(tmp_path, crash_fmus["py"], FORK_THEN_SEGFAULT)
+    r = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, capture_output=True, text=True,
+                       timeout=60, env={**env(), "COSIMERR_PIDFILE": str(pidfile)})
+    assert r.returncode == SIMULATION, r.stderr
+    assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.5 s" in r.stderr
+    rows_until(tmp_path, 0.5)
+    helper = int(pidfile.read_text())
+    deadline = time.monotonic() + 10
+    while os.path.exists(f"/proc/{helper}") and "Z" not in _state(helper):
+        assert time.monotonic() < deadline, "the FMU's helper outlived the run"
+        time.sleep(0.05)
+
+
+def _state(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"
+
+
+def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path):
+    """A zero-length frame from the FMU's process (it used to shift every later reply and end in
+    'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept."""
+    code, out, err = run_cli(system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert ("simulation error: component 'f': its process broke the protocol in fmi2DoStep at t = 0.5 s (a frame "
+            "of kind b'' and 0 bytes where a reply was due); it was killed") in err
+    rows_until(tmp_path, 0.5)
+
+
+@pytest.mark.parametrize("experiment", [{"step_timeout": 1e10}, {"run_timeout": 1e300}, {"step_timeout": 1e300}])
+def test_isolated_run_with_huge_timeouts(crash_fmus, tmp_path, experiment):
+    """Timeouts the schema accepts but the OS does not (select() took at most about 9.2e9 s: OverflowError,
+    exit 1): waited in turns, the run succeeds."""
+    code, out, err = run_cli(system(tmp_path, crash_fmus["c"], 0, **experiment), "-q", "-o", tmp_path / "out")
+    assert code == 0, err
+    assert len(rows_until(tmp_path, 1.0)) == 11
+
+
+def test_isolated_fmi3_fmu_is_named_in_fmi3_terms(tmp_path):
+    from fmi3_fmus import build as fmi3_build
+
+    path = write_system(tmp_path, {"f": {"fmu": str(fmi3_build.fmu("crash1")), "isolated": True}},
+                        experiment=CLOCK, outputs={"variables": ["f.time"]})
+    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi3DoStep at t = 0.5 s" in err
+
+
+def _frame(payload):
+    from cosim.fmi.isolation import protocol as p
+
+    return p.HEADER.pack(len(payload)) + payload
+
+
+def _host_frames():
+    """What the FMU's process may write: replies (well-formed or not) with JSON, pickles or noise, log
+    messages, bare bytes, a length beyond the limit."""
+    import pickle
+
+    from hypothesis import strategies as st
+
+    from cosim.fmi.isolation import protocol as p
+
+    body = st.one_of(st.binary(max_size=30), st.just(pickle.dumps(("cosim", "SimulationError", "x", []))),
+                     st.just(b'["cosim", "SimulationError", "m", ["a"]]'), st.just(b"[" * 5000),
+                     st.just(b'{"__bytes__": "zz"}'), st.just(b'["other", 1, 2, 3]'))
+    reply = st.builds(lambda rid, status, b: _frame(p.REPLY + p.REPLY_HEAD.pack(rid, status) + b),
+                      st.integers(0, 3), st.integers(0, 255), body)
+    return st.lists(st.one_of(reply, st.binary(max_size=12).map(_frame), st.binary(max_size=12),
+                              st.just(_frame(p.LOG_MESSAGE + b"\xff log")), st.just(p.HEADER.pack(2 ** 32 - 1))),
+                    max_size=6)
+
+
+def test_protocol_fuzz_random_frames_from_the_host_side():
+    """Random frames as the FMU's process could write them, read as the master reads them: each is a
+    reply, a log message, or a ProtocolError (or the end of the pipe), and nothing is ever unpickled."""
+    from unittest import mock
+
+    from hypothesis import given, settings
+
+    from cosim.fmi.isolation import protocol as p
+
+    @settings(max_examples=300, deadline=None)
+    @given(_host_frames())
+    def read_all(chunks):
+        r, w = os.pipe()
+        os.write(w, b"".join(chunks)[:60000])
+        os.close(w)
+        channel = p.Channel(r, None)
+        outcomes = []
+        try:
+            while True:
+                frame = channel.recv(timeout=5)
+                if frame[:1] == p.LOG_MESSAGE:
+                    outcomes.append("log")
+                    continue
+                status, body = p.parse_reply(frame, 1)
+                if status == p.FAILED:
+                    assert isinstance(p.unpack_error(body), Exception)
+                elif body:
+                    p.loads(body)
+                outcomes.append("reply")
+        except (p.Closed, p.ProtocolError):
+            outcomes.append("end")
+        finally:
+            channel.close()
+        assert outcomes[-1] == "end"
+
+    with mock.patch("pickle.loads", side_effect=AssertionError("unpickled what the FMU's process sent")), \
+            mock.patch("pickle.load", side_effect=AssertionError("unpickled what the FMU's process sent")):
+        read_all()

@@ -2,7 +2,9 @@
 
 mode 0: none; 1: segfault (ctypes reads address 0); 2: os.abort(); 3: os._exit(0);
 4: busy loop; 5: sleep; 6: log "100% done %s" (pythonfmu passes the text as a printf format);
-7: log a warning; 8: change the working directory to /.
+7: log a warning; 8: change the working directory to /; 9: fork a helper that sleeps (its pid
+written to $COSIMERR_PIDFILE), then segfault; 10: write a zero-length frame to every pipe it can
+(the isolation protocol's stray frame), then step on.
 """
 import ctypes
 import os
@@ -47,5 +49,20 @@ class CosimErrCrashPy(Fmi2Slave):
                 self.log(f"cosimerr: careful at t = {current_time:g}", Fmi2Status.warning)
             elif self.mode == 8:
                 os.chdir("/")
+            elif self.mode == 9:
+                helper = os.fork()
+                if helper == 0:
+                    time.sleep(1000)
+                    os._exit(0)
+                with open(os.environ["COSIMERR_PIDFILE"], "w") as fh:
+                    fh.write(str(helper))
+                ctypes.string_at(0)
+            elif self.mode == 10:
+                for fd in os.listdir("/proc/self/fd"):
+                    try:
+                        if os.readlink(f"/proc/self/fd/{fd}").startswith("pipe:"):
+                            os.write(int(fd), bytes(4))
+                    except OSError:
+                        pass
         self.time = current_time + step_size
         return True

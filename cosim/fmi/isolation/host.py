@@ -17,6 +17,7 @@ from collections import deque
 from . import protocol as p
 
 PR_SET_PDEATHSIG = 1
+BODY = 1 + p.ID.size      # a request's body starts after its kind and id
 
 
 def _die_with_parent(parent):
@@ -42,8 +43,8 @@ class Host:
     def log(self, text):
         self.channel.send(p.LOG_MESSAGE + text.encode("utf-8", "replace"))
 
-    def reply(self, payload=b""):
-        self.channel.send(p.REPLY + bytes([p.OK]) + payload)
+    def reply(self, rid, payload=b"", status=p.OK):
+        self.channel.send(p.REPLY + p.REPLY_HEAD.pack(rid, status) + payload)
 
     def serve(self):
         while True:
@@ -51,15 +52,15 @@ class Host:
                 frame = self.channel.recv()
             except p.Closed:
                 return
-            kind = frame[:1]
+            kind, (rid,) = frame[:1], p.ID.unpack_from(frame, 1)
             if kind == p.REGISTER_BUFFER:
-                number, n = p.REGISTER.unpack_from(frame, 1)
-                self.buffers[number] = self.component.real_buffer(p.unpack_names(frame[1 + p.REGISTER.size:]))
+                number, n = p.REGISTER.unpack_from(frame, BODY)
+                self.buffers[number] = self.component.real_buffer(p.unpack_names(frame[BODY + p.REGISTER.size:]))
                 continue
             try:
-                self.reply(self.handle(kind, frame))
+                self.reply(rid, self.handle(kind, frame))
             except BaseException as exc:  # noqa: BLE001 - every failure goes back to the master
-                self.channel.send(p.REPLY + bytes([p.FAILED]) + p.pack_error(exc))
+                self.reply(rid, p.pack_error(exc), p.FAILED)
 
     def _apply_sets(self, frame, offset):
         """Apply the inputs set since the last frame; the offset after them."""
@@ -85,20 +86,20 @@ class Host:
 
     def handle(self, kind, frame):
         if kind == p.SET_AND_STEP:
-            offset = self._apply_sets(frame, 1)
+            offset = self._apply_sets(frame, BODY)
             t, h, read = p.STEP.unpack_from(frame, offset)
             self.mark("do_step")
             self.component.do_step(t, h)
             return self._read(read)
         if kind == p.SET_AND_GET:
-            offset = self._apply_sets(frame, 1)
+            offset = self._apply_sets(frame, BODY)
             return self._read(p.SLOT.unpack_from(frame, offset)[0])
-        if kind == p.ATTRIBUTE:
-            value = getattr(self.component, pickle.loads(frame[1:]))
-            return pickle.dumps(("method",) if callable(value) else ("value", value))
+        if kind == p.ATTRIBUTE:       # the master's frames are trusted: pickled; the replies are JSON
+            value = getattr(self.component, pickle.loads(frame[BODY:]))
+            return p.dumps(["method"] if callable(value) else ["value", value])
         if kind == p.CALL:
-            method, args, kwargs = pickle.loads(frame[self._apply_sets(frame, 1):])
-            return pickle.dumps(self.call(method, args, kwargs))
+            method, args, kwargs = pickle.loads(frame[self._apply_sets(frame, BODY):])
+            return p.dumps(self.call(method, args, kwargs))
         raise ValueError(f"unknown frame {kind!r}")
 
     def call(self, method, args, kwargs):

@@ -74,6 +74,8 @@ class ProcessComponent:
         self._call_file.write(bytes([p.CALL_NAMES.index("load")]))
         self._call_file.flush()
         self._call_byte = mmap.mmap(self._call_file.fileno(), 1)
+        self._calls = p.FMI3_CALLS if str(self.md.fmiVersion).startswith("3") else p.FMI_CALLS
+        self._next_id, self._expect = 0, deque()   # the ids of the requests whose replies are due, in order
         from_master, to_child = os.pipe()       # (read end, write end)
         from_child, to_master = os.pipe()
         self.process = subprocess.Popen(
@@ -83,7 +85,11 @@ class ProcessComponent:
             stdin=subprocess.DEVNULL, process_group=0)
         os.close(from_master)
         os.close(to_master)
-        self.channel = p.Channel(from_child, to_child)
+        try:                          # its death is seen from the process, not from the pipe
+            pidfd = os.pidfd_open(self.process.pid)
+        except (AttributeError, OSError):
+            pidfd = None
+        self.channel = p.Channel(from_child, to_child, pidfd)
         self._owed = 1                # the reply to "load", read with the first call's
         self._send(p.CALL, pickle.dumps(("load", (name, fmu_file, spec), {})), "load")
 
@@ -94,10 +100,13 @@ class ProcessComponent:
         if kind in (p.SET_AND_STEP, p.SET_AND_GET, p.CALL):   # the inputs set since the last message go first
             payload = p.SLOT.pack(len(self._pending)) + b"".join(self._pending) + payload
             self._pending.clear()
+        self._next_id = (self._next_id + 1) & 0xFFFFFFFF
         try:
-            self.channel.send(kind + payload)
+            self.channel.send(kind + p.ID.pack(self._next_id) + payload)
         except OSError:
             raise self._lost(method) from None
+        if kind != p.REGISTER_BUFFER:
+            self._expect.append(self._next_id)
 
     def _request(self, kind, payload, method):
         self._send(kind, payload, method)
@@ -109,39 +118,51 @@ class ProcessComponent:
                     timeout, why = left, "run_timeout"
             try:
                 frame = self.channel.recv(timeout)
+                if frame[:1] == p.LOG_MESSAGE:
+                    self.messages.append(frame[1:].decode("utf-8", "replace"))
+                    continue
+                status, body = p.parse_reply(frame, self._expect[0])
+                self._expect.popleft()
+                error = p.unpack_error(body) if status != p.OK else None
             except p.Closed:
                 raise self._lost(method) from None
             except p.TimedOut:
                 raise self._lost(method, timed_out=(timeout, why)) from None
+            except p.ProtocolError as exc:
+                raise self._lost(method, broken=exc) from None
             except BaseException:       # Interrupted by a second signal: the call is abandoned
                 self._kill()
                 self._dead = SimulationError(f"component '{self.name}': its process was stopped by the interruption")
                 raise
-            if frame[:1] == p.LOG_MESSAGE:
-                self.messages.append(frame[1:].decode("utf-8", "replace"))
-                continue
-            failed = frame[1] != p.OK
             if self._owed:
                 self._owed -= 1
-                if failed:
-                    self._dead = p.unpack_error(frame[2:])
+                if error is not None:
+                    self._dead = error
                     self._kill()
                     raise self._dead
                 continue
-            if failed:
-                raise p.unpack_error(frame[2:])
-            return frame[2:]
+            if error is not None:
+                raise error
+            return body
 
     def _call(self, method, *args, **kwargs):
         result = self._request(p.CALL, pickle.dumps((method, args, kwargs)), method)
-        return pickle.loads(result)
+        try:
+            return p.loads(result)
+        except p.ProtocolError as exc:
+            raise self._lost(method, broken=exc) from None
 
-    def _lost(self, method, timed_out=None):
-        """The error for a process that died or hung during ``method``; the process is gone after it."""
-        call = p.FMI_CALLS.get(p.CALL_NAMES[self._call_byte[0]], method)
+    def _lost(self, method, timed_out=None, broken=None):
+        """The error for a process that died, hung or broke the protocol during ``method``; the process
+        (and its process group: what it started) is gone after it."""
+        marked = p.CALL_NAMES[self._call_byte[0]] if self._call_byte[0] < len(p.CALL_NAMES) else method
+        call = self._calls.get(marked, self._calls.get(method, method))
         at = f" at t = {self.time:.9g} s" if self.time is not None else ""
-        error = FmuError if p.CALL_NAMES[self._call_byte[0]] in SETUP_CALLS else SimulationError
-        if timed_out is not None:
+        error = FmuError if marked in SETUP_CALLS else SimulationError
+        if broken is not None:        # named by the request whose reply was due (the process may be past it)
+            self._kill()
+            what = f"its process broke the protocol in {self._calls.get(method, method)}{at} ({broken}); it was killed"
+        elif timed_out is not None:
             self._kill()
             limit, why = timed_out
             what = (f"{call} did not return within {limit:g} s (step_timeout){at}; its process was killed"
@@ -154,15 +175,21 @@ class ProcessComponent:
                 self._kill()
                 code = None
             what = f"its process {describe_exit(code)} in {call}{at}"
+            self._kill()              # what it started (its process group)
         self._dead = error(f"component '{self.name}': {what}; the FMU's log:",
                            list(self.messages) or ["(the FMU logged nothing)"])
         self.channel.close()
         return self._dead
 
     def _kill(self):
+        """End the process and its process group (the helpers an FMU forked), and reap it."""
+        try:
+            os.killpg(self.process.pid, signal.SIGKILL)
+        except OSError:               # the group is gone
+            pass
         if self.process.poll() is None:
             self.process.kill()
-            self.process.wait()
+        self.process.wait()
 
     def _number(self, names, n):
         entry = self._buffers.get(id(names))
@@ -192,6 +219,8 @@ class ProcessComponent:
         else:
             data = self._request(p.SET_AND_GET, p.SLOT.pack(number), "get_real")
         self._cached = None
+        if len(data) != 8 * n:        # never read past what the process sent
+            raise self._lost("get_real", broken=p.ProtocolError(f"{len(data)} bytes of values where {8 * n} were due"))
         ctypes.memmove(values, data, 8 * n)
 
     def do_step(self, t, h):
@@ -235,7 +264,8 @@ class ProcessComponent:
             try:
                 self.process.wait(timeout=5)
             except subprocess.TimeoutExpired:
-                self._kill()
+                pass
+            self._kill()              # also what it started and left behind (its process group)
             self._call_byte.close()
             self._call_file.close()
 
@@ -243,7 +273,10 @@ class ProcessComponent:
         """Any other attribute or method of the component in the other process."""
         if name.startswith("_"):
             raise AttributeError(name)
-        kind, *value = pickle.loads(self._request(p.ATTRIBUTE, pickle.dumps(name), name))
+        try:
+            kind, *value = p.loads(self._request(p.ATTRIBUTE, pickle.dumps(name), name))
+        except (p.ProtocolError, ValueError) as exc:
+            raise self._lost(name, broken=exc) from None
         if kind == "value":
             return value[0]
 
@@ -251,6 +284,6 @@ class ProcessComponent:
             result, arrays = self._call(name, *args, **kwargs)
             for target, data in zip(args, arrays):
                 if data is not None:
-                    ctypes.memmove(target, data, len(data))
+                    ctypes.memmove(target, data, min(len(data), ctypes.sizeof(target)))
             return result
         return forward
