@@ -15,6 +15,7 @@ without its exit handlers (a crash, the watchdog's emergency exit) (cosim.fmi.lo
 in one process (as do a system without fork and a process that already runs threads).
 """
 import ctypes
+import math
 import os
 import select
 import signal
@@ -130,7 +131,7 @@ class Parent:
         files = complete_files()
         comp, call, t = where()
         who = f"component '{comp}'" if comp else "an FMU"
-        at = f" at t = {t:.9g} s" if t == t else ""
+        at = f" at t = {t:.9g} s" if not math.isnan(t) else ""
         written = f"the completed steps are written ({', '.join(files)})" if files else "no result file was open"
         if self.killed:
             signum = self.signals[-1]

@@ -72,7 +72,7 @@ def test_in_process_crash_is_contained(crash_fmus, tmp_path, kind, mode, loop):
     loop (a step timeout makes the watchdog time the steps): exit 4 naming it, every completed step kept
     (the clock's y = t: the rows are the grid's), under the final name."""
     timeout = {"step_timeout": 100.0} if loop == "python" else {}
-    code, out, err = run(tmp_path, system(tmp_path, crash_fmus[kind], mode, **timeout))
+    code, _, err = run(tmp_path, system(tmp_path, crash_fmus[kind], mode, **timeout))
     assert code == SIMULATION, err
     assert (f"simulation error: component 'f' ended the master's run: its process {DIED[mode]} in fmi2DoStep "
             f"at t = 0.5 s; the completed steps are written (base.csv)") in err
@@ -84,7 +84,7 @@ def test_in_process_crash_is_contained(crash_fmus, tmp_path, kind, mode, loop):
 @pytest.mark.parametrize("mode", [1, 2, 9])
 def test_in_process_crash_of_an_fmi3_fmu(tmp_path, mode):
     """FMI 3.0: the call is named in FMI 3.0 terms."""
-    code, out, err = run(tmp_path, system(tmp_path, fmi3_build.fmu(f"crash{mode}"), variable="f.time"))
+    code, _, err = run(tmp_path, system(tmp_path, fmi3_build.fmu(f"crash{mode}"), variable="f.time"))
     assert code == SIMULATION, err
     assert (f"simulation error: component 'f' ended the master's run: its process {DIED[mode]} in fmi3DoStep "
             f"at t = 0.5 s") in err
@@ -96,7 +96,7 @@ def test_many_rows_before_a_crash_are_all_written(crash_fmus, tmp_path):
     """2000 rows, past the compiled loop's blocks and the recorder's flushes: none is lost."""
     code, _, err = run(tmp_path, system(tmp_path, crash_fmus["c"], SEGFAULT, at=2.0, stop=4.0, step=1e-3))
     assert code == SIMULATION and "at t = 2 s" in err, err
-    header, rows = read_csv(tmp_path / "out" / "base.csv")
+    _, rows = read_csv(tmp_path / "out" / "base.csv")
     assert len(rows) == 2001
     assert_on_grid(rows, 0.0, 1e-3)
     assert [r[1] for r in rows] == pytest.approx([r[0] for r in rows], rel=1e-12, abs=1e-15)
@@ -133,7 +133,7 @@ def test_second_signal_ends_a_hang_in_the_masters_process(crash_fmus, tmp_path, 
         time.sleep(0.3)
         assert proc.poll() is None                     # the first one waits for the call
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=30)
     finally:
         proc.kill()
     assert proc.returncode == 130, err

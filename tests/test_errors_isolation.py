@@ -247,7 +247,7 @@ def test_isolated_fmi3_fmu_is_named_in_fmi3_terms(tmp_path):
 
     path = write_system(tmp_path, {"f": {"fmu": str(fmi3_build.fmu("crash1")), "isolated": True}},
                         experiment=CLOCK, outputs={"variables": ["f.time"]})
-    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, _, err = run_cli(path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
     assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi3DoStep at t = 0.5 s" in err
 

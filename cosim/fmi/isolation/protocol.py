@@ -12,7 +12,6 @@ own as they are logged, so they survive the process.
 """
 import json
 import os
-import pickle
 import select
 import struct
 import time
