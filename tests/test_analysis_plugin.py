@@ -194,11 +194,11 @@ def test_ensemble_without_an_analysis_that_runs_ensembles_is_a_config_error(tmp_
 
 
 def test_an_extension_that_names_another_analysis_replaces_the_bases_settings(tmp_path, capsys, fmus, mean):
-    from cosim.description import config
+    from cosim.description import config, merge
 
     base = clock(tmp_path, fmus, analysis={"plugin": "mean", "signal": "f.y"})
-    assert config.merged_analysis({"plugin": "a", "x": 1}, {"y": 2}) == {"plugin": "a", "x": 1, "y": 2}
-    assert config.merged_analysis({"plugin": "a", "x": 1}, {"plugin": "b", "y": 2}) == {"plugin": "b", "y": 2}
+    assert merge.analysis({"plugin": "a", "x": 1}, {"y": 2}) == {"plugin": "a", "x": 1, "y": 2}
+    assert merge.analysis({"plugin": "a", "x": 1}, {"plugin": "b", "y": 2}) == {"plugin": "b", "y": 2}
     extension = tmp_path / "extension.json"
     extension.write_text(json.dumps({"extends": base.name, "analysis": {"signal": "f.u"}}))
     assert config.load(extension).data["analysis"] == {"plugin": "mean", "signal": "f.u"}

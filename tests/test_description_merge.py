@@ -99,3 +99,19 @@ def test_an_example_is_paper_json_with_what_it_changes(example):
         assert ours.components == expected, variant
         assert (ours.connections, ours.experiment, ours.record) == (theirs.connections, theirs.experiment,
                                                                     theirs.record)
+
+
+def test_an_extension_replaces_connections_removes_a_variant_and_the_analysis(tmp_path):
+    """What a system that differs in its wiring needs (examples/native_plant_renamed.json): connections
+    replaced whole, a variant removed with null, the analysis removed with null, outputs key by key."""
+    data = json.loads(json.dumps(BASE))
+    data["analysis"] = {"plugin": "ndo-ntsmc", "position": "plant.q"}
+    data["outputs"] = {"variables": ["plant.tau_f"], "decimation": 2}
+    write(tmp_path, data, "base.json")
+    wiring = [{"from": "plant.q", "to": "plant.tau", "factor": 2.0}]
+    study = config.load(write(tmp_path, {"extends": "base.json", "connections": wiring, "variants": {"me": None},
+                                         "outputs": {"decimation": 1}, "analysis": None}))
+    assert study.variant_names == ["cs"] and "analysis" not in study.data
+    assert study.data["connections"] == wiring
+    assert study.data["outputs"] == {"variables": ["plant.tau_f"], "decimation": 1}
+    assert [c.factor for c in study.system("cs").connections] == [2.0]

@@ -348,12 +348,22 @@ def test_extension_unknown_key_and_unknown_component(capsys, tmp_path):
     write(tmp_path, base(), "base.json")
     check(capsys, tmp_path, {"extends": "base.json", "parameter": {}},
           "$: unknown key 'parameter' (did you mean 'parameters'?); allowed: $schema, extends, name, description, "
-          "components, parameters, variants, experiment, analysis")
+          "components, parameters, connections, variants, experiment, outputs, analysis")
     check(capsys, tmp_path, {"extends": "base.json", "parameters": {"controler": {"kp": 1.0}}},
           "$.parameters.controler: base.json has no component 'controler' (did you mean 'controller'?)")
     check(capsys, tmp_path, {"extends": "base.json", "components": {"plnt": {"interface": "model-exchange"}}},
           "$.components.plnt: base.json has no component 'plnt' (did you mean 'plant'?); an extension changes "
           "only the components of the file it extends")
+
+
+def test_extension_removes_a_variant_the_base_lacks(capsys, tmp_path):
+    """null removes a variant (JSON merge patch); a misspelled name is an error with a did-you-mean, since
+    removing nothing would leave the variant meant to go."""
+    data = base()
+    data["variants"] = {"NTSMC": {"description": "x"}, "NDO-PD": {"description": "y"}}
+    write(tmp_path, data, "base.json")
+    check(capsys, tmp_path, {"extends": "base.json", "variants": {"NTSCM": None}},
+          "$.variants.NTSCM: null removes a variant, and base.json has no variant 'NTSCM' (did you mean 'NTSMC'?)")
 
 
 def test_variant_changes_a_component_the_base_lacks(capsys, tmp_path):

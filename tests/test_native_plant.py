@@ -172,7 +172,7 @@ def test_renamed_plant_in_degrees(fmus, paper_study):
 def test_unit_mismatch_without_conversion_names_both_ends(fmus, tmp_path):
     import json
 
-    data = json.loads((ROOT / "examples" / "native_plant_renamed.json").read_text())
+    data = config.load(ROOT / "examples" / "native_plant_renamed.json").data   # the extension, merged
     for c in data["connections"]:
         c.pop("factor", None)
     path = tmp_path / "no_conversion.json"
@@ -189,7 +189,7 @@ def test_unit_mismatch_without_conversion_names_both_ends(fmus, tmp_path):
 def test_conversion_contradicting_the_unit_definitions(fmus, tmp_path):
     import json
 
-    data = json.loads((ROOT / "examples" / "native_plant_renamed.json").read_text())
+    data = config.load(ROOT / "examples" / "native_plant_renamed.json").data   # the extension, merged
     data["connections"][3]["factor"] = 180.0 / math.pi        # rad -> deg: the wrong way round
     path = tmp_path / "wrong_conversion.json"
     path.write_text(json.dumps(data))

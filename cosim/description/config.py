@@ -175,7 +175,7 @@ def _extended(path, data, chain=()):
         return base, [f"{base_path.name} (extended by {path.name}): {p}" for p in problems] or [
             f"$.extends: {base_path.name} is not a system description with components"]
     merged = copy.deepcopy(base)
-    _absolute_paths(merged, base_path.parent)
+    merge.absolute_paths(merged, base_path.parent)
     for where, changes in (("$.components", data.get("components") or {}),
                            ("$.parameters", {c: {"parameters": v} for c, v in (data.get("parameters") or {}).items()})):
         missing = [c for c in changes if c not in merged["components"]]
@@ -185,42 +185,28 @@ def _extended(path, data, chain=()):
                                                 {c: v for c, v in changes.items() if c not in missing})
     variants = merged.get("variants") if isinstance(merged.get("variants"), dict) else {}
     for name, change in (data.get("variants") or {}).items():
-        variants[name] = merge.variant(variants[name], change) if name in variants else change
-    if variants:
+        if change is None and name not in variants:
+            problems.append(f"$.variants.{name}: null removes a variant, and {base_path.name} has no variant "
+                            f"'{name}'{did_you_mean(name, variants)}")
+        elif change is None:
+            del variants[name]
+        else:
+            variants[name] = merge.variant(variants[name], change) if name in variants else change
+    if variants or "variants" in merged:
         merged["variants"] = variants
-    if "experiment" in data:
-        merged["experiment"] = {**(merged.get("experiment") or {}), **data["experiment"]}
+    for key in ("experiment", "outputs"):
+        if key in data:
+            merged[key] = {**(merged.get(key) or {}), **data[key]}
+    if "connections" in data:
+        merged["connections"] = data["connections"]
     for key in ("name", "description"):
         if key in data:
             merged[key] = data[key]
-    if "analysis" in data:
-        merged["analysis"] = merged_analysis(merged.get("analysis"), data["analysis"])
+    if "analysis" in data and data["analysis"] is None:
+        merged.pop("analysis", None)
+    elif "analysis" in data:
+        merged["analysis"] = merge.analysis(merged.get("analysis"), data["analysis"])
     return merged, problems
-
-
-def _absolute_paths(data, folder):
-    """The relative FMU and build-option paths of a description's components and of its variants'
-    components, taken from ``folder``: what an extension inherits keeps pointing where its own file said."""
-    variants = data.get("variants") if isinstance(data.get("variants"), dict) else {}
-    specs = list(data["components"].values()) + [
-        spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
-        for spec in v["components"].values()]
-    for spec in (s for s in specs if isinstance(s, dict)):
-        fmu, build = spec.get("fmu"), spec.get("build")
-        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
-            spec["fmu"] = str(folder / fmu)
-        if isinstance(build, dict):
-            spec["build"] = {k: str(folder / v) if isinstance(v, str) and not Path(v).is_absolute() else v
-                             for k, v in build.items()}
-
-
-def merged_analysis(base, over):
-    """Analysis settings ``over`` given on top of ``base`` (an extension's, a sweep's): merged key by
-    key when both name the same plug-in (or ``over`` names none), replaced when it names another."""
-    base, over = dict(base or {}), dict(over or {})
-    if over.get("plugin", base.get("plugin")) != base.get("plugin"):
-        return over
-    return {**base, **over}
 
 
 def system_schema():

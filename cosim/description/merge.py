@@ -5,6 +5,9 @@ One rule everywhere: keys over keys, ``parameters`` value by value (a component'
 component).  A value that is not an object where an object is expected is replaced, not merged: the
 schema check of the merged description then names it.
 """
+from pathlib import Path
+
+from ..fmi.loader import BUILTIN_PREFIX
 
 
 def _over(base, change):
@@ -43,3 +46,28 @@ def variant(base, change):
     if "experiment" in change:
         merged["experiment"] = _over(base.get("experiment", {}), change["experiment"])
     return merged
+
+
+def analysis(base, over):
+    """Analysis settings ``over`` given on top of ``base`` (an extension's, a sweep's): merged key by
+    key when both name the same plug-in (or ``over`` names none), replaced when it names another."""
+    base, over = dict(base or {}), dict(over or {})
+    if over.get("plugin", base.get("plugin")) != base.get("plugin"):
+        return over
+    return {**base, **over}
+
+
+def absolute_paths(data, folder):
+    """The relative FMU and build-option paths of a description's components and of its variants'
+    components, taken from ``folder``: what an extension inherits keeps pointing where its own file said."""
+    variants = data.get("variants") if isinstance(data.get("variants"), dict) else {}
+    specs = list(data["components"].values()) + [
+        spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
+        for spec in v["components"].values()]
+    for spec in (s for s in specs if isinstance(s, dict)):
+        fmu, build = spec.get("fmu"), spec.get("build")
+        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
+            spec["fmu"] = str(folder / fmu)
+        if isinstance(build, dict):
+            spec["build"] = {k: str(folder / v) if isinstance(v, str) and not Path(v).is_absolute() else v
+                             for k, v in build.items()}

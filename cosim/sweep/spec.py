@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..description import config
+from ..description import config, merge
 from ..errors import ConfigError, did_you_mean
 from ..results.analysis import select
 
@@ -130,7 +130,7 @@ def load(path):
         samples, seed = int(replicates["samples"]), int(replicates.get("seed", seed))
     if problems:
         raise ConfigError(f"{path}: {len(problems)} problem(s) in the sweep file", problems)
-    analysis = select(config.merged_analysis(study.data.get("analysis"), data.get("analysis")),
+    analysis = select(merge.analysis(study.data.get("analysis"), data.get("analysis")),
                       f"{path} (over the $.analysis of {system_path.name})" if data.get("analysis") else system_path)
     return Sweep(path.resolve(), data.get("name", path.stem), system_path, variants, dict(data.get("experiment") or {}),
                  analysis, axes, samples, seed, study)
