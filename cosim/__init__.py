@@ -15,10 +15,21 @@ the system structure (``run.system``) to write resolved connections, writes thro
   sweep/        parameter sweeps and Monte Carlo studies on dask (python -m cosim.sweep)
   errors        the errors users see, with their exit codes
   cli           what every command shares: exit codes, signals, --debug
-  master        python -m cosim.master system.json
+  master        python -m cosim.master system.json (or model.fmu)
+  api           cosim.simulate and cosim.run_description: the master from Python (results as arrays)
 
 A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.execution -> results.
 The master knows neither this project's FMUs nor its analyses: FMUs reach it as builtin:NAME through
 the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses of the runs (this project's is
 paper_analysis) as "analysis": {"plugin": NAME} through the group cosim.analyses (cosim.results.analysis).
 """
+
+
+def __getattr__(name):
+    """``cosim.simulate`` and ``cosim.run_description`` (cosim.api), imported on first use: ``import cosim``
+    stays cheap for the commands, which do not need them."""
+    if name in ("simulate", "run_description"):
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'cosim' has no attribute '{name}'")

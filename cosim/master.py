@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from .cli import add_common_options, run_and_leave, run_command
-from .description import config
+from .description import config, single_fmu
 from .errors import ConfigError, OutputError, epilog
 from .results import analysis as analyses
 from .results.output import check_writable, lock_folder, result_path
@@ -24,7 +24,7 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
                                 epilog=epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", help="JSON system description (see cosim/description/schema/system.schema.json), or an SSP: "
-                                  "a .ssp, or a folder with SystemStructure.ssd and resources/")
+                                  "a .ssp, or a folder with SystemStructure.ssd and resources/; or one FMU, a .fmu")
     p.add_argument("-o", "--output", help="output folder (default: results/<config name>/ next to the config)")
     p.add_argument("-v", "--variant", action="append", help="run only this variant (repeatable)")
     p.add_argument("--stop", type=float, help="override the stop time [s]")
@@ -35,6 +35,7 @@ def parse_args(argv):
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
+    single_fmu.add_options(p)
     e = p.add_argument_group("ensemble", "a chaotic result is a distribution: after the runs, N more runs per variant "
                                          "from perturbed initial states, through cosim.sweep (for an analysis that "
                                          "offers ensembles, as its settings say)")
@@ -59,8 +60,12 @@ def main(argv=None):
 RESERVED_NAMES = ()
 
 
-def load_description(path):
-    """A JSON system description, or an SSP (its importer is imported only for a file that is not .json)."""
+def load_description(path, args=None):
+    """A JSON system description, an SSP (its importer is imported only for a file that is not .json), or
+    one FMU with the command line's settings (cosim.description.single_fmu)."""
+    if single_fmu.is_fmu(path):
+        return single_fmu.from_args(path, args)
+    single_fmu.refuse_options(args, path)
     if Path(path).suffix.lower() != ".json":
         from .description import ssp_import
 
@@ -70,7 +75,7 @@ def load_description(path):
 
 
 def run_study(args):
-    study = load_description(args.config)
+    study = load_description(args.config, args)
     analysis = analyses.select(study.data.get("analysis"), study.path)
     if args.ensemble is not None and not (analysis and analysis.supports("ensemble")):
         raise ConfigError(f"{study.path}: --ensemble needs an analysis that runs ensembles; "

@@ -6,5 +6,6 @@
   checks       limits of a run (steps, rows) checked at load time
   ssp_import   an SSP 1.0 system (a .ssp or a folder) read as a system description
   ssp_export   one variant exported as an SSP 1.0 archive (python -m cosim.description.ssp_export)
+  single_fmu   one FMU run on its own: a description built in memory from the FMU and the command line
   schema/      the JSON Schemas: system, extension, sweep
 """
