@@ -6,7 +6,7 @@ values the command line writes to its CSV; nothing is written unless ``output_di
 failure raises the master's error (cosim.errors: ConfigError, FmuError, SimulationError, ...) with
 the command line's message; what was computed before it is on the exception as ``partial``.
 Warnings go through Python's ``warnings``.  One FMU's columns are its variable names; a
-description's are ``component.variable``, as in its CSV.
+description's are ``component.variable``, as in its CSV (and so is an FMU variable named time).
 """
 import os
 import tempfile
@@ -104,7 +104,8 @@ def _rows(memory, strip, frame):
     """The recorded samples as a structured array (float64, int64 or object columns), or a DataFrame."""
     import numpy as np
 
-    columns = [c if c == "time" else c[strip:] for c in getattr(memory, "columns", ["time"])]
+    columns = getattr(memory, "columns", ["time"])
+    columns = ["time"] + [c if c[strip:] == "time" else c[strip:] for c in columns[1:]]   # an FMU's own "time" keeps its prefix
     rows = getattr(memory, "rows", [])
     if frame:
         import pandas as pd

@@ -1,0 +1,209 @@
+"""One FMU on its own (python -m cosim.master model.fmu, cosim.simulate) against fmpy.simulate_fmu on the
+same settings, with fmusim as a third opinion, and the API against the command line's CSV.
+
+The FMUs: ours (the native plant, CS and ME; the trajectory), the C test FMUs of tests/conformance (a
+DefaultExperiment; edits with StepSize 0 and with none) and tests/errorfmus, the FMI 3.0 one of
+tests/fmi3_fmus.  fmpy steps by t_k+1 - t_k, a few ulps off h, where ours steps by h exactly (the
+master's grid): the values agree to 1e-12 (most to the last bit), and a co-simulation FMU that
+sub-steps by ceil(h / dt) may take one sub-step more in fmpy, hence a wider band there.
+"""
+import csv
+import shutil
+import subprocess
+import warnings
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+
+import cosim
+from cosim.description import single_fmu
+from conformance.build import fmu as conformance_fmu
+from errorfmus.cosimerr_builder import build_c, rewrite
+from errorfmus.cosimerr_harness import run_cli
+from fmi3_fmus.build import fmu as fmi3_fmu
+from fmus import build
+
+FMUSIM = Path(__file__).resolve().parents[2] / "shared" / "tools" / "bin" / "fmusim"
+FMUSIM = FMUSIM if FMUSIM.exists() else Path("/work/shared/tools/bin/fmusim")
+
+
+def simulate(path, **settings):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return cosim.simulate(path, **settings)
+
+
+def assert_same(ours, ref, every=1, rtol=1e-12, atol=1e-15):
+    """Every column of ours equals fmpy's (an FMI 3.0 array column split into its elements) at ours's rows;
+    ``every``: fmpy recorded every step, ours every ``every``-th."""
+    ref = ref[::every]
+    assert len(ours) == len(ref)
+    np.testing.assert_array_equal(ours["time"], ref["time"])
+    compared = 0
+    for name in ours.dtype.names[1:]:
+        base, _, index = name.partition("[")
+        if name in ref.dtype.names:
+            theirs = ref[name]
+        elif base in ref.dtype.names:
+            theirs = ref[base].reshape(len(ref), -1)[:, [int(i) - 1 for i in index.rstrip("]").split(",")][0]
+                                                  if "," not in index else
+                                                  (int(index.split(",")[0]) - 1) * ref[base].shape[-1]
+                                                  + int(index.rstrip("]").split(",")[1]) - 1]
+        else:
+            continue
+        if ours[name].dtype == object:
+            assert list(ours[name]) == [x.decode() if isinstance(x, bytes) else x for x in theirs], name
+        else:
+            np.testing.assert_allclose(ours[name].astype(float), np.asarray(theirs, float), rtol=rtol, atol=atol,
+                                       err_msg=name)
+        compared += 1
+    assert compared >= 1
+
+
+@pytest.fixture(scope="module")
+def ours():
+    return {name: str(p) for name, p in build.ensure_built(["native_plant", "trajectory"]).items()}
+
+
+def test_native_plant_cs_equals_fmpy_with_rows_every_output_interval(ours):
+    """Rows every 10 steps of 1 ms are fmpy's rows (stepped at 1 ms) taken every 10th, bit for bit."""
+    mine = simulate(ours["native_plant"], stop=0.2, step=1e-3, output_interval=1e-2, parameters={"tau[1]": "2.5"})
+    ref = fmpy.simulate_fmu(ours["native_plant"], stop_time=0.2, output_interval=1e-3, start_values={"tau[1]": 2.5})
+    assert_same(mine, ref, every=10)
+    assert len(mine) == 21
+
+
+def test_native_plant_me_equals_fmpy(ours):
+    mine = simulate(ours["native_plant"], stop=0.5, step=1e-2, interface="model-exchange", tolerance=1e-8,
+                    parameters={"tau[2]": -1.0})
+    ref = fmpy.simulate_fmu(ours["native_plant"], stop_time=0.5, output_interval=1e-2, fmi_type="ModelExchange",
+                            relative_tolerance=1e-8, start_values={"tau[2]": -1.0})
+    assert_same(mine, ref, rtol=1e-6, atol=1e-9)     # CVODE both, restarted where each master restarts it
+
+
+def test_trajectory_pythonfmu_equals_fmpy(ours):
+    mine = simulate(ours["trajectory"], stop=1.0, output_interval=0.05)
+    ref = fmpy.simulate_fmu(ours["trajectory"], stop_time=1.0, output_interval=1e-3)
+    assert_same(mine, ref, every=50)
+
+
+def test_conformance_cs_defaults_from_its_default_experiment():
+    """No option: 0 to 1 s in steps of 0.1 s (its DefaultExperiment), as fmpy does without options."""
+    path = conformance_fmu("cs")
+    mine, ref = simulate(path), fmpy.simulate_fmu(str(path))
+    assert list(mine["time"]) == pytest.approx([k / 10 for k in range(11)], abs=1e-15)
+    assert_same(mine, ref, atol=2e-7)      # its RK4 sub-steps: ceil(h / dt) on fmpy's t_k+1 - t_k
+
+
+def test_conformance_me_with_its_default_experiment_equals_fmpy():
+    path = conformance_fmu("me")
+    mine = simulate(path, tolerance=1e-6)
+    ref = fmpy.simulate_fmu(str(path), relative_tolerance=1e-6)
+    assert len(mine) == 1001            # 0 to 10 s every 0.01 s
+    assert_same(mine, ref)
+
+
+def test_step_size_zero_takes_fmpys_auto_interval(tmp_path):
+    """A StepSize 0 (fmpy divides by it: ZeroDivisionError) counts as missing: auto_interval(1 s) = 2 ms."""
+    path = rewrite(conformance_fmu("cs"), tmp_path / "zero.fmu", xml=lambda t: t.replace('stepSize="0.1"',
+                                                                                           'stepSize="0"'))
+    with pytest.raises(ZeroDivisionError):
+        fmpy.simulate_fmu(str(path))
+    mine = simulate(path, record=["y", "n", "b", "s"])
+    assert len(mine) == 501 and mine["time"][1] == 0.002
+    assert_same(mine, fmpy.simulate_fmu(str(path), output_interval=0.002, output=["y", "n", "b", "s"]))
+
+
+def test_no_default_experiment_runs_one_second(tmp_path):
+    path = rewrite(conformance_fmu("cs"), tmp_path / "none.fmu",
+                   xml=lambda t: t.replace('<DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>', ""))
+    mine = simulate(path, record=["n", "y"])
+    assert mine["time"][-1] == 1.0 and len(mine) == 501
+    assert_same(mine, fmpy.simulate_fmu(str(path), output=["n", "y"]))
+
+
+@pytest.mark.parametrize("stem, identifier", [("cosimerr_warning", "CosimErrWarning"),
+                                              ("cosimerr_guid_check", "CosimErrGuidCheck")])
+def test_error_test_fmus_equal_fmpy(stem, identifier):
+    path = build_c(stem, identifier)
+    if path is None:
+        pytest.skip("no C compiler")
+    mine = simulate(path, stop=1.0, step=0.1)
+    assert_same(mine, fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=0.1))
+
+
+def test_fmi3_arrays_and_types_equal_fmpy():
+    path = fmi3_fmu()
+    mine = simulate(path, parameters={"a": "2"})
+    ref = fmpy.simulate_fmu(str(path), start_values={"a": 2.0})
+    assert "y[3]" in mine.dtype.names and "M[2,1]" in mine.dtype.names
+    assert_same(mine, ref)
+
+
+def test_record_lenient_leaves_out_what_the_fmu_lacks(ours):
+    with pytest.warns(UserWarning, match=r"--record: trajectory.fmu has no variable der_h; left out"):
+        mine = cosim.simulate(ours["trajectory"], stop=0.01, record=["time", "qd", "der_h"], record_lenient=True)
+    assert mine.dtype.names == ("time", "qd[1]", "qd[2]")
+
+
+def test_api_equals_the_command_lines_csv_bit_for_bit(ours, tmp_path):
+    args = ["--stop", "0.3", "--output-interval", "0.01", "--set", "tau[1]=1.25"]
+    code, _, err = run_cli(ours["native_plant"], "-q", "-o", tmp_path, *args)
+    assert code == 0, err
+    with open(tmp_path / "base.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    mine = simulate(ours["native_plant"], stop=0.3, output_interval=0.01, parameters={"tau[1]": "1.25"})
+    assert [c.split(".", 1)[-1] for c in rows[0]] == list(mine.dtype.names)
+    assert [[float(x) for x in r] for r in rows[1:]] == [list(r) for r in mine.tolist()]
+    also = simulate(ours["native_plant"], stop=0.3, output_interval=0.01, parameters={"tau[1]": 1.25},
+                    output_dir=tmp_path / "api")
+    assert (tmp_path / "api" / "base.csv").read_bytes() == (tmp_path / "base.csv").read_bytes()
+    assert also.tolist() == mine.tolist()
+
+
+def test_frame_and_run_description():
+    pd = pytest.importorskip("pandas")
+    df = simulate(conformance_fmu("cs"), record=["y", "s"], frame=True)
+    assert isinstance(df, pd.DataFrame) and list(df.columns) == ["time", "y", "s"]
+    runs = cosim.run_description(Path(__file__).resolve().parents[1] / "examples" / "native_plant.json",
+                                 variants=["NDO-PD"], stop=0.01)
+    assert list(runs) == ["NDO-PD"] and runs["NDO-PD"]["time"][-1] == 0.01
+
+
+@pytest.mark.skipif(not FMUSIM.exists() or shutil.which("ldd") is None, reason="no fmusim")
+@pytest.mark.parametrize("which", ["native_plant", "conformance"])
+def test_fmusim_third_opinion(ours, which, tmp_path):
+    """fmusim (the Modelica Association's importer) on the same settings, at its %.16g precision."""
+    path = ours["native_plant"] if which == "native_plant" else str(conformance_fmu("cs"))
+    out = tmp_path / "fmusim.csv"
+    r = subprocess.run([str(FMUSIM), "--interface-type", "cs", "--stop-time", "0.5", "--output-interval", "0.01",
+                        "--output-file", str(out), path], capture_output=True, text=True, timeout=60)
+    if r.returncode != 0 and "error while loading shared libraries" in r.stderr:
+        pytest.skip(f"fmusim lacks its runtime packages: {r.stderr.strip()}")
+    assert r.returncode == 0, r.stderr
+    ref = np.genfromtxt(out, delimiter=",", names=True, deletechars="", dtype=None, encoding="utf-8")
+    mine = simulate(path, stop=0.5, step=0.01)
+    assert len(ref) == len(mine)
+    for name in (n for n in mine.dtype.names if n in ref.dtype.names and mine[n].dtype != object):
+        np.testing.assert_allclose(mine[name].astype(float), ref[name].astype(float), rtol=1e-15, atol=2e-7,
+                                   err_msg=name)
+
+
+@pytest.mark.xfail(reason="needs the input table component", strict=False)
+def test_input_table_drives_the_inputs(tmp_path):
+    table = tmp_path / "in.csv"
+    table.write_text("time,u\n0,0\n1,1\n", encoding="utf-8")
+    mine = simulate(conformance_fmu("cs"), inputs=table, record=["y"])
+    ref = fmpy.simulate_fmu(str(conformance_fmu("cs")), input=np.array([(0.0, 0.0), (1.0, 1.0)],
+                                                                         dtype=[("time", float), ("u", float)]),
+                            output=["y"])
+    assert_same(mine, ref)
+
+
+def test_auto_interval_is_fmpys():
+    from fmpy.util import auto_interval
+
+    for t in (1e-3, 0.7, 1.0, 2.5, 3.0, 10.0, 45.0, 1e4):
+        assert single_fmu.auto_interval(t) == pytest.approx(auto_interval(t), rel=1e-15)
