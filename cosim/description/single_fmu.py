@@ -101,6 +101,8 @@ def load(path, start=None, stop=None, step=None, output_interval=None, tolerance
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f"{path}: is a directory, not an FMU file (an .fmu is a zip archive); give the .fmu itself")
+    if not path.exists():
+        raise ConfigError(f"{path}: FMU file not found (a relative path is taken from {Path.cwd()})")
     fmu = FmuFile(path)
     name = re.sub(r"\W", "_", path.stem) or "model"
     name = name if re.match(r"[A-Za-z_]", name) else f"_{name}"
