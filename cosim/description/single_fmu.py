@@ -46,7 +46,7 @@ def is_fmu(path):
 def add_options(parser):
     """The command-line options of a one-FMU run (python -m cosim.master model.fmu)."""
     g = parser.add_argument_group("one FMU", "python -m cosim.master model.fmu: what is not given comes from the "
-                                             "FMU's DefaultExperiment (docs/interop.md, Your own FMU)")
+                                             "FMU's DefaultExperiment (README, Your own FMU)")
     g.add_argument("--start", type=float, help="start time [s]")
     g.add_argument("--output-interval", type=float, metavar="DT", help="a row every DT seconds (default: every step)")
     g.add_argument("--tolerance", type=float, help="relative tolerance (co-simulation: the FMU's; model exchange: CVODE's)")
