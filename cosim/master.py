@@ -33,6 +33,8 @@ def parse_args(argv):
     p.add_argument("--isolate", action="store_true",
                    help="run every FMU in a process of its own: a crash or hang of an FMU stops only its run")
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
+    p.add_argument("--strict", action="store_true", help="refuse an FMU for any flaw of its model description (by "
+                                                         "default a flaw that does not stop a run is a warning)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
     e = p.add_argument_group("ensemble", "a chaotic result is a distribution: after the runs, N more runs per variant "
@@ -84,9 +86,7 @@ def run_study(args):
     systems = [study.system(v, overrides) for v in variants]
     for spec in (s for system in systems for s in system.components.values()):
         spec.logging = spec.logging or args.fmu_logging
-    for system in systems if args.isolate else ():
-        for spec in system.components.values():
-            spec.isolated = True
+        spec.isolated, spec.strict = spec.isolated or args.isolate, spec.strict or args.strict
     runs = [execution.Run(system) for system in systems]
     checked = analysis.plugin.check(analysis.settings, runs) if analysis and analysis.supports("check") else []
     warnings = sorted({w for r in runs for w in r.structure.warnings} | set(checked))

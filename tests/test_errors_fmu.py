@@ -37,10 +37,10 @@ def scratch(tmp_path, monkeypatch):
     return folder
 
 
-def validate(capsys, tmp_path, fmu, expected=FMU):
+def validate(capsys, tmp_path, fmu, expected=FMU, args=()):
     """--validate a one-component system using ``fmu``; return stderr after checking the exit code."""
     path = write_system(tmp_path, {"x": {"fmu": str(fmu)}}, outputs={"variables": ["x.y"]})
-    code, out, err = main(capsys, path, "--validate")
+    code, out, err = main(capsys, path, "--validate", *args)
     assert code == expected, out + err
     if expected == FMU:
         assert err.startswith(f"FMU error: component 'x': {fmu}: "), err
@@ -104,11 +104,14 @@ def test_model_description_against_the_schema(capsys, tmp_path, good):
 
 
 def test_model_description_semantics(capsys, tmp_path, good):
-    """fmpy's validation beyond the schema: here a unit that is not defined."""
+    """fmpy's validation beyond the schema: here a unit that is not defined, a warning unless --strict
+    (cosim.fmi.model_checks; tests/test_errors_model_checks.py has the others)."""
     fmu = cosimerr_builder.rewrite(good, tmp_path / "unit.fmu", xml=lambda x: x.replace("<Real", '<Real unit="furlong"', 1))
-    err = validate(capsys, tmp_path, fmu)
-    assert "the model description is invalid (fmpy validation)" in err
-    assert 'The unit "furlong" of variable "y" (line' in err and "is not defined." in err
+    err = validate(capsys, tmp_path, fmu, expected=0)
+    assert 'warning: component \'x\': The unit "furlong" of variable "y" (line' in err and "section 2.2.2" in err
+    err = validate(capsys, tmp_path, fmu, args=["--strict"])
+    assert "the model description is invalid (fmpy validation); the component is strict" in err
+    assert 'The unit "furlong" of variable "y" (line' in err and "is not defined" in err
 
 
 @pytest.mark.parametrize("version", ["1.0", "3.1", "4.2"])

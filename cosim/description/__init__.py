@@ -4,6 +4,7 @@
   merge        how an extending description and a variant merge over their base (one rule)
   jsonfile     reading JSON files safely (size, depth, duplicate keys, NaN)
   checks       limits of a run (steps, rows) checked at load time
+  table        input tables: a CSV file of signals read and checked (line and column of a bad cell)
   ssp_import   an SSP 1.0 system (a .ssp or a folder) read as a system description
   ssp_export   one variant exported as an SSP 1.0 archive (python -m cosim.description.ssp_export)
   schema/      the JSON Schemas: system, extension, sweep

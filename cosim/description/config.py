@@ -72,7 +72,7 @@ class Experiment:
 class ComponentSpec:
     """One component as the description gives it (``fmi2_cs.FMI2CoSimulation`` is a running instance)."""
     name: str
-    fmu: str                      # "builtin:NAME" or an absolute path
+    fmu: str                      # "builtin:NAME" or an absolute path; None for an input table
     parameters: dict = field(default_factory=dict)   # FMU variable name -> value
     aliases: dict = field(default_factory=dict)      # name used in the config -> FMU variable name
     interface: str = None         # "model-exchange": integrated by the master (cosim.fmi.fmi2_me)
@@ -81,10 +81,12 @@ class ComponentSpec:
     options: dict = field(default_factory=dict)      # build options of a builtin FMU, passed to its provider
     isolated: bool = False        # the FMU runs in a process of its own (cosim.fmi.isolation)
     step_timeout: float = None    # overrides the experiment's
+    strict: bool = False          # any problem of the model description refuses the FMU (cosim.fmi.loader)
+    table: str = None             # an input table instead of an FMU: its absolute path (cosim.description.table)
 
     @property
     def builtin(self):
-        return self.fmu[len(BUILTIN_PREFIX):] if self.fmu.startswith(BUILTIN_PREFIX) else None
+        return self.fmu[len(BUILTIN_PREFIX):] if self.fmu and self.fmu.startswith(BUILTIN_PREFIX) else None
 
 
 @dataclass
@@ -206,12 +208,11 @@ def _absolute_paths(data, folder):
         spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
         for spec in v["components"].values()]
     for spec in (s for s in specs if isinstance(s, dict)):
-        fmu, build = spec.get("fmu"), spec.get("build")
-        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
-            spec["fmu"] = str(folder / fmu)
-        if isinstance(build, dict):
+        spec.update({k: str(folder / p) for k in ("fmu", "table") for p in [spec.get(k)] if isinstance(p, str)
+                     and not p.startswith(BUILTIN_PREFIX) and not Path(p).is_absolute()})
+        if isinstance(spec.get("build"), dict):
             spec["build"] = {k: str(folder / v) if isinstance(v, str) and not Path(v).is_absolute() else v
-                             for k, v in build.items()}
+                             for k, v in spec["build"].items()}
 
 
 def merged_analysis(base, over):
@@ -261,13 +262,13 @@ def _semantic_problems(data):
     for v, d in variants.items():
         for n, change in d.get("components", {}).items():
             where = f"$.variants.{v}.components.{n}"
-            if n in components or "fmu" in change:   # a change merged over the base's component, or a new one
+            if n in components or "fmu" in change or "table" in change:   # a change merged over the base's component, or a new one
                 specs.append((where, merge.component(data["components"][n], change) if n in components else change))
             else:
                 problems.append(f"{where}: the base system has no component '{n}'{did_you_mean(n, components)}; "
                                 f"a component that a variant adds needs an \"fmu\"")
     for where, spec in specs:
-        if "build" in spec and not spec["fmu"].startswith(BUILTIN_PREFIX):
+        if "build" in spec and not spec.get("fmu", "").startswith(BUILTIN_PREFIX):
             problems.append(f"{where}.build: only a builtin FMU takes build options; '{spec['fmu']}' is a file")
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
@@ -300,12 +301,8 @@ def _order_problems(experiment, where, components):
 
 
 def _reference_problems(connection, where, components):
-    problems = []
-    for end in ("from", "to"):
-        comp = connection[end].split(".", 1)[0]
-        if comp not in components:
-            problems.append(f"{where}.{end}: no component '{comp}'{did_you_mean(comp, components)} in '{connection[end]}'")
-    return problems
+    return [f"{where}.{end}: no component '{comp}'{did_you_mean(comp, components)} in '{connection[end]}'"
+            for end in ("from", "to") for comp in [connection[end].split(".", 1)[0]] if comp not in components]
 
 
 def experiment_problems(exp, where):
@@ -348,6 +345,8 @@ def expand_value(name, value):
 
 
 def _component(name, spec, base_dir):
+    if "table" in spec:   # an input table (cosim.run.table_source)
+        return ComponentSpec(name, None, table=os.path.abspath(base_dir / spec["table"]))
     fmu = spec["fmu"]
     if not fmu.startswith(BUILTIN_PREFIX):
         try:
@@ -360,7 +359,7 @@ def _component(name, spec, base_dir):
     options = {key: str((base_dir / path).resolve()) for key, path in (spec.get("build") or {}).items()}
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
                          spec.get("tolerance"), spec.get("logging"), options, bool(spec.get("isolated", False)),
-                         spec.get("step_timeout"))
+                         spec.get("step_timeout"), bool(spec.get("strict", False)))
 
 
 def _build_system(study, variant_name, variant, overrides):

@@ -28,12 +28,9 @@ from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree
 
 import fmpy
-from fmpy import read_model_description
-from fmpy.model_description import ValidationError
-from fmpy.validation import validate_model_description
 
 from ..errors import ConfigError, CosimError, FmuError, did_you_mean
-from . import fmi3_description
+from . import fmi3_description, model_checks
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 BUILTIN_PREFIX = "builtin:"   # "fmu": "builtin:NAME" names an FMU of a provider
@@ -82,6 +79,8 @@ def load_fmus(system):
     paths = _builtin_paths(builtins, problems) if builtins else {}
     files, by_path = {}, {}
     for name, spec in system.components.items():
+        if spec.fmu is None:
+            continue                  # an input table (cosim.run.table_source), not an FMU
         if spec.builtin is None:
             kind = _kind_of(spec.fmu)
             if kind == "file":
@@ -103,6 +102,8 @@ def load_fmus(system):
         if isinstance(by_path[paths[name]], FmuError):
             continue                  # the same unusable file for another component: reported once
         files[name] = by_path[paths[name]]
+        if spec.strict and model_checks.strict_failure(name, files[name]):
+            problems[name] = model_checks.strict_failure(name, files.pop(name))
     errors = [problems[name] for name in system.components if name in problems]
     if len(errors) == 1:
         raise errors[0]
@@ -176,15 +177,8 @@ class FmuFile:
             raise FmuError(f"{self.path}: FMI version {version} is not supported; this master runs FMI 2.0 and 3.0 "
                            f"co-simulation and model-exchange FMUs: export the model as FMI 2.0 or 3.0")
         self.fmi = int(version[0])
-        try:
-            self.md = read_model_description(str(xml))
-        except ValidationError as exc:  # fmpy's XML Schema and consistency checks: one problem per line
-            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", exc.problems) from None
-        except Exception as exc:  # fmpy raises plain exceptions for inconsistent descriptions
-            raise FmuError(f"{self.path}: invalid modelDescription.xml: {exc}") from None
-        problems = validate_model_description(self.md, validate_variable_names=False)
-        if problems:
-            raise FmuError(f"{self.path}: the model description is invalid (fmpy validation)", problems)
+        #: the flaws of the model description that do not stop a simulation (cosim.fmi.model_checks)
+        self.md, self.warnings = model_checks.read(self.path, xml)
         if self.fmi == 3:
             fmi3_description.refuse_clocks(self.md, self.path)
         interface = self.md.coSimulation or self.md.modelExchange  # model exchange: cosim.fmi.fmi2_me

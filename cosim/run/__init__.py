@@ -3,6 +3,7 @@
   system      the system structure: connections checked against the FMUs, start values, order, loops
   algorithms  the registry of master algorithms (Gauss-Seidel, Jacobi): how they exchange and step
   loops       algebraic loops: Gauss-Seidel passes with Aitken acceleration and state rollback
+  table_source  an input table as a component: fmpy's interpolation, held discrete values, events
   step_loop   the step loop compiled from step_loop.c, bit for bit the Python loop of execution,
               which runs where it cannot
   compiler    the system C compiler that builds step_loop.c (and the tests' C FMUs)

@@ -13,7 +13,7 @@ from ..errors import ConfigError, CosimError, Interrupted, Terminated
 from ..fmi import isolation
 from ..fmi.factory import can_save_state
 from ..fmi.loader import load_fmus
-from . import algorithms, step_loop
+from . import algorithms, step_loop, table_source
 from .system import SystemStructure
 from .watchdog import Watchdog
 
@@ -87,7 +87,9 @@ class Run:
 
     def __init__(self, system, files=None):
         self.system = system
-        self.files = files or load_fmus(system)
+        fmus = files or load_fmus(system)
+        tables = table_source.load(system, fmus)     # the input tables, typed by the inputs they feed
+        self.files = {name: tables.get(name) or fmus[name] for name in system.components}
         self.structure = SystemStructure(system, self.files)
         self.algorithm = algorithms.ALGORITHMS[system.experiment.algorithm]
         if self.algorithm.rolls_back_loops:
@@ -116,8 +118,9 @@ class Run:
                             exp.run_timeout).start()
         try:
             for name, spec in system.components.items():
-                components[name] = isolation.component(name, self.structure.files[name], spec, spec.isolated,
-                                                       timeouts[name], watchdog.deadline)
+                components[name] = (self.files[name].component(name) if spec.table is not None else
+                                    isolation.component(name, self.structure.files[name], spec, spec.isolated,
+                                                        timeouts[name], watchdog.deadline))
             for name, comp in components.items():
                 spec = system.components[name]
                 comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging),

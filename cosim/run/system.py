@@ -46,6 +46,8 @@ class SystemStructure:
         #: component name -> FmuFile, FMI 3.0 arrays sized by the structural parameters the description sets
         self.files = {name: f.configured(self._structural(name, f), f"$.components.{name}: ")
                       for name, f in files.items()}
+        self.warnings += [f"component '{name}': {w}" for name, f in files.items()
+                          for w in getattr(f, "warnings", ())]
         self.links = self._links(problems)
         self.start_values = self._start_values(problems)   # component -> {FMU variable: value}
         self.recorded = self._recorded(problems)
@@ -82,21 +84,7 @@ class SystemStructure:
     # --- names --------------------------------------------------------------------------
     def resolve(self, ref, where, problems):
         """'comp.var' (a scalar, or a vector name meaning every var[i]) -> list of (comp, FMU variable)."""
-        comp, _, var = ref.partition(".")
-        if comp not in self.files:
-            problems.append(f"{where}: no component '{comp}'{did_you_mean(comp, self.files)}")
-            return []
-        variables = self.files[comp].variables
-        var = fmu_name(self.system.components[comp].aliases, var)
-        if var in variables:
-            return [(comp, var)]
-        elements = sorted((v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == var),
-                          key=_element_key)
-        if elements:
-            return [(comp, v) for v in elements]
-        names = {**{_ELEMENT.match(v)["base"]: 1 for v in variables if _ELEMENT.match(v)}, **variables}
-        problems.append(f"{where}: component '{comp}' has no variable '{var}'{did_you_mean(var, names)}")
-        return []
+        return resolve(self.files, self.system.components, ref, where, problems)
 
     def _links(self, problems):
         links, source_of = [], {}
@@ -234,6 +222,26 @@ class SystemStructure:
         members = set(group)
         return [l.label for l in self.links if l.source[0] in members and l.target[0] in members
                 and l.target[1] in self.feedthrough(l.target[0])]
+
+
+def resolve(files, components, ref, where, problems):
+    """'comp.var' (a scalar, or a vector name meaning every var[i]) -> list of (comp, FMU variable), with
+    ``files`` {component: FmuFile} and ``components`` the description's {component: ComponentSpec}."""
+    comp, _, var = ref.partition(".")
+    if comp not in files:
+        problems.append(f"{where}: no component '{comp}'{did_you_mean(comp, files)}")
+        return []
+    variables = files[comp].variables
+    var = fmu_name(components[comp].aliases, var)
+    if var in variables:
+        return [(comp, var)]
+    elements = sorted((v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == var),
+                      key=_element_key)
+    if elements:
+        return [(comp, v) for v in elements]
+    names = {**{_ELEMENT.match(v)["base"]: 1 for v in variables if _ELEMENT.match(v)}, **variables}
+    problems.append(f"{where}: component '{comp}' has no variable '{var}'{did_you_mean(var, names)}")
+    return []
 
 
 def fmu_name(aliases, name):
