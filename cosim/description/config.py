@@ -250,7 +250,8 @@ def _parameter_hint(error, where):
     if error.validator == "oneOf" and where.count(".parameters."):
         return (f"{where}: a value must be a number, boolean, string, list or list of lists "
                 f"(got {json.dumps(error.instance)[:60]})")
-    return None
+    if error.validator == "enum" and error.schema.get("enum") == ["table"]:   # schema $defs/component
+        return f"{where}: a \"table\" component takes no other key (got '{error.instance}'); its columns are its outputs"
 
 
 def _semantic_problems(data):

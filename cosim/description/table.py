@@ -66,13 +66,13 @@ def read(path):
     if bad.size:
         row, col = bad[0]
         raise ConfigError(f"{path}, line {_line_of(body, row)}, column {col + 1} ({(['time'] + names)[col]}): "
-                          f"{table[row, col]} is not a finite number; an input table holds finite numbers only")
+                          f"{float(table[row, col])} is not a finite number; an input table holds finite numbers only")
     t = table[:, 0]
     back = np.flatnonzero(np.diff(t) < 0)
     if back.size:
         i = back[0]
         raise ConfigError(f"{path}, line {_line_of(body, i + 1)}, column 1 (time): time goes back from "
-                          f"{t[i]!r} to {t[i + 1]!r}; the rows must be in order of time (a time given twice "
+                          f"{float(t[i])!r} to {float(t[i + 1])!r}; the rows must be in order of time (a time given twice "
                           f"is an event)")
     return Table(str(path), names, np.ascontiguousarray(t), np.ascontiguousarray(table[:, 1:].T))
 

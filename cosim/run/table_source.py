@@ -85,7 +85,7 @@ class TableFile:
             if bad.size:
                 kind = "0 or 1 (false or true)" if vtype is BOOLEAN else f"an integer from {low} to {high}"
                 problems.append(f"{self.path}, line {self.table.line(bad[0])}, column "
-                                f"{variable.valueReference + 2} ({column}): {values[bad[0]]!r} is not {kind}, "
+                                f"{variable.valueReference + 2} ({column}): {float(values[bad[0]])!r} is not {kind}, "
                                 f"as the {vtype.name} input it feeds needs ({names})")
 
     def component(self, name):
