@@ -132,3 +132,12 @@ def test_bad_table_from_the_command_line(tmp_path, fmu):
     """In a child process: exit 2 and no traceback for a table of the wrong kind."""
     code, _, err = run_cli(system(tmp_path, fmu, text="time;u\n0;1\n"), "--validate")
     assert code == CONFIG and "the table has a time column only" not in err and "column 1" in err, err
+
+
+def test_table_is_not_exported_to_ssp(tmp_path, fmu):
+    """SSP 1.0 has no input tables: the export says so instead of failing on the missing FMU."""
+    from cosim.description import ssp_export
+    from cosim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"\$\.components\.rec: an input table has no SSP 1.0 form"):
+        ssp_export.export(system(tmp_path, fmu), output=tmp_path / "s.ssp")

@@ -142,14 +142,34 @@ def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path):
         assert [r[f"controller.tau[{j}]"] for r in alone] == [r[f"controller.tau[{j}]"] for r in loop]
 
 
-def test_a_table_runs_in_the_python_loop_and_the_kernel_alike(capsys, tmp_path, fmu, monkeypatch):
-    """The compiled step loop leaves the table to Python: the same CSV as the Python loop's."""
-    path = system(tmp_path, fmu, "gauss-seidel")
-    compiled, _, _ = ours(capsys, path)
-    monkeypatch.setenv("COSIM_STEP_LOOP", "python")
-    python, _, _ = ours(capsys, path)
-    for v in OUTPUTS:
-        assert np.array_equal(compiled[v], python[v])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_the_kernel_leaves_the_table_to_python_with_the_same_results(capsys, tmp_path, fmu, monkeypatch, algorithm):
+    """A table among compiled ports (Real signals only): the kernel steps the FMU, Python the table (a
+    callback), and the CSV is the Python loop's."""
+    from cosim.run import step_loop
+
+    if step_loop.library() is None:
+        pytest.skip(f"no compiled step loop: {step_loop.why()}")
+    write_table(tmp_path / "in.csv", ["u", "ud"], [r[:3] for r in ROWS])
+    path = write_system(tmp_path, {"rec": {"table": "in.csv"}, "dut": {"fmu": str(fmu)}},
+                        [{"from": f"rec.{v}", "to": f"dut.{v}"} for v in ("u", "ud")],
+                        {"start": 0.0, "stop": STOP, "step": STEP, "algorithm": algorithm},
+                        {"variables": ["dut.y_u", "dut.y_ud", "dut.x"]})
+    made = []
+    real_make = step_loop.CompiledLoop.make.__func__
+    monkeypatch.setattr(step_loop.CompiledLoop, "make",
+                        classmethod(lambda cls, *a: made.append(real_make(cls, *a)) or made[-1]))
+
+    def run(name):
+        code, _, err = main(capsys, path, "-o", tmp_path / name, "-q")
+        assert code == 0, err
+        return (tmp_path / name / "base.csv").read_text(encoding="utf-8")
+
+    compiled = run("compiled")
+    assert made[-1] is not None and made[-1]._python.count(None) == 1 == len(made[-1]._python) - 1   # one of each
+    with step_loop.python_loop():
+        python = run("python")
+    assert made[-1] is None and compiled == python
 
 
 def test_source_connects_columns_by_input_name(tmp_path):

@@ -27,7 +27,7 @@ from xml.etree.ElementTree import (
 )
 
 from ..cli import add_common_options, run_and_leave, run_command
-from ..errors import OutputError, code_of, epilog
+from ..errors import ConfigError, OutputError, code_of, epilog
 from ..fmi.loader import load_fmus
 from ..fmi.value_types import TYPES
 from ..results.output import atomic_write
@@ -138,6 +138,8 @@ def export(config_path, variant=None, output=None, overrides=None):
     """Write the .ssp of one variant; return its path."""
     study = config.load(config_path)
     system = study.system(variant, overrides)
+    for name in (n for n, spec in system.components.items() if spec.table is not None):
+        raise ConfigError(f"$.components.{name}: an input table has no SSP 1.0 form; export a variant without it")
     files = load_fmus(system)
     structure = SystemStructure(system, files)
     output = Path(output) if output else study.path.parent / "build" / f"{study.path.stem}-{system.variant}.ssp"

@@ -81,20 +81,10 @@ def _check_lines(path, data):
     if not data.strip():
         raise ConfigError(f"{path}: the file is empty; an input table has a header line (time, then the names of "
                           f"the signals) and rows of values")
-    start = 0
-    for number, end in enumerate(_line_ends(data), 1):
-        if end - start > MAX_LINE_BYTES:
-            raise ConfigError(f"{path}, line {number}: longer than {MAX_LINE_BYTES} bytes; not a line of an "
-                              f"input table")
-        start = end + 1
-
-
-def _line_ends(data):
-    end = data.find(b"\n")
-    while end != -1:
-        yield end
-        end = data.find(b"\n", end + 1)
-    yield len(data)
+    lengths = [len(line) for line in data.split(b"\n")]
+    if max(lengths) > MAX_LINE_BYTES:
+        number = next(i for i, n in enumerate(lengths, 1) if n > MAX_LINE_BYTES)
+        raise ConfigError(f"{path}, line {number}: longer than {MAX_LINE_BYTES} bytes; not a line of an input table")
 
 
 def _header(path, line):

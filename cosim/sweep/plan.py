@@ -238,7 +238,7 @@ def _definition_digest(system):
     exp = system.experiment
     definition = {
         "variant": system.variant,
-        "components": {n: [c.fmu if c.builtin is not None else Path(c.fmu).name, sorted(c.parameters.items()),
+        "components": {n: [c.fmu if c.builtin is not None else Path(c.fmu or c.table).name, sorted(c.parameters.items()),
                            sorted(c.aliases.items())]
                           + ([sorted((k, Path(v).name) for k, v in c.options.items())] if c.options else [])
                        for n, c in sorted(system.components.items())},
