@@ -20,14 +20,14 @@ pytestmark = pytest.mark.skipif(toolchain.compiler() is None, reason="no C compi
 FLAWS = {
     "integer_continuous": (lambda x: x.replace('name="n" valueReference="0" causality="input" variability="discrete"',
                                                'name="n" valueReference="0" causality="input" variability="continuous"'),
-                           'The variable "n" (line 10) is of type Integer and must have variability != "continuous" '
-                           '(FMI 2.0 section 2.2.7, FMI 3.0 section 2.4.7.4: only a Real (Float32, Float64) variable '
-                           'may be continuous)'),
+                           ('The variable "n" (line 10) is of type Integer and must have variability != "continuous" '
+                            '(FMI 2.0 section 2.2.7, FMI 3.0 section 2.4.7.4: only a Real (Float32, Float64) variable '
+                            'may be continuous)')),
     "calculated_with_start": (lambda x: x.replace('initial="calculated"><Real/>', 'initial="calculated"><Real start='
                                                   '"0.5"/>', 1),
-                              'The variable "y_u" (line 12) has initial="calculated" but provides a start value '
-                              '(FMI 2.0.2 section 2.2.7: a variable with initial="calculated" has no start value); '
-                              'the start value is not used'),
+                              ('The variable "y_u" (line 12) has initial="calculated" but provides a start value '
+                               '(FMI 2.0.2 section 2.2.7: a variable with initial="calculated" has no start value); '
+                               'the start value is not used')),
 }
 
 

@@ -79,7 +79,7 @@ def test_jacobi_run_is_fmpys_bit_for_bit(capsys, tmp_path, fmu):
         assert np.array_equal(got[v], ref[v].astype(float)), (v, np.flatnonzero(got[v] != ref[v]))
     # fmpy steps by t_k+1 - t_k, we by h: the sums h u differ in the last bits, by no more
     assert np.allclose(got["x"], ref["x"], rtol=1e-13, atol=0) and not np.allclose(got["x"], ref["x"] + 1e-6)
-    k = int(round(0.3 / STEP))     # the event: the row of t = 0.3 steps from the second row's values
+    k = round(0.3 / STEP)     # the event: the row of t = 0.3 steps from the second row's values
     assert got["y_u"][k + 1] == -1.0 and got["y_n"][k + 1] == 7 and got["y_n"][k] == 0
 
 
@@ -189,3 +189,27 @@ def test_a_million_rows_are_read(tmp_path):
                comments="", fmt="%.17g")
     table = tables.read(tmp_path / "big.csv")
     assert table.values.shape == (1, n) and np.array_equal(table.time, t)
+
+
+#: ../shared/tools/bin/fmusim from the checkout (or from a worktree one folder further down)
+FMUSIM = next((p for p in (ROOT.parent / "shared/tools/bin/fmusim", ROOT.parents[1] / "shared/tools/bin/fmusim")
+               if p.exists()), ROOT.parent / "shared/tools/bin/fmusim")
+
+
+@pytest.mark.skipif(not FMUSIM.exists(), reason="no fmusim (/work/shared/tools/bin, see its README)")
+def test_fmusim_reads_the_same_table_alike(capsys, tmp_path, fmu):
+    """A third opinion: the reference importer's --input-file agrees with our Jacobi run, to its %.16g and
+    its own interpolation's rounding (v0 + (v1 - v0) s, not fmpy's w0 v0 + w1 v1)."""
+    import subprocess
+
+    got, time, _ = ours(capsys, system(tmp_path, fmu, "jacobi"))
+    r = subprocess.run([str(FMUSIM), "--interface-type", "cs", "--stop-time", str(STOP), "--output-interval",
+                        str(STEP), "--input-file", str(tmp_path / "in.csv"), "--output-file",
+                        str(tmp_path / "fmusim.csv"), str(fmu)], check=False, capture_output=True, text=True, timeout=60)
+    if r.returncode == 127 or "error while loading shared libraries" in r.stderr:
+        pytest.skip(f"fmusim cannot run here: {r.stderr.strip()[:200]}")
+    assert r.returncode == 0, r.stderr
+    ref = np.genfromtxt(tmp_path / "fmusim.csv", delimiter=",", names=True)
+    assert np.allclose(ref["time"], time, rtol=1e-15, atol=0)
+    for v in OUTPUTS:
+        assert np.allclose(ref[v], got[v], rtol=1e-13, atol=1e-15), v
