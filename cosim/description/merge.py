@@ -58,16 +58,18 @@ def analysis(base, over):
 
 
 def absolute_paths(data, folder):
-    """The relative FMU and build-option paths of a description's components and of its variants'
+    """The relative FMU, table and build-option paths of a description's components and of its variants'
     components, taken from ``folder``: what an extension inherits keeps pointing where its own file said."""
     variants = data.get("variants") if isinstance(data.get("variants"), dict) else {}
     specs = list(data["components"].values()) + [
         spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
         for spec in v["components"].values()]
     for spec in (s for s in specs if isinstance(s, dict)):
-        fmu, build = spec.get("fmu"), spec.get("build")
-        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
-            spec["fmu"] = str(folder / fmu)
+        for key in ("fmu", "table"):
+            path = spec.get(key)
+            if isinstance(path, str) and not path.startswith(BUILTIN_PREFIX) and not Path(path).is_absolute():
+                spec[key] = str(folder / path)
+        build = spec.get("build")
         if isinstance(build, dict):
             spec["build"] = {k: str(folder / v) if isinstance(v, str) and not Path(v).is_absolute() else v
                              for k, v in build.items()}
