@@ -191,7 +191,6 @@ def test_fmusim_third_opinion(ours, which, tmp_path):
                                    err_msg=name)
 
 
-@pytest.mark.xfail(reason="needs the input table component", strict=False)
 def test_input_table_drives_the_inputs(tmp_path):
     table = tmp_path / "in.csv"
     table.write_text("time,u\n0,0\n1,1\n", encoding="utf-8")

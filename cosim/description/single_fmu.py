@@ -19,7 +19,8 @@ leaves out comes from the FMU, by these rules (``settings`` says which came from
                 lists the names it has, or, leniently, left out with a warning ("time" is always recorded)
   parameters    name=value text typed by the variable (Real, Integer, Boolean, String, ...), or values
   inputs        a CSV table (the input table component "table"), each column but time connected to the
-                FMU's input of the same name
+                FMU's input of the same name; stepped by Jacobi, so that the step from t_k sees the
+                table's values at t_k, as fmpy.simulate_fmu(input=...) does
 """
 import csv
 import math
@@ -121,6 +122,8 @@ def load(path, start=None, stop=None, step=None, output_interval=None, tolerance
     if inputs is not None:
         data["components"]["in" if name != "in" else "in_table"] = {"table": str(Path(inputs).resolve())}
         data["connections"] = input_connections(fmu, name, inputs, "in" if name != "in" else "in_table")
+        # Jacobi: the FMU's step from t_k sees the table at t_k, as fmpy.simulate_fmu(input=...) sets it
+        data["experiment"]["algorithm"] = "jacobi"
     problems = config.schema_problems(data, config.system_schema()) or config._semantic_problems(data)
     if problems:
         raise ConfigError(f"{path} ({origin}): {len(problems)} problem(s)", problems)
