@@ -206,3 +206,18 @@ def test_auto_interval_is_fmpys():
 
     for t in (1e-3, 0.7, 1.0, 2.5, 3.0, 10.0, 45.0, 1e4):
         assert single_fmu.auto_interval(t) == pytest.approx(auto_interval(t), rel=1e-15)
+
+
+def test_the_descriptions_it_makes_pass_the_system_schema(tmp_path):
+    """The one-FMU description is made by code and not checked against the JSON Schema at run time (its import
+    costs start-up): every kind it makes is checked here instead."""
+    from cosim.description import config
+
+    table = tmp_path / "in.csv"
+    table.write_text("time,u\n0,0\n1,1\n", encoding="utf-8")
+    cases = [(conformance_fmu("cs"), {}), (conformance_fmu("cs"), {"inputs": table, "tolerance": 1e-6}),
+             (conformance_fmu("me"), {"interface": "model-exchange", "output_interval": 0.1}),
+             (fmi3_fmu(), {"stop": 0.5, "record": ["y"]})]
+    for fmu, options in cases:
+        study = single_fmu.load(fmu, **options)
+        assert config.schema_problems(study.data, config.system_schema()) == [], (fmu, options)

@@ -12,8 +12,6 @@ import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-import jsonschema
-from referencing import Registry, Resource
 
 from ..errors import ConfigError, did_you_mean
 from ..fmi.loader import BUILTIN_PREFIX
@@ -146,7 +144,7 @@ def load(path):
     try:
         problems += schema_problems(data, system_schema(), _parameter_hint)
         if not problems:
-            problems = _semantic_problems(data)
+            problems = semantic_problems(data)
     except RecursionError:
         raise ConfigError(f"{path}: the JSON is nested too deeply to be a system description") from None
     if problems:
@@ -221,6 +219,9 @@ def schema_problems(data, schema, hint=None, prefix=()):
     """Every violation of a JSON Schema, as 'path: message', with did-you-mean hints for unknown
     keys; ``hint(error, where)`` may give a clearer message for an error (None: the default one).
     ``prefix``: the keys above ``data`` in its file (an analysis plug-in checks ``$.analysis``)."""
+    import jsonschema      # here, not at import: a description made by code (one FMU) needs no schema check
+    from referencing import Registry, Resource
+
     registry = Registry().with_resource(SCHEMA_ID, Resource.from_contents(system_schema()))
     validator = jsonschema.Draft202012Validator(schema, registry=registry)
     problems = []
@@ -241,7 +242,7 @@ def _parameter_hint(error, where):
         return f"{where}: a \"table\" component takes no other key (got '{error.instance}'); its columns are its outputs"
 
 
-def _semantic_problems(data):
+def semantic_problems(data):
     problems = []
     problems += experiment_problems(data["experiment"], "$.experiment")
     components = set(data["components"])

@@ -124,7 +124,9 @@ def load(path, start=None, stop=None, step=None, output_interval=None, tolerance
         data["connections"] = input_connections(fmu, name, inputs, "in" if name != "in" else "in_table")
         # Jacobi: the FMU's step from t_k sees the table at t_k, as fmpy.simulate_fmu(input=...) sets it
         data["experiment"]["algorithm"] = "jacobi"
-    problems = config.schema_problems(data, config.system_schema()) or config._semantic_problems(data)
+    # made here from checked arguments, so the JSON Schema (and jsonschema's import) is left to the tests
+    # (tests/test_single_fmu.py checks these descriptions against it); the semantic checks run
+    problems = config.semantic_problems(data)
     if problems:
         raise ConfigError(f"{path} ({origin}): {len(problems)} problem(s)", problems)
     return config.Study(path.resolve(), data)
