@@ -8,15 +8,17 @@ cosim.errors.EXIT_CODES (--help lists them).
 import argparse
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 from .cli import add_common_options, run_and_leave, run_command
 from .description import config
 from .errors import ConfigError, OutputError, epilog
 from .results import analysis as analyses
+from .results import live
 from .results.output import check_writable, lock_folder, result_path
 from .results.recorder import CsvRecorder, Progress
-from .run import execution
+from .run import execution, pacing
 from .run.algorithms import ALGORITHMS
 
 
@@ -35,6 +37,17 @@ def parse_args(argv):
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
+    rt = p.add_argument_group("real time", "pace the runs against the wall clock (cosim.run.pacing) and watch them "
+                                           "live in a browser (cosim.results.live)")
+    rt.add_argument("--real-time", nargs="?", const=1.0, type=float, metavar="FACTOR",
+                    help="pace each run: 1 wall clock (the default FACTOR), 0.5 half speed, 2 twice")
+    rt.add_argument("--overrun", choices=["catch-up", "fail"], help="when late: catch up (default) or fail (exit 4)")
+    rt.add_argument("--max-lateness", type=float, metavar="S", help="lateness [s] that fails (default: one step)")
+    rt.add_argument("--lateness-column", action="store_true", help="a paced run's CSV gets a column 'lateness' [s]")
+    rt.add_argument("--live", action="store_true", help="serve a live scope of the runs on 127.0.0.1")
+    rt.add_argument("--live-port", type=int, default=0, metavar="PORT", help="its port (default: a free one)")
+    rt.add_argument("--live-signals", metavar="A,B", help="signals it plots, e.g. plant.q,controller.tau "
+                                                           "(default: the analysis's choice, else all)")
     e = p.add_argument_group("ensemble", "a chaotic result is a distribution: after the runs, N more runs per variant "
                                          "from perturbed initial states, through cosim.sweep (for an analysis that "
                                          "offers ensembles, as its settings say)")
@@ -46,6 +59,9 @@ def parse_args(argv):
     args = add_common_options(p).parse_args(argv)
     if args.ensemble is not None and args.ensemble < 2:
         p.error("--ensemble N needs N >= 2 runs")
+    for name in ("real_time", "max_lateness"):
+        if getattr(args, name) is not None and not 0 < getattr(args, name) < float("inf"):
+            p.error(f"--{name.replace('_', '-')} needs a number greater than 0")
     if (args.scheduler or args.serial or args.workers) and args.ensemble is None:
         p.error("--scheduler, --serial and --workers apply to --ensemble N only")
     return args
@@ -99,6 +115,8 @@ def run_study(args):
                   f"algorithm {r.system.experiment.algorithm}, {r.system.experiment.n_steps} steps"
                   + (f", algebraic loops {s.loops}" if s.loops else ""))
             print(f"  tolerance: {tolerances(s)}")
+        if any(r.system.experiment.real_time for r in runs):
+            print("  real time: --validate runs nothing, so nothing is paced")
         print(f"{study.path.name}: valid")
         return 0
     # absolute: an FMU that changes the working directory must not move the results
@@ -106,13 +124,19 @@ def run_study(args):
     reserved = RESERVED_NAMES + (analysis.outputs if analysis else ())
     paths = {r.system.variant: result_path(out, r.system.variant, ".csv", reserved) for r in runs}
     check_writable(out)
+    if args.live:
+        args.live = live.LiveServer(args.live_port), live.layouts(
+            runs, args.live_signals and args.live_signals.split(","),
+            analysis and analysis.supports("live_signals") and partial(analysis.plugin.live_signals, analysis.settings))
+        print(f"live scope: {args.live[0].url}", file=sys.stderr, flush=True)
     with lock_folder(out):
         return _run_and_analyse(study, runs, paths, out, analysis, args)
 
 
 def _overrides(args):
-    return {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
-            if v is not None}
+    return {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm),
+                              ("real_time", args.real_time), ("overrun", args.overrun),
+                              ("max_lateness", args.max_lateness)) if v is not None}
 
 
 def _run_and_analyse(study, runs, paths, out, analysis, args):
@@ -120,8 +144,9 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
     results, written, t0 = [], {}, time.perf_counter()
     for r in runs:
         name = r.system.variant
-        recorder = CsvRecorder(paths[name])
-        result = r.execute([recorder] + ([] if args.quiet else [Progress(name)]))
+        recorder = CsvRecorder(paths[name], lateness=args.lateness_column)
+        scope = [live.LiveScope(args.live[0], name, args.live[1][name])] if args.live else []
+        result = r.execute([recorder] + ([] if args.quiet else [Progress(name)]) + scope)
         results.append(result)
         if recorder.committed:
             written[name] = paths[name]
@@ -146,6 +171,8 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
         n = r.system.experiment.n_steps
         print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps" + ("" if res.status == "ok" else
                                                                            f" of {n} (unfinished)"))
+        for line in pacing.summary(res.pacing):
+            print(f"  {'':12s} {line}")
         if any(value is not None for value, _ in r.structure.tolerances.values()):
             print(f"  {'':12s} tolerance: {tolerances(r.structure)}")
     if written:

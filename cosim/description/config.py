@@ -40,12 +40,15 @@ class Experiment:
     step_timeout: float = None    # [s] of wall time an FMI call may take (cosim.run.watchdog, cosim.fmi.isolation)
     run_timeout: float = None     # [s] of wall time a run may take
     max_steps: int = 10_000_000   # a larger run is refused: its CSV would fill a disk
+    real_time: float = None       # pace against the wall clock at this factor (cosim.run.pacing); None: free
+    overrun: str = "catch-up"     # or "fail" once a point is max_lateness late
+    max_lateness: float = None    # [s] of wall time (default: one step at the real-time factor)
 
     @classmethod
     def from_settings(cls, settings):
         """The experiment of a checked ``experiment`` object (every key a field of this class)."""
         types = {f.name: f.type for f in fields(cls)}
-        return cls(**{k: types[k](v) for k, v in settings.items()})
+        return cls(**{k: None if v is None else types[k](v) for k, v in settings.items()})
 
     @property
     def n_steps(self):
@@ -107,8 +110,7 @@ class System:
     record: list
     decimation: int
     base_dir: Path
-    #: input (a connection's "to", as written) -> why the variant left it without a source on purpose
-    left_open: dict = field(default_factory=dict)
+    left_open: dict = field(default_factory=dict)   # input ("to" as written) -> why the variant left it unconnected
 
 
 @dataclass
@@ -190,9 +192,7 @@ def _extended(path, data, chain=()):
         merged["variants"] = variants
     if "experiment" in data:
         merged["experiment"] = {**(merged.get("experiment") or {}), **data["experiment"]}
-    for key in ("name", "description"):
-        if key in data:
-            merged[key] = data[key]
+    merged.update({key: data[key] for key in ("name", "description") if key in data})
     if "analysis" in data:
         merged["analysis"] = merged_analysis(merged.get("analysis"), data["analysis"])
     return merged, problems

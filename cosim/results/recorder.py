@@ -19,6 +19,12 @@ FLUSH_INTERVAL = 0.1   # [s] of wall time
 
 
 class Observer:
+    """Called in this order: ``paced`` (a paced run only), ``start``, ``sample``/``samples`` for every
+    recorded row, ``end``; ``flush`` may come from another thread at any time."""
+
+    def paced(self, pacer):
+        """The run is paced by ``pacer`` (cosim.run.pacing.Pacer): before ``start``, when real time is on."""
+
     def start(self, columns, n_samples):
         pass
 
@@ -38,8 +44,9 @@ class Observer:
 
 
 class CsvRecorder(Observer):
-    def __init__(self, path):
+    def __init__(self, path, lateness=False):
         self.path = Path(path)
+        self.lateness, self._pacer = lateness, None   # a paced run's CSV may end with its lateness [s]
         self._file = None
         self.rows = 0
         self.committed = False     # the file is under its final name
@@ -48,10 +55,13 @@ class CsvRecorder(Observer):
         self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
         self._writer = csv.writer(self._file.file, lineterminator="\n")
         self._next_flush = time.perf_counter() + FLUSH_INTERVAL
-        self._guard(self._writer.writerow, ["time"] + list(columns))
+        self._guard(self._writer.writerow, ["time"] + list(columns) + (["lateness"] if self._pacer else []))
+
+    def paced(self, pacer):
+        self._pacer = pacer if self.lateness else None
 
     def sample(self, k, row):
-        self._guard(self._writer.writerow, row)  # floats are written with repr: full precision, round-trip exact
+        self._guard(self._writer.writerow, row + [self._pacer.lateness_of_sample(k)] if self._pacer else row)  # floats are written with repr: full precision, round-trip exact
         self.rows += 1
         if time.perf_counter() > self._next_flush:
             self._guard(self._file.file.flush)

@@ -6,6 +6,7 @@
   step_loop   the step loop compiled from step_loop.c, bit for bit the Python loop of execution,
               which runs where it cannot
   compiler    the system C compiler that builds step_loop.c (and the tests' C FMUs)
+  pacing      paced runs: absolute deadlines against the wall clock (real time), the lateness of each point
   execution   one run: initialization, the exact time grid t_k = t_0 + k h, signals, result observers
   watchdog    ends a run stuck in an FMU call (step and run timeouts, a second signal, exit() in an FMU)
 """

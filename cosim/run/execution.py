@@ -13,7 +13,7 @@ from ..errors import ConfigError, CosimError, Interrupted, Terminated
 from ..fmi import isolation
 from ..fmi.factory import can_save_state
 from ..fmi.loader import load_fmus
-from . import algorithms, step_loop
+from . import algorithms, pacing, step_loop
 from .system import SystemStructure
 from .watchdog import Watchdog
 
@@ -56,19 +56,22 @@ class _Signals:
             signal.signal(signum, handler)
 
 
-def python_steps(algo, exchange, exp, dec, observers, progress):
-    """The step loop in Python (cosim.run.step_loop has the compiled one): progress[1] counts the steps
-    completed; yields after each."""
+def python_steps(algo, exchange, exp, dec, observers, progress, pacer=None):
+    """The step loop in Python (cosim.run.step_loop has the compiled one), paced by ``pacer``
+    (cosim.run.pacing) if given: progress[1] counts the steps completed; yields after each."""
     start, h, step = exp.start, exp.step, algo.step
     n, last, stop = exp.n_steps, exp.last_step, exp.stop      # the last step lands exactly on stop
     samples = [obs.sample for obs in observers]
     for k in range(1, n + 1):
         step(start + (k - 1) * h, h if k != n else last)
+        late = pacer is not None and pacer.reach(k)
         progress[1] = k
         if k % dec == 0:
             row = exchange.row(start + k * h if k != n else stop)
             for sample in samples:
                 sample(k // dec, row)
+        if late:
+            raise pacer.too_late(k)
         yield k
 
 
@@ -80,6 +83,7 @@ class RunResult:
     error: CosimError = None       # or Interrupted
     warnings: list = field(default_factory=list)
     fmu_warnings: list = field(default_factory=list)   # what the FMUs logged with status warning
+    pacing: dict = None            # a paced run's lateness report (cosim.run.pacing.Pacer.report)
 
 
 class Run:
@@ -112,6 +116,7 @@ class Run:
         started = False
         progress = ["initialization", 0]          # what the watchdog sees of the run
         timeouts = self.timeouts()
+        pacer = pacing.Pacer.make(exp, system.decimation, lambda: signals.pending)
         watchdog = Watchdog(system.variant, components, progress, observers, timeouts, signals,
                             exp.run_timeout).start()
         try:
@@ -132,14 +137,18 @@ class Run:
             algo.initialize(exp.start)      # step mode: outputs at t0 as the initialized FMUs give them
             n, dec = exp.n_steps, system.decimation
             for obs in observers:
+                if pacer is not None:
+                    getattr(obs, "paced", lambda pacer: None)(pacer)
                 obs.start(exchange.columns(), n // dec + 1)
             started = True
             for obs in observers:
                 obs.sample(0, exchange.row(exp.start))
             watched = exp.run_timeout or any(t is not None for t in timeouts.values())   # the watchdog times steps
             compiled = None if watched else step_loop.CompiledLoop.make(algo, exchange, exp, dec, bool(observers))
-            steps = (compiled.steps(observers, progress) if compiled else
-                     python_steps(algo, exchange, exp, dec, observers, progress))
+            if pacer is not None:
+                pacer.begin()
+            steps = (compiled.steps(observers, progress, pacer) if compiled else
+                     python_steps(algo, exchange, exp, dec, observers, progress, pacer))
             signals.check()
             progress[0] = "step"
             for _ in steps:
@@ -155,6 +164,8 @@ class Run:
             error = exc
         finally:
             done = progress[1]
+            if pacer is not None:
+                pacer.end(done)
             signals.restore()
             if status == "failed" and signals.received:  # the signal made an FMU call fail: say so
                 status, error = "interrupted", Interrupted(signals.received)
@@ -171,4 +182,5 @@ class Run:
         logged = [f"component '{name}' logged: {m}" if m.startswith("[warning]") else f"component '{name}': {m[9:]}"
                   for name, comp in components.items()
                   for m in [m for m in comp.messages if m.startswith(("[warning]", "[status]"))][-MAX_WARNINGS:]]
-        return RunResult(system.variant, status, done, error, list(self.structure.warnings), logged)
+        return RunResult(system.variant, status, done, error, list(self.structure.warnings), logged,
+                         pacer.report() if pacer is not None else None)

@@ -14,7 +14,11 @@
  * typed signals): under Gauss-Seidel the callback steps its whole group, under Jacobi it does one
  * phase.  The first call that fails ends the block; ``where`` says which and Python raises the
  * error the Python path raises.  Every sampled step writes a row: time, then every column.
+ * A paced run (cosim.run.pacing) waits after step k for the absolute deadline of t_k with
+ * clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) and records how late t_k was reached.
  */
+#define _POSIX_C_SOURCE 200809L
+#include <errno.h>
 #include <math.h>
 #include <stddef.h>
 #include <time.h>
@@ -25,7 +29,7 @@ typedef int (*do_step_fn)(void *, double, double, int);
 typedef int (*python_fn)(int index, int phase, double t, double h);
 
 enum { FILL, PUSH, STEP, PULL };                              /* phases; a failed call is one of them */
-enum { NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON };
+enum { NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON, LATE };
 
 typedef struct {
     void *instance;                    /* the FMU instance; NULL: this port is stepped by Python */
@@ -57,6 +61,14 @@ typedef struct {
     int status;                        /* the FMI status of the failed call */
     int errors_before;                 /* *errors just before the last fmi2DoStep of that port */
 } Where;
+
+typedef struct {
+    double t0;                         /* CLOCK_MONOTONIC [s] when the first step started */
+    double factor;                     /* the real-time factor */
+    double limit;                      /* lateness [s] that ends the run; <= 0: none (catch-up) */
+    double *lateness;                  /* per communication point k = 0 .. n: how late it was reached [s] */
+    long overruns;                     /* points reached after their deadline */
+} Pace;
 
 static int fail(Where *w, int what, int status) {
     w->failed = what;
@@ -174,10 +186,13 @@ static const Fact LAYOUT[] = {
     FIELD(Port, in_vrs), FIELD(Port, in_values), FIELD(Port, n_in), FIELD(Port, out_vrs), FIELD(Port, out_values),
     FIELD(Port, n_out), FIELD(Port, sources), FIELD(Port, factors), FIELD(Port, offsets), FIELD(Port, errors),
     FIELD(Port, time), FIELD(Port, warnings), FIELD(Port, warned), FIELD(Port, warned_in), FIELD(Port, warned_at),
+    SIZE(Pace), FIELD(Pace, t0), FIELD(Pace, factor), FIELD(Pace, limit), FIELD(Pace, lateness),
+    FIELD(Pace, overruns),
     SIZE(Where), FIELD(Where, step), FIELD(Where, port), FIELD(Where, phase), FIELD(Where, failed),
     FIELD(Where, status), FIELD(Where, errors_before),
     VALUE(FILL), VALUE(PUSH), VALUE(STEP), VALUE(PULL),
     VALUE(NONE), VALUE(FAILED_PUSH), VALUE(FAILED_STEP), VALUE(FAILED_PULL), VALUE(NON_FINITE), VALUE(FAILED_PYTHON),
+    VALUE(LATE),
 };
 
 /* The table above: *facts points to it; returns its length. */
@@ -188,17 +203,41 @@ int cosim_layout(const Fact **facts) {
 
 static double seconds(void) {
     struct timespec now;
-    timespec_get(&now, TIME_UTC);
+    clock_gettime(CLOCK_MONOTONIC, &now);     /* time.monotonic() of Python on Linux */
     return (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+}
+
+/* After step k: wait for the deadline of t_k, record its lateness; 1 when the run must end (w->failed:
+ * LATE, the lateness is past the limit; NONE, a signal interrupted the wait: Python looks at it). */
+static int pace_to(Pace *p, double tk, double start, long k, Where *w) {
+    double deadline = p->t0 + (tk - start) / p->factor, now = seconds();
+    if (now >= deadline)
+        p->overruns++;
+    else {
+        struct timespec at;
+        double whole = (double)(long)deadline;
+        at.tv_sec = (time_t)whole;
+        at.tv_nsec = (long)((deadline - whole) * 1e9);
+        if (at.tv_nsec > 999999999L)
+            at.tv_nsec = 999999999L;
+        if (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &at, NULL) == EINTR) {
+            p->lateness[k] = 0.0;
+            return 1;
+        }
+        now = seconds();
+    }
+    p->lateness[k] = now > deadline ? now - deadline : 0.0;
+    return p->limit > 0 && p->lateness[k] > p->limit ? fail(w, LATE, 0) : 0;
 }
 
 /* Steps k = k0 + 1 .. k1 of n, and no more once ``budget`` seconds have passed; returns the last
  * step completed.  A step k with k % decimation == 0 writes one row of 1 + n_columns values to
  * ``rows`` (rows may be NULL: nothing is sampled) before w->step moves on, so that another
- * thread may read the rows of the steps before w->step. */
+ * thread may read the rows of the steps before w->step.  ``pace`` (NULL: run free) paces the steps. */
 long cosim_steps(Port *ports, int n_ports, int use_jacobi, python_fn python, double start, double h,
                  double last, double stop, long n, long k0, long k1, long decimation,
-                 const double *const *columns, int n_columns, double *rows, double budget, Where *w) {
+                 const double *const *columns, int n_columns, double *rows, double budget, Where *w,
+                 Pace *pace) {
     long k;
     int j;
     double end = seconds() + budget;
@@ -213,6 +252,8 @@ long cosim_steps(Port *ports, int n_ports, int use_jacobi, python_fn python, dou
             for (j = 0; j < n_columns; j++)
                 *rows++ = *columns[j];
         }
+        if (pace && pace_to(pace, k != n ? start + (double)k * h : stop, start, k, w))
+            return k;
         if (seconds() > end)
             return k;
     }

@@ -42,7 +42,7 @@ FLAGS = ("-O2", "-ffp-contract=off")   # no fused multiply-add: a product and a 
 SCHEMES = {GaussSeidel: 0, Jacobi: 1}
 BLOCK_SECONDS = 0.02       # a block ends after the step that passes it: signals, progress, rows seen that often
 MAX_ROW_VALUES = 1 << 20   # the rows of one block: at most 8 MiB
-NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON = range(6)
+NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON, LATE = range(7)
 FILL, PUSH, STEP, PULL = range(4)
 FUNCTIONS = {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"}
 _LIBRARY = {}              # "library": the loaded kernel or None, "why": why there is none
@@ -66,6 +66,13 @@ class Where(ctypes.Structure):
                 ("status", ctypes.c_int), ("errors_before", ctypes.c_int)]
 
 
+class Pace(ctypes.Structure):
+    """A paced run's deadlines and lateness record (cosim.run.pacing.Pacer) as step_loop.c reads them."""
+
+    _fields_ = [("t0", ctypes.c_double), ("factor", ctypes.c_double), ("limit", ctypes.c_double),
+                ("lateness", ctypes.c_void_p), ("overruns", ctypes.c_long)]
+
+
 class Fact(ctypes.Structure):
     """One entry of step_loop.c's layout table (cosim_layout)."""
 
@@ -75,13 +82,13 @@ class Fact(ctypes.Structure):
 def python_layout():
     """The layout the declarations above give, named as step_loop.c's cosim_layout names its own."""
     facts = {}
-    for struct in (Port, Where):
+    for struct in (Port, Pace, Where):
         facts[f"sizeof({struct.__name__})"] = ctypes.sizeof(struct)
         for field, _ in struct._fields_:
             facts[f"offsetof({struct.__name__}, {field})"] = getattr(struct, field).offset
             facts[f"sizeof({struct.__name__}.{field})"] = getattr(struct, field).size
     names = ("FILL", "PUSH", "STEP", "PULL", "NONE", "FAILED_PUSH", "FAILED_STEP", "FAILED_PULL", "NON_FINITE",
-             "FAILED_PYTHON")
+             "FAILED_PYTHON", "LATE")
     facts.update((name, globals()[name]) for name in names)
     return facts
 
@@ -173,7 +180,8 @@ def load(path):
     lib.cosim_steps.restype = ctypes.c_long
     lib.cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, PYTHON_STEP,
                                 *[ctypes.c_double] * 4, *[ctypes.c_long] * 4, ctypes.c_void_p,
-                                ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where)]
+                                ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where),
+                                ctypes.POINTER(Pace)]
     return lib, None
 
 
@@ -280,8 +288,9 @@ class CompiledLoop:
             self._raised = exc
             return 1
 
-    def steps(self, observers, progress):
-        """Run every step; progress[1] counts the steps completed; yields after each block (rows recorded)."""
+    def steps(self, observers, progress, pacer=None):
+        """Run every step (paced by ``pacer``, cosim.run.pacing, if given); progress[1] counts the steps
+        completed; yields after each block (rows recorded)."""
         exp, dec, n = self.exp, self.dec, self.exp.n_steps
         args = (self.ports, len(self.ports), self.scheme, self._callback, exp.start, exp.step, exp.last_step,
                 exp.stop, n)
@@ -291,12 +300,14 @@ class CompiledLoop:
         for i, port in self.native.items():
             self.ports[i].time = port.component.time
         self._observers, self._progress = observers, progress
+        pace = None if pacer is None else ctypes.byref(Pace(pacer.t0, pacer.factor, pacer.limit if pacer.policy == "fail"
+                                                            else 0.0, pacer.lateness.ctypes.data, 0))
         k = 0
         while k < n:
             with self._lock:
                 self._first, self._recorded = k, 0
             done = self.lib.cosim_steps(*args, k, min(n, k + most), dec, self.columns, width, rows, BLOCK_SECONDS,
-                                        ctypes.byref(self.where))
+                                        ctypes.byref(self.where), pace)
             with self._lock:
                 self._first = None
                 for i, port in self.native.items():
@@ -308,9 +319,13 @@ class CompiledLoop:
                                 port.component.warned(function, s.warned_at[phase])
                         s.warned = 0
                 progress[1] = done
+                if pacer is not None:
+                    pacer.overruns, pacer.done = pace._obj.overruns, done
                 self._record(k, done)
             if done > k:
                 yield done
+            if self.where.failed == LATE:
+                raise pacer.too_late(done)
             if self.where.failed != NONE:
                 self._raise()
             k = done

@@ -10,6 +10,7 @@ import hashlib
 import itertools
 import json
 import random
+import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from .spec import Sweep
 
 #: The columns of a run's result row before its metrics (the analysis names those: its ``columns``).
 RUN_COLUMNS = ["status", "error", "steps", "wall_s"]
+PACING = ("real_time", "overrun", "max_lateness")   # experiment settings that change no result: not in run ids
 
 
 @dataclass
@@ -151,6 +153,10 @@ def make_plan(sweep):
     bases, files, runs = {}, {}, {}
     for variant in sweep.variants:
         bases[variant] = sweep.study.system(variant, sweep.experiment)
+        if bases[variant].experiment.real_time:   # many runs at once: pacing them would measure nothing
+            print(f"warning: {variant}: real time (experiment.real_time) is ignored by sweeps and ensembles: "
+                  f"their runs go as fast as they can", file=sys.stderr)
+            bases[variant].experiment.real_time = None
         files[variant] = load_fmus(bases[variant])
         runs[variant] = execution.Run(bases[variant], files[variant])
     structures = {variant: run.structure for variant, run in runs.items()}
@@ -243,7 +249,7 @@ def _definition_digest(system):
                           + ([sorted((k, Path(v).name) for k, v in c.options.items())] if c.options else [])
                        for n, c in sorted(system.components.items())},
         "connections": [[c.source, c.target, c.factor, c.offset] for c in system.connections],
-        "experiment": asdict(exp),
+        "experiment": {k: v for k, v in asdict(exp).items() if k not in PACING},
         "record": [system.record, system.decimation],
     }
     return hashlib.sha256(json.dumps(definition, sort_keys=True, separators=(",", ":")).encode())
