@@ -10,4 +10,5 @@ reaches it by name only, as the analysis plug-in ``ndo-ntsmc`` (cosim.results.an
   style           the figures' look and the one colour of each controller
   ensemble        ensembles over perturbed initial states (through cosim.sweep)
   sweep_figures   the figures of a parameter sweep
+  live            what the live scope shows: q and q_d per joint, tau, f_hat against tau_f, the arm's stick drawing
 """

@@ -104,6 +104,12 @@ class PaperAnalysis:
     def summary_columns(self, settings, columns):
         return {c: c + " min/median/max [rad]" for c in columns if c.startswith("rms[")}
 
+    def live_signals(self, settings, run):
+        """The live scope's plots (q and q_d per joint, tau, f_hat against tau_f) and the arm's stick drawing."""
+        from . import live
+
+        return live.offer(settings, run)
+
     def sweep_figures(self, settings, plan, frame, out):
         from . import ensemble, sweep_figures
 

@@ -25,6 +25,13 @@ written, ``plugin`` included) first.  Call order, in the spirit of libcosim's ob
   ensemble(settings, study, request, out)   master --ensemble N, after report (``Ensemble``):
                                             runs, prints and writes the ensemble; returns figure
                                             paths (an analysis without it refuses --ensemble)
+  live_signals(settings, run)               master --live without --live-signals, before any run
+                                            (``run`` as for check): what the live scope
+                                            (cosim.results.live) shows, {"plots": [{"title",
+                                            "signals": [recorded columns]}], "drawing": None or
+                                            {"source": the body of a JavaScript function (ctx,
+                                            width, height, v) that draws on a canvas from v, the
+                                            latest value of each signal, "signals": [columns]}}
   columns(settings, runs)                   sweep, while planning (``runs`` as for check): the
                                             metric columns of a run's row in runs.csv
   values(settings, frame)                   sweep, at the end of every successful run, on its
