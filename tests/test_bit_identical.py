@@ -111,6 +111,19 @@ def test_results_are_bit_identical_to_the_unoptimized_code(tmp_path):
     assert not changed, f"results changed bits in {changed} (see this file's docstring before regenerating)"
 
 
+def test_a_paced_run_writes_the_golden_csv(tmp_path):
+    """Pacing (cosim.run.pacing) only waits between steps: NDO-PD paced at factor 4 (0.25 s of wall) writes
+    the CSV of the golden hash, bit for bit."""
+    golden = json.loads(GOLDEN.read_text())
+    if golden["libm_fingerprint"] != libm_fingerprint():
+        pytest.skip("this machine's libm rounds differently from the one the hashes were made with")
+    csv_path = tmp_path / "paced.csv"
+    system = config.load(study_file(tmp_path)).system("NDO-PD", {"stop": STOP, "real_time": 4.0})
+    result = execution.Run(system).execute([CsvRecorder(csv_path)])
+    assert result.status == "ok" and result.pacing["steps"] == 1000
+    assert hashlib.sha256(csv_path.read_bytes()).hexdigest() == golden["cases"]["NDO-PD"]
+
+
 # --- the written-out 2x2 paths of fmus/shared/linalg.py against the loops they replace ---------
 def _general_solve(a, b):
     """linalg.solve as it was before the 2x2 path (Gaussian elimination with partial pivoting)."""
