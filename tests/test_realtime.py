@@ -200,37 +200,70 @@ def _paper_offer(run):
 
 
 def _chromium(url, profile, *args):
-    return subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                           "--disable-component-update", "--disable-sync", "--no-first-run",
-                           f"--user-data-dir={profile}", "--virtual-time-budget=2000", *args, url],
-                          capture_output=True, text=True, timeout=60)
+    """Headless Chromium on ``url``, started now: the page's event stream keeps virtual time from running
+    out, so it ends (dumps or shoots) once the master has ended and the stream is closed."""
+    return subprocess.Popen([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                             "--disable-component-update", "--disable-sync", "--no-first-run",
+                             f"--user-data-dir={profile}", "--virtual-time-budget=2000", *args, url],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's package chromium; .ci/run installs it)")
 def test_the_live_page_plots_the_run_in_a_browser_and_changes_no_result(tmp_path):
-    """The paper's NDO-PD paced for 2 s with --live; headless Chromium loads the page during the run, its
-    counter of received samples is read back from the DOM and a screenshot taken; the CSV is the free run's."""
+    """The paper's NDO-PD paced for 3 s with --live; headless Chromium loads the page during the run, the
+    page's counter of received samples is read back from its DOM (every sample of the run) and a
+    screenshot taken; the CSV is the free run's, byte for byte."""
     free_out, live_out = tmp_path / "free", tmp_path / "live"
-    base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "2", "-q", "--no-figures"]
+    base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "3", "-q", "--no-figures"]
     p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "--live"), stderr=subprocess.PIPE,
                          stdout=subprocess.DEVNULL, text=True, env=env())
+    browsers = []
     try:
         url = p.stderr.readline().split("live scope: ")[1].strip()
-        deadline = time.monotonic() + 60
-        while not (live_out / "NDO-PD.csv.part").exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(1.0)
-        dom = _chromium(url, tempfile.mkdtemp(dir=tmp_path), "--dump-dom").stdout
-        shot = _chromium(url, tempfile.mkdtemp(dir=tmp_path), "--window-size=1600,900",
-                         f"--screenshot={tmp_path / 'live.png'}")
-        p.communicate(timeout=60)
+        browsers = [_chromium(url, tempfile.mkdtemp(dir=tmp_path), "--dump-dom"),
+                    _chromium(url, tempfile.mkdtemp(dir=tmp_path), "--window-size=1600,900",
+                              f"--screenshot={tmp_path / 'live.png'}")]
+        p.communicate(timeout=120)
+        (dom, _), (_, shot) = (b.communicate(timeout=60) for b in browsers)
     finally:
-        p.kill()
+        for proc in [p, *browsers]:
+            proc.kill()
     assert p.returncode == 0
-    received = int(dom.split('id="received">')[1].split("<")[0])
-    assert 0 < received <= 2001, dom[:2000]           # every sample of t = 0 .. 2 s at most
-    assert 'id="variant">NDO-PD<' in dom
-    assert (tmp_path / "live.png").stat().st_size > 10_000, shot.stderr[-500:]
+    assert 'id="received">' in dom, dom[:2000]
+    assert int(dom.split('id="received">')[1].split("<")[0]) == 3001      # t = 0, 0.001, ..., 3 s
+    assert 'id="variant">NDO-PD<' in dom and 'id="status" class="dim">ok<' in dom
+    assert (tmp_path / "live.png").stat().st_size > 10_000, shot[-500:]
     r = subprocess.run(command(*base, "-o", free_out), capture_output=True, text=True, env=env(), timeout=120)
     assert r.returncode == 0, r.stderr
     assert (free_out / "NDO-PD.csv").read_bytes() == (live_out / "NDO-PD.csv").read_bytes()
+
+
+def test_fmi3_blocks_paced_give_the_free_run_s_results():
+    """The paper's study with FMI 3.0 blocks (Python-stepped ports), 0.2 s paced at factor 2."""
+    path = ROOT / "examples" / "paper_fmi3.json"
+    rows = {}
+    for factor in (None, 2.0):
+        recorder = MemoryRecorder()
+        result = execution.Run(config.load(path).system("NDO-PD", {"stop": 0.2, "real_time": factor})).execute([recorder])
+        assert result.status == "ok" and (result.pacing is None) == (factor is None)
+        rows[factor] = recorder.rows
+    assert rows[2.0] == rows[None] and len(rows[None]) == 201
+
+
+def test_sweeps_and_ensembles_run_free_and_say_so(tmp_path, capsys):
+    """A sweep of a paced description: its runs are not paced (real_time cleared, a warning), and the run
+    ids are those of the unpaced description (pacing changes no result)."""
+    from cosim import sweep
+
+    ids = []
+    for experiment in ({"stop": 0.01}, {"stop": 0.01, "real_time": 1.0, "overrun": "fail"}):
+        path = tmp_path / f"sweep{len(ids)}.json"
+        path.write_text(json.dumps({"system": str(ROOT / "paper.json"), "variants": ["NDO-PD"],
+                                    "experiment": experiment,
+                                    "parameters": {"plant.mu_c": {"grid": [5.0, 10.0]}}}))
+        plan = sweep.make_plan(sweep.load(path))
+        assert plan.bases["NDO-PD"].experiment.real_time is None
+        ids.append([r.run_id for r in plan.runs])
+    assert ids[0] == ids[1]
+    assert "warning: NDO-PD: real time (experiment.real_time) is ignored by sweeps and ensembles" in \
+           capsys.readouterr().err
