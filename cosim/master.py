@@ -8,15 +8,17 @@ cosim.errors.EXIT_CODES (--help lists them).
 import argparse
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 from .cli import add_common_options, run_command
-from .description import config
+from .description import config, single_fmu
 from .errors import ConfigError, OutputError, epilog
 from .results import analysis as analyses
+from .results import live
 from .results.output import check_writable, lock_folder, result_path
 from .results.recorder import CsvRecorder, Progress
-from .run import execution
+from .run import execution, pacing
 from .run.algorithms import ALGORITHMS
 
 
@@ -24,7 +26,7 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
                                 epilog=epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", help="JSON system description (see cosim/description/schema/system.schema.json), or an SSP: "
-                                  "a .ssp, or a folder with SystemStructure.ssd and resources/")
+                                  "a .ssp, or a folder with SystemStructure.ssd and resources/; or one FMU, a .fmu")
     p.add_argument("-o", "--output", help="output folder (default: results/<config name>/ next to the config)")
     p.add_argument("-v", "--variant", action="append", help="run only this variant (repeatable)")
     p.add_argument("--stop", type=float, help="override the stop time [s]")
@@ -33,8 +35,22 @@ def parse_args(argv):
     p.add_argument("--isolate", action="store_true",
                    help="run every FMU in a process of its own: a crash or hang of an FMU stops only its run")
     p.add_argument("--validate", action="store_true", help="check the description and the FMUs, run nothing")
+    p.add_argument("--strict", action="store_true", help="refuse an FMU for any flaw of its model description (by "
+                                                         "default a flaw that does not stop a run is a warning)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--fmu-logging", action="store_true", help="turn on every FMU's logging (default: per component)")
+    single_fmu.add_options(p)
+    rt = p.add_argument_group("real time", "pace the runs against the wall clock (cosim.run.pacing) and watch them "
+                                           "live in a browser (cosim.results.live)")
+    rt.add_argument("--real-time", nargs="?", const=1.0, type=float, metavar="FACTOR",
+                    help="pace each run: 1 wall clock (the default FACTOR), 0.5 half speed, 2 twice")
+    rt.add_argument("--overrun", choices=["catch-up", "fail"], help="when late: catch up (default) or fail (exit 4)")
+    rt.add_argument("--max-lateness", type=float, metavar="S", help="lateness [s] that fails (default: one step)")
+    rt.add_argument("--lateness-column", action="store_true", help="a paced run's CSV gets a column 'lateness' [s]")
+    rt.add_argument("--live", action="store_true", help="serve a live scope of the runs on 127.0.0.1")
+    rt.add_argument("--live-port", type=int, default=0, metavar="PORT", help="its port (default: a free one)")
+    rt.add_argument("--live-signals", metavar="A,B", help="signals it plots, e.g. plant.q,controller.tau "
+                                                           "(default: the analysis's choice, else all)")
     e = p.add_argument_group("ensemble", "a chaotic result is a distribution: after the runs, N more runs per variant "
                                          "from perturbed initial states, through cosim.sweep (for an analysis that "
                                          "offers ensembles, as its settings say)")
@@ -46,6 +62,9 @@ def parse_args(argv):
     args = add_common_options(p).parse_args(argv)
     if args.ensemble is not None and args.ensemble < 2:
         p.error("--ensemble N needs N >= 2 runs")
+    for name in ("real_time", "max_lateness"):
+        if getattr(args, name) is not None and not 0 < getattr(args, name) < float("inf"):
+            p.error(f"--{name.replace('_', '-')} needs a number greater than 0")
     if (args.scheduler or args.serial or args.workers) and args.ensemble is None:
         p.error("--scheduler, --serial and --workers apply to --ensemble N only")
     return args
@@ -59,8 +78,12 @@ def main(argv=None):
 RESERVED_NAMES = ()
 
 
-def load_description(path):
-    """A JSON system description, or an SSP (its importer is imported only for a file that is not .json)."""
+def load_description(path, args=None):
+    """A JSON system description, an SSP (its importer is imported only for a file that is not .json), or
+    one FMU with the command line's settings (cosim.description.single_fmu)."""
+    if single_fmu.is_fmu(path):
+        return single_fmu.from_args(path, args)
+    single_fmu.refuse_options(args, path)
     if Path(path).suffix.lower() != ".json":
         from .description import ssp_import
 
@@ -70,7 +93,7 @@ def load_description(path):
 
 
 def run_study(args):
-    study = load_description(args.config)
+    study = load_description(args.config, args)
     analysis = analyses.select(study.data.get("analysis"), study.path)
     if args.ensemble is not None and not (analysis and analysis.supports("ensemble")):
         raise ConfigError(f"{study.path}: --ensemble needs an analysis that runs ensembles; "
@@ -84,9 +107,7 @@ def run_study(args):
     systems = [study.system(v, overrides) for v in variants]
     for spec in (s for system in systems for s in system.components.values()):
         spec.logging = spec.logging or args.fmu_logging
-    for system in systems if args.isolate else ():
-        for spec in system.components.values():
-            spec.isolated = True
+        spec.isolated, spec.strict = spec.isolated or args.isolate, spec.strict or args.strict
     runs = [execution.Run(system) for system in systems]
     checked = analysis.plugin.check(analysis.settings, runs) if analysis and analysis.supports("check") else []
     warnings = sorted({w for r in runs for w in r.structure.warnings} | set(checked))
@@ -99,6 +120,8 @@ def run_study(args):
                   f"algorithm {r.system.experiment.algorithm}, {r.system.experiment.n_steps} steps"
                   + (f", algebraic loops {s.loops}" if s.loops else ""))
             print(f"  tolerance: {tolerances(s)}")
+        if any(r.system.experiment.real_time for r in runs):
+            print("  real time: --validate runs nothing, so nothing is paced")
         print(f"{study.path.name}: valid")
         return 0
     # absolute: an FMU that changes the working directory must not move the results
@@ -106,13 +129,19 @@ def run_study(args):
     reserved = RESERVED_NAMES + (analysis.outputs if analysis else ())
     paths = {r.system.variant: result_path(out, r.system.variant, ".csv", reserved) for r in runs}
     check_writable(out)
+    if args.live:
+        args.live = live.LiveServer(args.live_port), live.layouts(
+            runs, args.live_signals and args.live_signals.split(","),
+            analysis and analysis.supports("live_signals") and partial(analysis.plugin.live_signals, analysis.settings))
+        print(f"live scope: {args.live[0].url}", file=sys.stderr, flush=True)
     with lock_folder(out):
         return _run_and_analyse(study, runs, paths, out, analysis, args)
 
 
 def _overrides(args):
-    return {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm))
-            if v is not None}
+    return {k: v for k, v in (("stop", args.stop), ("step", args.step), ("algorithm", args.algorithm),
+                              ("real_time", args.real_time), ("overrun", args.overrun),
+                              ("max_lateness", args.max_lateness)) if v is not None}
 
 
 def _run_and_analyse(study, runs, paths, out, analysis, args):
@@ -120,8 +149,9 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
     results, written, t0 = [], {}, time.perf_counter()
     for r in runs:
         name = r.system.variant
-        recorder = CsvRecorder(paths[name])
-        result = r.execute([recorder] + ([] if args.quiet else [Progress(name)]))
+        recorder = CsvRecorder(paths[name], lateness=args.lateness_column)
+        scope = [live.LiveScope(args.live[0], name, args.live[1][name])] if args.live else []
+        result = r.execute([recorder] + ([] if args.quiet else [Progress(name)]) + scope)
         results.append(result)
         if recorder.committed:
             written[name] = paths[name]
@@ -146,6 +176,8 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
         n = r.system.experiment.n_steps
         print(f"  {res.variant:12s} {res.status:12s} {res.steps} steps" + ("" if res.status == "ok" else
                                                                            f" of {n} (unfinished)"))
+        for line in pacing.summary(res.pacing):
+            print(f"  {'':12s} {line}")
         if any(value is not None for value, _ in r.structure.tolerances.values()):
             print(f"  {'':12s} tolerance: {tolerances(r.structure)}")
     if written:

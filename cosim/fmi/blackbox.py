@@ -111,19 +111,35 @@ def name_of(index, table):
 
 
 # --- the compiled step loop's block ---------------------------------------------------------------
-def loop_memory(rows_bytes):
-    """(arena, offset of the Where struct, offset of the rows) for a compiled loop, or None when there
-    is no arena, it is taken (runs in threads) or the rows do not fit."""
+def attach_loop(where_type, rows_type, width, decimation, experiment, observers, ports):
+    """(Header, a ``where_type`` and a ``rows_type`` (or None) in the arena) for a compiled step loop,
+    whose ports step the components numbered ``ports`` (-1: stepped from Python); None where there is
+    no arena, another loop holds it (runs in threads) or the rows do not fit."""
     h = HEADER
-    if h is None or h.loop_owned or rows_bytes > ROW_BYTES:
+    if h is None or h.loop_owned or (rows_type is not None and ctypes.sizeof(rows_type) > ROW_BYTES):
         return None
     h.loop_owned, h.loop_first, h.loop_recorded = 1, -1, 0
-    return ARENA, Header.loop_where.offset, ROWS_AT
+    h.loop_width, h.loop_dec, h.loop_start, h.loop_step = width, decimation, experiment.start, experiment.step
+    h.loop_slot = next((o.blackbox_slot for o in observers if getattr(o, "blackbox_slot", -1) >= 0), -1)
+    for i, number in enumerate(ports[:MAX_PORTS]):
+        h.loop_ports[i] = number
+    rows = rows_type.from_buffer(ARENA, ROWS_AT) if rows_type is not None else None
+    return h, where_type.from_buffer(ARENA, Header.loop_where.offset), rows
 
 
-def loop_release():
-    if HEADER is not None:
-        HEADER.loop_owned, HEADER.loop_first = 0, -1
+class _NoLoop:
+    """What a compiled loop records into where no arena holds its block (the records go nowhere)."""
+
+    loop_first = loop_recorded = 0
+
+
+NO_LOOP = _NoLoop()
+
+
+def loop_release(box):
+    """The loop that holds the arena (``box`` is its Header) has ended."""
+    if box is HEADER and box is not None:
+        box.loop_owned, box.loop_first = 0, -1
 
 
 # --- CSV files in progress -------------------------------------------------------------------------

@@ -43,7 +43,7 @@ FLAGS = ("-O2", "-ffp-contract=off")   # no fused multiply-add: a product and a 
 SCHEMES = {GaussSeidel: 0, Jacobi: 1}
 BLOCK_SECONDS = 0.02       # a block ends after the step that passes it: signals, progress, rows seen that often
 MAX_ROW_VALUES = 1 << 20   # the rows of one block: at most 8 MiB
-NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON = range(6)
+NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON, LATE = range(7)
 FILL, PUSH, STEP, PULL = range(4)
 FUNCTIONS = {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"}
 _LIBRARY = {}              # "library": the loaded kernel or None, "why": why there is none
@@ -67,6 +67,13 @@ class Where(ctypes.Structure):
                 ("status", ctypes.c_int), ("errors_before", ctypes.c_int)]
 
 
+class Pace(ctypes.Structure):
+    """A paced run's deadlines and lateness record (cosim.run.pacing.Pacer) as step_loop.c reads them."""
+
+    _fields_ = [("t0", ctypes.c_double), ("factor", ctypes.c_double), ("limit", ctypes.c_double),
+                ("lateness", ctypes.c_void_p), ("overruns", ctypes.c_long)]
+
+
 class Fact(ctypes.Structure):
     """One entry of step_loop.c's layout table (cosim_layout)."""
 
@@ -76,13 +83,13 @@ class Fact(ctypes.Structure):
 def python_layout():
     """The layout the declarations above give, named as step_loop.c's cosim_layout names its own."""
     facts = {}
-    for struct in (Port, Where):
+    for struct in (Port, Pace, Where):
         facts[f"sizeof({struct.__name__})"] = ctypes.sizeof(struct)
         for field, _ in struct._fields_:
             facts[f"offsetof({struct.__name__}, {field})"] = getattr(struct, field).offset
             facts[f"sizeof({struct.__name__}.{field})"] = getattr(struct, field).size
     names = ("FILL", "PUSH", "STEP", "PULL", "NONE", "FAILED_PUSH", "FAILED_STEP", "FAILED_PULL", "NON_FINITE",
-             "FAILED_PYTHON")
+             "FAILED_PYTHON", "LATE")
     facts.update((name, globals()[name]) for name in names)
     return facts
 
@@ -174,7 +181,8 @@ def load(path):
     lib.cosim_steps.restype = ctypes.c_long
     lib.cosim_steps.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, PYTHON_STEP,
                                 *[ctypes.c_double] * 4, *[ctypes.c_long] * 4, ctypes.c_void_p,
-                                ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where)]
+                                ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.POINTER(Where),
+                                ctypes.POINTER(Pace)]
     return lib, None
 
 
@@ -235,7 +243,7 @@ class CompiledLoop:
         self._first = None                # the step the block in the kernel started after, while it runs
         self._recorded = 0                # rows of that block the observers have
         self._lock = threading.Lock()     # the watchdog's thread may record rows too (drain)
-        self._box = None                  # the blackbox's Header while this loop holds its memory
+        self._box = blackbox.NO_LOOP      # the blackbox's Header while this loop holds its memory
         self.where = Where()
         self.width, self.columns = 0, None
         if sampling:
@@ -282,8 +290,9 @@ class CompiledLoop:
             self._raised = exc
             return 1
 
-    def steps(self, observers, progress):
-        """Run every step; progress[1] counts the steps completed; yields after each block (rows recorded)."""
+    def steps(self, observers, progress, pacer=None):
+        """Run every step (paced by ``pacer``, cosim.run.pacing, if given); progress[1] counts the steps
+        completed; yields after each block (rows recorded)."""
         exp, dec, n = self.exp, self.dec, self.exp.n_steps
         args = (self.ports, len(self.ports), self.scheme, self._callback, exp.start, exp.step, exp.last_step,
                 exp.stop, n)
@@ -294,21 +303,20 @@ class CompiledLoop:
         self._observers, self._progress = observers, progress
         self._box = box = self._to_blackbox(observers)
         try:
-            yield from self._blocks(args, width, most, box)
+            yield from self._blocks(args, width, most, box, pacer)
         finally:
-            if box is not None:
-                blackbox.loop_release()
-            self._box = None
+            blackbox.loop_release(box)
 
-    def _blocks(self, args, width, most, box):
+    def _blocks(self, args, width, most, box, pacer):
         n, rows, k = self.exp.n_steps, ctypes.addressof(self.rows) if self.columns is not None else None, 0
+        pace = None if pacer is None else ctypes.byref(Pace(pacer.t0, pacer.factor, pacer.limit if pacer.policy == "fail"
+                                                            else 0.0, pacer.lateness.ctypes.data, 0))
         while k < n:
             with self._lock:
                 self._first, self._recorded = k, 0
-                if box is not None:
-                    box.loop_first, box.loop_recorded = k, 0
+                box.loop_first, box.loop_recorded = k, 0
             done = self.lib.cosim_steps(*args, k, min(n, k + most), self.dec, self.columns, width, rows, BLOCK_SECONDS,
-                                        ctypes.byref(self.where))
+                                        ctypes.byref(self.where), pace)
             with self._lock:
                 self._first = None
                 for i, port in self.native.items():
@@ -320,11 +328,14 @@ class CompiledLoop:
                                 port.component.warned(function, s.warned_at[phase])
                         s.warned = 0
                 self._progress[1] = done
+                if pacer is not None:
+                    pacer.overruns, pacer.done = pace._obj.overruns, done
                 self._record(k, done)
-                if box is not None:
-                    box.loop_first = -1
+                box.loop_first = -1
             if done > k:
                 yield done
+            if self.where.failed == LATE:
+                raise pacer.too_late(done)
             if self.where.failed != NONE:
                 self._raise()
             k = done
@@ -340,26 +351,16 @@ class CompiledLoop:
             values = values.reshape(count - self._recorded, self.width).tolist()
             for obs in self._observers:
                 obs.samples(k // self.dec + 1 + self._recorded, values)
-            self._recorded = count
-            if self._box is not None:
-                self._box.loop_recorded = count
+            self._recorded = self._box.loop_recorded = count
 
     def _to_blackbox(self, observers):
-        """Where and the rows into the shared arena (cosim.fmi.blackbox): its Header, or None."""
-        size = ctypes.sizeof(self.rows) if self.columns is not None else 0
-        memory = blackbox.loop_memory(size)
-        if memory is None:
-            return None
-        arena, where_at, rows_at = memory
-        self.where = Where.from_buffer(arena, where_at)
-        if self.columns is not None:
-            self.rows = (ctypes.c_double * len(self.rows)).from_buffer(arena, rows_at)
-        box = blackbox.HEADER
-        box.loop_width, box.loop_dec = self.width, self.dec
-        box.loop_start, box.loop_step = self.exp.start, self.exp.step
-        box.loop_slot = next((obs.blackbox_slot for obs in observers if getattr(obs, "blackbox_slot", -1) >= 0), -1)
-        for i in range(min(len(self.ports), blackbox.MAX_PORTS)):
-            box.loop_ports[i] = self.native[i].component._box if i in self.native else -1
+        """Where and the rows into the shared arena (cosim.fmi.blackbox): its Header, or NO_LOOP."""
+        shared = blackbox.attach_loop(Where, type(self.rows) if self.columns is not None else None, self.width,
+                                      self.dec, self.exp, observers, [self.native[i].component._box if i in self.native
+                                                                      else -1 for i in range(len(self.ports))])
+        if shared is None:
+            return blackbox.NO_LOOP
+        box, self.where, self.rows = shared[0], shared[1], shared[2] if shared[2] is not None else self.rows
         return box
 
     # --- for cosim.run.watchdog, from its thread or the exit hook, while the kernel is stuck in an FMU -----
