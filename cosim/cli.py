@@ -24,6 +24,12 @@ def add_common_options(parser, progress=True):
     return parser
 
 
+def check_workers(parser, args):
+    """--workers N: at least one worker, and only for the local cluster (exit 2 through argparse)."""
+    if args.workers is not None and (args.workers < 1 or args.scheduler or args.serial):
+        parser.error(f"--workers {args.workers}: --workers N needs N >= 1 and applies to the local cluster only")
+
+
 def report_internal(exc, debug):
     """A bug of ours: one line on stderr, the traceback only with --debug; the internal error's exit code."""
     if debug:

@@ -80,6 +80,8 @@ class CosimError(Exception):
 
     exit_code = code_of("internal error")
     kind = "error"
+    #: Most problems a report lists; the rest are counted (10^5 bad connections would print 30 MB).
+    MAX_LISTED = 50
 
     def __init__(self, message, problems=None):
         self.problems = list(problems or [])
@@ -87,7 +89,10 @@ class CosimError(Exception):
 
     def report(self):
         lines = [f"{self.kind}: {self}"]
-        lines += ["  - " + str(p).replace("\n", "\n    ") for p in self.problems]  # FMU logs may span lines
+        listed = self.problems[:self.MAX_LISTED]
+        lines += ["  - " + str(p).replace("\n", "\n    ") for p in listed]  # FMU logs may span lines
+        if len(self.problems) > len(listed):
+            lines.append(f"  ... and {len(self.problems) - len(listed)} more problem(s), not listed: fix these first")
         return "\n".join(lines)
 
 

@@ -11,7 +11,7 @@ import time
 from functools import partial
 from pathlib import Path
 
-from .cli import add_common_options, run_and_leave, run_command
+from .cli import add_common_options, check_workers, run_and_leave, run_command
 from .description import config, single_fmu
 from .errors import ConfigError, OutputError, epilog
 from .results import analysis as analyses
@@ -65,8 +65,9 @@ def parse_args(argv):
     for name in ("real_time", "max_lateness"):
         if getattr(args, name) is not None and not 0 < getattr(args, name) < float("inf"):
             p.error(f"--{name.replace('_', '-')} needs a number greater than 0")
-    if (args.scheduler or args.serial or args.workers) and args.ensemble is None:
+    if (args.scheduler or args.serial or args.workers is not None) and args.ensemble is None:
         p.error("--scheduler, --serial and --workers apply to --ensemble N only")
+    check_workers(p, args)
     return args
 
 

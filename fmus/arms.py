@@ -22,6 +22,14 @@ from .frames import body, rot_x, rot_z, transform
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "arm.schema.json"
 #: Joint angles at which M(q) must be positive definite (besides q = 0): a fixed, reproducible sample.
 _SAMPLES = 16
+#: Most moving joints of an arm: chain.Chain's generated code, and the time and memory of --validate, grow as n^2
+#: and faster (an arm of 10^4 joints ran --validate past 180 s and 9 GB).
+MAX_JOINTS = 100
+
+
+def _too_many(n):
+    return [f"$.joints: {n} moving joints, more than the {MAX_JOINTS} an arm may have (the dynamics' code, memory "
+            f"and time grow as n^2 and faster)"] if n > MAX_JOINTS else []
 
 
 def load(path):
@@ -30,10 +38,12 @@ def load(path):
     if path.suffix.lower() == ".urdf":
         from . import urdf
 
-        normalized, problems = urdf.read(path)
+        normalized, problems = urdf.read(path, _too_many)
     else:
         data, problems = read_json(path, "arm description")
-        problems += schema_problems(data, json.loads(SCHEMA_PATH.read_text(encoding="utf-8")))
+        joints = data.get("joints") if isinstance(data, dict) else None
+        too_many = _too_many(len(joints)) if isinstance(joints, list) else []
+        problems += too_many or schema_problems(data, json.loads(SCHEMA_PATH.read_text(encoding="utf-8")))
         normalized = None if problems else from_dh(data)
     if normalized is not None:
         problems += physical_problems(normalized)

@@ -13,46 +13,23 @@ The parser is the standard library's, hardened as for untrusted input: a documen
 (a DTD, hence entity declarations, external or internal) is refused before anything is expanded.
 """
 import math
-from xml.etree import ElementTree
-from xml.parsers import expat
+from collections import Counter
 
 import numpy as np
+
+from cosim.description import bounded
 
 from .frames import body, cos_sin, transform
 
 GRAVITY = [0.0, 0.0, -9.81]
 MOVING = ("revolute", "continuous")
-MAX_BYTES = 64 * 1024 ** 2
-
-
-class _Refused(Exception):
-    pass
+MAX_BYTES = bounded.MAX_XML_BYTES
 
 
 def parse(path):
-    """The root element of a URDF file; ValueError for XML that is malformed or declares a DTD.
-
-    A first pass with expat stops at a DOCTYPE or entity declaration, before any expansion; only a
-    document without them is then built into a tree."""
-    data = path.read_bytes()
-    if len(data) > MAX_BYTES:
-        raise ValueError(f"{len(data)} bytes exceed the limit of {MAX_BYTES} for a URDF")
-    scanner = expat.ParserCreate()
-
-    def refuse(*_):
-        raise _Refused()
-
-    scanner.StartDoctypeDeclHandler = refuse
-    scanner.EntityDeclHandler = refuse
-    scanner.ExternalEntityRefHandler = refuse
-    try:
-        scanner.Parse(data, True)
-        return ElementTree.fromstring(data)
-    except _Refused:
-        raise ValueError("the document declares a DTD (<!DOCTYPE>) or entities, which are refused: remove them "
-                         "(URDF needs none)") from None
-    except (expat.ExpatError, ElementTree.ParseError) as exc:
-        raise ValueError(f"not well-formed XML: {exc}") from None
+    """The root element of a URDF file; ValueError for a file that is not regular or is over MAX_BYTES (both
+    known before it is read), or XML that is malformed or declares a DTD (cosim.description.bounded)."""
+    return bounded.parse_xml(bounded.read_bytes(path, MAX_BYTES))
 
 
 def _vector(element, attribute, default, where, problems):
@@ -124,15 +101,17 @@ def _moved(bodyvalues, t):
 
 def _axis_frame(axis):
     """A rotation Q with Q z = axis (unit): the body frame turns about its own z."""
-    z = axis / np.linalg.norm(axis)
+    z = axis / np.max(np.abs(axis))       # scaled first: the norm of (1e200, 0, 0) overflows, of 1e-200 underflows
+    z = z / np.linalg.norm(z)
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def read(path):
-    """(normalized chain or None, problems) of a URDF file."""
+def read(path, too_many=lambda n: []):
+    """(normalized chain or None, problems) of a URDF file; ``too_many(n)``: the problems of n moving joints,
+    asked before the chain is built (fmus.arms.MAX_JOINTS)."""
     try:
         root = parse(path)
     except (OSError, ValueError) as exc:
@@ -141,6 +120,13 @@ def read(path):
     if root.tag != "robot":
         return None, [f"the root element is <{root.tag}>, not <robot>"]
     links = {l.get("name"): l for l in root.findall("link")}
+    problems += too_many(sum(j.get("type") in MOVING for j in root.findall("joint")))
+    for tag in ("link", "joint"):
+        counts = Counter(e.get("name") for e in root.findall(tag))
+        problems += [f"<{tag} name=\"{n}\">: {k} {tag}s have this name; names must be unique"
+                     for n, k in counts.items() if k > 1]
+    if problems:
+        return None, problems
     children, parent_of = {}, {}
     for joint in root.findall("joint"):
         where = f"<joint name=\"{joint.get('name')}\" type=\"{joint.get('type')}\">"
@@ -183,7 +169,7 @@ def read(path):
             frame, link = origin, child
             continue
         axis = _vector(joint.find("axis"), "xyz", (1.0, 0.0, 0.0), f"{where} <axis>", problems)
-        if not np.linalg.norm(axis) > 0.0:
+        if not np.any(axis != 0.0):
             problems.append(f"{where} <axis xyz=\"0 0 0\">: the axis must not be zero")
             axis = np.array([0.0, 0.0, 1.0])
         dynamics = joint.find("dynamics")

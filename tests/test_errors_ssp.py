@@ -47,7 +47,7 @@ def test_ssp_without_a_step_asks_for_one(capsys, ssp):
 def test_ssp_with_a_doctype_is_refused(capsys, ssp):
     folder = ssp('<ssd:SystemStructureDescription', '<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]>\n'
                  '<ssd:SystemStructureDescription')
-    assert "SystemStructure.ssd: declares a DOCTYPE or entities, which an SSP file does not need; refused" in \
+    assert "SystemStructure.ssd: declares a DTD (<!DOCTYPE>) or entities, which are refused: remove them" in \
         refused(capsys, folder)
 
 

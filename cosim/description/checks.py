@@ -1,8 +1,10 @@
 """Checks of a system description that its schema cannot express: matrices of rows of one
-length, variants that change only what exists, and runs whose results a disk can hold."""
+length, variants that change only what exists and whose names can name files, and runs whose results a disk
+can hold."""
 import math
 
 from ..errors import ConfigError
+from . import bounded
 
 
 def ragged(parameters, where):
@@ -23,6 +25,11 @@ def value_shape_problems(data, variants):
         for comp, params in variant.get("parameters", {}).items():
             problems += ragged(params, f"$.variants.{v}.parameters.{comp}")
     return problems
+
+
+def variant_name_problems(variants):
+    """Variant names that cannot name their files (too long: the CSV could not be opened after the run)."""
+    return [p for p in (bounded.file_name_problem(name, "$.variants: the variant name") for name in variants) if p]
 
 
 def variant_change_problems(data, variant, where, did_you_mean):

@@ -1,9 +1,8 @@
 """Read a JSON system description and check it: every problem at once, each with its JSON path.
 
-The format is described by ``schema/system.schema.json``; a description may instead extend another
-one with what differs from it (``schema/extension.schema.json``; the merge
-rules are ``merge``'s).  What needs the FMUs themselves
-(variable names, causalities, units) is checked later, in ``system``.
+The format is described by ``schema/system.schema.json``; a description may instead extend another one with
+what differs from it (``schema/extension.schema.json``; the merge rules are ``merge``'s).  What needs the
+FMUs themselves (variable names, causalities, units) is checked later, in ``system``.
 """
 import copy
 import json
@@ -15,7 +14,7 @@ from pathlib import Path
 
 from ..errors import ConfigError, did_you_mean
 from ..fmi.loader import BUILTIN_PREFIX
-from . import checks, merge
+from . import bounded, checks, merge
 from .jsonfile import json_path, read_json, unknown_keys  # noqa: F401 (the sweep and SSP use them here)
 
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
@@ -155,10 +154,12 @@ def load(path):
 
 
 def _extended(path, data, chain=()):
-    """A description that extends another (schema/extension.schema.json): the other's data with the
-    extension's components, parameter values, variants and experiment merged over it (cosim.description.merge)
-    and its analysis settings over the other's; the extended file's relative paths made absolute, so that
-    they stay relative to it (the extension's own stay relative to the extension)."""
+    """A description that extends another (schema/extension.schema.json), at most bounded.MAX_EXTENDS deep: the
+    other's data with the extension's components, parameters, variants, experiment (cosim.description.merge) and
+    analysis settings merged over it; the extended file's relative paths made absolute (they stay relative to it)."""
+    if len(chain) >= bounded.MAX_EXTENDS:
+        return data, [f"$.extends: {path.name} is the description {len(chain) + 1} in a chain of extends; at most "
+                      f"{bounded.MAX_EXTENDS} may extend one another"]
     chain = list(chain)
     schema = json.loads(EXTENSION_SCHEMA_PATH.read_text(encoding="utf-8"))
     problems = schema_problems(data, schema, _parameter_hint)
@@ -262,7 +263,7 @@ def semantic_problems(data):
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
-    problems += checks.value_shape_problems(data, variants)
+    problems += checks.value_shape_problems(data, variants) + checks.variant_name_problems(variants)
     for name, v in variants.items():
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):

@@ -1,19 +1,20 @@
 """Read an SSP 1.0 system (a .ssp archive, or a folder with SystemStructure.ssd and resources/) as a
 system description, so that checking, --validate, -v, --stop and --step work as on JSON.
 
-Each .ssd at the top of the archive is one variant, named by its ssd:System (SystemStructure.ssd
-first).  Honoured: FMU components (``implementation`` picks the interface), their connectors,
-connections with ssc:LinearTransformation, or else the conversion between the connectors' units
-by the SSD's ssc:Units; parameter bindings of components and systems with inline ssv:ParameterSets
-or .ssv files, a ``prefix`` and ssm:ParameterMappings (inline or .ssm; linear transformations of
-values; values with a unit converted to the connector's); DefaultExperiment with the step from the
-OSP annotation or this master's (cosim.description.ssp_export); nested systems, flattened: component c of system s
-becomes s_c, and connections through the systems' connectors are joined end to end.  Whatever else
-changes the numbers (mapping transformations, signal dictionaries, non-FMU components, Binary or
-Enumeration values, sourceBase="component") is one error naming the element.  The XML is parsed by
-the standard library with DOCTYPE and entity declarations refused, the archive extracted as FMUs are.
+Each .ssd at the top of the archive is one variant, named by its ssd:System (SystemStructure.ssd first).
+Honoured: FMU components (``implementation`` picks the interface), their connectors, connections with
+ssc:LinearTransformation, or else the conversion between the connectors' units by the SSD's ssc:Units;
+parameter bindings of components and systems with inline ssv:ParameterSets or .ssv files, a ``prefix``
+and ssm:ParameterMappings (inline or .ssm; linear transformations; values with a unit converted to the
+connector's); DefaultExperiment with the step from the OSP annotation or this master's (ssp_export);
+nested systems, flattened: component c of system s becomes s_c, connections through the systems'
+connectors joined end to end (ssp_paths).  Whatever else changes the numbers (mapping transformations,
+signal dictionaries, non-FMU components, Binary or Enumeration values, sourceBase="component"), a number
+that is not one, and a file outside the SSP (an absolute path, ../) are one error naming the element.
+The XML is read within bounds (bounded: DOCTYPE and entities refused), the archive extracted as FMUs are.
 """
 import atexit
+import math
 import shutil
 from pathlib import Path
 from urllib.parse import unquote, urlparse
@@ -22,7 +23,8 @@ from xml.etree import ElementTree
 from ..errors import ConfigError, FmuError, did_you_mean
 from ..fmi.loader import safe_extract
 from ..fmi.value_types import TYPES
-from . import config
+from . import bounded, config, ssp_paths
+from .ssp_paths import label as _label
 from .ssp_export import COSIM, IMPLEMENTATIONS, OSP, SSC, SSD, SSV
 from .ssp_export import qualified as _q
 
@@ -30,6 +32,7 @@ SSM = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
 DEFAULT_SSD = "SystemStructure.ssd"
 INTERFACES = {v: k for k, v in IMPLEMENTATIONS.items()}
 _VALUES = {"Real", "Integer", "Boolean", "String"}
+MAX_NESTING = 100     # systems within systems
 
 
 def is_ssp(path):
@@ -54,8 +57,10 @@ def load(path):
     variants = {}
     for ssd in ssds:
         name, data = _Reader(root, ssd, path).description()
-        if name in variants:
-            raise ConfigError(f"{path}: {ssd.name}: a second system named '{name}'; variants need unique names")
+        problem = (f"a second system named '{name}'; variants need unique names" if name in variants else
+                   bounded.file_name_problem(name, "the name of the system, which names its results,"))
+        if problem:
+            raise ConfigError(f"{path}: {ssd.name}: {problem}")
         variants[name] = data
     return SspStudy(path, variants)
 
@@ -108,6 +113,19 @@ class _Reader:
         what = f"<{_local(element.tag)}{' ' + repr(name) if name else ''}>" if element is not None else ""
         raise ConfigError(f"{self.origin}: {self.ssd.name}: {what} {problem}".replace("  ", " "))
 
+    def number(self, element, attribute, default=None, kind=float):
+        """The finite number (float or int) an attribute gives, ``default`` when absent; exit 2 naming it otherwise."""
+        if (text := element.get(attribute)) is None:
+            return default
+        try:
+            value = kind(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            self.fail(element, f"has {attribute}={text!r}, which is not a finite "
+                               f"{'integer' if kind is int else 'number'}; write a decimal number")
+        return value
+
     def description(self):
         system = self.tree.find(_q(SSD, "System"))
         if self.tree.tag != _q(SSD, "SystemStructureDescription") or system is None:
@@ -123,14 +141,14 @@ class _Reader:
             data["_where"].append(where)
         for (comp, connector), value in self.parameters.items():
             self.components[comp].setdefault("parameters", {})[connector] = value
-        record = self._settings(self.tree.find(_q(SSD, "DefaultExperiment")), "Experiment").get("record")
+        ours = self._settings(self.tree.find(_q(SSD, "DefaultExperiment")), "Experiment")
+        record = ours.get("record")
         outputs = ["_".join(s + (c,)) + f".{n}" for (s, c, n), (kind, _, _) in self.kinds.items()
                    if kind == "output" and c]
         data["outputs"] = {"variables": record.split() if record is not None else
                            [o for o in outputs if o.split(".", 1)[0] in self.components]}
-        decimation = self._settings(self.tree.find(_q(SSD, "DefaultExperiment")), "Experiment").get("decimation")
-        if decimation:
-            data["outputs"]["decimation"] = int(decimation)
+        if ours.get("decimation"):
+            data["outputs"]["decimation"] = self.number(ours, "decimation", kind=int)
         checked = {k: v for k, v in data.items() if k != "_where"}   # stop and step may come from the command line:
         checked["experiment"] = {"stop": 1.0, "step": 1.0, **data["experiment"]}   # SspStudy.system checks them
         problems = config.schema_problems(checked, config.system_schema())
@@ -141,6 +159,8 @@ class _Reader:
 
     # --- systems and their elements -------------------------------------------------------------
     def _system(self, system, path, connections):
+        if len(path) > MAX_NESTING:
+            self.fail(system, f"is nested {len(path)} systems deep, more than {MAX_NESTING}; flatten the systems")
         self._connectors(system, path, None)
         for element in _children(system, "Elements"):
             tag = _local(element.tag)
@@ -170,9 +190,9 @@ class _Reader:
                 self.fail(element, f"has implementation '{implementation}'; use CoSimulation, ModelExchange or any")
             spec["interface"] = INTERFACES[implementation]
         settings = self._settings(element, "Component")
-        if "tolerance" in settings:
-            spec["tolerance"] = float(settings["tolerance"])
-        if "logging" in settings:
+        if settings.get("tolerance") is not None:
+            spec["tolerance"] = self.number(settings, "tolerance")
+        if settings.get("logging") is not None:
             spec["logging"] = settings["logging"] == "True"
         self.components[name] = spec
         self._connectors(element, path, element.get("name"))
@@ -187,31 +207,17 @@ class _Reader:
 
     # --- connections: joined end to end through the systems' connectors -----------------------
     def _flatten(self, connections):
-        edges = {}
         for path, c in connections:
             for t in c:
                 if _local(t.tag) in ("BooleanMappingTransformation", "IntegerMappingTransformation",
                                      "EnumerationMappingTransformation"):
                     self.fail(c, f"with {_local(t.tag)} is not supported; map the values in an FMU")
-            start = (path + ((c.get("startElement"),) if c.get("startElement") else ()), c.get("startConnector"))
-            end = (path + ((c.get("endElement"),) if c.get("endElement") else ()), c.get("endConnector"))
-            edges.setdefault(start, []).append((end, self._transformation(path, c), c))
-        self._system_values(edges)
-        for start in [s for s in edges if self._is_component(s[0])]:
-            for end, (factor, offset), c in self._follow(start, edges, 0):
+        paths = ssp_paths.Paths(connections, self._transformation, self._is_component, self.fail)
+        self._system_values(paths)
+        for start in [s for s in paths.edges if self._is_component(s[0])]:
+            for end, ((factor, offset), c, _) in paths.reach(start).items():
                 where = f"{self.ssd.name}: <Connection {_label(start)} -> {_label(end)}>"
                 yield (f"{'_'.join(start[0])}.{start[1]}", f"{'_'.join(end[0])}.{end[1]}", factor, offset, where)
-
-    def _follow(self, start, edges, depth):
-        """(component end, transformation, connection) for every path from ``start`` through system connectors."""
-        if depth > 100:
-            self.fail(None, f"connections through system connectors from {_label(start)} form a cycle")
-        for end, (factor, offset), c in edges.get(start, []):
-            if self._is_component(end[0]):
-                yield end, (factor, offset), c
-            else:
-                for far, (f2, o2), c2 in self._follow(end, edges, depth + 1):
-                    yield far, (f2 * factor, f2 * offset + o2), c2
 
     def _is_component(self, path):
         return "_".join(path) in self.components
@@ -220,8 +226,8 @@ class _Reader:
         """(factor, offset) of a connection: its LinearTransformation, then the conversion from the start
         connector's unit to the end connector's unless suppressUnitConversion (SSP 1.0: "in addition")."""
         linear = c.find(_q(SSC, "LinearTransformation"))
-        factor, offset = (float(linear.get("factor", 1.0)), float(linear.get("offset", 0.0))) if linear is not None \
-            else (1.0, 0.0)
+        factor, offset = (self.number(linear, "factor", 1.0), self.number(linear, "offset", 0.0)) \
+            if linear is not None else (1.0, 0.0)
         start = self._unit(path, c.get("startElement"), c.get("startConnector"))
         end = self._unit(path, c.get("endElement"), c.get("endConnector"))
         if c.get("suppressUnitConversion") in ("true", "1") or not (start and end and start != end):
@@ -241,9 +247,9 @@ class _Reader:
             self.fail(element, f"converts '{unit}' to '{to}', but the SSD's Units do not define "
                                f"'{unit if base[0] is None else to}'")
         keys = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-        if [int(base[0].get(k, 0)) for k in keys] != [int(base[1].get(k, 0)) for k in keys]:
+        if [self.number(base[0], k, 0, int) for k in keys] != [self.number(base[1], k, 0, int) for k in keys]:
             self.fail(element, f"connects '{unit}' to '{to}', which are not the same quantity")
-        (fs, os_), (ft, ot) = ((float(b.get("factor", 1.0)), float(b.get("offset", 0.0))) for b in base)
+        (fs, os_), (ft, ot) = ((self.number(b, "factor", 1.0), self.number(b, "offset", 0.0)) for b in base)
         return fs / ft, (os_ - ot) / ft
 
     # --- parameters ---------------------------------------------------------------------------
@@ -281,8 +287,8 @@ class _Reader:
             transform = [t for t in entry if _local(t.tag).endswith("Transformation")]
             if transform and _local(transform[0].tag) != "LinearTransformation":
                 self.fail(entry, f"with {_local(transform[0].tag)} is not supported")
-            linear = (float(transform[0].get("factor", 1.0)), float(transform[0].get("offset", 0.0))) if transform \
-                else (1.0, 0.0)
+            linear = (self.number(transform[0], "factor", 1.0), self.number(transform[0], "offset", 0.0)) \
+                if transform else (1.0, 0.0)
             out[entry.get("source")] = (entry.get("target"), linear)
         return out
 
@@ -300,7 +306,7 @@ class _Reader:
     def _bind(self, path, element, target, value, unit, parameter):
         """A value for a connector: of a component; of a system (it flows along the connections from
         that connector); or, bound to a system, ``element.connector`` below it."""
-        if element is None and (path, None, target) not in self.kinds and "." in target:
+        if element is None and (path, None, target) not in self.kinds and "." in target and len(path) < MAX_NESTING:
             head, rest = target.split(".", 1)
             if "_".join(path + (head,)) in self.components:
                 return self._bind(path, head, rest, value, unit, parameter)
@@ -317,25 +323,26 @@ class _Reader:
                 value = factor * value + offset
         self.parameters["_".join(path + (element,)), target] = value
 
-    def _system_values(self, edges):
+    def _system_values(self, paths):
         """Values bound to system connectors, carried along the connections to the components' connectors."""
         for start, value, unit, parameter in self.system_values:
-            reached = list(self._follow(start, edges, 0))
-            if not reached:
+            if not (reached := paths.reach(start)):
                 self.fail(parameter, f"binds system connector '{start[1]}', which is connected to no component")
-            for (path, connector), (factor, offset), _ in reached:
+            for (path, connector), ((factor, offset), _, _) in reached.items():
                 scaled = factor * value + offset if isinstance(value, float) else value
                 self._bind(path[:-1], path[-1], connector, scaled, unit, parameter)
 
     # --- files, experiment, this master's annotations ---------------------------------------------
     def _resource(self, element, uri):
-        """The file a source attribute names: a relative URI (from the SSD's folder) or a file: URI."""
+        """The file a source attribute names: a relative URI (from the SSD's folder) or a file: URI, inside the SSP."""
         parsed = urlparse(uri or "")
         if parsed.scheme not in ("", "file") or not uri:
             self.fail(element, f"has source '{uri}'; only files inside the SSP (relative URIs) or file: URIs are "
                                f"supported")
-        path = Path(unquote(parsed.path))
-        path = path if path.is_absolute() else (self.ssd.parent / path).resolve()
+        path = (self.ssd.parent / unquote(parsed.path)).resolve()     # an absolute path stays itself
+        if not path.is_relative_to(self.root.resolve()):
+            self.fail(element, f"has source '{uri}', which is outside the SSP ({path}); an SSP carries its files: "
+                               f"copy it into the SSP's resources/ and give its relative URI")
         if not path.is_file():
             self.fail(element, f"has source '{uri}', which is not in the SSP ({path} not found)")
         return path
@@ -346,44 +353,40 @@ class _Reader:
         if default is not None:
             for key, attribute in (("start", "startTime"), ("stop", "stopTime")):
                 if default.get(attribute) is not None:
-                    exp[key] = float(default.get(attribute))
+                    exp[key] = self.number(default, attribute)
             fixed = [e for e in default.iter() if _local(e.tag) == "FixedStepAlgorithm" and e.tag.startswith(
                 "{" + OSP + "}")]
             if fixed and fixed[0].get("baseStepSize"):
-                exp["step"] = float(fixed[0].get("baseStepSize"))
+                exp["step"] = self.number(fixed[0], "baseStepSize")
             ours = self._settings(default, "Experiment")
-            for key, kind in (("algorithm", str), ("loop_tolerance", float), ("loop_max_iterations", int)):
-                if key in ours:
-                    exp[key] = kind(ours[key])
+            if ours.get("algorithm") is not None:
+                exp["algorithm"] = ours.get("algorithm")
+            for key, kind in (("loop_tolerance", float), ("loop_max_iterations", int)):
+                if ours.get(key) is not None:
+                    exp[key] = self.number(ours, key, kind=kind)
             if ours.get("order"):
                 exp["order"] = ours["order"].split()
         return exp
 
     def _settings(self, element, kind):
-        """The attributes of this master's annotation ``kind`` on ``element`` (cosim.description.ssp_export writes them)."""
-        if element is None:
-            return {}
-        for annotation in element.iter(_q(SSC, "Annotation")):
+        """This master's annotation ``kind`` on ``element`` (ssp_export writes it), or an empty one."""
+        for annotation in (element.iter(_q(SSC, "Annotation")) if element is not None else ()):
             if annotation.get("type") == COSIM:
                 found = annotation.find(_q(COSIM, kind))
                 if found is not None:
-                    return dict(found.attrib)
-        return {}
+                    return found
+        return ElementTree.Element(_q(COSIM, kind))
 
 
 def _parse(path, where):
-    """The root element of an XML file, refusing DOCTYPE and entity declarations (no external entities,
-    no entity expansion)."""
+    """The root element of an XML file (a regular file of at most bounded.MAX_XML_BYTES), refusing DOCTYPE and
+    entity declarations in any encoding (no external entities, no entity expansion)."""
     try:
-        data = Path(path).read_bytes()
+        return bounded.parse_xml(bounded.read_bytes(path, bounded.MAX_XML_BYTES))
     except OSError as exc:
         raise ConfigError(f"{where}: cannot be read: {exc.strerror}") from None
-    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
-        raise ConfigError(f"{where}: declares a DOCTYPE or entities, which an SSP file does not need; refused")
-    try:
-        return ElementTree.fromstring(data)
-    except ElementTree.ParseError as exc:
-        raise ConfigError(f"{where}: not well-formed XML: {exc}") from None
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def _children(element, tag):
@@ -395,6 +398,3 @@ def _children(element, tag):
 def _local(tag):
     return tag.rsplit("}", 1)[-1]
 
-
-def _label(end):
-    return ".".join(end[0] + (end[1],))

@@ -10,7 +10,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ..cli import add_common_options, run_and_leave, run_command
+from ..cli import add_common_options, check_workers, run_and_leave, run_command
 from ..errors import Interrupted, OutputError, code_of, epilog
 from ..results.output import check_writable, lock_folder
 from .executors import DaskExecutor, SerialExecutor
@@ -39,8 +39,7 @@ def parse_args(argv):
     p.add_argument("--figures-only", action="store_true", help="draw the figures from runs.csv; run nothing")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     args = add_common_options(p).parse_args(argv)
-    if args.workers is not None and (args.workers < 1 or args.scheduler or args.serial):
-        p.error("--workers N needs N >= 1 and applies to the local cluster only")
+    check_workers(p, args)
     return args
 
 
