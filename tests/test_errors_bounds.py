@@ -333,3 +333,68 @@ def test_workers_not_positive(capsys, command, args):
     assert info.value.code == CONFIG
     assert f"error: --workers {args[-1]}: --workers N needs N >= 1 and applies to the local cluster only" in \
         capsys.readouterr().err
+
+
+# --- the system: long chains of components ------------------------------------------------------
+def test_chain_of_thousands_of_components(capsys, tmp_path):
+    """2000 components in a chain (c_i.y -> c_i+1.u): the ordering's recursion ran out of stack near 1000
+    (RecursionError, exit 1); now it is valid, in the chain's order."""
+    n = 2000
+    path = write_system(tmp_path, {f"c{i}": {"fmu": str(fmu("cs"))} for i in range(n)},
+                        [{"from": f"c{i}.y", "to": f"c{i + 1}.u"} for i in range(n - 1)])
+    code, out, err = main(capsys, path, "--validate", "-q")
+    assert code == 0, err[:2000]
+    assert " -> ".join(f"c{i}" for i in range(n)) in out
+
+
+def _tarjan_recursive(nodes, edges):
+    """The recursive Tarjan that cosim.run.system used before (the reference for its order)."""
+    index, low, stack, on_stack, groups = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges[v], key=nodes.index):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            groups.append(sorted(group, key=nodes.index))
+
+    for v in nodes:
+        if v not in index:
+            visit(v)
+    return groups[::-1]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 12).flatmap(lambda n: st.tuples(
+    st.just(n), st.lists(st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)), max_size=3 * n))))
+def test_strongly_connected_without_recursion_matches_tarjan(graph):
+    """The loop-based Tarjan gives the groups, and their order, of the recursive one (the order decides the
+    Gauss-Seidel sequence, hence results bit for bit), and every group is mutually reachable."""
+    from cosim.run.system import _strongly_connected
+
+    n, pairs = graph
+    nodes = [f"c{i}" for i in range(n)]
+    edges = {v: set() for v in nodes}
+    for a, b in pairs:
+        edges[nodes[a]].add(nodes[b])
+    groups = _strongly_connected(nodes, edges)
+    assert groups == _tarjan_recursive(nodes, edges)
+    reach = {v: {v} for v in nodes}
+    for _ in nodes:
+        for v in nodes:
+            reach[v] |= {x for w in edges[v] for x in reach[w]}
+    assert all(a in reach[b] and b in reach[a] for g in groups for a in g for b in g)
+    assert sorted(v for g in groups for v in g) == sorted(nodes)

@@ -54,7 +54,10 @@ class SystemStructure:
         if problems:
             raise ConfigError(f"{system.name} [{system.variant}]: {len(problems)} problem(s) with the "
                               f"components and connections", problems)
-        self.inputs = {c: [l for l in self.links if l.target[0] == c] for c in system.components}
+        self.inputs = {c: [] for c in system.components}      # in one pass: components x links was quadratic
+        for link in self.links:
+            if link.target[0] in self.inputs:
+                self.inputs[link.target[0]].append(link)
         #: (component, FMU variable) of the inputs the variant left without a source on purpose -> why
         self.left_open = {t: why for ref, why in system.left_open.items()
                           for t in self.resolve(ref, "", [])}
@@ -280,34 +283,39 @@ def _element_key(name):
 
 
 def _strongly_connected(nodes, edges):
-    """Tarjan's algorithm: the strongly connected groups, members in config order."""
+    """Tarjan's algorithm, without recursion (a chain of 10^4 components is no RecursionError): the strongly
+    connected groups, members in config order."""
+    position = {v: i for i, v in enumerate(nodes)}
     index, low, stack, on_stack, groups = {}, {}, [], set(), []
-    counter = [0]
-
-    def visit(v):
-        index[v] = low[v] = counter[0]
-        counter[0] += 1
-        stack.append(v)
-        on_stack.add(v)
-        for w in sorted(edges[v], key=nodes.index):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on_stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            group = []
-            while True:
-                w = stack.pop()
-                on_stack.discard(w)
-                group.append(w)
-                if w == v:
+    for root in (v for v in nodes if v not in index):
+        work = [(root, None)]                  # (node, its successors still to visit): the recursion's frames
+        while work:
+            v, successors = work[-1]
+            if successors is None:
+                index[v] = low[v] = len(index)
+                stack.append(v)
+                on_stack.add(v)
+                successors = iter(sorted(edges[v], key=position.__getitem__))
+                work[-1] = (v, successors)
+            for w in successors:
+                if w not in index:
+                    work.append((w, None))
                     break
-            groups.append(sorted(group, key=nodes.index))
-
-    for v in nodes:
-        if v not in index:
-            visit(v)
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    group = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        group.append(w)
+                        if w == v:
+                            break
+                    groups.append(sorted(group, key=position.__getitem__))
     return groups[::-1]
 
 
