@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.description import bounded
 from cosim.description.config import read_json, schema_problems
+from cosim.description.jsonfile import MAX_FILE_BYTES
 from cosim.errors import ConfigError
 
 from .frames import body, rot_x, rot_z, transform
@@ -40,6 +42,12 @@ def load(path):
 
         normalized, problems = urdf.read(path, _too_many)
     else:
+        try:
+            bounded.check_file(path, MAX_FILE_BYTES)     # a FIFO would block read_json's open
+        except ValueError as exc:
+            raise ConfigError(f"{path}: 1 problem(s) in the arm description", [str(exc)]) from None
+        except OSError:
+            pass                                         # read_json says why it cannot be read
         data, problems = read_json(path, "arm description")
         joints = data.get("joints") if isinstance(data, dict) else None
         too_many = _too_many(len(joints)) if isinstance(joints, list) else []

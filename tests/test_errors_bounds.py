@@ -165,6 +165,14 @@ def test_ssp_bad_number_names_the_attribute(capsys, ssp, old, new, named):
     assert named in refused(capsys, ssp(old, new))
 
 
+@pytest.mark.parametrize("value", ["1e999", "nan", "-INF"])
+def test_ssp_parameter_value_not_finite(capsys, ssp, value):
+    """A Real parameter of 1e999 or NaN was accepted (a JSON description refuses them)."""
+    folder = ssp('<ssv:Parameter name="slope"><ssv:Real value="1.0"/>',
+                 f'<ssv:Parameter name="slope"><ssv:Real value="{value}"/>')
+    assert f"<Parameter 'slope'> has the value '{value}', which is not a finite Real" in refused(capsys, folder)
+
+
 def test_ssp_in_utf16_with_a_doctype_is_refused(capsys, ssp):
     """The DOCTYPE refusal reads the document in its own encoding: UTF-16 passed a search for b'<!DOCTYPE'."""
     folder = ssp('<ssd:SystemStructureDescription', '<!DOCTYPE x [<!ENTITY e SYSTEM "file:///etc/passwd">]>\n'
@@ -250,10 +258,11 @@ def test_urdf_duplicate_link_and_joint_names(tmp_path):
 
 
 @pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
-def test_urdf_that_is_no_regular_file(tmp_path, kind):
-    """A FIFO, /dev/zero or a folder named arm.urdf: refused from its stat, before it is opened (a FIFO
-    blocked the open, /dev/zero filled memory)."""
-    path = tmp_path / "arm.urdf"
+@pytest.mark.parametrize("name", ["arm.urdf", "arm.json"])
+def test_arm_file_that_is_no_regular_file(tmp_path, kind, name):
+    """A FIFO, /dev/zero or a folder named arm.urdf or arm.json: refused from its stat, before it is opened
+    (a FIFO blocked the open, /dev/zero filled memory)."""
+    path = tmp_path / name
     {"fifo": os.mkfifo, "device": lambda p: os.symlink("/dev/zero", p), "folder": os.mkdir}[kind](path)
     with pytest.raises(arms.ConfigError) as info:
         arms.load(path)

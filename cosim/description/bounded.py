@@ -16,6 +16,17 @@ def read_bytes(path, limit):
     """The bytes of a regular file of at most ``limit`` bytes; ValueError otherwise (a FIFO, a device such
     as /dev/zero, a folder or a larger file is refused from its stat, before it is opened); OSError
     when it cannot be read."""
+    check_file(path, limit)
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)     # replaced by a FIFO since the stat: no wait for a writer
+    with os.fdopen(fd, "rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"the file grew beyond the limit of {limit} bytes while it was read")
+    return data
+
+
+def check_file(path, limit):
+    """ValueError unless ``path`` is a regular file of at most ``limit`` bytes (from its stat; nothing is opened)."""
     info = os.stat(path)
     if not stat.S_ISREG(info.st_mode):
         kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else "a folder" if stat.S_ISDIR(info.st_mode)
@@ -23,12 +34,6 @@ def read_bytes(path, limit):
         raise ValueError(f"the file is {kind}, not a regular file")
     if info.st_size > limit:
         raise ValueError(f"the file has {info.st_size} bytes, more than the limit of {limit} ({limit // 2 ** 20} MiB)")
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)     # replaced by a FIFO since the stat: no wait for a writer
-    with os.fdopen(fd, "rb") as fh:
-        data = fh.read(limit + 1)
-    if len(data) > limit:
-        raise ValueError(f"the file grew beyond the limit of {limit} bytes while it was read")
-    return data
 
 
 class _Refused(Exception):

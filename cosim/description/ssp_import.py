@@ -142,10 +142,9 @@ class _Reader:
         for (comp, connector), value in self.parameters.items():
             self.components[comp].setdefault("parameters", {})[connector] = value
         ours = self._settings(self.tree.find(_q(SSD, "DefaultExperiment")), "Experiment")
-        record = ours.get("record")
         outputs = ["_".join(s + (c,)) + f".{n}" for (s, c, n), (kind, _, _) in self.kinds.items()
                    if kind == "output" and c]
-        data["outputs"] = {"variables": record.split() if record is not None else
+        data["outputs"] = {"variables": ours.get("record").split() if ours.get("record") is not None else
                            [o for o in outputs if o.split(".", 1)[0] in self.components]}
         if ours.get("decimation"):
             data["outputs"]["decimation"] = self.number(ours, "decimation", kind=int)
@@ -212,15 +211,12 @@ class _Reader:
                 if _local(t.tag) in ("BooleanMappingTransformation", "IntegerMappingTransformation",
                                      "EnumerationMappingTransformation"):
                     self.fail(c, f"with {_local(t.tag)} is not supported; map the values in an FMU")
-        paths = ssp_paths.Paths(connections, self._transformation, self._is_component, self.fail)
+        paths = ssp_paths.Paths(connections, self._transformation, lambda p: "_".join(p) in self.components, self.fail)
         self._system_values(paths)
-        for start in [s for s in paths.edges if self._is_component(s[0])]:
+        for start in [s for s in paths.edges if paths.is_component(s[0])]:
             for end, ((factor, offset), c, _) in paths.reach(start).items():
                 where = f"{self.ssd.name}: <Connection {_label(start)} -> {_label(end)}>"
                 yield (f"{'_'.join(start[0])}.{start[1]}", f"{'_'.join(end[0])}.{end[1]}", factor, offset, where)
-
-    def _is_component(self, path):
-        return "_".join(path) in self.components
 
     def _transformation(self, path, c):
         """(factor, offset) of a connection: its LinearTransformation, then the conversion from the start
@@ -299,9 +295,12 @@ class _Reader:
                                  f"Boolean and String values are supported")
         kind, text = _local(typed[0].tag), typed[0].get("value")
         try:
-            return TYPES[kind].parse(text), typed[0].get("unit")
+            value = TYPES[kind].parse(text)
         except (TypeError, ValueError):
-            self.fail(parameter, f"has the value {text!r}, which is not a {kind}")
+            value = math.nan
+        if isinstance(value, float) and not math.isfinite(value):      # as JSON, no NaN or infinity
+            self.fail(parameter, f"has the value {text!r}, which is not a {'finite ' * (kind == 'Real')}{kind}")
+        return value, typed[0].get("unit")
 
     def _bind(self, path, element, target, value, unit, parameter):
         """A value for a connector: of a component; of a system (it flows along the connections from
