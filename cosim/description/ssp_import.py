@@ -24,9 +24,9 @@ from ..errors import ConfigError, FmuError, did_you_mean
 from ..fmi.loader import safe_extract
 from ..fmi.value_types import TYPES
 from . import bounded, config, ssp_paths
-from .ssp_paths import label as _label
 from .ssp_export import COSIM, IMPLEMENTATIONS, OSP, SSC, SSD, SSV
 from .ssp_export import qualified as _q
+from .ssp_paths import label as _label
 
 SSM = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
 DEFAULT_SSD = "SystemStructure.ssd"
