@@ -101,13 +101,32 @@ def from_dh(data):
 
 
 # --- physical checks -------------------------------------------------------------------------
+#: Largest magnitude of an arm's numbers (SI units): beyond it the dynamics overflow (1e200 m: inf, then NaN).
+MAX_MAGNITUDE = 1e9
+
+
+def magnitude_problems(normalized):
+    """Numbers of the normalized chain (lengths, masses, inertias, friction) that are not finite or beyond
+    +-MAX_MAGNITUDE; the rotations are unit by construction."""
+    problems = []
+    for i, j in enumerate(normalized["joints"]):
+        for key in ("translation", "mass", "com", "inertia", "motor_inertia", "viscous", "coulomb"):
+            values = np.ravel(np.asarray(j[key], float))
+            if not np.all(np.abs(values) <= MAX_MAGNITUDE):       # NaN fails too
+                problems.append(f"joint {i + 1} ({j['name']}): its {key.replace('_', ' ')} {values.tolist()} is "
+                                f"beyond +-{MAX_MAGNITUDE:g} (SI units: m, kg, kg.m2, N.m.s, N.m); check the units")
+    return problems
+
+
 def physical_problems(normalized):
     """Inertia tensors with a negative principal moment, and an M(q) that is not positive definite (a
     joint that moves no inertia).  The triangle inequality of the moments is not required: published
     sets such as the PUMA 560's give only the moments that enter the dynamics."""
     from .shared import chain
 
-    problems = []
+    problems = magnitude_problems(normalized)
+    if problems:
+        return problems
     for i, j in enumerate(normalized["joints"]):
         moments = np.linalg.eigvalsh(np.array(j["inertia"]))
         scale = max(1e-12, float(np.max(np.abs(moments))))

@@ -292,6 +292,28 @@ def test_urdf_axis_of_huge_or_tiny_length(tmp_path):
         assert arms.load(path)["joints"] == arms.load(unit)["joints"]
 
 
+@pytest.mark.parametrize("key, value, named", [
+    ("a", 1e200, "joint 3 (j2): its translation [1e+200, 0.0, 0.0] is beyond +-1e+09"),
+    ("mass", 1e308, "joint 2 (j1): its mass [1e+308] is beyond +-1e+09"),
+    ("com", [0.0, float("inf"), 0.0], None),
+])
+def test_arm_numbers_beyond_the_magnitude_bound(tmp_path, key, value, named):
+    """A link of 1e200 m overflowed the generated dynamics to inf (NameError 'inf' in its code, exit 1);
+    1e308 kg passed as "moves no inertia".  Infinity is refused by the JSON reader itself."""
+    planar_arm(tmp_path, 3)
+    data = json.loads((tmp_path / "arm.json").read_text())
+    data["joints"][1][key] = value
+    (tmp_path / "arm.json").write_text(json.dumps(data))
+    with pytest.raises(arms.ConfigError) as info:
+        arms.load(tmp_path / "arm.json")
+    problem = info.value.problems[-1]
+    if named:
+        assert problem.startswith(named) and problem.endswith("(SI units: m, kg, kg.m2, N.m.s, N.m); check the units")
+    else:
+        assert problem == "$.joints[1].com[1]: inf is not a finite number within the range of a double; write a " \
+                          "finite decimal number"
+
+
 # --- the system description ----------------------------------------------------------------------
 def test_problems_listed_at_most_fifty(capsys, tmp_path):
     """10^5 bad connections printed 30 MB of stderr: now the first 50 and a count (10^4 here: the schema check
