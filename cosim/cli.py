@@ -22,6 +22,7 @@ import threading
 import traceback
 
 from .errors import CosimError, Interrupted, code_of
+from .fmi import blackbox
 
 #: The processes that are commands of this package: ``python -m`` modules and console scripts
 #: (pyproject.toml's [project.scripts] for cosim, checked by tests/test_errors_signals.py).
@@ -35,6 +36,12 @@ def add_common_options(parser, progress=True):
         parser.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     parser.add_argument("--debug", action="store_true", help="show Python tracebacks of internal errors")
     return parser
+
+
+def check_workers(parser, args):
+    """--workers N: at least one worker, and only for the local cluster (exit 2 through argparse)."""
+    if args.workers is not None and (args.workers < 1 or args.scheduler or args.serial):
+        parser.error(f"--workers {args.workers}: --workers N needs N >= 1 and applies to the local cluster only")
 
 
 def report_internal(exc, debug):
@@ -122,5 +129,6 @@ def leave_process(code):
     sys.stdout.flush()
     sys.stderr.flush()
     atexit._run_exitfuncs()
+    blackbox.finished()     # a supervising parent (cosim.supervisor) passes the code on
     os._exit(code)
 

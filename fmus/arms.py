@@ -14,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.description import bounded
 from cosim.description.config import read_json, schema_problems
+from cosim.description.jsonfile import MAX_FILE_BYTES
 from cosim.errors import ConfigError
 
 from .frames import body, rot_x, rot_z, transform
@@ -22,6 +24,14 @@ from .frames import body, rot_x, rot_z, transform
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "arm.schema.json"
 #: Joint angles at which M(q) must be positive definite (besides q = 0): a fixed, reproducible sample.
 _SAMPLES = 16
+#: Most moving joints of an arm: chain.Chain's generated code, and the time and memory of --validate, grow as n^2
+#: and faster (an arm of 10^4 joints ran --validate past 180 s and 9 GB).
+MAX_JOINTS = 100
+
+
+def _too_many(n):
+    return [f"$.joints: {n} moving joints, more than the {MAX_JOINTS} an arm may have (the dynamics' code, memory "
+            f"and time grow as n^2 and faster)"] if n > MAX_JOINTS else []
 
 
 def load(path):
@@ -30,10 +40,18 @@ def load(path):
     if path.suffix.lower() == ".urdf":
         from . import urdf
 
-        normalized, problems = urdf.read(path)
+        normalized, problems = urdf.read(path, _too_many)
     else:
+        try:
+            bounded.check_file(path, MAX_FILE_BYTES)     # a FIFO would block read_json's open
+        except ValueError as exc:
+            raise ConfigError(f"{path}: 1 problem(s) in the arm description", [str(exc)]) from None
+        except OSError:
+            pass                                         # read_json says why it cannot be read
         data, problems = read_json(path, "arm description")
-        problems += schema_problems(data, json.loads(SCHEMA_PATH.read_text(encoding="utf-8")))
+        joints = data.get("joints") if isinstance(data, dict) else None
+        too_many = _too_many(len(joints)) if isinstance(joints, list) else []
+        problems += too_many or schema_problems(data, json.loads(SCHEMA_PATH.read_text(encoding="utf-8")))
         normalized = None if problems else from_dh(data)
     if normalized is not None:
         problems += physical_problems(normalized)
@@ -83,13 +101,32 @@ def from_dh(data):
 
 
 # --- physical checks -------------------------------------------------------------------------
+#: Largest magnitude of an arm's numbers (SI units): beyond it the dynamics overflow (1e200 m: inf, then NaN).
+MAX_MAGNITUDE = 1e9
+
+
+def magnitude_problems(normalized):
+    """Numbers of the normalized chain (lengths, masses, inertias, friction) that are not finite or beyond
+    +-MAX_MAGNITUDE; the rotations are unit by construction."""
+    problems = []
+    for i, j in enumerate(normalized["joints"]):
+        for key in ("translation", "mass", "com", "inertia", "motor_inertia", "viscous", "coulomb"):
+            values = np.ravel(np.asarray(j[key], float))
+            if not np.all(np.abs(values) <= MAX_MAGNITUDE):       # NaN fails too
+                problems.append(f"joint {i + 1} ({j['name']}): its {key.replace('_', ' ')} {values.tolist()} is "
+                                f"beyond +-{MAX_MAGNITUDE:g} (SI units: m, kg, kg.m2, N.m.s, N.m); check the units")
+    return problems
+
+
 def physical_problems(normalized):
     """Inertia tensors with a negative principal moment, and an M(q) that is not positive definite (a
     joint that moves no inertia).  The triangle inequality of the moments is not required: published
     sets such as the PUMA 560's give only the moments that enter the dynamics."""
     from .shared import chain
 
-    problems = []
+    problems = magnitude_problems(normalized)
+    if problems:
+        return problems
     for i, j in enumerate(normalized["joints"]):
         moments = np.linalg.eigvalsh(np.array(j["inertia"]))
         scale = max(1e-12, float(np.max(np.abs(moments))))

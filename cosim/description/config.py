@@ -1,9 +1,8 @@
 """Read a JSON system description and check it: every problem at once, each with its JSON path.
 
-The format is described by ``schema/system.schema.json``; a description may instead extend another
-one with what differs from it (``schema/extension.schema.json``; the merge
-rules are ``merge``'s).  What needs the FMUs themselves
-(variable names, causalities, units) is checked later, in ``system``.
+The format is described by ``schema/system.schema.json``; a description may instead extend another one with
+what differs from it (``schema/extension.schema.json``; the merge rules are ``merge``'s).  What needs the
+FMUs themselves (variable names, causalities, units) is checked later, in ``system``.
 """
 import copy
 import json
@@ -12,12 +11,10 @@ import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-import jsonschema
-from referencing import Registry, Resource
 
 from ..errors import ConfigError, did_you_mean
 from ..fmi.loader import BUILTIN_PREFIX
-from . import checks, merge
+from . import bounded, checks, merge
 from .jsonfile import json_path, read_json, unknown_keys  # noqa: F401 (the sweep and SSP use them here)
 
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
@@ -40,12 +37,15 @@ class Experiment:
     step_timeout: float = None    # [s] of wall time an FMI call may take (cosim.run.watchdog, cosim.fmi.isolation)
     run_timeout: float = None     # [s] of wall time a run may take
     max_steps: int = 10_000_000   # a larger run is refused: its CSV would fill a disk
+    real_time: float = None       # pace against the wall clock at this factor (cosim.run.pacing); None: free
+    overrun: str = "catch-up"     # or "fail" once a point is max_lateness late
+    max_lateness: float = None    # [s] of wall time (default: one step at the real-time factor)
 
     @classmethod
     def from_settings(cls, settings):
         """The experiment of a checked ``experiment`` object (every key a field of this class)."""
         types = {f.name: f.type for f in fields(cls)}
-        return cls(**{k: types[k](v) for k, v in settings.items()})
+        return cls(**{k: None if v is None else types[k](v) for k, v in settings.items()})
 
     @property
     def n_steps(self):
@@ -72,7 +72,7 @@ class Experiment:
 class ComponentSpec:
     """One component as the description gives it (``fmi2_cs.FMI2CoSimulation`` is a running instance)."""
     name: str
-    fmu: str                      # "builtin:NAME" or an absolute path
+    fmu: str                      # "builtin:NAME" or an absolute path; None for an input table
     parameters: dict = field(default_factory=dict)   # FMU variable name -> value
     aliases: dict = field(default_factory=dict)      # name used in the config -> FMU variable name
     interface: str = None         # "model-exchange": integrated by the master (cosim.fmi.fmi2_me)
@@ -81,10 +81,12 @@ class ComponentSpec:
     options: dict = field(default_factory=dict)      # build options of a builtin FMU, passed to its provider
     isolated: bool = False        # the FMU runs in a process of its own (cosim.fmi.isolation)
     step_timeout: float = None    # overrides the experiment's
+    strict: bool = False          # any problem of the model description refuses the FMU (cosim.fmi.loader)
+    table: str = None             # an input table instead of an FMU: its absolute path (cosim.description.table)
 
     @property
     def builtin(self):
-        return self.fmu[len(BUILTIN_PREFIX):] if self.fmu.startswith(BUILTIN_PREFIX) else None
+        return self.fmu[len(BUILTIN_PREFIX):] if self.fmu and self.fmu.startswith(BUILTIN_PREFIX) else None
 
 
 @dataclass
@@ -107,8 +109,7 @@ class System:
     record: list
     decimation: int
     base_dir: Path
-    #: input (a connection's "to", as written) -> why the variant left it without a source on purpose
-    left_open: dict = field(default_factory=dict)
+    left_open: dict = field(default_factory=dict)   # input ("to" as written) -> why the variant left it unconnected
 
 
 @dataclass
@@ -144,7 +145,7 @@ def load(path):
     try:
         problems += schema_problems(data, system_schema(), _parameter_hint)
         if not problems:
-            problems = _semantic_problems(data)
+            problems = semantic_problems(data)
     except RecursionError:
         raise ConfigError(f"{path}: the JSON is nested too deeply to be a system description") from None
     if problems:
@@ -153,10 +154,12 @@ def load(path):
 
 
 def _extended(path, data, chain=()):
-    """A description that extends another (schema/extension.schema.json): the other's data with the
-    extension's components, parameter values, variants and experiment merged over it (cosim.description.merge)
-    and its analysis settings over the other's; the extended file's relative paths made absolute, so that
-    they stay relative to it (the extension's own stay relative to the extension)."""
+    """A description that extends another (schema/extension.schema.json), at most bounded.MAX_EXTENDS deep: the
+    other's data with the extension's components, parameters, variants, experiment (cosim.description.merge) and
+    analysis settings merged over it; the extended file's relative paths made absolute (they stay relative to it)."""
+    if len(chain) >= bounded.MAX_EXTENDS:
+        return data, [f"$.extends: {path.name} is the description {len(chain) + 1} in a chain of extends; at most "
+                      f"{bounded.MAX_EXTENDS} may extend one another"]
     chain = list(chain)
     schema = json.loads(EXTENSION_SCHEMA_PATH.read_text(encoding="utf-8"))
     problems = schema_problems(data, schema, _parameter_hint)
@@ -175,7 +178,7 @@ def _extended(path, data, chain=()):
         return base, [f"{base_path.name} (extended by {path.name}): {p}" for p in problems] or [
             f"$.extends: {base_path.name} is not a system description with components"]
     merged = copy.deepcopy(base)
-    _absolute_paths(merged, base_path.parent)
+    merge.absolute_paths(merged, base_path.parent)
     for where, changes in (("$.components", data.get("components") or {}),
                            ("$.parameters", {c: {"parameters": v} for c, v in (data.get("parameters") or {}).items()})):
         missing = [c for c in changes if c not in merged["components"]]
@@ -185,42 +188,26 @@ def _extended(path, data, chain=()):
                                                 {c: v for c, v in changes.items() if c not in missing})
     variants = merged.get("variants") if isinstance(merged.get("variants"), dict) else {}
     for name, change in (data.get("variants") or {}).items():
-        variants[name] = merge.variant(variants[name], change) if name in variants else change
-    if variants:
+        if change is None and name not in variants:
+            problems.append(f"$.variants.{name}: null removes a variant, and {base_path.name} has no variant "
+                            f"'{name}'{did_you_mean(name, variants)}")
+        elif change is None:
+            del variants[name]
+        else:
+            variants[name] = merge.variant(variants[name], change) if name in variants else change
+    if variants or "variants" in merged:
         merged["variants"] = variants
-    if "experiment" in data:
-        merged["experiment"] = {**(merged.get("experiment") or {}), **data["experiment"]}
-    for key in ("name", "description"):
+    for key in ("experiment", "outputs"):
         if key in data:
-            merged[key] = data[key]
-    if "analysis" in data:
-        merged["analysis"] = merged_analysis(merged.get("analysis"), data["analysis"])
+            merged[key] = {**(merged.get(key) or {}), **data[key]}
+    if "connections" in data:
+        merged["connections"] = data["connections"]
+    merged.update({key: data[key] for key in ("name", "description") if key in data})
+    if "analysis" in data and data["analysis"] is None:
+        merged.pop("analysis", None)
+    elif "analysis" in data:
+        merged["analysis"] = merge.analysis(merged.get("analysis"), data["analysis"])
     return merged, problems
-
-
-def _absolute_paths(data, folder):
-    """The relative FMU and build-option paths of a description's components and of its variants'
-    components, taken from ``folder``: what an extension inherits keeps pointing where its own file said."""
-    variants = data.get("variants") if isinstance(data.get("variants"), dict) else {}
-    specs = list(data["components"].values()) + [
-        spec for v in variants.values() if isinstance(v, dict) and isinstance(v.get("components"), dict)
-        for spec in v["components"].values()]
-    for spec in (s for s in specs if isinstance(s, dict)):
-        fmu, build = spec.get("fmu"), spec.get("build")
-        if isinstance(fmu, str) and not fmu.startswith(BUILTIN_PREFIX) and not Path(fmu).is_absolute():
-            spec["fmu"] = str(folder / fmu)
-        if isinstance(build, dict):
-            spec["build"] = {k: str(folder / v) if isinstance(v, str) and not Path(v).is_absolute() else v
-                             for k, v in build.items()}
-
-
-def merged_analysis(base, over):
-    """Analysis settings ``over`` given on top of ``base`` (an extension's, a sweep's): merged key by
-    key when both name the same plug-in (or ``over`` names none), replaced when it names another."""
-    base, over = dict(base or {}), dict(over or {})
-    if over.get("plugin", base.get("plugin")) != base.get("plugin"):
-        return over
-    return {**base, **over}
 
 
 def system_schema():
@@ -233,6 +220,9 @@ def schema_problems(data, schema, hint=None, prefix=()):
     """Every violation of a JSON Schema, as 'path: message', with did-you-mean hints for unknown
     keys; ``hint(error, where)`` may give a clearer message for an error (None: the default one).
     ``prefix``: the keys above ``data`` in its file (an analysis plug-in checks ``$.analysis``)."""
+    import jsonschema      # here, not at import: a description made by code (one FMU) needs no schema check
+    from referencing import Registry, Resource
+
     registry = Registry().with_resource(SCHEMA_ID, Resource.from_contents(system_schema()))
     validator = jsonschema.Draft202012Validator(schema, registry=registry)
     problems = []
@@ -249,10 +239,11 @@ def _parameter_hint(error, where):
     if error.validator == "oneOf" and where.count(".parameters."):
         return (f"{where}: a value must be a number, boolean, string, list or list of lists "
                 f"(got {json.dumps(error.instance)[:60]})")
-    return None
+    if error.validator == "enum" and error.schema.get("enum") == ["table"]:   # schema $defs/component
+        return f"{where}: a \"table\" component takes no other key (got '{error.instance}'); its columns are its outputs"
 
 
-def _semantic_problems(data):
+def semantic_problems(data):
     problems = []
     problems += experiment_problems(data["experiment"], "$.experiment")
     components = set(data["components"])
@@ -261,18 +252,18 @@ def _semantic_problems(data):
     for v, d in variants.items():
         for n, change in d.get("components", {}).items():
             where = f"$.variants.{v}.components.{n}"
-            if n in components or "fmu" in change:   # a change merged over the base's component, or a new one
+            if n in components or "fmu" in change or "table" in change:   # a change merged over the base's component, or a new one
                 specs.append((where, merge.component(data["components"][n], change) if n in components else change))
             else:
                 problems.append(f"{where}: the base system has no component '{n}'{did_you_mean(n, components)}; "
                                 f"a component that a variant adds needs an \"fmu\"")
     for where, spec in specs:
-        if "build" in spec and not spec["fmu"].startswith(BUILTIN_PREFIX):
+        if "build" in spec and not spec.get("fmu", "").startswith(BUILTIN_PREFIX):
             problems.append(f"{where}.build: only a builtin FMU takes build options; '{spec['fmu']}' is a file")
     for i, c in enumerate(data.get("connections") or []):
         problems += _reference_problems(c, f"$.connections[{i}]", components)
     problems += _order_problems(data["experiment"], "$.experiment.order", components)
-    problems += checks.value_shape_problems(data, variants)
+    problems += checks.value_shape_problems(data, variants) + checks.variant_name_problems(variants)
     for name, v in variants.items():
         where = f"$.variants.{name}"
         for j, r in enumerate(v.get("remove", [])):
@@ -300,12 +291,8 @@ def _order_problems(experiment, where, components):
 
 
 def _reference_problems(connection, where, components):
-    problems = []
-    for end in ("from", "to"):
-        comp = connection[end].split(".", 1)[0]
-        if comp not in components:
-            problems.append(f"{where}.{end}: no component '{comp}'{did_you_mean(comp, components)} in '{connection[end]}'")
-    return problems
+    return [f"{where}.{end}: no component '{comp}'{did_you_mean(comp, components)} in '{connection[end]}'"
+            for end in ("from", "to") for comp in [connection[end].split(".", 1)[0]] if comp not in components]
 
 
 def experiment_problems(exp, where):
@@ -348,6 +335,8 @@ def expand_value(name, value):
 
 
 def _component(name, spec, base_dir):
+    if "table" in spec:   # an input table (cosim.run.table_source)
+        return ComponentSpec(name, None, table=os.path.abspath(base_dir / spec["table"]))
     fmu = spec["fmu"]
     if not fmu.startswith(BUILTIN_PREFIX):
         try:
@@ -360,7 +349,7 @@ def _component(name, spec, base_dir):
     options = {key: str((base_dir / path).resolve()) for key, path in (spec.get("build") or {}).items()}
     return ComponentSpec(name, fmu, params, dict(spec.get("variables") or {}), spec.get("interface"),
                          spec.get("tolerance"), spec.get("logging"), options, bool(spec.get("isolated", False)),
-                         spec.get("step_timeout"))
+                         spec.get("step_timeout"), bool(spec.get("strict", False)))
 
 
 def _build_system(study, variant_name, variant, overrides):

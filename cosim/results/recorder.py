@@ -4,15 +4,17 @@
 run ends, successfully or not: memory stays flat, a crash never leaves a truncated file under
 the final name, and what was computed before a handled failure is kept.  Rows reach the file
 at least every ``FLUSH_INTERVAL`` seconds of wall time, so a crash of the process loses at most
-that much; a write that fails (a full disk, a file size limit) ends the run with an output
-error, and the file keeps its whole rows only; a file without even its whole header line (a
-disk full from the start) is removed, not left empty under the final name for an analysis to read.
+that much (none under cosim.supervisor: the rows not yet written are in memory it shares,
+cosim.fmi.blackbox); a write that fails (a full disk, a file size limit) ends the run with an output
+error, and the file keeps its whole rows only; a file without even its whole header line (a disk
+full from the start) is removed, not left empty under the final name for an analysis to read.
 """
 import csv
 import time
 from pathlib import Path
 
 from ..errors import OutputError
+from ..fmi import blackbox
 from .output import AtomicFile
 from .progress import ProgressLine
 
@@ -20,6 +22,12 @@ FLUSH_INTERVAL = 0.1   # [s] of wall time
 
 
 class Observer:
+    """Called in this order: ``paced`` (a paced run only), ``start``, ``sample``/``samples`` for every
+    recorded row, ``end``; ``flush`` may come from another thread at any time."""
+
+    def paced(self, pacer):
+        """The run is paced by ``pacer`` (cosim.run.pacing.Pacer): before ``start``, when real time is on."""
+
     def start(self, columns, n_samples):
         pass
 
@@ -39,8 +47,9 @@ class Observer:
 
 
 class CsvRecorder(Observer):
-    def __init__(self, path):
+    def __init__(self, path, lateness=False):
         self.path = Path(path)
+        self.lateness, self._pacer = lateness, None   # a paced run's CSV may end with its lateness [s]
         self._file = None
         self.rows = 0
         self.committed = False     # the file is under its final name
@@ -48,15 +57,20 @@ class CsvRecorder(Observer):
 
     def start(self, columns, n_samples):
         self._file = AtomicFile(self.path, "w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file.file, lineterminator="\n")
+        self._spill = blackbox.Spill.open(self._file.file, self.path)   # under a supervisor: rows in shared memory
+        self._out = self._spill or self._file.file
+        self._writer = csv.writer(self._out, lineterminator="\n")
         self._next_flush = time.perf_counter() + FLUSH_INTERVAL
-        self._guard(self._writer.writerow, ["time"] + list(columns))
+        self._guard(self._writer.writerow, ["time"] + list(columns) + (["lateness"] if self._pacer else []))
+
+    def paced(self, pacer):
+        self._pacer = pacer if self.lateness else None
 
     def sample(self, k, row):
-        self._guard(self._writer.writerow, row)  # floats are written with repr: full precision, round-trip exact
+        self._guard(self._writer.writerow, row + [self._pacer.lateness_of_sample(k)] if self._pacer else row)  # floats are written with repr: full precision, round-trip exact
         self.rows += 1
         if time.perf_counter() > self._next_flush:
-            self._guard(self._file.file.flush)
+            self._guard(self._out.flush)
             self._next_flush = time.perf_counter() + FLUSH_INTERVAL
 
     def _guard(self, write, *args):
@@ -71,12 +85,25 @@ class CsvRecorder(Observer):
 
     def flush(self):
         try:
-            self._file.file.flush()
+            self._out.flush()
         except (AttributeError, OSError, ValueError):  # not started, ended, or the disk is full
             pass
 
+    @property
+    def blackbox_slot(self):
+        """The slot of cosim.fmi.blackbox this file's rows are buffered in, for the compiled loop's rows
+        (-1: none; also for a file with a lateness column, which the loop's rows lack)."""
+        spill = getattr(self, "_spill", None)
+        return spill.slot if spill is not None and not self._pacer else -1
+
     def end(self, status):
         if self._file is not None:   # also after a failure: what was computed is kept, in whole rows
+            if self._spill is not None:
+                try:
+                    self._spill.close()
+                except OSError:      # the disk is full: what reached it stays, in whole rows
+                    pass
+                self._spill = None
             self._file_partial = self._file.partial
             kept = self._file.commit(whole_lines=True, keep_empty=self.failure is None)
             self._file = None

@@ -46,13 +46,18 @@ class SystemStructure:
         #: component name -> FmuFile, FMI 3.0 arrays sized by the structural parameters the description sets
         self.files = {name: f.configured(self._structural(name, f), f"$.components.{name}: ")
                       for name, f in files.items()}
+        self.warnings += [f"component '{name}': {w}" for name, f in files.items()
+                          for w in getattr(f, "warnings", ())]
         self.links = self._links(problems)
         self.start_values = self._start_values(problems)   # component -> {FMU variable: value}
         self.recorded = self._recorded(problems)
         if problems:
             raise ConfigError(f"{system.name} [{system.variant}]: {len(problems)} problem(s) with the "
                               f"components and connections", problems)
-        self.inputs = {c: [l for l in self.links if l.target[0] == c] for c in system.components}
+        self.inputs = {c: [] for c in system.components}      # in one pass: components x links was quadratic
+        for link in self.links:
+            if link.target[0] in self.inputs:
+                self.inputs[link.target[0]].append(link)
         #: (component, FMU variable) of the inputs the variant left without a source on purpose -> why
         self.left_open = {t: why for ref, why in system.left_open.items()
                           for t in self.resolve(ref, "", [])}
@@ -82,21 +87,7 @@ class SystemStructure:
     # --- names --------------------------------------------------------------------------
     def resolve(self, ref, where, problems):
         """'comp.var' (a scalar, or a vector name meaning every var[i]) -> list of (comp, FMU variable)."""
-        comp, _, var = ref.partition(".")
-        if comp not in self.files:
-            problems.append(f"{where}: no component '{comp}'{did_you_mean(comp, self.files)}")
-            return []
-        variables = self.files[comp].variables
-        var = fmu_name(self.system.components[comp].aliases, var)
-        if var in variables:
-            return [(comp, var)]
-        elements = sorted((v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == var),
-                          key=_element_key)
-        if elements:
-            return [(comp, v) for v in elements]
-        names = {**{_ELEMENT.match(v)["base"]: 1 for v in variables if _ELEMENT.match(v)}, **variables}
-        problems.append(f"{where}: component '{comp}' has no variable '{var}'{did_you_mean(var, names)}")
-        return []
+        return resolve(self.files, self.system.components, ref, where, problems)
 
     def _links(self, problems):
         links, source_of = [], {}
@@ -236,6 +227,26 @@ class SystemStructure:
                 and l.target[1] in self.feedthrough(l.target[0])]
 
 
+def resolve(files, components, ref, where, problems):
+    """'comp.var' (a scalar, or a vector name meaning every var[i]) -> list of (comp, FMU variable), with
+    ``files`` {component: FmuFile} and ``components`` the description's {component: ComponentSpec}."""
+    comp, _, var = ref.partition(".")
+    if comp not in files:
+        problems.append(f"{where}: no component '{comp}'{did_you_mean(comp, files)}")
+        return []
+    variables = files[comp].variables
+    var = fmu_name(components[comp].aliases, var)
+    if var in variables:
+        return [(comp, var)]
+    elements = sorted((v for v in variables if _ELEMENT.match(v) and _ELEMENT.match(v)["base"] == var),
+                      key=_element_key)
+    if elements:
+        return [(comp, v) for v in elements]
+    names = {**{_ELEMENT.match(v)["base"]: 1 for v in variables if _ELEMENT.match(v)}, **variables}
+    problems.append(f"{where}: component '{comp}' has no variable '{var}'{did_you_mean(var, names)}")
+    return []
+
+
 def fmu_name(aliases, name):
     """The FMU's name for a name used in the description; an alias of a vector maps its elements
     too ({"q0": "phi_start"}: q0[1] -> phi_start[1])."""
@@ -272,34 +283,39 @@ def _element_key(name):
 
 
 def _strongly_connected(nodes, edges):
-    """Tarjan's algorithm: the strongly connected groups, members in config order."""
+    """Tarjan's algorithm, without recursion (a chain of 10^4 components is no RecursionError): the strongly
+    connected groups, members in config order."""
+    position = {v: i for i, v in enumerate(nodes)}
     index, low, stack, on_stack, groups = {}, {}, [], set(), []
-    counter = [0]
-
-    def visit(v):
-        index[v] = low[v] = counter[0]
-        counter[0] += 1
-        stack.append(v)
-        on_stack.add(v)
-        for w in sorted(edges[v], key=nodes.index):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on_stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            group = []
-            while True:
-                w = stack.pop()
-                on_stack.discard(w)
-                group.append(w)
-                if w == v:
+    for root in (v for v in nodes if v not in index):
+        work = [(root, None)]                  # (node, its successors still to visit): the recursion's frames
+        while work:
+            v, successors = work[-1]
+            if successors is None:
+                index[v] = low[v] = len(index)
+                stack.append(v)
+                on_stack.add(v)
+                successors = iter(sorted(edges[v], key=position.__getitem__))
+                work[-1] = (v, successors)
+            for w in successors:
+                if w not in index:
+                    work.append((w, None))
                     break
-            groups.append(sorted(group, key=nodes.index))
-
-    for v in nodes:
-        if v not in index:
-            visit(v)
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    group = []
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        group.append(w)
+                        if w == v:
+                            break
+                    groups.append(sorted(group, key=position.__getitem__))
     return groups[::-1]
 
 
