@@ -1,12 +1,12 @@
-"""Reading untrusted files within bounds, for every importer (SSP, URDF): regular files only, their
-size checked before a byte is read and at most the limit read; XML refused when it declares a DTD
+"""Reading untrusted files within bounds, for every importer (SSP, and the XML files of FMU providers):
+regular files only, their size checked before a byte is read and at most the limit read; XML refused when it declares a DTD
 or entities, in whatever encoding the document declares (the check is expat's, not a byte search)."""
 import os
 import stat
 from xml.etree import ElementTree
 from xml.parsers import expat
 
-#: Largest XML file an importer reads (an SSD, an .ssv, an .ssm, a URDF).
+#: Largest XML file an importer reads (an SSD, an .ssv, an .ssm, a provider's XML build option).
 MAX_XML_BYTES = 64 * 2 ** 20
 #: Most system descriptions that may extend one another ("extends": a.json -> b.json -> ...).
 MAX_EXTENDS = 32
