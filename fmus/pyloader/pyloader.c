@@ -9,6 +9,7 @@
  * creates and destroys one.  When this library is loaded, it
  *   1. takes the Python that is already in the process, if any (a libpython, or an interpreter linked
  *      into the program): a running interpreter is left as it is, and no second libpython is loaded;
+ *      it must be the minor version these FMUs were built for, else the FMU refuses to instantiate;
  *   2. otherwise loads the CPython it was built for, from $FMU_PYTHONHOME or else the prefix of the
  *      Python that built it, with global symbols (the standard library's C extensions need them), and
  *      initializes it, isolated from the environment and without signal handlers; it owns that
@@ -78,6 +79,20 @@ static int same_version(const char *python) {
     const char *version = py_Py_GetVersion();
     if (strncmp(version, VERSION_PREFIX, strlen(VERSION_PREFIX)) == 0) return 1;
     fail("the Python in %s is version %.20s; these FMUs were built for " PYTHON_NAME, python, version);
+    return 0;
+}
+
+/* The host's own interpreter serves only at the minor version these FMUs were built for: the bundled
+ * bytecode (.pyc) and pythonfmu's binary (compiled against that version's headers, whose macros and
+ * struct layouts change between minor versions) are not compatible with another one, and a second
+ * libpython cannot be loaded beside a running one. */
+static int host_version(const char *python) {
+    const char *version = py_Py_GetVersion();
+    if (strncmp(version, VERSION_PREFIX, strlen(VERSION_PREFIX)) == 0) return 1;
+    int length = (int)strcspn(version, " ");
+    fail("the host process already runs Python %.*s (%s); this FMU's compiled code and pythonfmu's binary are "
+         "for " PYTHON_NAME " only: run it in a host on " PYTHON_NAME ", or in a host without Python",
+         length < 20 ? length : 20, version, python);
     return 0;
 }
 
@@ -210,7 +225,7 @@ static int find_python(void) {
         python = load_python(home, set ? SETTING : "the prefix of the Python that built these FMUs", where,
                              sizeof where);
         if (!python) return 0;
-    } else if (!look_up(python, where)) {
+    } else if (!look_up(python, where) || !host_version(where)) {
         return 0;
     }
     return py_Py_IsInitialized() || start_python(python, home, where);
