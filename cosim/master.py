@@ -15,7 +15,6 @@ from .cli import add_common_options, check_workers, run_command
 from .description import config, single_fmu
 from .errors import ConfigError, OutputError, epilog
 from .results import analysis as analyses
-from .results import live
 from .results.output import check_writable, lock_folder, result_path
 from .results.recorder import CsvRecorder, Progress
 from .run import execution, pacing
@@ -131,6 +130,8 @@ def run_study(args):
     paths = {r.system.variant: result_path(out, r.system.variant, ".csv", reserved) for r in runs}
     check_writable(out)
     if args.live:
+        from .results import live   # its web server (http.server) only for --live: start-up (issue 26)
+
         args.live = live.LiveServer(args.live_port), live.layouts(
             runs, args.live_signals and args.live_signals.split(","),
             analysis and analysis.supports("live_signals") and partial(analysis.plugin.live_signals, analysis.settings))
@@ -148,6 +149,8 @@ def _overrides(args):
 def _run_and_analyse(study, runs, paths, out, analysis, args):
     """Run each variant into its CSV, then the summary, and the analysis of what this command wrote."""
     results, written, t0 = [], {}, time.perf_counter()
+    if args.live:
+        from .results import live
     for r in runs:
         name = r.system.variant
         recorder = CsvRecorder(paths[name], lateness=args.lateness_column)

@@ -3,10 +3,15 @@ description chooses ("interface"), or the one the FMU has (co-simulation first).
 from ..errors import FmuError
 from .fmi2_cs import FMI2CoSimulation
 from .fmi2_me import DEFAULT_TOLERANCE, FMI2ModelExchange
-from .fmi3 import FMI3CoSimulation, FMI3ModelExchange
 
-#: FMI version -> (co-simulation class, model-exchange class)
-CLASSES = {2: (FMI2CoSimulation, FMI2ModelExchange), 3: (FMI3CoSimulation, FMI3ModelExchange)}
+
+def classes(fmi):
+    """FMI version -> (co-simulation class, model-exchange class); FMI 3.0's imported on first use (start-up)."""
+    if fmi == 3:
+        from .fmi3 import FMI3CoSimulation, FMI3ModelExchange
+
+        return FMI3CoSimulation, FMI3ModelExchange
+    return FMI2CoSimulation, FMI2ModelExchange
 
 
 def uses_model_exchange(fmu_file, spec=None):
@@ -34,7 +39,7 @@ def make_component(name, fmu_file, spec=None):
     if interface == "co-simulation" and fmu_file.md.coSimulation is None:
         raise FmuError(f"component '{name}': the description asks for co-simulation, but {fmu_file.path} has "
                        f"no CoSimulation interface; remove \"interface\" to integrate it as model exchange")
-    co_simulation, model_exchange = CLASSES[fmu_file.fmi]
+    co_simulation, model_exchange = classes(fmu_file.fmi)
     if uses_model_exchange(fmu_file, spec):
         if fmu_file.md.modelExchange is None:
             raise FmuError(f"component '{name}': the description asks for model exchange, but {fmu_file.path} "

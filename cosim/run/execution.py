@@ -13,7 +13,7 @@ from ..errors import ConfigError, CosimError, Interrupted, Terminated
 from ..fmi import isolation
 from ..fmi.factory import can_save_state
 from ..fmi.loader import load_fmus
-from . import algorithms, pacing, step_loop, table_source
+from . import algorithms, pacing, step_loop
 from .system import SystemStructure
 from .watchdog import Watchdog
 
@@ -87,13 +87,22 @@ class RunResult:
     pacing: dict = None            # a paced run's lateness report (cosim.run.pacing.Pacer.report)
 
 
+def _tables(system, fmus):
+    """cosim.run.table_source.load, imported only for a system with an input table (start-up, issue 26)."""
+    if all(spec.table is None for spec in system.components.values()):
+        return {}
+    from . import table_source
+
+    return table_source.load(system, fmus)
+
+
 class Run:
     """A prepared run: structure checked, FMUs loaded; ``execute`` steps it once."""
 
     def __init__(self, system, files=None):
         self.system = system
         fmus = files or load_fmus(system)
-        tables = table_source.load(system, fmus)     # the input tables, typed by the inputs they feed
+        tables = _tables(system, fmus)               # the input tables, typed by the inputs they feed
         self.files = {name: tables.get(name) or fmus[name] for name in system.components}
         self.structure = SystemStructure(system, self.files)
         self.algorithm = algorithms.ALGORITHMS[system.experiment.algorithm]

@@ -1,0 +1,48 @@
+"""Start-up (issue 26): a command imports only what its run needs.  The figures (matplotlib), pandas,
+dask, the live scope's web server, the input tables and the FMI 3.0 classes are imported on first use;
+these tests keep an import at the top of a module from bringing them back silently (that the lazy
+paths still run: tests/test_input_tables.py, test_fmi3.py, test_realtime.py)."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: never imported by ``import cosim.master`` (the command's own modules)
+NOT_AT_IMPORT = ("pandas", "matplotlib", "dask", "distributed", "jsonschema", "http.server", "cosim.results.live",
+                 "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.sweep", "cosim.description.ssp_import")
+#: never imported by a run of the paper's FMI 2.0 study without figures
+NOT_IN_A_RUN = ("pandas", "matplotlib", "dask", "distributed", "http.server", "cosim.results.live",
+                "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.sweep", "cosim.description.ssp_import")
+
+
+def _env():
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+
+
+def test_import_of_the_master_leaves_out_what_a_run_imports_on_first_use():
+    code = f"import json, sys, cosim.master; print(json.dumps(sorted(set({list(NOT_AT_IMPORT)!r}) & set(sys.modules))))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
+    assert json.loads(out.stdout) == []
+    # the check itself sees an import: the same probe after importing one of them names it
+    code = code.replace("import json, sys, cosim.master", "import json, sys, cosim.master, cosim.run.table_source")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
+    assert json.loads(out.stdout) == ["cosim.run.table_source"]
+
+
+def imported_by(args, tmp_path):
+    """Every module a command imports (parent and the supervisor's child), from ``-X importtime``."""
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim.master", *args, "-o", str(tmp_path)],
+                          capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return {line.rsplit("|", 1)[1].strip() for line in proc.stderr.splitlines() if line.startswith("import time:")}
+
+
+def test_a_run_of_the_paper_imports_no_figures_pandas_dask_or_fmi3(tmp_path):
+    modules = imported_by(["paper.json", "-v", "NDO-NTSMC", "--stop", "0.002", "--no-figures", "-q"], tmp_path)
+    assert "cosim.run.execution" in modules and "fmpy" in modules      # the probe sees the run's imports
+    assert sorted(set(NOT_IN_A_RUN) & modules) == []
+    assert (tmp_path / "NDO-NTSMC.csv").exists()
+
