@@ -217,6 +217,25 @@ def test_cluster_results_equal_serial_bit_for_bit(tmp_path, scheduler):
     assert all(float(r["rms[1]"]) > 0 for r in serial if r["status"] == "ok")
 
 
+def test_own_local_cluster_runs_quiet_workers_with_the_serial_results(tmp_path):
+    """The executor's LocalCluster: its workers run without dask's profiler and monitors (QUIET_WORKERS,
+    issue 26), and their rows are still the serial ones bit for bit."""
+    plan = plan_of(tmp_path, variants=["NDO-NTSMC"], parameters={"plant.mu_c": {"grid": [0, 20]}})
+    run_serial(plan, tmp_path / "serial")
+    with sweep.DaskExecutor(plan, workers=1) as executor:
+        import dask
+
+        seen = executor.client.run(lambda: {k: dask.config.get(k) for k in sweep_executors.QUIET_WORKERS})
+        results = sweep.ResultsFile(tmp_path / "dask.csv", plan.columns)
+        for spec, row in executor.results(plan.runs):
+            results.append({"run_id": spec.run_id, "variant": spec.variant, **spec.point, **row})
+        results.close()
+    assert list(seen.values()) == [sweep_executors.QUIET_WORKERS]
+    assert sweep_executors.QUIET_WORKERS["distributed.worker.profile.enabled"] is False
+    assert sorted(rows(tmp_path / "dask.csv"), key=str) == sorted(rows(tmp_path / "serial" / "runs.csv"), key=str)
+    assert len(rows(tmp_path / "dask.csv")) == 2
+
+
 def test_an_fmu_raising_for_a_parameter_value_is_recorded_and_the_others_complete(tmp_path, scheduler):
     plan = plan_of(tmp_path, variants=["NTSMC"], parameters={"plant.m2": {"grid": [1.5, -1.0, 1.0]}})
     outcome = sweep.run_plan(plan, tmp_path, sweep.DaskExecutor(plan, scheduler), progress=False)

@@ -16,6 +16,12 @@ from .worker import bundle, execute, one_line, run_on_worker
 
 CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler, handshake included
 IN_FLIGHT_PER_WORKER = 4
+#: A LocalCluster's workers without the background work that costs a run CPU and changes none of its results
+#: (issue 26: 5-9 % of a run's CPU on a worker, 1-2 % with these): dask's statistical profiler (a stack
+#: sample every 10 ms), its GIL monitor, the event-loop tick every 20 ms and the system monitor every 0.5 s.
+#: The memory monitor stays as it is: it ends a worker whose run eats the machine's memory (a failed row).
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.gil.enabled": False,
+                 "distributed.admin.tick.interval": "1s", "distributed.admin.system-monitor.interval": "1s"}
 LOST = ("the worker running this run crashed ({}): an FMU may have killed its process; --isolate runs the "
         "FMUs in processes of their own and reports what they did")
 
@@ -74,7 +80,8 @@ class DaskExecutor:
             # a worker holds only the run it is running, so a run that kills its worker is the one to blame:
             # it is reported at once, not retried on three more workers
             settings = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0,
-                        "distributed.worker.preload": [*dask.config.get("distributed.worker.preload", []), __name__]}
+                        "distributed.worker.preload": [*dask.config.get("distributed.worker.preload", []), __name__],
+                        **QUIET_WORKERS}
             with dask.config.set(settings):
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", silence_logs=logging.CRITICAL)
