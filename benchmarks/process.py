@@ -5,7 +5,8 @@ whole process  ``python -m cosim.master paper.json -v NDO-NTSMC --algorithm jaco
                variant's SSP export for the same time (timed_run.py: start Python, import libcosimpy,
                load, step), each a fresh process on the pinned core, timed from outside
 sweep          runs per hour of ``python -m cosim.sweep sweeps/monte_carlo.json`` (one dask worker on the
-               pinned core; --quick: 2 samples of 0.2 s, serial), with each step loop
+               pinned core; --quick: 2 samples of 0.2 s, serial), with each step loop, and the worker's
+               efficiency: its rate over the serial in-process rate (--serial --in-process)
 """
 import json
 import os
@@ -74,17 +75,22 @@ def sweep_throughput(args, tmp, summary):
     path.write_text(json.dumps(source))
     s = Section("sweep throughput: sweeps/monte_carlo.json, "
                 + ("quick: 2 samples of 0.2 s, --serial" if args.quick else "one dask worker on the pinned core"))
-    rates = {}
-    for name, env in (("compiled loop", None), ("Python loop", PYTHON_LOOP)):
+    rates, cpu = {}, {}
+    cases = [("compiled loop", None, ["--serial"] if args.quick else ["--workers", "1"]),
+             ("Python loop", PYTHON_LOOP, ["--serial"] if args.quick else ["--workers", "1"]),
+             ("serial", None, ["--serial", "--in-process"])]
+    for name, env, where in cases:
         out = tmp / f"sweep-{name.split()[0]}"
-        where = ["--serial"] if args.quick else ["--workers", "1"]
         t = _process(["-m", "cosim.sweep", str(path), *where, "--no-figures", "-q", "-o", str(out)], env)()
         runs = sum(1 for _ in open(out / "runs.csv")) - 1
-        rates[name] = 3600 * runs / t.wall
+        rates[name], cpu[name] = 3600 * runs / t.wall, t.cpu / runs
         s.line(f"{name:14s} {runs} runs in {t.wall:7.2f} s (CPU {t.cpu:.2f} s): {rates[name]:8.0f} runs per hour")
     s.line(f"compiled / Python loop: {rates['compiled loop'] / rates['Python loop']:.2f}x the runs per hour "
            f"(cluster start-up and the metrics of each run included)")
-    summary["sweep"] = rates
+    s.line(f"efficiency of one worker: {rates['compiled loop'] / rates['serial']:.2f} (its runs per hour over the "
+           f"serial in-process rate, --serial --in-process), CPU per run {cpu['compiled loop'] / cpu['serial']:.2f}x "
+           f"serial (whole commands: cluster start and stop included; N workers: python -m benchmarks.sweep_speedup)")
+    summary["sweep"] = {k: rates[k] for k in ("compiled loop", "Python loop")}
 
 
 def measure(args, tmp, summary):
