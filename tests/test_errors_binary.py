@@ -117,12 +117,16 @@ def test_a_binary_that_cannot_be_loaded_is_an_fmu_error_in_the_loader_s_words(fm
 
 
 def test_a_constructor_that_crashes_while_the_binary_loads_is_an_fmu_error_when_isolated(fmus, tmp_path):
-    """In the master's own process such a crash ends the process (issue 24 takes that on); isolated,
-    the FMU's process dies while loading, which is an FMU error."""
+    """Isolated, the FMU's process dies while loading: an FMU error.  In the master's own process the crash
+    kills the run's process; the supervising parent (cosim.supervisor) makes that one message, exit 4."""
     path = write_system(tmp_path, {"b": {"fmu": str(fmus["constructor"]), "isolated": True}})
     code, out, err = run_cli(path, "-o", tmp_path / "out", "-q", "--no-figures")
     assert code == 3, err
     assert "component 'b'" in err and "SIGSEGV" in err, err
+    path = write_system(tmp_path, {"b": {"fmu": str(fmus["constructor"])}}, name="in_process.json")
+    code, out, err = run_cli(path, "-o", tmp_path / "out2", "-q", "--no-figures")
+    assert code == 4 and err.startswith("simulation error: ") and "died of SIGSEGV" in err, err
+    assert len(err.strip().splitlines()) == 1, err
 
 
 def test_an_fmi3_binary_for_another_machine_is_an_fmu_error(tmp_path):
