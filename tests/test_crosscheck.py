@@ -14,10 +14,8 @@ import numpy as np
 import pytest
 
 from fmus import crosscheck
+from support.fmi_tools import CHECKER, FMUSIM
 
-TOOLS = next((p for p in (Path(__file__).resolve().parents[2] / "shared" / "tools" / "bin",
-                          Path("/work/shared/tools/bin")) if p.exists()), Path("/work/shared/tools/bin"))
-FMUSIM, CHECKER = TOOLS / "fmusim", TOOLS / "fmuCheck.linux64"
 STOP = 0.2
 
 

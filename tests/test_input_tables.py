@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from cosim.description import table as tables
 from cosim.run import table_source
 from fmus import toolchain
+from support.fmi_tools import FMUSIM
 
 pytestmark = pytest.mark.skipif(toolchain.compiler() is None, reason="no C compiler for the C test FMU")
 STEP, STOP = 0.01, 1.0
@@ -191,12 +192,9 @@ def test_a_million_rows_are_read(tmp_path):
     assert table.values.shape == (1, n) and np.array_equal(table.time, t)
 
 
-#: ../shared/tools/bin/fmusim from the checkout (or from a worktree one folder further down)
-FMUSIM = next((p for p in (ROOT.parent / "shared/tools/bin/fmusim", ROOT.parents[1] / "shared/tools/bin/fmusim")
-               if p.exists()), ROOT.parent / "shared/tools/bin/fmusim")
 
 
-@pytest.mark.skipif(not FMUSIM.exists(), reason="no fmusim (/work/shared/tools/bin, see its README)")
+@pytest.mark.skipif(not FMUSIM.exists(), reason=f"no fmusim ({FMUSIM}, see shared/tools/README.md)")
 def test_fmusim_reads_the_same_table_alike(capsys, tmp_path, fmu):
     """A third opinion: the reference importer's --input-file agrees with our Jacobi run, to its %.16g and
     its own interpolation's rounding (v0 + (v1 - v0) s, not fmpy's w0 v0 + w1 v1)."""

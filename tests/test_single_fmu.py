@@ -24,9 +24,8 @@ from errorfmus.cosimerr_builder import build_c, rewrite
 from errorfmus.cosimerr_harness import run_cli
 from fmi3_fmus.build import fmu as fmi3_fmu
 from fmus import build
+from support.fmi_tools import FMUSIM
 
-FMUSIM = Path(__file__).resolve().parents[2] / "shared" / "tools" / "bin" / "fmusim"
-FMUSIM = FMUSIM if FMUSIM.exists() else Path("/work/shared/tools/bin/fmusim")
 
 
 def simulate(path, **settings):
