@@ -210,27 +210,35 @@ def _chromium(url, profile, *args):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's package chromium; .ci/run installs it)")
 def test_the_live_page_plots_the_run_in_a_browser_and_changes_no_result(tmp_path):
-    """The paper's NDO-PD paced for 3 s with --live; headless Chromium loads the page during the run, the
+    """The paper's NDO-PD, 2 s paced at factor 0.25 with --live; headless Chromium loads the page during the run, the
     page's counter of received samples is read back from its DOM (every sample of the run) and a
     screenshot taken; the CSV is the free run's, byte for byte."""
     free_out, live_out = tmp_path / "free", tmp_path / "live"
-    base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "3", "-q", "--no-figures"]
-    p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "--live"), stderr=subprocess.PIPE,
-                         stdout=subprocess.DEVNULL, text=True, env=env())
-    browsers = []
-    try:
-        url = p.stderr.readline().split("live scope: ")[1].strip()
-        browsers = [_chromium(url, tempfile.mkdtemp(dir=tmp_path), "--dump-dom"),
-                    _chromium(url, tempfile.mkdtemp(dir=tmp_path), "--window-size=1600,900",
-                              f"--screenshot={tmp_path / 'live.png'}")]
-        p.communicate(timeout=120)
-        (dom, _), (_, shot) = (b.communicate(timeout=60) for b in browsers)
-    finally:
-        for proc in [p, *browsers]:
-            proc.kill()
+    base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "2", "-q", "--no-figures"]
+    # at a quarter of real time the run lasts 8 s: Chromium, slow to start on a loaded machine, connects
+    # while it goes (a page that connects after the master ended has nothing to connect to)
+    for attempt in (1, 2):   # headless Chromium's virtual time now and then never ends a page: once more
+        shutil.rmtree(live_out, ignore_errors=True)
+        p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "0.25", "--live"), stderr=subprocess.PIPE,
+                             stdout=subprocess.DEVNULL, text=True, env=env())
+        browsers = []
+        try:
+            url = p.stderr.readline().split("live scope: ")[1].strip()
+            browsers = [_chromium(url, tempfile.mkdtemp(dir=tmp_path), "--dump-dom"),
+                        _chromium(url, tempfile.mkdtemp(dir=tmp_path), "--window-size=1600,900",
+                                  f"--screenshot={tmp_path / 'live.png'}")]
+            p.communicate(timeout=120)
+            (dom, _), (_, shot) = (b.communicate(timeout=30) for b in browsers)
+            break
+        except subprocess.TimeoutExpired:
+            if attempt == 2 or p.poll() is None:
+                raise
+        finally:
+            for proc in [p, *browsers]:
+                proc.kill()
     assert p.returncode == 0
     assert 'id="received">' in dom, dom[:2000]
-    assert int(dom.split('id="received">')[1].split("<")[0]) == 3001      # t = 0, 0.001, ..., 3 s
+    assert int(dom.split('id="received">')[1].split("<")[0]) == 2001      # t = 0, 0.001, ..., 2 s
     assert 'id="variant">NDO-PD<' in dom and 'id="status" class="dim">ok<' in dom
     assert (tmp_path / "live.png").stat().st_size > 10_000, shot[-500:]
     r = subprocess.run(command(*base, "-o", free_out), capture_output=True, text=True, env=env(), timeout=120)
