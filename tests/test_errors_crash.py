@@ -13,7 +13,7 @@ import time
 
 import pytest
 from errorfmus import cosimerr_builder
-from errorfmus.cosimerr_harness import ROOT, command, env, write_system
+from errorfmus.cosimerr_harness import ROOT, command, env, interrupt_twice, write_system
 from fmi3_fmus import build as fmi3_build
 from test_errors_runtime import CLOCK, assert_on_grid, read_csv
 
@@ -123,19 +123,8 @@ def test_second_signal_ends_a_hang_in_the_masters_process(crash_fmus, tmp_path, 
                             cwd=ROOT, env={**env(), "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     part = tmp_path / "out" / "base.csv.part"
-    try:
-        deadline = time.monotonic() + 60
-        while not (part.exists() and part.stat().st_size > 30 if mode == SLEEP else part.with_suffix("").exists()):
-            assert proc.poll() is None and time.monotonic() < deadline, "no rows"
-            time.sleep(0.05)
-        time.sleep(0.2)
-        proc.send_signal(signal.SIGINT)
-        time.sleep(0.3)
-        assert proc.poll() is None                     # the first one waits for the call
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        proc.kill()
+    err = interrupt_twice(proc, lambda: part.exists() and part.stat().st_size > 30 if mode == SLEEP
+                          else part.with_suffix("").exists(), settle=0.2, timeout=30)
     assert proc.returncode == 130, err
     assert "interrupted: stopped by SIGINT (Ctrl-C)" in err and "Traceback" not in err
     rows_until(tmp_path, 0.5 if mode == SLEEP else 1.0)

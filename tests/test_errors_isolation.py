@@ -14,7 +14,7 @@ import time
 
 import pytest
 from errorfmus import cosimerr_builder
-from errorfmus.cosimerr_harness import ROOT, command, env, run_cli, write_system
+from errorfmus.cosimerr_harness import ROOT, command, env, interrupt_twice, run_cli, write_system
 from test_errors_runtime import CLOCK, assert_on_grid, read_csv
 
 from cosim.fmi.fmi2_cs import FMI2CoSimulation
@@ -116,19 +116,8 @@ def test_second_signal_ends_a_hung_run(crash_fmus, tmp_path, isolated):
     path = system(tmp_path, crash_fmus["c"], SLEEP, isolated=isolated)
     proc = subprocess.Popen(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, env=env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    part = tmp_path / "out" / "base.csv.part"
-    try:
-        deadline = time.monotonic() + 60
-        while not (part.exists() and part.stat().st_size > 30):   # the rows up to t = 0.5 s are flushed
-            assert proc.poll() is None and time.monotonic() < deadline, "no rows"
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        time.sleep(0.3)
-        assert proc.poll() is None                                 # the first one waits for the step
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        proc.kill()
+    part = tmp_path / "out" / "base.csv.part"       # the rows up to t = 0.5 s are flushed: then Ctrl-C twice
+    err = interrupt_twice(proc, lambda: part.exists() and part.stat().st_size > 30)
     assert proc.returncode == 130, err
     assert "interrupted: stopped by SIGINT (Ctrl-C)" in err and "Traceback" not in err
     rows_until(tmp_path, 0.5)

@@ -2,8 +2,10 @@
 one clear message, the documented exit code, no Python traceback."""
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,3 +49,22 @@ def main(capsys, *args):
     out, err = capsys.readouterr()
     assert "Traceback" not in err + out, err
     return code, out, err
+
+
+def interrupt_twice(proc, ready, settle=0.0, timeout=60):
+    """Ctrl-C twice on a run stuck in an FMU call, as a user would: once ``ready()`` (its rows are flushed) and
+    ``settle`` seconds more, SIGINT; the first waits for the call to return (the process must still run 0.3 s
+    later), the second ends it.  -> the process's stderr; the process is killed whatever happens."""
+    try:
+        deadline = time.monotonic() + 60
+        while not ready():
+            assert proc.poll() is None and time.monotonic() < deadline, "no rows"
+            time.sleep(0.05)
+        time.sleep(settle)
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.3)
+        assert proc.poll() is None                     # the first signal waits for the call
+        proc.send_signal(signal.SIGINT)
+        return proc.communicate(timeout=timeout)[1]
+    finally:
+        proc.kill()
