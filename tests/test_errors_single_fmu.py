@@ -18,9 +18,15 @@ def run(capsys, tmp_path, *args):
     return main(capsys, *args, "-q", "-o", tmp_path / "out")
 
 
+def refused(capsys, tmp_path, *args):
+    """The one-FMU command with ``args``, which must be a config error (exit 2): its stderr."""
+    code, _, err = run(capsys, tmp_path, *args)
+    assert code == CONFIG, err
+    return err
+
+
 def test_set_unknown_variable_lists_the_names(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--set", "gian=2")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--set", "gian=2")
     assert ("config error: --set gian: conf_cs.fmu has no variable 'gian' (did you mean 'gain'?); its variables "
             "are gain, bias, t_terminate, u, y, x, time,") in err
     assert not (tmp_path / "out").exists()
@@ -47,21 +53,18 @@ def test_set_values_are_typed_by_the_variable(capsys, tmp_path, cs):
 
 
 def test_output_interval_negative(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--output-interval", "-0.1")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--output-interval", "-0.1")
     assert "config error: --output-interval -0.1: the interval between rows must be a positive number of seconds" in err
 
 
 def test_output_interval_not_dividing_the_run(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--output-interval", "0.3")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--output-interval", "0.3")
     assert ("config error: --output-interval 0.3: does not divide the run from 0 s to 1 s (10 steps of 0.1 s into "
             "rows every 3 steps); use e.g. --output-interval 0.2 or another --stop") in err
 
 
 def test_output_interval_not_a_multiple_of_the_step(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--step", "0.1", "--output-interval", "0.15")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--step", "0.1", "--output-interval", "0.15")
     assert ("config error: --output-interval 0.15: not a whole multiple of the step 0.1 s (--step); use e.g. "
             "--output-interval 0.1 or a --step that divides it") in err
 
@@ -76,23 +79,20 @@ def test_fmu_step_shortened_to_divide_the_output_interval(capsys, tmp_path, cs):
 
 
 def test_given_step_not_dividing_the_run(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--step", "0.3")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--step", "0.3")
     assert ("config error: the experiment: start from the FMU's DefaultExperiment, stop from the FMU's "
             "DefaultExperiment, step from --step: step = 0.3 does not divide stop - start = 1.0") in err
 
 
 def test_stop_before_start(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--start", "1", "--stop", "0.5")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--start", "1", "--stop", "0.5")
     assert ("config error: the experiment: start from --start, stop from --stop, step from the FMU's "
             "DefaultExperiment: stop = 0.5 must be greater than start = 1.0") in err
 
 
 def test_directory_as_the_fmu(capsys, tmp_path):
     (tmp_path / "dir.fmu").mkdir()
-    code, _, err = run(capsys, tmp_path, tmp_path / "dir.fmu")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, tmp_path / "dir.fmu")
     assert f"config error: {tmp_path}/dir.fmu: is a directory, not an FMU file (an .fmu is a zip archive)" in err
 
 
@@ -104,14 +104,12 @@ def test_not_a_zip_as_the_fmu(capsys, tmp_path):
 
 
 def test_missing_fmu_file(capsys, tmp_path):
-    code, _, err = run(capsys, tmp_path, tmp_path / "nothere.fmu")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, tmp_path / "nothere.fmu")
     assert f"config error: {tmp_path}/nothere.fmu: FMU file not found" in err
 
 
 def test_record_name_the_fmu_lacks_lists_the_names(capsys, tmp_path, cs):
-    code, _, err = run(capsys, tmp_path, cs, "--record", "y", "--record", "z")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, cs, "--record", "y", "--record", "z")
     assert "config error: --record: conf_cs.fmu has no variable 'z'; its variables are gain, bias," in err
     code, _, err = run(capsys, tmp_path, cs, "--record", "y", "--record", "z", "--record-lenient")
     assert code == 0 and "warning: --record: conf_cs.fmu has no variable z; left out (--record-lenient)" in err
@@ -119,7 +117,6 @@ def test_record_name_the_fmu_lacks_lists_the_names(capsys, tmp_path, cs):
 
 def test_one_fmu_options_with_a_description(capsys, tmp_path, cs):
     path = write_system(tmp_path, {"c": {"fmu": str(cs)}})
-    code, _, err = run(capsys, tmp_path, path, "--set", "gain=2", "--record", "y")
-    assert code == CONFIG
+    err = refused(capsys, tmp_path, path, "--set", "gain=2", "--record", "y")
     assert (f"config error: {path}: --set, --record apply to one FMU (python -m cosim.master model.fmu) only; in a "
             f"system description set these in the description") in err
