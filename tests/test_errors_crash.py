@@ -18,16 +18,16 @@ from fmi3_fmus import build as fmi3_build
 from test_errors_runtime import CLOCK, assert_on_grid, read_csv
 
 SIMULATION = 4
-SEGFAULT, ABORT, EXIT, SLEEP, TERMINATE_HANGS, UNDERSCORE_EXIT, FREE_HANGS = 1, 2, 3, 5, 6, 9, 10
+C = cosimerr_builder.Crash
+SEGFAULT, ABORT, EXIT, SLEEP, TERMINATE_HANGS, UNDERSCORE_EXIT, FREE_HANGS = (
+    C.SEGFAULT, C.ABORT, C.EXIT, C.SLEEP, C.TERMINATE_HANGS, C.UNDERSCORE_EXIT, C.FREE_HANGS)
 DIED = {SEGFAULT: "died of SIGSEGV (segmentation fault)", ABORT: "died of SIGABRT (aborted)",
         UNDERSCORE_EXIT: "exited with code 0", EXIT: "exited with code 0"}
 
 
 @pytest.fixture(scope="module")
 def crash_fmus():
-    c = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
-    if c is None:
-        pytest.skip("no C compiler: the C test FMU cannot be built")
+    c = cosimerr_builder.crash_fmu()
     return {"c": c, "py": cosimerr_builder.build("cosimerr_crash_py")}
 
 

@@ -21,14 +21,14 @@ from cosim.fmi.fmi2_cs import FMI2CoSimulation
 from cosim.fmi.loader import FmuFile
 
 FMU, SIMULATION = 3, 4
-SEGFAULT, ABORT, EXIT, BUSY, SLEEP, TERMINATE_HANGS, BAD_FORMAT, SLOW_THEN_SEGFAULT = 1, 2, 3, 4, 5, 6, 7, 8
+C = cosimerr_builder.Crash
+SEGFAULT, ABORT, EXIT, BUSY, SLEEP, TERMINATE_HANGS, BAD_FORMAT, SLOW_THEN_SEGFAULT = (
+    C.SEGFAULT, C.ABORT, C.EXIT, C.BUSY, C.SLEEP, C.TERMINATE_HANGS, C.BAD_FORMAT, C.SLOW_THEN_SEGFAULT)
 
 
 @pytest.fixture(scope="module")
 def crash_fmus():
-    c = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
-    if c is None:
-        pytest.skip("no C compiler: the C test FMU cannot be built")
+    c = cosimerr_builder.crash_fmu()
     return {"c": c, "py": cosimerr_builder.build("cosimerr_crash_py")}
 
 

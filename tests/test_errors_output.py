@@ -372,9 +372,7 @@ def test_extraction_folders_of_killed_runs_are_removed(tmp_path):
 
 
 def _c_fmu_with_binary(tmp_path, change):
-    fmu = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
-    if fmu is None:
-        pytest.skip("no C compiler")
+    fmu = cosimerr_builder.crash_fmu()
     name = "binaries/linux64/CosimErrCrash.so"
     with zipfile.ZipFile(fmu) as zf:
         binary = change(zf.read(name))

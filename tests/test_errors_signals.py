@@ -127,9 +127,7 @@ def test_a_signal_in_an_ensemble_of_a_billion_runs(tmp_path):
 @pytest.fixture(scope="module")
 def hanging(tmp_path_factory):
     """A clock FMU that sleeps for ever in fmi2DoStep at t = 0.05 s (mode 5), and a system of it."""
-    fmu = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
-    if fmu is None:
-        pytest.skip("no C compiler: the C test FMU cannot be built")
+    fmu = cosimerr_builder.crash_fmu()
     folder = tmp_path_factory.mktemp("hanging")
     shutil.copy(fmu, folder / "f.fmu")
     (folder / "system.json").write_text(json.dumps({

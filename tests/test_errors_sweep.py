@@ -24,9 +24,7 @@ CONFIG, OUTPUT, CLUSTER = 2, 5, 6
 @pytest.fixture(scope="module")
 def crash_study(tmp_path_factory):
     """A clock FMU that segfaults (mode 1) or sleeps (mode 5) at t = 0.05 s, and a sweep over its mode."""
-    fmu = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
-    if fmu is None:
-        pytest.skip("no C compiler: the C test FMU cannot be built")
+    fmu = cosimerr_builder.crash_fmu()
     folder = tmp_path_factory.mktemp("crash_study")
     (folder / "system.json").write_text(json.dumps({
         "components": {"f": {"fmu": str(fmu), "parameters": {"at": 0.05}}},

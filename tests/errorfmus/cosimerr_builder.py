@@ -60,3 +60,19 @@ def rewrite(src, dest, xml=None, drop=(), add=None):
         for name, data in (add or {}).items():
             zout.writestr(name, data)
     return Path(dest)
+
+
+class Crash:
+    """The modes of cosimerr_crash.c's parameter ``mode`` (what it does from t >= at on; see the C source)."""
+    NONE, SEGFAULT, ABORT, EXIT, BUSY, SLEEP, TERMINATE_HANGS, BAD_FORMAT, SLOW_THEN_SEGFAULT = range(9)
+    UNDERSCORE_EXIT, FREE_HANGS = 9, 10
+
+
+def crash_fmu():
+    """The C test FMU cosimerr_crash (built once per process); the test is skipped without a C compiler."""
+    import pytest
+
+    fmu = build_c("cosimerr_crash", "CosimErrCrash")
+    if fmu is None:
+        pytest.skip("no C compiler: the C test FMU cosimerr_crash cannot be built")
+    return fmu
