@@ -28,9 +28,10 @@ from cosim.run import execution, pacing, step_loop
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 from errorfmus.cosimerr_harness import command, env  # noqa: E402
+from support import headless_chromium  # noqa: E402
+from support.headless_chromium import CHROMIUM  # noqa: E402
 
 NATIVE = ROOT / "examples" / "native_plant.json"
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def run(real_time=None, stop=0.5, python=False, **experiment):
@@ -199,48 +200,38 @@ def _paper_offer(run):
     return selected.plugin.live_signals(selected.settings, run)
 
 
-def _chromium(url, profile, *args):
-    """Headless Chromium on ``url``, started now: the page's event stream keeps virtual time from running
-    out, so it ends (dumps or shoots) once the master has ended and the stream is closed."""
-    return subprocess.Popen([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                             "--disable-component-update", "--disable-sync", "--no-first-run",
-                             f"--user-data-dir={profile}", "--virtual-time-budget=2000", *args, url],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's package chromium; .ci/run installs it)")
 def test_the_live_page_plots_the_run_in_a_browser_and_changes_no_result(tmp_path):
-    """The paper's NDO-PD, 2 s paced at factor 0.25 with --live; headless Chromium loads the page during the run, the
-    page's counter of received samples is read back from its DOM (every sample of the run) and a
-    screenshot taken; the CSV is the free run's, byte for byte."""
+    """The paper's NDO-PD, 2 s paced at factor 0.25 with --live; headless Chromium, driven over its DevTools
+    pipe, loads the page during the run; once the page shows the run's end, its counter of received samples
+    is read from the DOM (every sample of the run) and a screenshot taken; the CSV is the free run's, byte
+    for byte."""
+    SAMPLES = 2001                                       # t = 0, 0.001, ..., 2 s
     free_out, live_out = tmp_path / "free", tmp_path / "live"
     base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "2", "-q", "--no-figures"]
-    # at a quarter of real time the run lasts 8 s: Chromium, slow to start on a loaded machine, connects
-    # while it goes (a page that connects after the master ended has nothing to connect to)
-    for attempt in (1, 2):   # headless Chromium's virtual time now and then never ends a page: once more
-        shutil.rmtree(live_out, ignore_errors=True)
+    # at a quarter of real time the run lasts 8 s: Chromium, slow to start on a loaded machine, is started
+    # first and connects while the run goes (a page that connects after the master ended has nothing to read)
+    with headless_chromium.Browser(tempfile.mkdtemp(dir=tmp_path)) as browser:
+        browser.call("Browser.getVersion", session=False)   # the browser is up and answers
         p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "0.25", "--live"), stderr=subprocess.PIPE,
                              stdout=subprocess.DEVNULL, text=True, env=env())
-        browsers = []
         try:
             url = p.stderr.readline().split("live scope: ")[1].strip()
-            browsers = [_chromium(url, tempfile.mkdtemp(dir=tmp_path), "--dump-dom"),
-                        _chromium(url, tempfile.mkdtemp(dir=tmp_path), "--window-size=1600,900",
-                                  f"--screenshot={tmp_path / 'live.png'}")]
+            browser.open(url)
+            ended = browser.wait_for("document.getElementById('connection').textContent.startsWith('disconnected')",
+                                     timeout=120)       # the run's end came, then its closed stream
             p.communicate(timeout=120)
-            (dom, _), (_, shot) = (b.communicate(timeout=30) for b in browsers)
-            break
-        except subprocess.TimeoutExpired:
-            if attempt == 2 or p.poll() is None:
-                raise
+            browser.wait_for(f"document.getElementById('received').textContent === '{SAMPLES}'", timeout=5)
+            shown = browser.evaluate("Object.fromEntries(['received', 'variant', 'status']"
+                                     ".map(id => [id, document.getElementById(id).textContent]))")
+            browser.screenshot(tmp_path / "live.png")
         finally:
-            for proc in [p, *browsers]:
-                proc.kill()
+            p.kill()
+            p.wait()
     assert p.returncode == 0
-    assert 'id="received">' in dom, dom[:2000]
-    assert int(dom.split('id="received">')[1].split("<")[0]) == 2001      # t = 0, 0.001, ..., 2 s
-    assert 'id="variant">NDO-PD<' in dom and 'id="status" class="dim">ok<' in dom
-    assert (tmp_path / "live.png").stat().st_size > 10_000, shot[-500:]
+    assert ended
+    assert shown == {"received": str(SAMPLES), "variant": "NDO-PD", "status": "ok"}
+    assert (tmp_path / "live.png").stat().st_size > 10_000
     r = subprocess.run(command(*base, "-o", free_out), capture_output=True, text=True, env=env(), timeout=120)
     assert r.returncode == 0, r.stderr
     assert (free_out / "NDO-PD.csv").read_bytes() == (live_out / "NDO-PD.csv").read_bytes()
