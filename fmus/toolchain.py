@@ -14,7 +14,6 @@
 
 Only the standard library at import: fmpy and pythonfmu are imported where they are used.
 """
-import importlib.util
 import json
 import py_compile
 import re
@@ -27,7 +26,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from collections import namedtuple
 from contextlib import contextmanager
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from cosim.results.output import atomic_path
 from cosim.run.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
@@ -268,11 +267,21 @@ def staged_script(script, fmi):
     return text
 
 
+def bytecode_name(source):
+    """Where this interpreter's import looks for the bytecode of the archive entry ``source``: the
+    __pycache__ folder beside it (PEP 3147), whatever the builder's PYTHONPYCACHEPREFIX (which would make
+    the name an absolute path of the build machine) or PYTHONOPTIMIZE (an .opt-N name) say."""
+    source = PurePosixPath(source)
+    return str(source.parent / "__pycache__" / f"{source.stem}.{sys.implementation.cache_tag}.pyc")
+
+
 def with_bytecode(fmu, target):
     """Copy the FMU ``fmu`` to ``target`` with the bytecode of each Python file in its resources beside it,
     as checked-hash .pyc files (PEP 552): this interpreter then imports them without compiling the sources
     again after every extraction, and only while each source is the one it was compiled from (another
-    Python version looks for its own file name and compiles, as without them)."""
+    Python version looks for its own file name and compiles, as without them).  The bytecode is
+    unoptimized (optimize=0) and named by ``bytecode_name``: the same FMU whatever the builder's
+    PYTHONPYCACHEPREFIX, PYTHONOPTIMIZE or PYTHONDONTWRITEBYTECODE."""
     with tempfile.TemporaryDirectory(prefix="bytecode_") as folder, zipfile.ZipFile(fmu) as zin, \
             zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         source, compiled = Path(folder) / "source.py", Path(folder) / "compiled.pyc"
@@ -281,9 +290,9 @@ def with_bytecode(fmu, target):
             zout.writestr(entry, data)
             if entry.filename.startswith("resources/") and entry.filename.endswith(".py"):
                 source.write_bytes(data)
-                py_compile.compile(str(source), str(compiled), entry.filename, doraise=True,
+                py_compile.compile(str(source), str(compiled), entry.filename, doraise=True, optimize=0,
                                    invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-                zout.writestr(_renamed(entry, importlib.util.cache_from_source(entry.filename)), compiled.read_bytes())
+                zout.writestr(_renamed(entry, bytecode_name(entry.filename)), compiled.read_bytes())
 
 
 def _build_pythonfmu(script, target, bundle, state, fmi=2, module=None):

@@ -38,12 +38,72 @@ def test_every_python_file_comes_with_bytecode_checked_against_its_source(fmu_pa
         sources = [f for f in files if f.startswith("resources/") and f.endswith(".py")]
         assert sources
         for source in sources:
-            pyc = importlib.util.cache_from_source(source)
+            pyc = cache_from_source(source)
             assert pyc in files, pyc
             data, text = zf.read(pyc), zf.read(source)
             assert data[:4] == importlib.util.MAGIC_NUMBER
             assert int.from_bytes(data[4:8], "little") == 0b11       # hash-based, checked
             assert data[8:16] == importlib.util.source_hash(text)
+
+
+def cache_from_source(source):
+    """Where import looks for the bytecode of ``source`` in an FMU's resources: the standard library's
+    name without the PYTHONPYCACHEPREFIX (or -X pycache_prefix) of the process that runs the tests."""
+    prefix, sys.pycache_prefix = sys.pycache_prefix, None
+    try:
+        return importlib.util.cache_from_source(source, optimization="")
+    finally:
+        sys.pycache_prefix = prefix
+
+
+def test_bytecode_does_not_depend_on_the_builders_pycache_settings(fmu_paths, tmp_path, monkeypatch):
+    """A builder with PYTHONPYCACHEPREFIX (sys.pycache_prefix) and PYTHONDONTWRITEBYTECODE set packs the
+    same .pyc entries, under resources/.../__pycache__/, not under the prefix's absolute path (which
+    cosim.fmi.loader refuses as an unsafe entry), each the same code as in the built FMU.  (Compiled in
+    this process, marshal may write a string shared with a module loaded here by reference rather than
+    inline: the bytes are compared by the slow end-to-end test below, which builds in a fresh process.)"""
+    import marshal
+
+    from fmus import toolchain
+
+    built = fmu_paths["trajectory"]
+    bare = tmp_path / "bare.fmu"
+    with zipfile.ZipFile(built) as zin, zipfile.ZipFile(bare, "w") as zout:
+        for entry in zin.infolist():
+            if not entry.filename.endswith(".pyc"):
+                zout.writestr(entry, zin.read(entry))
+    monkeypatch.setattr(sys, "pycache_prefix", str(tmp_path / "pycache"))
+    monkeypatch.setattr(sys, "dont_write_bytecode", True)
+    toolchain.with_bytecode(bare, tmp_path / "again.fmu")
+    with zipfile.ZipFile(built) as a, zipfile.ZipFile(tmp_path / "again.fmu") as b:
+        assert b.namelist() == a.namelist()
+        for name in a.namelist():
+            new, old = b.read(name), a.read(name)
+            if name.endswith(".pyc"):
+                assert new[:16] == old[:16] and marshal.loads(new[16:]) == marshal.loads(old[16:]), name
+            else:
+                assert new == old, name
+    assert not (tmp_path / "pycache").exists()
+
+
+@pytest.mark.slow
+def test_build_under_pycache_environment_variables(fmu_paths, tmp_path):
+    """The same, end to end: ``python -m fmus.build`` run with PYTHONPYCACHEPREFIX, PYTHONDONTWRITEBYTECODE
+    and PYTHONOPTIMIZE set builds an FMU whose entries are those of the normal build, byte for byte
+    (modelDescription.xml aside: pythonfmu writes a new guid and date into each build)."""
+    import os
+    import subprocess
+
+    from fmus.build import ROOT
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONPYCACHEPREFIX": str(tmp_path / "pycache"),
+           "PYTHONDONTWRITEBYTECODE": "1", "PYTHONOPTIMIZE": "1"}
+    done = subprocess.run([sys.executable, "-m", "fmus.build", "trajectory", "--force", "--dest", str(tmp_path)],
+                          env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    with zipfile.ZipFile(fmu_paths["trajectory"]) as a, zipfile.ZipFile(tmp_path / "trajectory.fmu") as b:
+        assert b.namelist() == a.namelist()
+        assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["modelDescription.xml"]
 
 
 @pytest.mark.parametrize("name", FMUS)
