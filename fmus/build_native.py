@@ -5,8 +5,12 @@ against the FMI 2.0 headers that fmpy ships (fmpy/c-code) into one shared librar
 both co-simulation and model exchange, as OpenModelica and Dymola exports do.  The
 modelDescription.xml and the C header plant_interface.h (value references, parameters, start
 values, parameter checks) are generated here from the Python plant's table,
-fmus/shared/plant_interface.py; the archive also carries the C sources under sources/, as
-exporters do.  fmus/toolchain.py compiles and zips.
+fmus/shared/plant_interface.py.  The archive is a source-code FMU too: every file that compiles
+the binary is under sources/ (the two C files that <SourceFiles> names, their headers, the generated
+ones and the FMI 2.0 headers), so that an importer on another platform can build it
+(tests/test_source_fmu.py does, with the C compiler alone and with fmpy).  Where the mingw-w64 cross
+compiler is installed (Debian: gcc-mingw-w64-x86-64) the FMU also gets a win64 binary, built from
+the same sources (tests/test_win64.py runs it under wine).  fmus/toolchain.py compiles and zips.
 
 Two FMUs come from the same code:
   native_plant      the Python plant's variables, value references, units and parameters
@@ -17,6 +21,8 @@ Two FMUs come from the same code:
 import hashlib
 import math
 import re
+import shutil
+import sys
 import uuid
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
@@ -29,6 +35,13 @@ SOURCE_DIR = Path(__file__).resolve().parent / "native_plant"
 C_SOURCES = ["arm_plant.c", "fmi2_glue.c"]
 HEADERS = ["arm_plant.h"]
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra"]
+#: The cross compiler of the win64 binary (Debian: gcc-mingw-w64-x86-64) and its flags besides CFLAGS:
+#: libgcc linked in (the DLL needs only KERNEL32.dll and msvcrt.dll, which every Windows has), no
+#: symbols, no link time stamp, no image base drawn from the (temporary) path: the same sources give the
+#: same DLL.
+WIN64_CC = "x86_64-w64-mingw32-gcc"
+WIN64_FLAGS = ["-static-libgcc", "-s", "-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base"]
+WIN64 = "win64"
 
 
 #: name -> (modelIdentifier, degrees?, variable renaming)
@@ -195,6 +208,27 @@ def sources():
     return [SOURCE_DIR / f for f in C_SOURCES + HEADERS] + [path.resolve() for path in generators]
 
 
+def win64_binary(model_id):
+    """The toolchain.build_c_fmu step that compiles the FMU's sources into binaries/win64/<model_id>.dll
+    with WIN64_CC; without that compiler the FMU has no win64 binary, and a line on stderr says so."""
+    def step(sources, stage):
+        cc = shutil.which(WIN64_CC)
+        if cc is None:
+            print(f"fmus.build_native: no {WIN64_CC} (Debian: apt-get install gcc-mingw-w64-x86-64): "
+                  f"{model_id} gets no {WIN64} binary", file=sys.stderr)
+            return
+        dll = stage / "binaries" / WIN64 / f"{model_id}.dll"
+        dll.parent.mkdir(parents=True)
+        try:
+            warnings = toolchain.shared_library([sources / f for f in C_SOURCES], dll, [sources], CFLAGS + WIN64_FLAGS,
+                                                ["-lm"], cc=cc)
+        except toolchain.CompileError as exc:
+            raise toolchain.BuildError(f"cross-compiling {model_id}.dll failed ({exc})") from None
+        if warnings:
+            print(f"{model_id}.dll: compiler warnings:\n{warnings}", file=sys.stderr)
+    return step
+
+
 def build(name, target):
     """Compile the native FMU ``name`` into the file ``target``; return ``target``."""
     model_id, degrees, _ = NATIVE[name]
@@ -212,4 +246,4 @@ def build(name, target):
                              f'#define MODEL_GUID "{guid}"\n'
                              f'#define ANGLE_SCALE {repr(180.0 / math.pi) if degrees else "1.0"}\n')
     return toolchain.build_c_fmu(target, model_id, model_description(name, guid), files, flags=CFLAGS, libs=["-lm"],
-                                 ship_sources=True)
+                                 ship_sources=True, steps=[win64_binary(model_id)])

@@ -123,7 +123,7 @@ def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None, 
 
 
 def build_c_fmu(target, model_identifier, model_description, sources, include=(), flags=(), libs=(),
-                ship_sources=False, fmi=2):
+                ship_sources=False, fmi=2, steps=()):
     """Compile a C FMU into the file ``target`` and return ``target``.
 
     ``sources`` maps file names to a Path or to text: they are written to one folder and every .c
@@ -131,7 +131,9 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
     FMI 2.0 (``fmi=3``: 3.0) headers on the include path.  ``flags`` come after ``-shared -fPIC``, ``libs`` after the
     sources.  The archive holds modelDescription.xml (the text ``model_description``), the library
     as binaries/<platform>/<model_identifier> (FMI 3.0: binaries/<platform tuple>/), and with ``ship_sources`` the sources under sources/,
-    as exporting tools ship them.  Compiler warnings are printed on stderr, errors raise BuildError.
+    as exporting tools ship them.  ``steps``: callables ``step(sources folder, FMU folder)`` run after the
+    compile, each of which may add files to the FMU (fmus/build_native.py: its win64 binary).  Compiler
+    warnings are printed on stderr, errors raise BuildError.
     """
     import fmpy
 
@@ -144,6 +146,8 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
         binary = stage / "binaries" / platform / (model_identifier + fmpy.sharedLibraryExtension)
         binary.parent.mkdir(parents=True)
         _compile(src, sources, binary, include, flags, libs, what=target.name, fmi=fmi)
+        for step in steps:
+            step(src, stage)
         (stage / "modelDescription.xml").write_text(model_description, encoding="utf-8")
         if not ship_sources:
             shutil.rmtree(src)

@@ -23,11 +23,12 @@ def compiler():
     return None
 
 
-def shared_library(sources, binary, include=(), flags=(), libs=()):
+def shared_library(sources, binary, include=(), flags=(), libs=(), cc=None):
     """Compile the C files ``sources`` into the shared library ``binary``; return the compiler's
     warnings (stderr), raise CompileError on failure (or when there is no compiler).  ``flags`` come
-    after ``-shared -fPIC``, ``libs`` after the sources."""
-    cc = compiler()
+    after ``-shared -fPIC``, ``libs`` after the sources; ``cc``: another compiler than ``compiler()``'s
+    (a cross compiler)."""
+    cc = cc or compiler()
     if cc is None:
         raise CompileError(NO_COMPILER)
     command = [cc, "-shared", "-fPIC", *flags, *[f"-I{d}" for d in include], *map(str, sources), "-o", str(binary),
