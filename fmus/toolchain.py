@@ -14,7 +14,6 @@
 
 Only the standard library at import: fmpy and pythonfmu are imported where they are used.
 """
-import importlib.util
 import json
 import py_compile
 import re
@@ -27,7 +26,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from collections import namedtuple
 from contextlib import contextmanager
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from cosim.results.output import atomic_path
 from cosim.run.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
@@ -124,7 +123,7 @@ def _compile(folder, sources, binary, include=(), flags=(), libs=(), what=None, 
 
 
 def build_c_fmu(target, model_identifier, model_description, sources, include=(), flags=(), libs=(),
-                ship_sources=False, fmi=2):
+                ship_sources=False, fmi=2, steps=()):
     """Compile a C FMU into the file ``target`` and return ``target``.
 
     ``sources`` maps file names to a Path or to text: they are written to one folder and every .c
@@ -132,7 +131,9 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
     FMI 2.0 (``fmi=3``: 3.0) headers on the include path.  ``flags`` come after ``-shared -fPIC``, ``libs`` after the
     sources.  The archive holds modelDescription.xml (the text ``model_description``), the library
     as binaries/<platform>/<model_identifier> (FMI 3.0: binaries/<platform tuple>/), and with ``ship_sources`` the sources under sources/,
-    as exporting tools ship them.  Compiler warnings are printed on stderr, errors raise BuildError.
+    as exporting tools ship them.  ``steps``: callables ``step(sources folder, FMU folder)`` run after the
+    compile, each of which may add files to the FMU (fmus/build_native.py: its win64 binary).  Compiler
+    warnings are printed on stderr, errors raise BuildError.
     """
     import fmpy
 
@@ -145,6 +146,8 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
         binary = stage / "binaries" / platform / (model_identifier + fmpy.sharedLibraryExtension)
         binary.parent.mkdir(parents=True)
         _compile(src, sources, binary, include, flags, libs, what=target.name, fmi=fmi)
+        for step in steps:
+            step(src, stage)
         (stage / "modelDescription.xml").write_text(model_description, encoding="utf-8")
         if not ship_sources:
             shutil.rmtree(src)
@@ -268,11 +271,21 @@ def staged_script(script, fmi):
     return text
 
 
+def bytecode_name(source):
+    """Where this interpreter's import looks for the bytecode of the archive entry ``source``: the
+    __pycache__ folder beside it (PEP 3147), whatever the builder's PYTHONPYCACHEPREFIX (which would make
+    the name an absolute path of the build machine) or PYTHONOPTIMIZE (an .opt-N name) say."""
+    source = PurePosixPath(source)
+    return str(source.parent / "__pycache__" / f"{source.stem}.{sys.implementation.cache_tag}.pyc")
+
+
 def with_bytecode(fmu, target):
     """Copy the FMU ``fmu`` to ``target`` with the bytecode of each Python file in its resources beside it,
     as checked-hash .pyc files (PEP 552): this interpreter then imports them without compiling the sources
     again after every extraction, and only while each source is the one it was compiled from (another
-    Python version looks for its own file name and compiles, as without them)."""
+    Python version looks for its own file name and compiles, as without them).  The bytecode is
+    unoptimized (optimize=0) and named by ``bytecode_name``: the same FMU whatever the builder's
+    PYTHONPYCACHEPREFIX, PYTHONOPTIMIZE or PYTHONDONTWRITEBYTECODE."""
     with tempfile.TemporaryDirectory(prefix="bytecode_") as folder, zipfile.ZipFile(fmu) as zin, \
             zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         source, compiled = Path(folder) / "source.py", Path(folder) / "compiled.pyc"
@@ -281,9 +294,9 @@ def with_bytecode(fmu, target):
             zout.writestr(entry, data)
             if entry.filename.startswith("resources/") and entry.filename.endswith(".py"):
                 source.write_bytes(data)
-                py_compile.compile(str(source), str(compiled), entry.filename, doraise=True,
+                py_compile.compile(str(source), str(compiled), entry.filename, doraise=True, optimize=0,
                                    invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-                zout.writestr(_renamed(entry, importlib.util.cache_from_source(entry.filename)), compiled.read_bytes())
+                zout.writestr(_renamed(entry, bytecode_name(entry.filename)), compiled.read_bytes())
 
 
 def _build_pythonfmu(script, target, bundle, state, fmi=2, module=None):
