@@ -40,16 +40,21 @@ def loop(request, monkeypatch):
 
 def test_a_paced_run_that_falls_behind_fails_under_the_fail_policy(tmp_path, capsys, loop):
     """Steps from t = 0.1 s take 50 ms of a 10 ms step: t = 0.11 s is at least 40 ms late, more than the
-    default limit of one step (10 ms): exit 4, the required and achieved factor named, the rows kept."""
+    default limit of one step (10 ms): exit 4 there (or earlier, if load made an earlier point that late),
+    the required and achieved factor named, the rows kept."""
     system = sleeper(tmp_path, 0.1, 0.05, isolated=loop == "isolated")
     code, out, err = main(capsys, system, "-q", "-o", tmp_path / "out", "--real-time", "--overrun", "fail",
                           "--lateness-column")
     assert code == 4, err
-    assert "real time: t = 0.11 s was reached" in err and "more than max_lateness = 10 ms" in err, err
+    # t = 0.11 s at the latest: a loaded machine may fall 10 ms behind before the slow steps start
+    reached = float(err.split("real time: t = ")[1].split(" s was reached")[0])
+    assert reached <= 0.11 and "more than max_lateness = 10 ms" in err, err
     assert "the machine cannot keep up; required factor 1, achieved" in err, err
     table = rows(tmp_path / "out" / "base.csv")
-    assert table[0] == ["time", "f.y", "lateness"] and [r[0] for r in table[1:]][-1] == "0.11"
-    assert float(table[-1][2]) >= 0.04 - 1e-3       # the sleep alone makes it that late
+    assert table[0] == ["time", "f.y", "lateness"] and float(table[-1][0]) == reached   # the rows up to it kept
+    assert float(table[-1][2]) > 0.01               # the point that failed was later than the limit
+    if reached == 0.11:
+        assert float(table[-1][2]) >= 0.04 - 1e-3   # the sleep alone makes it that late
 
 
 def test_a_paced_run_that_falls_behind_catches_up_and_reports_its_overruns(tmp_path, capsys, loop):

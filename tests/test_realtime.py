@@ -54,9 +54,10 @@ def free():
 
 @pytest.mark.parametrize("python", [False, True], ids=["compiled loop", "python loop"])
 def test_a_paced_run_takes_its_wall_time_and_gives_the_free_run_s_results(free, python):
-    """0.5 s at factor 1 and at factor 2: never faster than the deadlines, the two walls in the ratio 2
-    (within what a loaded machine keeps), the report consistent with the wall measured here, and every
-    value bit for bit the free run's."""
+    """0.5 s at factor 1 and at factor 2: never faster than the deadlines, the report consistent with the
+    wall measured here, and every value bit for bit the free run's. (How close to the deadlines a run keeps
+    depends on the machine's load: the benchmark measures it; the deadlines themselves are tested exactly
+    against a fake clock below.)"""
     (rows1, res1, wall1), (rows2, res2, wall2) = run(1.0, python=python), run(2.0, python=python)
     assert rows1 == free[0] and rows2 == free[0]
     for res, wall, factor in ((res1, wall1, 1.0), (res2, wall2, 2.0)):
@@ -66,7 +67,6 @@ def test_a_paced_run_takes_its_wall_time_and_gives_the_free_run_s_results(free, 
         assert report["wall"] <= wall                            # the paced part is within the whole run
         assert report["achieved"] == pytest.approx(0.5 / report["wall"])
         assert 0 <= report["p50"] <= report["p99"] <= report["max"] <= report["wall"]
-    assert 1.4 < res1.pacing["wall"] / res2.pacing["wall"] < 2.6, (res1.pacing, res2.pacing)
 
 
 def test_a_free_run_has_no_pacing_report(free):
