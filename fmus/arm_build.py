@@ -35,8 +35,9 @@ def folder(normalized, build_dir=build.BUILD_DIR):
     return build.Path(build_dir) / "arms" / arms.digest(normalized)[:DIGEST_CHARS]
 
 
-def ensure_built(names, arm_path, build_dir=build.BUILD_DIR, force=False):
-    """{name: path} of the named FMUs for the arm file ``arm_path``, built where missing or stale.
+def ensure_built(names, arm_path, build_dir=build.BUILD_DIR, force=False, runtime=True):
+    """{name: path} of the named FMUs for the arm file ``arm_path``, built where missing or stale
+    (``runtime``: self-contained, as fmus/build.py builds them; they share build/.runtime).
 
     Raises cosim's ConfigError (every problem of the arm file at once) or BuildError."""
     for name in names:
@@ -52,5 +53,6 @@ def ensure_built(names, arm_path, build_dir=build.BUILD_DIR, force=False):
         paths = {name: target_dir / f"{name}.fmu" for name in names}
         toolchain.build_pythonfmus([
             build.pythonfmu_job(name, target, f"_{target_dir.name}", {chain.ARM_FILE: arm_file})
-            for name, target in paths.items() if force or toolchain.stale(target, build.sources(name))])
+            for name, target in paths.items() if force or build.stale(name, target, runtime)],
+            build.runtime_folder(build_dir, runtime))
     return paths

@@ -10,12 +10,19 @@ the building (pythonfmu FMUs in a child interpreter, C FMUs with the system C co
 
 The native plant FMUs (C, no Python inside; fmus/build_native.py) need a C compiler; without one,
 building "everything" skips them with a message, naming one fails.
+
+The pythonfmu FMUs are self-contained by default: each carries the building Python's libpython and the
+standard library its code imports (fmus/pyloader/runtime.py, made once per content into
+``build/.runtime/``), so that it runs where no Python is installed; ``--no-runtime`` builds them without
+(they then need a CPython of the building version with a shared libpython where they run, and say
+needsExecutionTool="true").  An FMU built the other way is rebuilt.
 """
 import argparse
 import sys
 from pathlib import Path
 
 from . import build_native, toolchain
+from .pyloader import runtime as python_runtime
 from .toolchain import BuildError
 
 HERE = Path(__file__).resolve().parent
@@ -50,11 +57,24 @@ def sources(name):
     return [FMUS[name], *sorted(SHARED.glob("*.py")), *toolchain.PYTHONFMU_SOURCES]
 
 
-def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
+def bundles_runtime(runtime=True):
+    """Whether pythonfmu FMUs built here with the option ``runtime`` carry a Python runtime: it is asked for,
+    this Python can be bundled and fmus/pyloader (which loads it) can be compiled."""
+    return bool(runtime) and python_runtime.why_not() is None and toolchain.compiler() is not None
+
+
+def stale(name, target, runtime=True):
+    """A missing FMU, one older than a source, or a pythonfmu FMU with(out) a runtime that should not (should)."""
+    return toolchain.stale(target, sources(name)) or (
+        name not in build_native.NATIVE and python_runtime.bundled(target) != bundles_runtime(runtime))
+
+
+def ensure_built(names=None, build_dir=BUILD_DIR, force=False, runtime=True):
     """Build the named FMUs (default: the FMI 2.0 ones) that are missing or stale; return {name: path}.
 
     With the default, native FMUs are left out (with a message on stderr) where there is no C
-    compiler; a native FMU named explicitly raises BuildError instead.
+    compiler; a native FMU named explicitly raises BuildError instead.  ``runtime``: the pythonfmu FMUs
+    are self-contained (False: they need a Python where they run).
     """
     if names is None and toolchain.compiler() is None:
         print(f"fmus.build: {toolchain.NO_COMPILER}: skipping the native FMUs "
@@ -62,13 +82,18 @@ def ensure_built(names=None, build_dir=BUILD_DIR, force=False):
         names = [n for n in BY_VERSION[2] if n not in build_native.NATIVE]
     names = list(names or BY_VERSION[2])
     with toolchain.build_lock(build_dir):
-        todo = [n for n in names if force or toolchain.stale(fmu_path(n, build_dir), sources(n))]
+        todo = [n for n in names if force or stale(n, fmu_path(n, build_dir), runtime)]
         toolchain.build_pythonfmus([pythonfmu_job(n, fmu_path(n, build_dir))
-                                    for n in todo if n not in build_native.NATIVE])
+                                    for n in todo if n not in build_native.NATIVE], runtime_folder(build_dir, runtime))
         for name in todo:
             if name in build_native.NATIVE:
                 build_native.build(name, fmu_path(name, build_dir))
     return {name: fmu_path(name, build_dir) for name in names}
+
+
+def runtime_folder(build_dir, runtime=True):
+    """Where the runtimes of the FMUs built into ``build_dir`` are kept (None: ``runtime`` is False)."""
+    return Path(build_dir) / ".runtime" if runtime else None
 
 
 def pythonfmu_job(name, target, suffix="", bundle=None):
@@ -88,9 +113,13 @@ def main(argv=None):
     parser.add_argument("--fmi", type=int, choices=sorted(BY_VERSION),
                         help="build this FMI version's FMUs (default 2; 3: the pythonfmu3 builds NAME_fmi3)")
     parser.add_argument("--dest", default=str(BUILD_DIR), help="output folder (default: build/)")
+    parser.add_argument("--no-runtime", dest="runtime", action="store_false",
+                        help="no Python inside the pythonfmu FMUs: they then need a CPython "
+                             f"{python_runtime.VERSION} with a shared libpython where they run (needsExecutionTool)")
     args = parser.parse_args(argv)
     try:
-        built = ensure_built(args.names or (BY_VERSION[args.fmi] if args.fmi else None), args.dest, args.force)
+        built = ensure_built(args.names or (BY_VERSION[args.fmi] if args.fmi else None), args.dest, args.force,
+                             args.runtime)
     except BuildError as exc:
         print(f"fmus.build: {exc}", file=sys.stderr)
         return 1

@@ -155,10 +155,12 @@ def build_c_fmu(target, model_identifier, model_description, sources, include=()
 
 
 # --- pythonfmu -------------------------------------------------------------------------------------
-def build_pythonfmus(fmus):
+def build_pythonfmus(fmus, runtime=None):
     """Build the PythonFmu list ``fmus`` (in one child interpreter), each with fmus/pyloader as its Linux
     binary; BuildError with the child's stderr on failure.  Where the loader cannot be compiled (no C
-    compiler, no Python headers), the FMUs keep pythonfmu's binary and a note says so."""
+    compiler, no Python headers), the FMUs keep pythonfmu's binary and a note says so.  With ``runtime``
+    (a folder, where it is kept), each also carries this Python as its runtime (self-contained:
+    fmus/pyloader/runtime.py), where this Python can be bundled (else a note says why not)."""
     if not fmus:
         return
     with tempfile.TemporaryDirectory(prefix="pythonfmus_") as stage:
@@ -176,12 +178,31 @@ def build_pythonfmus(fmus):
             if loader is None:
                 print(f"fmus.toolchain: {why_not}: the FMI {fmi}.0 pythonfmu FMUs keep pythonfmu's own Linux "
                       f"binary, which runs only in Python hosts (docs/interop.md)", file=sys.stderr)
+        bundle = runtime and all(loader for loader, _ in loaders.values()) and _runtime(runtime, built, stage)
         for f, b in zip(fmus, built):
             with atomic_path(f.target) as partial:
                 if loaders[f.fmi][0] is None:
                     shutil.copyfile(b, partial)
                 else:
-                    embed_pyloader(b, partial, loaders[f.fmi][0], f.fmi)
+                    embed_pyloader(b, partial, loaders[f.fmi][0], f.fmi, bundle or None)
+
+
+def _runtime(folder, fmus, stage):
+    """The runtime (fmus/pyloader/runtime.py) for the built FMU files ``fmus``, or None with a note why not."""
+    from .pyloader import runtime
+
+    pairs = []
+    for i, fmu in enumerate(fmus):
+        with zipfile.ZipFile(fmu) as zf:
+            resources = stage / f"resources{i}"
+            zf.extractall(resources, [n for n in zf.namelist() if n.startswith("resources/")])
+        pairs.append((resources / "resources", (resources / "resources" / "slavemodule.txt").read_text().strip()))
+    try:
+        return runtime.cached(folder, pairs)
+    except runtime.CannotBundle as exc:
+        print(f"fmus.toolchain: {exc}: the FMUs carry no Python runtime and need one on the importing machine "
+              f"(docs/fmus.md)", file=sys.stderr)
+        return None
 
 
 def pyloader_config(home=None):
@@ -233,9 +254,13 @@ def build_pyloader(binary, home=None, fmi=2):
     return binary, None
 
 
-def embed_pyloader(fmu, target, loader, fmi=2):
+def embed_pyloader(fmu, target, loader, fmi=2, runtime=None):
     """Write the pythonfmu (``fmi=3``: pythonfmu3) FMU ``fmu`` to ``target`` with ``loader`` as its Linux
-    binary and pythonfmu's binary beside it as PYTHONFMU_BINARY; every other entry is copied as it is."""
+    binary and pythonfmu's binary beside it as PYTHONFMU_BINARY; every other entry is copied as it is,
+    but with the folder ``runtime``, which goes under resources/python, the model description says
+    needsExecutionTool="false" and the floor (fmus/pyloader/runtime.py)."""
+    from .pyloader import runtime as bundled
+
     platform = PYTHONFMU[fmi][1]
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         model = ET.fromstring(zin.read("modelDescription.xml")).find("CoSimulation").get("modelIdentifier")
@@ -244,8 +269,13 @@ def embed_pyloader(fmu, target, loader, fmi=2):
             if entry.filename == binary:
                 zout.writestr(_renamed(entry, f"binaries/{platform}/{PYTHONFMU_BINARY}"), zin.read(entry))
                 zout.writestr(_renamed(entry, binary), Path(loader).read_bytes())
+            elif entry.filename == "modelDescription.xml" and runtime:
+                note = bundled.note(runtime, [loader, pythonfmu_binary(fmi)])
+                zout.writestr(entry, bundled.model_description(zin.read(entry).decode("utf-8"), note))
             else:
                 zout.writestr(entry, zin.read(entry))
+        for name, path in bundled.entries(runtime) if runtime else ():
+            zout.write(path, name)
 
 
 def _renamed(entry, name):

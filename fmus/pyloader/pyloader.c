@@ -10,10 +10,15 @@
  *   1. takes the Python that is already in the process, if any (a libpython, or an interpreter linked
  *      into the program): a running interpreter is left as it is, and no second libpython is loaded;
  *      it must be the minor version these FMUs were built for, else the FMU refuses to instantiate;
- *   2. otherwise loads the CPython it was built for, from $FMU_PYTHONHOME or else the prefix of the
- *      Python that built it, with global symbols (the standard library's C extensions need them), and
- *      initializes it, isolated from the environment and without signal handlers; it owns that
- *      interpreter and never finalizes it;
+ *   2. otherwise loads the CPython it was built for, from $FMU_PYTHONHOME, else from the FMU's own
+ *      runtime (resources/python, a self-contained build: fmus/pyloader/runtime.py), else from the
+ *      prefix of the Python that built it, with global symbols (the standard library's C extensions
+ *      need them), and initializes it, isolated from the environment and without signal handlers (the
+ *      FMU's runtime: with only that runtime's standard library zip and extension modules on sys.path,
+ *      no site, no bytecode written); it owns that interpreter and never finalizes it.  An FMU with a
+ *      runtime that finds the interpreter another FMU's runtime started (one libpython per process)
+ *      adds its own zip and extension modules to the end of sys.path at its first instantiation, so
+ *      that it finds what its code needs even where the first FMU's runtime lacks it;
  *   3. loads pythonfmu's binary and has the FMI layer look up its functions.
  * It does this in its constructor, under the dynamic loader's lock, so that FMUs loaded at the same
  * time by several threads cannot initialize Python twice.  A failure is kept, and the layer's
@@ -40,6 +45,12 @@
 #define VERSION_PREFIX Py_STRINGIFY(PY_MAJOR_VERSION) "." Py_STRINGIFY(PY_MINOR_VERSION) "."
 #define PYTHON_NAME "CPython " Py_STRINGIFY(PY_MAJOR_VERSION) "." Py_STRINGIFY(PY_MINOR_VERSION)
 #define STDLIB "python" Py_STRINGIFY(PY_MAJOR_VERSION) "." Py_STRINGIFY(PY_MINOR_VERSION)
+#define STDLIB_ZIP "python" Py_STRINGIFY(PY_MAJOR_VERSION) Py_STRINGIFY(PY_MINOR_VERSION) ".zip"
+/* An FMU's own runtime, relative to its binary (binaries/<platform>/): what fmus/pyloader/runtime.py writes */
+#define RUNTIME "../../resources/python"
+#define RUNTIME_SUFFIX "/resources/python"  /* the end of sys.prefix in an interpreter a runtime started */
+#define DYNLOAD "lib/" STDLIB "/lib-dynload"
+#define DEPENDENCIES "lib/deps" /* the shared libraries the extension modules need besides glibc's */
 
 char pyloader_problem[4096];
 int pyloader_ready;
@@ -54,9 +65,11 @@ static void fail(const char *format, ...) {
 /* --- the Python C API, looked up in the process ------------------------------------------------ */
 #define PY_CALLS(X) X(Py_IsInitialized) X(Py_GetVersion) X(PyGILState_GetThisThreadState) \
     X(PyGILState_Ensure) X(PyEval_SaveThread) X(PyEval_RestoreThread) X(PyThreadState_Clear) \
-    X(PyThreadState_DeleteCurrent)
+    X(PyThreadState_DeleteCurrent) X(PyGILState_Release) X(PySys_GetObject) X(PyUnicode_AsUTF8) \
+    X(PyUnicode_DecodeFSDefault) X(PySequence_Contains) X(PyList_Append) X(Py_DecRef) X(PyErr_Clear)
 #define PY_STARTUP(X) X(PyPreConfig_InitIsolatedConfig) X(Py_PreInitialize) X(PyConfig_InitIsolatedConfig) \
-    X(PyConfig_SetBytesString) X(Py_InitializeFromConfig) X(PyConfig_Clear) X(PyStatus_Exception)
+    X(PyConfig_SetBytesString) X(Py_InitializeFromConfig) X(PyConfig_Clear) X(PyStatus_Exception) \
+    X(PyWideStringList_Append) X(Py_DecodeLocale) X(PyMem_RawFree)
 #define DECLARE(name) static __typeof__(name) *py_##name;
 PY_CALLS(DECLARE)
 PY_STARTUP(DECLARE)
@@ -164,12 +177,14 @@ static void *load_python(const char *home, const char *origin, char *where, size
              origin, home, PYLOADER_SONAME, looked, others);
         return NULL;
     }
-    char stdlib[2][1200]; /* Python's own landmark, under lib or (platlibdir) lib64 */
+    char stdlib[3][1200]; /* Python's own landmarks, under lib or (platlibdir) lib64, or its zip */
     snprintf(stdlib[0], sizeof stdlib[0], "%s/lib/" STDLIB "/os.py", home);
     snprintf(stdlib[1], sizeof stdlib[1], "%s/lib64/" STDLIB "/os.py", home);
-    if (!exists(stdlib[0]) && !exists(stdlib[1])) {
-        fail("no usable Python: %s is %s, which has %s but no standard library (looked for %s and %s); set "
-             SETTING " to the prefix of a complete " PYTHON_NAME, origin, home, tried[found], stdlib[0], stdlib[1]);
+    snprintf(stdlib[2], sizeof stdlib[2], "%s/lib/" STDLIB_ZIP, home);
+    if (!exists(stdlib[0]) && !exists(stdlib[1]) && !exists(stdlib[2])) {
+        fail("no usable Python: %s is %s, which has %s but no standard library (looked for %s, %s and %s); set "
+             SETTING " to the prefix of a complete " PYTHON_NAME, origin, home, tried[found], stdlib[0], stdlib[1],
+             stdlib[2]);
         return NULL;
     }
     snprintf(where, size, "%s", tried[found]);
@@ -188,6 +203,77 @@ static void *load_python(const char *home, const char *origin, char *where, size
     return global;
 }
 
+/* --- 2b. the FMU's own runtime (a self-contained build) ------------------------------------------ */
+static int check(PyStatus status, const char *where);
+static char runtime[4096]; /* the FMU's resources/python, resolved, where it has a libpython; else empty */
+static int joining;        /* it has one, and found an interpreter running: add its paths at instantiation */
+
+static void find_runtime(void) {
+    Dl_info self;
+    char folder[4096], lib[4200];
+    if (!dladdr((void *)find_runtime, &self) || !self.dli_fname) return;
+    const char *slash = strrchr(self.dli_fname, '/');
+    snprintf(folder, sizeof folder, "%.*s" RUNTIME, slash ? (int)(slash - self.dli_fname + 1) : 0, self.dli_fname);
+    snprintf(lib, sizeof lib, "%s/lib/%s", folder, PYLOADER_SONAME);
+    if (!exists(lib) || !realpath(folder, runtime)) runtime[0] = 0;
+}
+
+/* The runtime's copies of the libraries its extension modules need besides glibc (libffi, libz, ...):
+ * loaded first, they satisfy those modules' dependencies by their names, whatever the machine has. */
+static void load_dependencies(void) {
+    char pattern[4200];
+    glob_t g;
+    snprintf(pattern, sizeof pattern, "%s/" DEPENDENCIES "/*.so*", runtime);
+    if (glob(pattern, 0, NULL, &g) != 0) return;
+    for (size_t i = 0; i < g.gl_pathc; i++) dlopen(g.gl_pathv[i], RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+    globfree(&g);
+}
+
+/* This FMU's standard library zip and extension modules at the end of sys.path, where the running
+ * interpreter is one that another FMU's runtime started (its sys.prefix ends in resources/python). */
+static void join_runtime(void) {
+    PyGILState_STATE gil = py_PyGILState_Ensure();
+    PyObject *prefix = py_PySys_GetObject("prefix"), *path = py_PySys_GetObject("path"); /* borrowed */
+    const char *text = prefix ? py_PyUnicode_AsUTF8(prefix) : NULL;
+    size_t n = text ? strlen(text) : 0, m = strlen(RUNTIME_SUFFIX);
+    if (path && n >= m && strcmp(text + n - m, RUNTIME_SUFFIX) == 0) {
+        load_dependencies();
+        char entry[2][4200];
+        snprintf(entry[0], sizeof entry[0], "%s/lib/" STDLIB_ZIP, runtime);
+        snprintf(entry[1], sizeof entry[1], "%s/" DYNLOAD, runtime);
+        for (int i = 0; i < 2; i++) {
+            PyObject *item = py_PyUnicode_DecodeFSDefault(entry[i]);
+            if (item && py_PySequence_Contains(path, item) == 0) py_PyList_Append(path, item);
+            if (item) py_Py_DecRef(item);
+        }
+    }
+    py_PyErr_Clear();
+    py_PyGILState_Release(gil);
+}
+
+static int search_path(PyConfig *config, const char *entry, const char *where) {
+    wchar_t *wide = py_Py_DecodeLocale(entry, NULL);
+    if (!wide) {
+        fail("starting the Python in %s failed: cannot decode the path %s", where, entry);
+        return 0;
+    }
+    PyStatus status = py_PyWideStringList_Append(&config->module_search_paths, wide);
+    py_PyMem_RawFree(wide);
+    return check(status, where);
+}
+
+/* The runtime's interpreter reads nothing outside the FMU: its home, its zip and extension modules only. */
+static int runtime_config(PyConfig *config, const char *where) {
+    char zip[4200], dynload[4200];
+    snprintf(zip, sizeof zip, "%s/lib/" STDLIB_ZIP, runtime);
+    snprintf(dynload, sizeof dynload, "%s/" DYNLOAD, runtime);
+    config->site_import = 0;
+    config->write_bytecode = 0;
+    config->module_search_paths_set = 1;
+    return check(py_PyConfig_SetBytesString(config, &config->home, runtime), where)
+           && search_path(config, zip, where) && search_path(config, dynload, where);
+}
+
 static int check(PyStatus status, const char *where) {
     if (!py_PyStatus_Exception(status)) return 1;
     fail("starting the Python in %s failed: %s%s%s", where, status.func ? status.func : "",
@@ -196,7 +282,7 @@ static int check(PyStatus status, const char *where) {
 }
 
 /* Initialize the interpreter on this thread (the one that loads the FMU), which keeps its thread state. */
-static int start_python(void *python, const char *home, const char *where) {
+static int start_python(void *python, const char *home, int own, const char *where) {
 #define LOOK_UP_STARTUP(name) if (!(py_##name = (__typeof__(name) *)dlsym(python, #name))) { \
         fail("the Python in %s has no %s", where, #name); return 0; }
     PY_STARTUP(LOOK_UP_STARTUP)
@@ -207,7 +293,8 @@ static int start_python(void *python, const char *home, const char *where) {
     if (!check(py_Py_PreInitialize(&pre), where)) return 0;
     PyConfig config;
     py_PyConfig_InitIsolatedConfig(&config);
-    int ok = (!home || check(py_PyConfig_SetBytesString(&config, &config.home, home), where))
+    int ok = (own ? runtime_config(&config, where)
+                  : !home || check(py_PyConfig_SetBytesString(&config, &config.home, home), where))
              && check(py_Py_InitializeFromConfig(&config), where);
     py_PyConfig_Clear(&config);
     if (ok) py_PyEval_SaveThread(); /* release the GIL; this thread keeps its thread state */
@@ -218,17 +305,25 @@ static int find_python(void) {
     char where[1200];
     void *python = NULL;
     const char *home = NULL;
+    int own = 0;
+    find_runtime();
     if (!python_in_process(&python, where, sizeof where)) {
         const char *setting = getenv(SETTING);
         int set = setting && setting[0];
-        home = set ? setting : PYLOADER_HOME;
-        python = load_python(home, set ? SETTING : "the prefix of the Python that built these FMUs", where,
-                             sizeof where);
+        own = !set && runtime[0];
+        home = set ? setting : own ? runtime : PYLOADER_HOME;
+        if (own) load_dependencies();
+        python = load_python(home, set ? SETTING : own ? "this FMU's own Python runtime"
+                             : "the prefix of the Python that built these FMUs", where, sizeof where);
         if (!python) return 0;
     } else if (!look_up(python, where) || !host_version(where)) {
         return 0;
     }
-    return py_Py_IsInitialized() || start_python(python, home, where);
+    if (py_Py_IsInitialized()) {
+        joining = runtime[0] != 0;
+        return 1;
+    }
+    return start_python(python, home, own, where);
 }
 
 /* --- thread states ------------------------------------------------------------------------------ */
@@ -284,6 +379,10 @@ static int load_inner(void) {
 void pyloader_instantiating(void) {
     PYLOADER_ATTACH();
     pthread_mutex_lock(&instantiating);
+    if (joining) {
+        joining = 0;
+        join_runtime();
+    }
 }
 
 /* pythonfmu's interpreter holder found Python running, so it holds nothing; destroyed now, it is not
