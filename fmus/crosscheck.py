@@ -98,9 +98,21 @@ def package(name, dest, stop, loops_cache):
                                if inputs else "none (the FMU has no inputs)") +
         f"; {model}_ref.csv: the FMU run alone from it by our master (python -m cosim.master {model}.fmu "
         f"--input {model}_in.csv), step {STEP!r} s, the FMU's own start values.\n"
-        "The Python blocks need CPython 3.11 with a shared libpython on the importing machine "
-        "(needsExecutionTool=\"true\"); see docs/fmus.md of the project.\n", encoding="utf-8")
+        + _needs(path) + "; see docs/fmus.md of the project.\n", encoding="utf-8")
     return folder
+
+
+def _needs(path):
+    """What the FMU ``path`` needs on the importing machine (its model description says the floor)."""
+    from .pyloader import runtime
+
+    if Path(path).stem in build.build_native.NATIVE:
+        return "The FMU is C only and needs no Python"
+    if runtime.bundled(path):
+        return ("The FMU carries its Python (CPython " + runtime.VERSION + ", resources/python) and needs none on the "
+                "importing machine (needsExecutionTool=\"false\"; the floor, glibc and libstdc++, is in its description)")
+    return (f"The FMU needs CPython {runtime.VERSION} with a shared libpython on the importing machine "
+            "(needsExecutionTool=\"true\")")
 
 
 def _input_bases(name):

@@ -23,6 +23,7 @@ import pytest
 from conftest import read_rows
 from fmus import toolchain
 from fmus.build import FMI3
+from fmus.pyloader import runtime
 from support import c_host
 
 PYTHON_FMUS = ["trajectory", "plant", "observer", "controller"]
@@ -57,13 +58,13 @@ def fmus3(tmp_path_factory):
 
 
 def moved_copies(fmus, folder, fmi=2):
-    """Copies of ``fmus`` as on a machine without the Python that built them: their loader looks for it
-    in NOT_FOUND."""
+    """Copies of ``fmus`` built without a runtime (--no-runtime), as on a machine without the Python that
+    built them: their loader looks for it in NOT_FOUND."""
     loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND, fmi=fmi)
     copies = {}
     for name in PYTHON_FMUS:
         d, md = fmus[name]
-        shutil.copytree(d, folder / name)
+        shutil.copytree(d, folder / name, ignore=shutil.ignore_patterns("python"))   # resources/python
         shutil.copyfile(loader, folder / name / "binaries" / c_host.platform(md) / f"{md.coSimulation.modelIdentifier}.so")
         copies[name] = (folder / name, md)
     return copies
@@ -212,11 +213,19 @@ def mapped(stderr):
 
 
 def test_one_libpython_in_a_host_without_python(host, fmus, tmp_path):
+    """The first FMU's runtime (a self-contained build), or without one the building Python's libpython."""
     done = c_host.run(host, plan(tmp_path, fmus, stop=0.01), "--maps")
     assert done.returncode == 0, done.stderr[-3000:]
+    bundled = fmus["trajectory"][0] / runtime.FOLDER / "lib" / runtime.SONAME
     own = [Path(sys.base_prefix) / d / sysconfig.get_config_var("INSTSONAME")
            for d in ("lib", f"lib/{sysconfig.get_config_var('MULTIARCH')}", "lib64")]
-    assert mapped(done.stderr) == [str(next(p for p in own if p.exists()).resolve())]
+    building = str(next(p for p in own if p.exists()).resolve())
+    assert mapped(done.stderr) == [str(bundled.resolve()) if bundled.exists() else building]
+    without = {**fmus, "trajectory": (tmp_path / "trajectory", fmus["trajectory"][1])}   # the first: no runtime
+    shutil.copytree(fmus["trajectory"][0], without["trajectory"][0], ignore=shutil.ignore_patterns("python"))
+    done = c_host.run(host, plan(tmp_path, without, stop=0.01), "--maps")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert mapped(done.stderr) == [building]      # the later FMUs' runtimes join it: no second libpython
 
 
 def test_a_libpython_the_host_loaded_privately_is_used(host, fmus, paper_study, tmp_path):
