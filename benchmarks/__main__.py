@@ -8,6 +8,7 @@ from pathlib import Path
 from cosim.cli import leave_process
 
 from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, process, scaling, split, targets
+from . import self_contained
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
 
@@ -22,7 +23,7 @@ def parse_args(argv):
     p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
     p.add_argument("--skip", action="append", default=[],
                    choices=["split", "floor", "c_host", "masters", "scaling", "memory", "libcosim", "arms", "process",
-                            "sweep"],
+                            "sweep", "self_contained"],
                    help="leave out a section (repeatable)")
     args = p.parse_args(argv)
     args.stop = args.stop or (0.2 if args.quick else 10.0)
@@ -58,6 +59,8 @@ def main(argv=None):
             floor.measure(args, runs, bench_fmus, tmp, summary)
         if "c_host" not in args.skip:
             c_host.measure(args, runs, tmp, summary)
+        if "self_contained" not in args.skip:
+            self_contained.measure(args, runs, tmp, summary)
         if "masters" not in args.skip:
             masters.measure(args, bench_fmus, tmp, summary)
         if "scaling" not in args.skip:

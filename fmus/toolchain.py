@@ -257,7 +257,8 @@ def build_pyloader(binary, home=None, fmi=2):
 def embed_pyloader(fmu, target, loader, fmi=2, runtime=None):
     """Write the pythonfmu (``fmi=3``: pythonfmu3) FMU ``fmu`` to ``target`` with ``loader`` as its Linux
     binary and pythonfmu's binary beside it as PYTHONFMU_BINARY; every other entry is copied as it is,
-    but with the folder ``runtime``, which goes under resources/python, the model description says
+    but with the folder ``runtime``, which goes under resources/python uncompressed (10 MB instead of 4,
+    but extracted without inflating 10 MB at every run), the model description says
     needsExecutionTool="false" and the floor (fmus/pyloader/runtime.py)."""
     from .pyloader import runtime as bundled
 
@@ -274,8 +275,8 @@ def embed_pyloader(fmu, target, loader, fmi=2, runtime=None):
                 zout.writestr(entry, bundled.model_description(zin.read(entry).decode("utf-8"), note))
             else:
                 zout.writestr(entry, zin.read(entry))
-        for name, path in bundled.entries(runtime) if runtime else ():
-            zout.write(path, name)
+        for name, path in bundled.entries(runtime) if runtime else ():   # stored: no inflating at each extraction
+            zout.write(path, name, zipfile.ZIP_STORED)
 
 
 def _renamed(entry, name):

@@ -19,7 +19,8 @@
  * (cosim/run/algorithms.py): inputs at t_0 propagated in initialization mode and again after it; each step
  * fills, sets, steps and gets every FMU in order.  With --thread worker the steps run on a new thread.
  * Prints the rows ("t,v1,...", %.17g) of the first cycle; every later cycle must give the same rows.
- * --time prints the wall and CPU time of the step loop of the last cycle on stderr; --preload loads a
+ * --time prints the wall and CPU time of the step loop of the last cycle on stderr, and before it the time
+ * from the first dlopen to the end of the first FMU's instantiate call and to all FMUs' start values set; --preload loads a
  * library (RTLD_LOCAL) before the FMUs, as a plugin of a host would; --maps prints the libpython
  * files mapped into the process at the end, on stderr.
  * Exit codes: 1 usage or plan error, 2 a binary cannot be loaded, 3 an FMI call failed, 4 a cycle differs.
@@ -256,6 +257,7 @@ static double seconds(clockid_t clock) {
 
 static void cycle(int worker, int timed) {
     char uri[2100];
+    double wall0 = seconds(CLOCK_MONOTONIC), cpu0 = seconds(CLOCK_PROCESS_CPUTIME_ID), first[2] = {0, 0};
     for (int i = 0; i < n_fmus; i++) {
         Fmu *m = &fmus[i];
         load(m);
@@ -264,16 +266,22 @@ static void cycle(int worker, int timed) {
             m->c = m->instantiate3(m->name, m->guid, uri, fmi3False, fmi3True, fmi3False, fmi3False, NULL, 0,
                                    m->name, logger3, NULL);
             if (!m->c) { fprintf(stderr, "%s: fmi3InstantiateCoSimulation failed\n", m->name); exit(3); }
+            if (i == 0) { first[0] = seconds(CLOCK_MONOTONIC) - wall0; first[1] = seconds(CLOCK_PROCESS_CPUTIME_ID) - cpu0; }
             CHECK(m->enter3(m->c, fmi3False, 0.0, start, fmi3True, stop));
         } else {
             snprintf(uri, sizeof uri, "file://%s/resources", m->dir);
             m->c = m->instantiate(m->name, fmi2CoSimulation, m->guid, uri, &callbacks, fmi2False, fmi2True);
             if (!m->c) { fprintf(stderr, "%s: fmi2Instantiate failed\n", m->name); exit(3); }
+            if (i == 0) { first[0] = seconds(CLOCK_MONOTONIC) - wall0; first[1] = seconds(CLOCK_PROCESS_CPUTIME_ID) - cpu0; }
             CHECK(m->setup(m->c, fmi2False, 0.0, start, fmi2True, stop));
             CHECK(m->enter(m->c));
         }
         set_starts(m);
     }
+    if (timed)
+        fprintf(stderr, "dlopen to instantiated: first FMU wall %.6f s, cpu %.6f s; all %d FMUs (and their start "
+                "values) wall %.6f s, cpu %.6f s\n",
+                first[0], first[1], n_fmus, seconds(CLOCK_MONOTONIC) - wall0, seconds(CLOCK_PROCESS_CPUTIME_ID) - cpu0);
     propagate();
     for (int i = 0; i < n_fmus; i++) { Fmu *m = &fmus[i]; CHECK(m->fmi3 ? m->exit_init3(m->c) : m->exit_init(m->c)); }
     propagate();
