@@ -22,6 +22,7 @@ import platform
 import py_compile
 import re
 import shutil
+import struct
 import subprocess
 import sys
 import sysconfig
@@ -157,11 +158,40 @@ def cached(folder, resources_and_modules):
 
 
 def _stripped(source, target):
-    """Copy the shared library ``source`` to ``target`` without its symbol tables for debugging."""
+    """Copy the shared library ``source`` to ``target`` without its symbol tables for debugging, and with
+    no search path of the building machine (its RUNPATH, e.g. pyenv's lib folder: ``no_search_path``)."""
     shutil.copyfile(source, target)
     if shutil.which("strip"):
         subprocess.run(["strip", "--strip-unneeded", str(target)], check=True)
+    no_search_path(target)
     target.chmod(0o755)
+
+
+def no_search_path(library):
+    """Overwrite, in place, the RPATH and RUNPATH of the ELF64 little-endian file ``library`` by ``$ORIGIN``
+    (the library's own folder, inside the runtime), so that the dynamic loader looks for its libraries in
+    no folder of the building machine (a path shorter than that is left: no Python prefix is)."""
+    data = bytearray(Path(library).read_bytes())
+    if data[:6] != b"\x7fELF\x02\x01":
+        return
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    size, count = struct.unpack_from("<HH", data, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * size) for i in range(count)]
+    changed = False
+    for _, kind, _, _, offset, length, link, _, _, _ in sections:
+        if kind != 6:                                                  # SHT_DYNAMIC
+            continue
+        strings = sections[link][4]
+        for entry in range(offset, offset + length, 16):
+            tag, value = struct.unpack_from("<qQ", data, entry)
+            if tag in (15, 29):                                        # DT_RPATH, DT_RUNPATH
+                start = strings + value
+                end = data.index(0, start)
+                if end - start >= len(b"$ORIGIN"):
+                    data[start:end] = b"$ORIGIN".ljust(end - start, b"\0")
+                    changed = True
+    if changed:
+        Path(library).write_bytes(bytes(data))
 
 
 def floor(binaries):
