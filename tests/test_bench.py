@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== C host, FMI 3.0 blocks", "== masters",
+SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== C host, FMI 3.0 blocks", "== self-contained FMUs", "== masters",
             "== scaling", "== memory", "== libcosim", "== arms", "== whole process", "== sweep throughput", "== targets"]
 
 #: ``python -m benchmarks --quick --no-pin`` with the sizes of the report cut down: parse_args's results
@@ -77,6 +77,8 @@ def check_report(done):
     assert "co-simulated states: identical" in section(out, "arms: the PUMA 560 plant alone"), \
         "the plant replay of benchmarks/arms.py no longer runs the plant FMU's code"
     assert "last outputs, C host vs fmpy's loop: identical" in section(out, "C host, FMI 3.0 blocks")
+    for fmi in (2, 3):
+        assert "step cost self-contained / without = " in section(out, f"self-contained FMUs, FMI {fmi}.0 blocks")
     table = section(out, "targets")
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
                    "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory",
