@@ -9,7 +9,8 @@ on the runtime they carry (fmus/pyloader/runtime.py): the paper loop's first sec
 bit for bit, the one libpython mapped into the process is the one inside the first FMU, and an FMU of
 another build (an FMI 2.0 block first, the FMI 3.0 blocks, whose code needs more of the standard library,
 after it) finds what it needs in its own runtime.  Skipped, with the reason, where the namespace cannot
-be made (not root, unshare not allowed).
+be made (not root, unshare not allowed).  Slow: the PUMA 560 builds, and the blocks in a Debian minbase
+root file system (debootstrap, chroot) of the build's release.
 """
 import glob
 import os
@@ -148,3 +149,53 @@ def test_a_puma560_build_runs_with_no_python_installed(namespace, host, tmp_path
     done = run_without_python(namespace, host, c_host.write_plan(tmp_path / "plan.txt", variant, fmus, 1.0,
                                                                   study=str(study.relative_to(ROOT))), fmus)
     assert_bit_for_bit(done.stdout, columns, rows)
+
+
+# --- a minimal root file system with no Python at all -------------------------------------------------
+def release():
+    """This machine's Debian release (VERSION_CODENAME), or None: the minimal root file system's."""
+    text = Path("/etc/os-release").read_text() if Path("/etc/os-release").exists() else ""
+    found = dict(line.split("=", 1) for line in text.splitlines() if "=" in line)
+    return found.get("VERSION_CODENAME", "").strip('"') if found.get("ID") == "debian" else None
+
+
+MINBASE = Path.home() / ".cache" / "ndo-ntsmc-fmus" / f"minbase-{release()}"
+
+
+@pytest.fixture(scope="module")
+def minbase():
+    """``debootstrap --variant=minbase`` of this machine's Debian release (made once, kept in ~/.cache)."""
+    if os.geteuid() != 0 or not shutil.which("debootstrap") or not shutil.which("chroot") or not release():
+        pytest.skip("no minimal root file system here: needs Debian, root, debootstrap and chroot")
+    if not (MINBASE / "etc" / "debian_version").exists():
+        partial = MINBASE.with_name(MINBASE.name + ".part")
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.parent.mkdir(parents=True, exist_ok=True)
+        done = subprocess.run(["debootstrap", "--variant=minbase", release(), str(partial)], capture_output=True,
+                              text=True, timeout=1800)
+        if done.returncode != 0:
+            pytest.skip(f"debootstrap --variant=minbase {release()} failed: {done.stderr.strip()[-500:]}")
+        partial.rename(MINBASE)
+    assert not list(MINBASE.glob("usr/bin/python*")) and not list(MINBASE.glob("usr/lib/*/libpython*"))
+    return MINBASE
+
+
+@pytest.mark.slow    # the first run makes the root file system (debootstrap, a few minutes)
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_blocks_run_in_a_minimal_root_file_system(minbase, host, paper_study, fmi):
+    """A Debian minbase of the build's release (no Python installed), chroot, env -i: the paper loop's 1 s."""
+    inside = Path("/tmp") / f"ndo-ntsmc-{os.getpid()}-{fmi}"
+    folder = minbase / inside.relative_to("/")
+    shutil.rmtree(folder, ignore_errors=True)
+    try:
+        suffix, study = ("", "paper.json") if fmi == 2 else (FMI3, PAPER_FMI3)
+        fmus = extracted({n: n + suffix for n in PYTHON_FMUS}, folder)
+        shutil.copy2(host, folder / "fmu_host")
+        c_host.write_plan(folder / "plan.txt", "NDO-NTSMC", {n: (inside / (n + suffix), md) for n, (_, md) in fmus.items()},
+                          1.0, study=study)
+        done = subprocess.run(["chroot", str(minbase), "/usr/bin/env", "-i", str(inside / "fmu_host"),
+                               str(inside / "plan.txt")], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-3000:]
+        assert_bit_for_bit(done.stdout, *master_rows(paper_study, "NDO-NTSMC", 1001))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
