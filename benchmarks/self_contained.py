@@ -7,7 +7,6 @@ all four instantiated and initialized, each in a fresh C host process in an empt
 step cost of the C host's loop.  FMI 2.0 and 3.0 blocks."""
 import re
 import shutil
-import zipfile
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -22,15 +21,6 @@ BLOCKS = ["trajectory", "plant", "observer", "controller"]
 START = re.compile(r"dlopen to instantiated: first FMU wall ([\d.]+) s, cpu ([\d.]+) s; all (\d+) FMUs "
                    r"\(and their start values\) wall ([\d.]+) s, cpu ([\d.]+) s")
 LOOP = re.compile(r"step loop: (\d+) steps x (\d+) FMUs, wall ([\d.]+) s, cpu ([\d.]+) s")
-
-
-def without_runtime(fmu, target):
-    """The FMU file ``fmu`` without resources/python (the files of a --no-runtime build)."""
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
-        for entry in zin.infolist():
-            if not entry.filename.startswith(runtime.FOLDER + "/"):
-                zout.writestr(entry, zin.read(entry))
-    return target
 
 
 def unpacked(folder):
@@ -62,14 +52,15 @@ def measure(args, runs, tmp, summary):
             s.line("skipped: the FMUs carry no runtime (this Python cannot be bundled)")
             continue
         kinds = {"self-contained": paths,
-                 "without runtime": {n: without_runtime(p, tmp / f"bare_{n}.fmu") for n, p in paths.items()}}
+                 "without runtime": {n: runtime.without(p, tmp / f"bare_{n}.fmu") for n, p in paths.items()}}
         plans, sizes = {}, {}
         for kind, files in kinds.items():
             folder = tmp / f"self_contained_{fmi}_{kind.replace(' ', '_')}"
             extraction = Timing()
             for _ in range(args.repeat):
                 shutil.rmtree(folder, ignore_errors=True)
-                extraction.keep_best(timed(lambda: [extract(str(p), unzipdir=str(folder / n)) for n, p in files.items()]))
+                extraction.keep_best(timed(lambda into, fmus: [extract(str(p), unzipdir=str(into / n))
+                                                               for n, p in fmus.items()], folder, files))
             found = {n[:len(n) - len(suffix)]: (folder / n, read_model_description(str(p)))
                      for n, p in files.items()}
             plans[kind] = c_host.write_plan(tmp / f"self_contained_{fmi}_{kind[0]}.plan", variant, found, args.stop,
@@ -81,7 +72,7 @@ def measure(args, runs, tmp, summary):
             for kind in kinds:
                 for best, new in zip(timings[kind], host_times(host, plans[kind])()):
                     best.keep_best(new)
-        n_steps = int(round(args.stop / 1e-3))
+        n_steps = round(args.stop / 1e-3)
         s.line(f"{'':18s} {'FMU file [MB]':>14s} {'unpacked [MB]':>14s} {'extract 4 [ms]':>15s} "
                f"{'1st instantiated [ms]':>22s} {'all 4 [ms]':>11s} {'step [us/FMU]':>14s}   (wall / CPU)")
         for kind in kinds:

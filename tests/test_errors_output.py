@@ -50,8 +50,16 @@ def limited(max_bytes):
 
 # --- results ---------------------------------------------------------------------------------------
 def test_file_size_limit_or_full_disk_keeps_whole_rows(tmp_path):
+    """The FMUs without their runtime (whose libpython, 5.7 MB, the limit would stop at extraction)."""
+    from fmus.build import ensure_built
+    from fmus.pyloader import runtime
+
+    blocks = ["trajectory", "plant", "observer", "controller"]
+    paths = {n: runtime.without(p, tmp_path / f"{n}.fmu") for n, p in ensure_built(blocks).items()}
+    study = tmp_path / "paper.json"
+    study.write_text(json.dumps({"extends": str(PAPER), "components": {n: {"fmu": str(p)} for n, p in paths.items()}}))
     out = tmp_path / "out"
-    proc = subprocess.run(command(PAPER, "-v", "NDO-PD", "--stop", "6", "-q", "--no-figures", "-o", out), cwd=ROOT,
+    proc = subprocess.run(command(study, "-v", "NDO-PD", "--stop", "6", "-q", "--no-figures", "-o", out), cwd=ROOT,
                           env=env(), capture_output=True, text=True, timeout=120, preexec_fn=limited(1_500_000))
     assert proc.returncode == OUTPUT, proc.stderr
     assert "output error: writing " in proc.stderr and "File too large" in proc.stderr

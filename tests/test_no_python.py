@@ -47,8 +47,7 @@ def hidden():
              *(p for folder in os.environ.get("PATH", "").split(":") + ["/usr/bin", "/usr/local/bin"]
                for p in glob.glob(f"{folder}/python*"))]
     files = {Path(p).resolve() for p in files if Path(p).exists()}
-    under = lambda p: any(f == p or f in p.parents for f in folders)     # noqa: E731
-    return sorted(folders), sorted(p for p in files if not under(p) and p.is_file())
+    return sorted(folders), sorted(p for p in files if p.is_file() and not any(f in p.parents for f in folders))
 
 
 def script(command):

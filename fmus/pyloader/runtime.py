@@ -238,6 +238,16 @@ def model_description(xml, note):
     return xml[:root.start()] + new + xml[root.end():]
 
 
+def without(fmu, target):
+    """Write the FMU file ``fmu`` to ``target`` without its runtime: the files of a --no-runtime build (its
+    loader then starts the building Python), with the self-contained build's model description."""
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
+        for entry in zin.infolist():
+            if not entry.filename.startswith(FOLDER + "/"):
+                zout.writestr(entry, zin.read(entry))
+    return target
+
+
 def bundled(fmu):
     """Whether the FMU file ``fmu`` carries a runtime."""
     with zipfile.ZipFile(fmu) as zf:
