@@ -4,7 +4,8 @@
                     once an FMU has run in a process, ``import pythonfmu`` can resolve to the copy
                     inside that FMU's resources, which has no binaries to put into a new FMU; then
                     each gets fmus/pyloader (with the FMI layer of its version) as its Linux binary,
-                    so that it runs in any FMI host (docs/interop.md)
+                    so that it runs in any FMI host (docs/interop.md); given a runtime folder, each
+                    also carries the building Python (fmus/pyloader/runtime.py: self-contained)
   build_c_fmu       a C FMU: one shared library built by the C compiler that ``compiler()`` finds,
                     the modelDescription.xml and, optionally, the sources, in one zip archive
   (cosim.results.output.atomic_path: an FMU is written to ``<name>.part`` and renamed when complete, so a
