@@ -170,8 +170,12 @@ def minbase():
         partial = MINBASE.with_name(MINBASE.name + ".part")
         shutil.rmtree(partial, ignore_errors=True)
         partial.parent.mkdir(parents=True, exist_ok=True)
-        done = subprocess.run(["debootstrap", "--variant=minbase", release(), str(partial)], capture_output=True,
-                              text=True, timeout=1800)
+        try:      # CI's time budget: a mirror slower than 10 min is a machine without one
+            done = subprocess.run(["debootstrap", "--variant=minbase", release(), str(partial)], capture_output=True,
+                                  text=True, timeout=600)
+        except subprocess.TimeoutExpired:
+            shutil.rmtree(partial, ignore_errors=True)
+            pytest.skip(f"debootstrap --variant=minbase {release()} took more than 10 min (a slow mirror)")
         if done.returncode != 0:
             pytest.skip(f"debootstrap --variant=minbase {release()} failed: {done.stderr.strip()[-500:]}")
         partial.rename(MINBASE)
