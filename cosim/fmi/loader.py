@@ -30,7 +30,7 @@ from xml.etree import ElementTree
 import fmpy
 
 from ..errors import ConfigError, CosimError, FmuError, did_you_mean
-from . import fmi3_description, model_checks
+from . import fmi3_description, fmu_cache, model_checks
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 BUILTIN_PREFIX = "builtin:"   # "fmu": "builtin:NAME" names an FMU of a provider
@@ -170,7 +170,7 @@ class FmuFile:
 
     def __init__(self, path):
         self.path = Path(path)
-        self.unzip_dir = safe_extract(self.path)
+        self.unzip_dir = safe_extract(self.path, cached=True)
         xml = self.unzip_dir / "modelDescription.xml"
         version = _fmi_version(self.path, xml)
         if version not in ("2.0", "3.0"):
@@ -263,9 +263,10 @@ def _fmi_version(path, xml):
     return root.get("fmiVersion", "(none given)")
 
 
-def safe_extract(path, required="modelDescription.xml", what="an FMU"):
+def safe_extract(path, required="modelDescription.xml", what="an FMU", cached=False):
     """Extract an archive (an FMU, an SSP) into a fresh folder, refusing unsafe names and unbounded
-    sizes before writing anything; whatever goes wrong, no partial extraction is left behind."""
+    sizes before writing anything; whatever goes wrong, no partial extraction is left behind.
+    ``cached``: into the cache of extracted FMUs (cosim.fmi.fmu_cache) where it serves the archive."""
     path = Path(path)
     if not path.exists():
         raise FmuError(f"{what[3:] if what.startswith('an ') else what} file not found: {path}")
@@ -273,23 +274,13 @@ def safe_extract(path, required="modelDescription.xml", what="an FMU"):
         raise FmuError(f"{path}: not {what} (not a zip archive)")
     target = None
     try:
-        with zipfile.ZipFile(path) as zf:
+        with open(path, "rb") as raw, zipfile.ZipFile(raw) as zf:
             infos = zf.infolist()
             _check_entries(path, infos, required, what)
+            if cached and (found := fmu_cache.extract(raw, infos, lambda into: _unpack(path, zf, infos, into))):
+                return found
             target = scratch_folder(f"{path.stem}_")
-            written = 0
-            for info in infos:
-                dest = target / info.filename
-                if info.is_dir():
-                    dest.mkdir(parents=True, exist_ok=True)
-                    continue
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                with zf.open(info) as src, open(dest, "wb") as out:
-                    while chunk := src.read(1 << 20):
-                        written += len(chunk)
-                        if written > MAX_UNPACKED_BYTES:
-                            raise FmuError(f"{path}: unpacks to more than {MAX_UNPACKED_BYTES} bytes; refused")
-                        out.write(chunk)
+            _unpack(path, zf, infos, target)
     except FmuError:
         _remove(target)
         raise
@@ -307,6 +298,24 @@ def safe_extract(path, required="modelDescription.xml", what="an FMU"):
         raise FmuError(f"{path}: cannot be extracted to {tempfile.gettempdir()}: {exc.strerror}; free space there "
                        f"or point TMPDIR at a larger file system") from None
     return target
+
+
+def _unpack(path, zf, infos, target):
+    """Write the entries ``infos`` of the open archive ``zf`` into the folder ``target``, at most
+    MAX_UNPACKED_BYTES in all (an entry that inflates to more than it declares is a corrupt archive)."""
+    written = 0
+    for info in infos:
+        dest = target / info.filename
+        if info.is_dir():
+            dest.mkdir(parents=True, exist_ok=True)
+            continue
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        with zf.open(info) as src, open(dest, "wb") as out:
+            while chunk := src.read(1 << 20):
+                written += len(chunk)
+                if written > MAX_UNPACKED_BYTES:
+                    raise FmuError(f"{path}: unpacks to more than {MAX_UNPACKED_BYTES} bytes; refused")
+                out.write(chunk)
 
 
 def _check_entries(path, infos, required, what):

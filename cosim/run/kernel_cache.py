@@ -1,8 +1,8 @@
 """The cache of compiled step-loop kernels: built once per source, checked before every use.
 
-A kernel is built into ``folder()`` ($COSIM_CACHE, else $XDG_CACHE_HOME/cosim or ~/.cache/cosim)
-as ``cosim_kernel_<hash>.so``, the hash of the source, the flags, the compiler and the platform (a
-changed .c is a new file), and ``<name>.sha256`` beside it holds the hash of the library as built.
+A kernel is built into ``folder()``, the user cache of cosim (cosim.fmi.fmu_cache: $COSIM_CACHE, else
+$XDG_CACHE_HOME/cosim or ~/.cache/cosim; it also keeps the extracted FMUs), as ``cosim_kernel_<hash>.so``,
+the hash of the source, the flags, the compiler and the platform (a changed .c is a new file), and ``<name>.sha256`` beside it holds the hash of the library as built.
 A library that is missing, or no longer the file that was built (cut by a crash or a full disk,
 changed since), is built again.  Processes that build at once (dask workers) each compile into a
 file of their own that is renamed into place: a reader sees a whole library or none.
@@ -14,12 +14,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ..fmi.fmu_cache import folder  # noqa: F401 - kernel_cache.folder(): the one user cache
 from . import compiler
-
-
-def folder():
-    base = os.environ.get("COSIM_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cosim"
-    return Path(base)
 
 
 def build(where, source_file, flags, force=False):
