@@ -1,6 +1,7 @@
 """Floor 2, the description: what the user wrote, read and checked before any FMU is touched.
 
   config       the JSON system description (schema/system.schema.json, or one that extends another)
+  valid_cache  data found valid against a schema, remembered between runs (no jsonschema import next time)
   merge        how an extending description and a variant merge over their base (one rule)
   jsonfile     reading JSON files safely (size, depth, duplicate keys, NaN)
   bounded      reading untrusted files within bounds (regular files, size before reading, XML without DTD)

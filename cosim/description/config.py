@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import ConfigError, did_you_mean
 from ..fmi.loader import BUILTIN_PREFIX
-from . import bounded, checks, merge
+from . import bounded, checks, merge, valid_cache
 from .jsonfile import json_path, read_json, unknown_keys  # noqa: F401 (the sweep and SSP use them here)
 
 SCHEMA_PATH = Path(__file__).with_name("schema") / "system.schema.json"
@@ -220,10 +220,14 @@ def schema_problems(data, schema, hint=None, prefix=()):
     """Every violation of a JSON Schema, as 'path: message', with did-you-mean hints for unknown
     keys; ``hint(error, where)`` may give a clearer message for an error (None: the default one).
     ``prefix``: the keys above ``data`` in its file (an analysis plug-in checks ``$.analysis``)."""
+    registered = system_schema()
+    checked = valid_cache.key(data, schema, registered)
+    if checked is not None and valid_cache.known(checked):
+        return []          # found valid before (cosim.description.valid_cache): no jsonschema to import
     import jsonschema      # here, not at import: a description made by code (one FMU) needs no schema check
     from referencing import Registry, Resource
 
-    registry = Registry().with_resource(SCHEMA_ID, Resource.from_contents(system_schema()))
+    registry = Registry().with_resource(SCHEMA_ID, Resource.from_contents(registered))
     validator = jsonschema.Draft202012Validator(schema, registry=registry)
     problems = []
     for error in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path))):
@@ -232,6 +236,8 @@ def schema_problems(data, schema, hint=None, prefix=()):
             problems += unknown_keys(error, where)
         else:
             problems.append((hint and hint(error, where)) or f"{where}: {error.message}")
+    if not problems and checked is not None:
+        valid_cache.remember(checked)
     return problems
 
 

@@ -54,7 +54,7 @@ def extract(raw, infos, unpack):
     if not enabled() or sum(i.file_size for i in infos) > MAX_BYTES:
         return None
     try:
-        root = _root()
+        root = private_folder("fmus")
         raw.seek(0)
         key = hashlib.file_digest(raw, "sha256").hexdigest()[:32]
         lock = _lock(root, key)
@@ -95,9 +95,10 @@ def extract(raw, infos, unpack):
     return entry
 
 
-def _root():
-    """The cache's folder of extracted FMUs, made if missing; OSError when it is not this user's alone."""
-    root = folder() / "fmus"
+def private_folder(name):
+    """The folder ``name`` of the user cache, made if missing; OSError when it is not this user's alone (a
+    folder that others may write to could hold anything)."""
+    root = folder() / name
     root.mkdir(mode=0o700, parents=True, exist_ok=True)
     st = os.stat(root)
     if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.geteuid() or st.st_mode & 0o022:

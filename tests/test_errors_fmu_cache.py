@@ -1,8 +1,9 @@
-"""The cache of extracted FMUs (cosim.fmi.fmu_cache), treated as hostile: a folder that differs from its
-archive in any way (a changed, cut, missing, extra or linked file, a link for the folder, a partial
-extraction), a full disk, a folder of the cache that others may write to, a damaged folder that another
-run uses, two processes that start at once, an archive too big to keep, a cache over its size.  Each is
-either used as the archive's exact content or not used (the run extracts for itself); never a stale file."""
+"""The cache of extracted FMUs (cosim.fmi.fmu_cache), treated as hostile (docs/errors.md has a row for
+each test): a folder that differs from its archive in any way (a changed, cut, missing, extra or linked
+file, a link for the folder, a partial extraction), a full disk, a folder of the cache that others may
+write to, a damaged folder that another run uses, processes that start at once, an archive too big to
+keep, a cache over its size.  Each is either used as the archive's exact content or not used (the run
+extracts for itself); never a stale file."""
 import fcntl
 import os
 import subprocess
