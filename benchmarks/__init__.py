@@ -21,7 +21,12 @@ one run so that the figures are comparable (docs/performance.md explains each):
                     search and model code, one evaluation of M and C dq + G generic and specialized,
                     plant, observer and controller step cost for n = 2, 3, 6, and the time of the
                     6-DOF study (examples/puma560.json)
-  targets           the figures above next to the targets of issues 3, 6, 13 and 14
+  whole process     python -m cosim.master against libcosim's process, start-up included (process.py),
+                    with libcosim writing nothing and writing its results
+  start-up          fresh processes: our start-up against libcosim's, a one-FMU run against fmpy simulate;
+                    the import time of each part (python -X importtime); extraction, schema check and
+                    entry points with and without their caches
+  targets           the figures above next to the targets of issues 3, 6, 13, 14, 16, 22 and 26
 ``python -m benchmarks.before_after OTHER`` runs a study's variants in another checkout and in this
 one, interleaved, each in a fresh pinned process (before/after figures of a change).
 One module per section; timing.py has the machine description, the timing helpers and the

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from cosim.cli import leave_process
 
-from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, process, scaling, split, targets
+from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, process, scaling, split, startup, \
+    targets
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
 
@@ -22,7 +23,7 @@ def parse_args(argv):
     p.add_argument("--no-pin", action="store_true", help="do not pin to one core")
     p.add_argument("--skip", action="append", default=[],
                    choices=["split", "floor", "c_host", "masters", "scaling", "memory", "libcosim", "arms", "process",
-                            "sweep"],
+                            "sweep", "startup"],
                    help="leave out a section (repeatable)")
     args = p.parse_args(argv)
     args.stop = args.stop or (0.2 if args.quick else 10.0)
@@ -69,6 +70,7 @@ def main(argv=None):
         if "arms" not in args.skip:
             arms.measure(args, tmp, summary)
         process.measure(args, tmp, summary)
+        startup.measure(args, tmp, summary)
         targets.report(args, summary)
     return 0
 

@@ -3,7 +3,8 @@
 whole process  ``python -m cosim.master paper.json -v NDO-NTSMC --algorithm jacobi --no-figures`` (CSV,
                metrics) with the compiled and with the Python step loop, against libcosim running the
                variant's SSP export for the same time (timed_run.py: start Python, import libcosimpy,
-               load, step), each a fresh process on the pinned core, timed from outside
+               load, step), without recording and writing its results (its file observer), each a
+               fresh process on the pinned core, timed from outside
 sweep          runs per hour of ``python -m cosim.sweep sweeps/monte_carlo.json`` (one dask worker on the
                pinned core; --quick: 2 samples of 0.2 s, serial), with each step loop, and the worker's
                efficiency: its rate over the serial in-process rate (--serial --in-process)
@@ -52,18 +53,23 @@ def whole_process(args, tmp, summary):
         import libcosimpy  # noqa: F401
         archive = ssp_export.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
         runs.append(_process(["-m", "benchmarks.timed_run", "libcosim", archive, round(h * 1e9), n]))
-        names.append("libcosim")
+        written = tmp / "libcosim-results"
+        written.mkdir(exist_ok=True)
+        runs.append(_process(["-m", "benchmarks.timed_run", "libcosim", archive, round(h * 1e9), n, written]))
+        names += ["libcosim", "libcosim, writing"]
     except ImportError:
         s.line("libcosim: not installed (pip install libcosimpy)")
     times = dict(zip(names, best_of(args.repeat, *runs)))
-    s.line(f"{'':22s} {'wall [s]':>9s} {'CPU [s]':>8s} {'/ libcosim':>10s} {'CPU':>6s}")
+    s.line(f"{'':22s} {'wall [s]':>9s} {'CPU [s]':>8s} {'/ libcosim':>10s} {'CPU':>6s} {'/ writing':>10s} {'CPU':>6s}")
     for name, t in times.items():
-        r = t / times["libcosim"] if "libcosim" in times else None
-        s.line(f"{name:22s} {t.wall:9.3f} {t.cpu:8.3f}" + (f" {r.wall:10.2f} {r.cpu:6.2f}" if r else ""))
+        cells = "".join(f" {r.wall:10.2f} {r.cpu:6.2f}" for r in (t / times[k] for k in names[2:] if k in times))
+        s.line(f"{name:22s} {t.wall:9.3f} {t.cpu:8.3f}" + cells)
     s.line("ours: python -m cosim.master (load, run, CSV, metrics table); libcosim: python -m benchmarks.timed_run")
-    s.line("libcosim (load the SSP, run, no recording); best of the repeats; CPU of the child processes")
+    s.line("libcosim (load the SSP, run, no recording; 'writing': with its file observer, every variable to CSV);")
+    s.line("best of the repeats; CPU of the child processes")
     if "libcosim" in times:
         summary["process"] = {k: times[k] / times["libcosim"] for k in names[:2]}
+        summary["process_writing"] = {k: times[k] / times["libcosim, writing"] for k in names[:2]}
 
 
 def sweep_throughput(args, tmp, summary):

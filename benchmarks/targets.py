@@ -1,9 +1,9 @@
-"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13, 14 and 16."""
+"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13, 14, 16, 22 and 26."""
 from .timing import Section
 
 
 def report(args, summary):
-    s = Section("targets (issues 3, 6, 13, 14 and 16)")
+    s = Section("targets (issues 3, 6, 13, 14, 16, 22 and 26)")
     s.line(f"{'figure':62s} {'wall':>7s} {'CPU':>7s} {'target':>7s}  wall / CPU")
 
     def row(what, wall, cpu, target, ok):
@@ -33,6 +33,7 @@ def report(args, summary):
     r = study["cosim"] / study["inprocess"]
     row("co-simulated study / in-process loop of the same equations", r.wall, r.cpu, "<= 1.5", lambda v: v <= 1.5)
     issue16(s, row, summary)
+    start_up(row, summary)
     if "floor_vs_inprocess" in summary:
         s.line(f"{'  (the FMI call floor alone, no master, no recording: bare loop / in-process)':62s} "
                f"{'':7s} {summary['floor_vs_inprocess']:7.2f}")
@@ -73,3 +74,17 @@ def issue16(s, row, summary):
     if "process" in summary:
         t = summary["process"]["ours, compiled loop"]
         row("issue 16: whole process, ours / libcosim (start-up included)", t.wall, t.cpu, "<= 0.8", lambda v: v <= 0.8)
+
+
+def start_up(row, summary):
+    """Issues 22 and 26: the start-up, the whole process against libcosim writing its results, one FMU against fmpy."""
+    if "startup" in summary:
+        t = summary["startup"]
+        row("issue 26: start-up, paper.json -v NDO-NTSMC --stop 0.001 [s]", t.wall, t.cpu, "<= 0.30", lambda v: v <= 0.30)
+    if "process_writing" in summary:
+        t = summary["process_writing"]["ours, compiled loop"]
+        row("issue 26: whole process, ours / libcosim, both writing results", t.wall, t.cpu, "<= 0.6",
+            lambda v: v <= 0.6)
+    if "one_fmu" in summary:
+        t = summary["one_fmu"]
+        row("issue 22: one-FMU run, ours / fmpy simulate (start-up)", t.wall, t.cpu, "<= 1", lambda v: v <= 1)

@@ -1,14 +1,15 @@
 """One timed co-simulation in a fresh process, for the benchmark's comparison with libcosim
 (benchmarks/libcosim.py), run from the repository root:
 
-    python -m benchmarks.timed_run libcosim SYSTEM.ssp STEP_NS N_STEPS
+    python -m benchmarks.timed_run libcosim SYSTEM.ssp STEP_NS N_STEPS [RESULTS_DIR]
     python -m benchmarks.timed_run ecos SYSTEM.ssp STEP N_STEPS
     python -m benchmarks.timed_run ours CONFIG.json VARIANT STOP STEP ALGORITHM
 
 Prints one JSON line: the wall and CPU time of the stepping (loading the FMUs is not timed), the number
 of steps and the final value of every Real output (Ecos: none).  All run without recording:
 libcosim with no observer but the last-value one that reads the final values after the clock
-stops, Ecos with none, ours with an observer that only takes the time (COSIM_STEP_LOOP=python
+stops (and, given a RESULTS_DIR, its file observer writing every variable's values there: libcosim
+writing its results), Ecos with none, ours with an observer that only takes the time (COSIM_STEP_LOOP=python
 in the environment: the Python step loop).  libcosim instantiates and initializes the FMUs in
 from_ssp_file and its first step, Ecos in init (not timed); ours in execute, which the clock
 starts after.
@@ -18,7 +19,7 @@ import sys
 import time
 
 
-def libcosim(ssp, step_ns, n_steps):
+def libcosim(ssp, step_ns, n_steps, results_dir=None):
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -28,6 +29,8 @@ def libcosim(ssp, step_ns, n_steps):
     execution = CosimExecution.from_ssp_file(ssp, step_size=int(step_ns))
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
+    if results_dir is not None:
+        execution.add_observer(CosimObserver.create_to_dir(results_dir))
     t0, c0 = time.perf_counter(), time.process_time()
     ok = execution.step(int(n_steps))
     seconds, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -1,6 +1,7 @@
 """Start-up (issue 26): a command imports only what its run needs.  The figures (matplotlib), pandas,
 dask, the live scope's web server, the input tables and the FMI 3.0 classes are imported on first use, and
-jsonschema only for a description not found valid before (cosim.description.valid_cache);
+jsonschema only for a description not found valid before (cosim.description.valid_cache), importlib.metadata
+only where the installed plug-ins changed (cosim.fmi.entry_points);
 these tests keep an import at the top of a module from bringing them back silently (that the lazy
 paths still run: tests/test_input_tables.py, test_fmi3.py, test_realtime.py)."""
 import json
@@ -42,13 +43,11 @@ def imported_by(args, tmp_path):
 
 
 def test_a_run_of_the_paper_imports_no_figures_pandas_dask_or_fmi3(tmp_path):
-    from cosim.description import config
-    from cosim.results import analysis
-
-    study = config.load(ROOT / "paper.json")         # checked here: the run finds it valid (valid_cache)
-    analysis.select(study.data["analysis"], study.path)
+    # --validate first (same interpreter, sys.path and cache): the run finds the description valid and the
+    # plug-ins known (cosim.description.valid_cache, cosim.fmi.entry_points), as every run after the first
+    imported_by(["paper.json", "--validate", "-v", "NDO-NTSMC"], tmp_path / "v")
     modules = imported_by(["paper.json", "-v", "NDO-NTSMC", "--stop", "0.002", "--no-figures", "-q"], tmp_path)
     assert "cosim.run.execution" in modules and "fmpy" in modules      # the probe sees the run's imports
-    assert sorted((set(NOT_IN_A_RUN) | {"jsonschema"}) & modules) == []
+    assert sorted((set(NOT_IN_A_RUN) | {"jsonschema", "importlib.metadata", "email"}) & modules) == []
     assert (tmp_path / "NDO-NTSMC.csv").exists()
 

@@ -1,6 +1,7 @@
 """Floor 1, the FMUs: where they come from, what they declare, one instance and every FMI call.
 
   loader            FMU files: paths and builtin:NAME providers (entry point group cosim.builtin_fmus), checks
+  entry_points      the installed plug-ins (entry point groups), read in one scan per process
   fmu_cache         extracted FMUs kept between runs in the user cache, keyed by content, checked before each use
   model_checks      which flaws of a model description refuse an FMU and which are warnings (strict or not)
   value_types       the value types of signals (FMI 2.0 and 3.0): one table, a binding per FMI version

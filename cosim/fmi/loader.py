@@ -23,14 +23,13 @@ import shutil
 import stat
 import tempfile
 import zipfile
-from importlib import metadata
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree
 
 import fmpy
 
 from ..errors import ConfigError, CosimError, FmuError, did_you_mean
-from . import fmi3_description, fmu_cache, model_checks
+from . import entry_points, fmi3_description, fmu_cache, model_checks
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 BUILTIN_PREFIX = "builtin:"   # "fmu": "builtin:NAME" names an FMU of a provider
@@ -49,7 +48,7 @@ def register_provider(provider):
 def providers():
     """Every provider of builtin FMUs: the registered ones, then the installed entry points."""
     found = list(_PROVIDERS)
-    for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
+    for entry in entry_points.group(ENTRY_POINT_GROUP):
         try:
             found.append(entry.load())
         except Exception as exc:  # noqa: BLE001 - a broken plug-in must not hide the others

@@ -46,10 +46,9 @@ written, ``plugin`` included) first.  Call order, in the spirit of libcosim's ob
 A system without ``analysis`` gets the master's generic summary and sweep rows without metrics.
 """
 from dataclasses import dataclass
-from importlib import metadata
-
 from ..description import config
 from ..errors import ConfigError, CosimError, did_you_mean
+from ..fmi import entry_points
 
 ENTRY_POINT_GROUP = "cosim.analyses"
 _REGISTERED = {}     # name -> analysis, registered at run time, found before the entry points
@@ -102,14 +101,14 @@ def unregister_analysis(name):
 
 def names():
     """The names of every analysis: the registered ones, then the installed entry points."""
-    return list(dict.fromkeys([*_REGISTERED, *(e.name for e in metadata.entry_points(group=ENTRY_POINT_GROUP))]))
+    return list(dict.fromkeys([*_REGISTERED, *(e.name for e in entry_points.group(ENTRY_POINT_GROUP))]))
 
 
 def find(name, where="$.analysis.plugin"):
     """The analysis of that name; ConfigError (exit 2) naming the installed ones when there is none."""
     if name in _REGISTERED:
         return _REGISTERED[name]
-    for entry in metadata.entry_points(group=ENTRY_POINT_GROUP):
+    for entry in entry_points.group(ENTRY_POINT_GROUP):
         if entry.name == name:
             try:
                 return entry.load()

@@ -1,0 +1,133 @@
+"""The master's plug-ins as installed: the entry points of its groups (cosim.builtin_fmus: cosim.fmi.loader;
+cosim.analyses: cosim.results.analysis), read once per process and remembered between processes.
+
+importlib.metadata reads every installed distribution's entry_points.txt for each query, and its import
+brings the email package: together about a tenth of a run's start-up.  Its answer for the groups ``cosim.*``
+is kept in the user cache (``folder()/plugins/entry_points.json``, cosim.fmi.fmu_cache) under a fingerprint
+of what it read: the interpreter, sys.path, and for each folder on it its time of change (a distribution
+installed or removed) and the size and time of the entry_points.txt of each ``*.dist-info`` and
+``*.egg-info`` in it (one changed in place); a zip or egg on sys.path by its size and time.  A process whose
+fingerprint differs, or that has a finder of distributions of its own (sys.meta_path; the standard one, or the
+importlib_metadata backport's that replaces it, search sys.path), asks importlib.metadata
+(and remembers its answer); a file of the cache that does not read as such an answer is not believed.  An
+entry point is loaded as importlib.metadata loads it (its module imported, then its attribute).
+"""
+import hashlib
+import importlib
+import json
+import os
+import sys
+import tempfile
+from functools import reduce
+
+from .fmu_cache import private_folder
+
+PREFIX = "cosim."          # the groups that are remembered
+_FOUND = {}                # the one answer of this process: {"entries": [Entry]}
+
+
+class Entry:
+    """An installed entry point: ``name``, ``value`` ('module:attr'), ``group``; ``load()`` its object."""
+
+    def __init__(self, group, name, value, module, attr):
+        self.group, self.name, self.value, self.module, self.attr = group, name, value, module, attr
+
+    def load(self):
+        return reduce(getattr, filter(None, (self.attr or "").split(".")), importlib.import_module(self.module))
+
+
+def group(name):
+    """The entry points of the group ``name`` (one of ``cosim.*``), in the order importlib.metadata gives them."""
+    if "entries" not in _FOUND:
+        _FOUND["entries"] = _installed()
+    return [e for e in _FOUND["entries"] if e.group == name]
+
+
+def _installed():
+    key = fingerprint()
+    path = None
+    if key is not None:
+        try:
+            path = private_folder("plugins") / "entry_points.json"
+            known = _read(path, key)
+            if known is not None:
+                return known
+        except OSError:
+            path = None
+    from importlib import metadata
+
+    installed = metadata.entry_points()          # one scan, every group
+    found = [Entry(e.group, e.name, e.value, e.module, e.attr) for name in sorted(installed.groups)
+             if name.startswith(PREFIX) for e in installed.select(group=name)]
+    if path is not None:
+        _write(path, key, found)
+    return found
+
+
+def fingerprint():
+    """The SHA-256 of what importlib.metadata reads to find the installed entry points (the module
+    docstring), or None when a finder of distributions other than the standard one is installed."""
+    if any(hasattr(f, "find_distributions") and not _searches_sys_path(f) for f in sys.meta_path):
+        return None
+    seen = [sys.version, sys.prefix, *map(str, sys.path)]
+    for entry in sys.path:
+        folder = entry or "."
+        try:
+            st = os.stat(folder)
+        except (OSError, ValueError):
+            seen.append("-")
+            continue
+        seen.append(f"{st.st_mode}:{st.st_size}:{st.st_mtime_ns}")
+        if not os.path.isdir(folder):
+            continue
+        try:
+            with os.scandir(folder) as it:
+                names = sorted(e.name for e in it if e.name.endswith((".dist-info", ".egg-info", ".egg")))
+        except OSError:
+            seen.append("unreadable")
+            continue
+        for name in names:
+            try:
+                ep = os.stat(os.path.join(folder, name, "entry_points.txt"))
+                seen.append(f"{name}:{ep.st_size}:{ep.st_mtime_ns}")
+            except OSError:
+                seen.append(name)
+    return hashlib.sha256("\0".join(seen).encode("utf-8", "surrogateescape")).hexdigest()
+
+
+def _searches_sys_path(finder):
+    """The standard finder of distributions, or the importlib_metadata backport's, which replaces it (dask
+    imports it): both find the distributions on sys.path."""
+    from importlib.machinery import PathFinder
+
+    kind = type(finder)
+    return finder is PathFinder or (kind.__module__, kind.__name__) == ("importlib_metadata", "MetadataPathFinder")
+
+
+def _read(path, key):
+    """The remembered entry points if ``path`` holds them for ``key``, else None."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+        entries = data["entries"] if data["key"] == key else None
+        if not isinstance(entries, list) or not all(
+                isinstance(e, list) and len(e) == 5 and all(isinstance(v, str) for v in e[:4])
+                and isinstance(e[4], (str, type(None))) for e in entries):
+            return None
+        return [Entry(*e) for e in entries]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _write(path, key, entries):
+    try:
+        fd, partial = tempfile.mkstemp(prefix=".part-", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump({"key": key, "entries": [[e.group, e.name, e.value, e.module, e.attr] for e in entries]}, f)
+            os.replace(partial, path)
+        finally:
+            if os.path.exists(partial):
+                os.unlink(partial)
+    except OSError:
+        pass
