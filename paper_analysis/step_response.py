@@ -80,7 +80,20 @@ def _plateau_runs(truth, fraction):
 def _level(t, truth, a, b, horizon):
     """Median of a plateau over its first ``horizon`` (or all of it), and whether it is final."""
     stop = min(b, int(np.searchsorted(t, t[a] + horizon, side="right")) - 1)
-    return float(np.median(truth[a:stop + 1])), b < truth.size - 1 or t[-1] >= t[a] + horizon
+    return _median(truth[a:stop + 1]), b < truth.size - 1 or t[-1] >= t[a] + horizon
+
+
+def _median(x):
+    """``float(np.median(x))`` of a non-empty 1-D float array, computed as np.median computes it (the same
+    partition, the mean of the middle one or two, NaN if any), without the numpy.ma that np.median imports
+    (a tenth of the start-up of a short run, issue 26)."""
+    n = x.size
+    kth = [n // 2 - 1, n // 2] if n % 2 == 0 else [(n - 1) // 2]
+    part = np.partition(x, kth + [-1])
+    if np.isnan(part[-1]):
+        return math.nan
+    middle = [part[n // 2]] if n % 2 else [part[n // 2 - 1], part[n // 2]]
+    return float(sum(middle, 0.0) / len(middle))         # np.mean: a sum from 0.0, then the division
 
 
 def transitions(t, truth, horizon, band=BAND, fraction=0.5):

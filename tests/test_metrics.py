@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from paper_analysis import metrics, step_response
 
@@ -262,3 +264,14 @@ def test_paper_observer_metrics_do_not_depend_on_the_stop_time(paper_ndo_pd):
         done = [r for r in part if r["ended_by"] != "end of run"]
         assert done and all(r in full for r in done)
     assert all(r["overshoot_percent"] < 2.0 for r in full if r["ended_by"] != "end of run")
+
+
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, 1.0])),
+                min_size=1, max_size=40))
+@settings(max_examples=300, deadline=None)
+def test_the_plateau_median_is_numpys_bit_for_bit(values):
+    """step_response's median (which spares the run numpy.ma's import) is np.median's, signed zeros and NaN included."""
+    x = np.array(values, dtype=float)
+    ours, numpy_s = step_response._median(x.copy()), float(np.median(x))
+    assert (math.isnan(ours) and math.isnan(numpy_s)) or (ours == numpy_s and
+                                                          math.copysign(1, ours) == math.copysign(1, numpy_s))
