@@ -14,6 +14,7 @@ from pathlib import Path
 from .cli import add_common_options, check_workers, run_command
 from .description import config, single_fmu
 from .errors import ConfigError, OutputError, epilog
+from .fmi.loader import load_fmus
 from .results import analysis as analyses
 from .results.output import check_writable, lock_folder, result_path
 from .results.recorder import CsvRecorder, Progress
@@ -78,11 +79,12 @@ def main(argv=None):
 RESERVED_NAMES = ()
 
 
-def load_description(path, args=None):
+def load_description(path, args=None, fmus=None):
     """A JSON system description, an SSP (its importer is imported only for a file that is not .json), or
-    one FMU with the command line's settings (cosim.description.single_fmu)."""
+    one FMU with the command line's settings (cosim.description.single_fmu; ``fmus``: {path: FmuFile}, given
+    the FMU it read)."""
     if single_fmu.is_fmu(path):
-        return single_fmu.from_args(path, args)
+        return single_fmu.from_args(path, args, fmus)
     single_fmu.refuse_options(args, path)
     if Path(path).suffix.lower() != ".json":
         from .description import ssp_import
@@ -93,7 +95,8 @@ def load_description(path, args=None):
 
 
 def run_study(args):
-    study = load_description(args.config, args)
+    fmus = {}      # {path: FmuFile}: each FMU read once for every variant (cosim.fmi.loader.load_fmus)
+    study = load_description(args.config, args, fmus)
     analysis = analyses.select(study.data.get("analysis"), study.path)
     if args.ensemble is not None and not (analysis and analysis.supports("ensemble")):
         raise ConfigError(f"{study.path}: --ensemble needs an analysis that runs ensembles; "
@@ -108,7 +111,7 @@ def run_study(args):
     for spec in (s for system in systems for s in system.components.values()):
         spec.logging = spec.logging or args.fmu_logging
         spec.isolated, spec.strict = spec.isolated or args.isolate, spec.strict or args.strict
-    runs = [execution.Run(system) for system in systems]
+    runs = [execution.Run(system, load_fmus(system, fmus)) for system in systems]
     checked = analysis.plugin.check(analysis.settings, runs) if analysis and analysis.supports("check") else []
     warnings = sorted({w for r in runs for w in r.structure.warnings} | set(checked))
     for w in warnings:

@@ -76,12 +76,13 @@ def refuse_options(args, path):
                           f"description (\"parameters\", \"outputs\", \"experiment\")")
 
 
-def from_args(path, args):
-    """The study of ``python -m cosim.master model.fmu [options]``; its warnings go to stderr."""
+def from_args(path, args, fmus=None):
+    """The study of ``python -m cosim.master model.fmu [options]``; its warnings go to stderr; the FMU it
+    read is added to ``fmus`` ({path: FmuFile}, cosim.fmi.loader.load_fmus), for the run."""
     return load(path, start=args.start, stop=args.stop, step=args.step, output_interval=args.output_interval,
                 tolerance=args.tolerance, interface=args.interface, parameters=parse_settings(args.set_values),
                 record=args.record, lenient=args.record_lenient, inputs=args.input,
-                warn=lambda w: print(f"warning: {w}", file=sys.stderr))
+                warn=lambda w: print(f"warning: {w}", file=sys.stderr), fmus=fmus)
 
 
 def parse_settings(items):
@@ -96,7 +97,7 @@ def parse_settings(items):
 
 
 def load(path, start=None, stop=None, step=None, output_interval=None, tolerance=None, interface=None,
-         parameters=None, record=None, lenient=False, inputs=None, warn=None):
+         parameters=None, record=None, lenient=False, inputs=None, warn=None, fmus=None):
     """The checked Study of one FMU (``config.Study``, one variant "base"), by the module's rules."""
     warn = warn or (lambda w: None)
     path = Path(path)
@@ -112,6 +113,8 @@ def load(path, start=None, stop=None, step=None, output_interval=None, tolerance
     me = interface == "model-exchange" or fmu.md.coSimulation is None
     experiment, origin = settings(fmu, me, start, stop, step, output_interval, warn)
     component = {"fmu": str(path.resolve()), "parameters": typed(fmu, parameters or {})}
+    if fmus is not None:
+        fmus[component["fmu"]] = fmu
     de = fmu.md.defaultExperiment
     if tolerance is None and me and de is not None and de.tolerance is not None:
         tolerance = float(de.tolerance)

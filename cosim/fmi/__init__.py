@@ -3,6 +3,7 @@
   loader            FMU files: paths and builtin:NAME providers (entry point group cosim.builtin_fmus), checks
   entry_points      the installed plug-ins (entry point groups), read in one scan per process
   fmu_cache         extracted FMUs kept between runs in the user cache, keyed by content, checked before each use
+  binaries          the FMU's binary for this platform: the ELF check before it is loaded, advice when missing
   model_checks      which flaws of a model description refuse an FMU and which are warnings (strict or not)
   value_types       the value types of signals (FMI 2.0 and 3.0): one table, a binding per FMI version
   fmi2_cs           an FMI 2.0 co-simulation instance (FMI2CoSimulation): every FMI call through one wrapper

@@ -29,7 +29,7 @@ from xml.etree import ElementTree
 import fmpy
 
 from ..errors import ConfigError, CosimError, FmuError, did_you_mean
-from . import entry_points, fmi3_description, fmu_cache, model_checks
+from . import binaries, entry_points, fmi3_description, fmu_cache, model_checks
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 BUILTIN_PREFIX = "builtin:"   # "fmu": "builtin:NAME" names an FMU of a provider
@@ -66,8 +66,9 @@ def builtin_names():
     return names
 
 
-def load_fmus(system):
-    """{component: FmuFile} of a system; one extraction per distinct file.
+def load_fmus(system, by_path=None):
+    """{component: FmuFile} of a system; one extraction per distinct file (``by_path``: {path: FmuFile}
+    of the files read before, shared by the variants of a command, and added to).
 
     Every component is tried before anything is raised: the error lists, in component order,
     each FMU that is missing (ConfigError, exit 2) or cannot be used (FmuError, exit 3); a
@@ -76,7 +77,7 @@ def load_fmus(system):
     builtins = {name: (spec.builtin, spec.options) for name, spec in system.components.items()
                 if spec.builtin is not None}
     paths = _builtin_paths(builtins, problems) if builtins else {}
-    files, by_path = {}, {}
+    files, tried, by_path = {}, {}, ({} if by_path is None else by_path)
     for name, spec in system.components.items():
         if spec.fmu is None:
             continue                  # an input table (cosim.run.table_source), not an FMU
@@ -92,15 +93,16 @@ def load_fmus(system):
                 problems[name] = ConfigError(f"$.components.{name}.fmu: {spec.fmu} is {kind}, not an FMU file")
         if name not in paths:
             continue
-        if paths[name] not in by_path:
+        if paths[name] not in tried:
             try:
-                by_path[paths[name]] = FmuFile(paths[name])
+                tried[paths[name]] = by_path.get(paths[name]) or FmuFile(paths[name])
+                by_path[paths[name]] = tried[paths[name]]
             except FmuError as exc:
-                problems[name] = by_path[paths[name]] = FmuError(f"component '{name}': {exc}", exc.problems)
+                problems[name] = tried[paths[name]] = FmuError(f"component '{name}': {exc}", exc.problems)
                 continue
-        if isinstance(by_path[paths[name]], FmuError):
+        if isinstance(tried[paths[name]], FmuError):
             continue                  # the same unusable file for another component: reported once
-        files[name] = by_path[paths[name]]
+        files[name] = tried[paths[name]]
         if spec.strict and model_checks.strict_failure(name, files[name]):
             problems[name] = model_checks.strict_failure(name, files.pop(name))
     errors = [problems[name] for name in system.components if name in problems]
@@ -188,8 +190,8 @@ class FmuFile:
         binary = self.unzip_dir / "binaries" / platform / (interface.modelIdentifier + fmpy.sharedLibraryExtension)
         if not binary.exists():
             raise FmuError(f"{self.path}: no binary for this platform ({platform}: expected "
-                           f"binaries/{platform}/{binary.name}); {self._binaries_advice(platform)}")
-        _check_elf(self.path, binary, platform)
+                           f"binaries/{platform}/{binary.name}); {binaries.advice(self, platform)}")
+        binaries.check_elf(self.path, binary, platform)
         #: name -> variable (FMI 3.0: arrays as their elements, cosim.fmi.fmi3_description)
         self.variables = {v.name: v for v in self.md.modelVariables} if self.fmi == 2 else fmi3_description.elements(self.md)
         self.structural = {}      # FMI 3.0 structural parameters set in Configuration Mode (configured)
@@ -215,40 +217,6 @@ class FmuFile:
                 return inputs
             through |= {v.name for v in unknown.dependencies if v.name in inputs}
         return through
-
-
-    def _binaries_advice(self, platform):
-        """What the FMU has instead, and how to get a binary for this platform."""
-        folder = self.unzip_dir / "binaries"
-        platforms = sorted({p.parent.name for p in folder.glob("*/*")}) if folder.exists() else []
-        has = f"the FMU has binaries for {', '.join(platforms)} only" if platforms else "the FMU has no binaries"
-        if any((self.unzip_dir / "sources").glob("*.c")):
-            return (f"{has}, but it ships its C sources: build the {platform} binary into it with fmpy, "
-                    f"python -c \"from fmpy.util import compile_platform_binary; "
-                    f"compile_platform_binary('{self.path}')\"")
-        return f"{has} and no sources; export it for {platform}"
-
-
-#: ELF machine numbers of the platforms fmpy knows, for a binary built for another one.
-ELF_MACHINES = {3: "x86 (32 bit)", 62: "x86-64", 40: "ARM (32 bit)", 183: "AArch64", 243: "RISC-V"}
-
-
-def _check_elf(path, binary, platform):
-    """On Linux, a binary that is not a shared library for this machine is refused before it is loaded
-    (``platform``: its folder under binaries/, which FMI 2.0 and 3.0 name differently)."""
-    if not fmpy.platform.startswith("linux"):
-        return
-    header = binary.read_bytes()[:20]
-    if header[:4] != b"\x7fELF":
-        raise FmuError(f"{path}: binaries/{platform}/{binary.name} is not an ELF shared library; export the FMU "
-                       f"for {platform}")
-    machine = int.from_bytes(header[18:20], "little" if header[5] == 1 else "big")
-    bits = 64 if header[4] == 2 else 32
-    expected = 62 if os.uname().machine == "x86_64" else None
-    if (expected is not None and machine != expected) or bits != (64 if fmpy.platform.endswith("64") else 32):
-        raise FmuError(f"{path}: binaries/{platform}/{binary.name} is built for "
-                       f"{ELF_MACHINES.get(machine, f'machine {machine}')} ({bits} bit), not for this machine "
-                       f"({os.uname().machine}); export the FMU for {platform}")
 
 
 def _fmi_version(path, xml):
