@@ -18,7 +18,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call floor", "== C host", "== C host, FMI 3.0 blocks", "== masters",
-            "== scaling", "== memory", "== libcosim", "== arms", "== whole process", "== sweep throughput", "== targets"]
+            "== scaling", "== memory", "== libcosim", "== arms", "== whole process", "== sweep throughput",
+            "== start-up: fresh processes", "== start-up: import time of each part", "== start-up: the rest", "== targets"]
 
 #: ``python -m benchmarks --quick --no-pin`` with the sizes of the report cut down: parse_args's results
 #: are replaced (every section reads its sizes from them), and the sweep section's Monte Carlo study
@@ -77,12 +78,16 @@ def check_report(done):
     assert "co-simulated states: identical" in section(out, "arms: the PUMA 560 plant alone"), \
         "the plant replay of benchmarks/arms.py no longer runs the plant FMU's code"
     assert "last outputs, C host vs fmpy's loop: identical" in section(out, "C host, FMI 3.0 blocks")
+    parts = section(out, "start-up: import time of each part")
+    for part in ("numpy", "fmpy (lxml, attrs)", "cosim (the standard library it imports)", "all imports"):
+        assert f"\n  {part} " in parts, f"{part}:\n{parts}"
     table = section(out, "targets")
     for figure in ("master overhead above the fmpy floor", "co-simulated study / in-process loop",
                    "whole study, co-simulation time", "linear in FMUs", "linear in steps", "flat memory",
                    "C host (main thread) / fmpy",
                    "issue 16: co-simulated study / in-process loop", "issue 16: ours / ecos, ring of 1",
-                   "issue 16: ours / libcosim, ring of 1", "issue 16: whole process"):
+                   "issue 16: ours / libcosim, ring of 1", "issue 16: whole process", "issue 26: start-up",
+                   "issue 26: whole process, ours / libcosim, both writing", "issue 22: one-FMU run"):
         assert figure in table, figure
 
 
