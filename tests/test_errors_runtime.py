@@ -208,7 +208,7 @@ def test_signal_flushes_and_closes_results(tmp_path, signum, code, name):
 def test_signal_outside_a_run(tmp_path, capsys, monkeypatch, signum, code, name):
     """A signal while the FMUs load (here: sent to this process from there) still gives the documented
     exit code and one line."""
-    def loading(system, files=None):
+    def loading(run, system, files=None):
         # Directed at this (the main) thread: a process-directed os.kill may reach any thread
         # (libcosim and dask leave threads in this process), and the suite saw it go unhandled.
         signal.raise_signal(signum)

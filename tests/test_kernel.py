@@ -170,7 +170,7 @@ def test_the_study_without_a_compiler_writes_the_same_csv_bytes(tmp_path):
         assert done.returncode == 0, done.stderr[-2000:]
         runs[name] = done.stdout.split()
     assert runs["none"][0] == "python" and runs["compiled"][0] == "compiled"
-    assert not (tmp_path / "empty").exists()
+    assert not list((tmp_path / "empty").glob("cosim_kernel_*"))    # the cache keeps no kernel (other things: FMUs)
     for variant in config.load(ROOT / "paper.json").variant_names:
         assert (tmp_path / "none" / f"{variant}.csv").read_bytes() == \
             (tmp_path / "compiled" / f"{variant}.csv").read_bytes()

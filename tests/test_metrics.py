@@ -272,6 +272,7 @@ def test_paper_observer_metrics_do_not_depend_on_the_stop_time(paper_ndo_pd):
 def test_the_plateau_median_is_numpys_bit_for_bit(values):
     """step_response's median (which spares the run numpy.ma's import) is np.median's, signed zeros and NaN included."""
     x = np.array(values, dtype=float)
-    ours, numpy_s = step_response._median(x.copy()), float(np.median(x))
+    with np.errstate(all="ignore"):              # inf - inf and overflow: both give NaN or inf, quietly here
+        ours, numpy_s = step_response._median(x.copy()), float(np.median(x))
     assert (math.isnan(ours) and math.isnan(numpy_s)) or (ours == numpy_s and
                                                           math.copysign(1, ours) == math.copysign(1, numpy_s))
