@@ -180,3 +180,36 @@ def test_killed_driver_leaves_no_worker_behind(crash_study, tmp_path):
               for w in workers):
         assert time.monotonic() < deadline, f"worker(s) {workers} still alive after the driver was killed"
         time.sleep(0.2)
+
+
+def test_ctrl_c_on_a_run_stuck_in_its_fmu_still_says_how_to_resume(crash_study, tmp_path):
+    """--serial --in-process, the second run sleeps in fmi2DoStep: the first SIGINT is not answered (the
+    call cannot be left), so the watchdog ends the process after its patience; its report ends with the
+    sweep's resume line, and the first run's row is in runs.csv."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from cosim.run import watchdog
+
+    path = write(crash_study, name="stuck.json", parameters={"f.mode": {"grid": [0, 5]}})
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.sweep", str(path), "--serial", "--in-process", "-q",
+                             "--no-figures", "-o", str(tmp_path)], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not ((tmp_path / "runs.csv").exists() and "ok" in (tmp_path / "runs.csv").read_text()):
+            assert time.monotonic() < deadline and proc.poll() is None, "the first run never finished"
+            time.sleep(0.05)
+        time.sleep(0.3)                                   # the second run is in its endless step
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=watchdog.PATIENCE + 30)[1]
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted: stopped by SIGINT (Ctrl-C)" in err and "Traceback" not in err, err
+    assert err.rstrip().endswith(f"interrupted: every finished run is in {tmp_path / 'runs.csv'}; run the same "
+                                 "command again to resume"), err
+    assert results(tmp_path / "runs.csv")["0"]["status"] == "ok"

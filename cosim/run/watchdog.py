@@ -19,6 +19,7 @@ printed, and the process leaves at once with the documented exit code (a simulat
 timeout or an exit, the signal's for a signal): the stuck call cannot be abandoned any other way.  A component
 that runs in its own process (cosim.fmi.isolation) times out by itself and the study goes on.
 """
+import contextlib
 import ctypes
 import os
 import select
@@ -37,6 +38,18 @@ PATIENCE = 3.0       # [s] ... after the first one
 FLUSH_AFTER = 0.1    # [s] in one step: the rows recorded before it are written out
 _ACTIVE = []         # the watchdog of the run in progress (the exit hook reports to it)
 _EXIT_HOOK = []
+_AFTERWORDS = []     # what the command around the runs adds to an emergency report (see afterword)
+
+
+@contextlib.contextmanager
+def afterword(line):
+    """While inside, an emergency exit's report ends with ``line`` (what the command running the runs
+    has to say when one of them ends the process: a sweep, how to resume)."""
+    _AFTERWORDS.append(line)
+    try:
+        yield
+    finally:
+        _AFTERWORDS.remove(line)
 
 
 #: The FMI call a Component method is in, where it calls fmpy directly (else _call names it).
@@ -222,6 +235,8 @@ class Watchdog:
         print(error.report(), file=sys.stderr)
         print(f"{self.run}: {status} after {self.progress[1]} steps; the results so far are written "
               f"(no metrics or figures)", file=sys.stderr)
+        for line in _AFTERWORDS:
+            print(line, file=sys.stderr)
         sys.stderr.flush()
         sys.stdout.flush()
         blackbox.finished()          # reported: a supervising parent passes the code on

@@ -13,6 +13,7 @@ from pathlib import Path
 from ..cli import add_common_options, check_workers, run_and_leave, run_command
 from ..errors import Interrupted, OutputError, code_of, epilog
 from ..results.output import check_writable, lock_folder
+from ..run import watchdog
 from .executors import DaskExecutor, SerialExecutor
 from .plan import make_plan
 from .results import RESULTS_FILE, read_results
@@ -79,20 +80,24 @@ def _run_into(args, sweep, plan, out):
     else:
         executor = DaskExecutor(plan, args.scheduler, args.workers)
     t0 = time.perf_counter()
-    outcome = run_plan(plan, out, executor, args.retry_failed, progress=not args.quiet)
+    with watchdog.afterword(f"interrupted: {resume_hint(out)}"):   # a run that ends the process (a hang, a signal)
+        outcome = run_plan(plan, out, executor, args.retry_failed, progress=not args.quiet)
     wall = time.perf_counter() - t0
     print(f"\n{sweep.path.name}: {outcome.ran} run(s) in {wall:.1f} s on {getattr(executor, 'name', 'dask')}"
           + (f", {outcome.skipped} finished earlier (resumed)" if outcome.skipped else "")
           + f"; results in {out / RESULTS_FILE}")
     if not outcome.complete:
         left = outcome.planned - outcome.skipped - outcome.ran
-        print(f"interrupted: {left} of {outcome.planned} runs not done; every finished run is in "
-              f"{out / RESULTS_FILE}; run the same command again to resume", file=sys.stderr)
+        print(f"interrupted: {left} of {outcome.planned} runs not done; {resume_hint(out)}", file=sys.stderr)
         return outcome.exit_code or Interrupted.SIGNALS[signal.SIGINT][1]
     summary(plan, out)
     if not args.no_figures:
         _figures(plan, out)
     return 0
+
+
+def resume_hint(out):
+    return f"every finished run is in {out / RESULTS_FILE}; run the same command again to resume"
 
 
 def summary(plan, out):
