@@ -3,10 +3,12 @@
 
 Printed, nothing asserted (docs/errors.md quotes the figures):
   round trip   one message each way on a pipe between two processes (the floor of the transport)
-  per step     the paper's NDO-PD loop (4 pythonfmu FMUs) and the native-plant system in this
-               process and isolated, alternated in one run: the isolated / in-process wall-time
-               ratio of the step loop, the extra time per FMU and communication step, and the
-               extra time to start (a process per FMU) and end a run, per FMU
+  per step     the paper's NDO-PD loop (4 pythonfmu FMUs), the native-plant system and the paper's
+               loop in FMI 3.0, in this process and isolated with the values in shared memory
+               (cosim.fmi.isolation.shared) and on the pipe (COSIM_SHARED_VALUES=off), alternated
+               in one run: the isolated / in-process wall-time ratio of the step loop, the extra
+               time per FMU and communication step, and the extra time to start (a process per
+               FMU) and end a run, per FMU; results checked bit for bit the same
   crash        the NDO-PD loop with a C FMU that segfaults at t = 1 s, in-process and isolated:
                the rows in the results file against the steps completed before the crash
 The machine's load average is printed with the figures.
@@ -60,26 +62,65 @@ class Stopwatch(Observer):
         self.wall = time.perf_counter() - self.t0
 
 
-def timed(system, isolated):
+class Rows(Stopwatch):
+    """The step loop's wall time and every row (to compare the ways bit for bit)."""
+
+    def start(self, columns, n_samples):
+        self.rows = []
+        super().start(columns, n_samples)
+
+    def sample(self, k, row):
+        self.rows.append(tuple(row))
+
+    def samples(self, k, rows):
+        self.rows.extend(map(tuple, rows))
+
+
+MODES = ("in-process", "shared memory", "pipe")
+
+
+def timed(system, mode):
     for spec in system.components.values():
-        spec.isolated = isolated
+        spec.isolated = mode != "in-process"
+    execution._SHARED.clear()
+    if mode == "pipe":
+        execution._SHARED["path"] = None
     run = execution.Run(system)
-    watch = Stopwatch()
+    watch = Rows()
     t0 = time.perf_counter()
     result = run.execute([watch])
+    execution._SHARED.clear()
     assert result.status == "ok", result.error
-    return watch.wall, time.perf_counter() - t0 - watch.wall, result.steps, len(system.components)
+    return watch.wall, time.perf_counter() - t0 - watch.wall, result.steps, len(system.components), watch.rows
 
 
 def per_step(path, variant, stop, repeats):
+    """{mode: (step loop [s], set-up and end [s])} medians, steps, FMUs, whether every mode's rows are the same."""
     study = config.load(path)
-    times = {False: [], True: []}
+    times, rows = {m: [] for m in MODES}, {}
     for _ in range(repeats):
-        for isolated in (False, True):
-            stepping, setup, steps, n = timed(study.system(variant, {"stop": stop}), isolated)
-            times[isolated].append((stepping, setup))
-    (inside, setup_in), (apart, setup_apart) = [tuple(map(statistics.median, zip(*times[k]))) for k in (False, True)]
-    return inside, apart, (apart - inside) / (steps * n), steps, n, (setup_apart - setup_in) / n
+        for mode in MODES:
+            stepping, setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode)
+            times[mode].append((stepping, setup))
+    medians = {m: tuple(map(statistics.median, zip(*times[m]))) for m in MODES}
+    return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES)
+
+
+def report(path, variant, stop, repeats):
+    """The lines printed for one system (and its figures, for docs/data)."""
+    medians, steps, n, same = per_step(path, variant, stop, repeats)
+    inside, setup_in = medians["in-process"]
+    lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside}
+    for mode in MODES[1:]:
+        apart, setup = medians[mode]
+        extra = (apart - inside) / (steps * n)
+        figures[mode] = {"step_loop_s": apart, "ratio": apart / inside, "us_per_fmu_step": extra * 1e6,
+                         "start_end_s_per_fmu": (setup - setup_in) / n}
+        lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
+                     f"+{extra * 1e6:.1f} us per FMU-step; start and end +{(setup - setup_in) / n:.2f} s per FMU")
+    head = (f"{Path(path).name} {variant}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s; "
+            f"rows bit for bit the same in all {len(MODES)}: {'yes' if same else 'NO'}")
+    return [head] + lines, figures
 
 
 def crash_rows(stop):
@@ -104,6 +145,9 @@ def crash_rows(stop):
     return out
 
 
+SYSTEMS = ("paper.json", "examples/native_plant.json", "examples/paper_fmi3.json")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stop", type=float, default=2.0)
@@ -111,11 +155,9 @@ def main():
     args = p.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
     print(f"pipe round trip: {round_trip() * 1e6:.1f} us")
-    for path, variant in ((ROOT / "paper.json", "NDO-PD"), (ROOT / "examples" / "native_plant.json", "NDO-PD")):
-        inside, apart, extra, steps, n, start = per_step(path, variant, args.stop, args.repeats)
-        print(f"{path.name} {variant}: {steps} steps x {n} FMUs, step loop: in-process {inside:.3f} s, isolated "
-              f"{apart:.3f} s, ratio {apart / inside:.2f}, +{extra * 1e6:.1f} us per FMU-step; start and end "
-              f"+{start:.2f} s per FMU")
+    for path in SYSTEMS:
+        lines, _ = report(ROOT / path, "NDO-PD", args.stop, args.repeats)
+        print("\n".join(lines))
     rows = crash_rows(2.0)
     for isolated, (n, final) in rows.items():
         print(f"crash at t = 1 s ({'isolated' if isolated else 'in-process'}): {n} rows of the 1001 completed "

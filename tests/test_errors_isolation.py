@@ -138,8 +138,8 @@ def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, t
 
 
 def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
-    """The paper loop (FMI 2.0 and, with array ports, FMI 3.0) and an algebraic loop iterated with FMU
-    state rollback: the same bytes."""
+    """The paper loop (FMI 2.0 and, with array ports, FMI 3.0; the values through shared memory), a
+    model-exchange plant and an algebraic loop iterated with FMU state rollback: the same bytes."""
     import shutil
 
     from test_errors_runtime import loop
@@ -147,7 +147,8 @@ def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
     for stem in ("cosimerr_gain",):
         shutil.copy(cosimerr_builder.build(stem), tmp_path / f"{stem}.fmu")
     cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), []),
-             (ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"])]   # FMI 3.0 arrays
+             (ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"]),   # FMI 3.0 arrays
+             (ROOT / "examples" / "native_plant.json", ["-v", "NDO-PD-ME", "--stop", "0.05"])]   # model exchange
     for path, args in cases:
         results = []
         for flag in ([], ["--isolate"]):
@@ -212,14 +213,19 @@ def _state(pid):
         return "Z"
 
 
-def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path):
+@pytest.mark.parametrize("values", ["shared memory", "pipe"])
+def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path, values):
     """A zero-length frame from the FMU's process (it used to shift every later reply and end in
-    'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept."""
-    code, out, err = run_cli(system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
-    assert code == SIMULATION, err
-    assert ("simulation error: component 'f': its process broke the protocol in fmi2DoStep at t = 0.5 s (a frame "
-            "of kind b'' and 0 bytes where a reply was due); it was killed") in err
-    rows_until(tmp_path, 0.5)
+    'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept.
+    With the values in shared memory the pipe is next read at fmi2Terminate: every step is done."""
+    path = system(tmp_path, crash_fmus["py"], STRAY_FRAME)
+    r = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, capture_output=True, text=True,
+                       timeout=60, env={**env(), "COSIM_SHARED_VALUES": "on" if values == "shared memory" else "off"})
+    call, t = ("fmi2Terminate", 1.0) if values == "shared memory" else ("fmi2DoStep", 0.5)
+    assert r.returncode == SIMULATION, r.stderr
+    assert (f"simulation error: component 'f': its process broke the protocol in {call} at t = {t:g} s (a frame "
+            "of kind b'' and 0 bytes where a reply was due); it was killed") in r.stderr
+    rows_until(tmp_path, t)
 
 
 @pytest.mark.parametrize("experiment", [{"step_timeout": 1e10}, {"run_timeout": 1e300}, {"step_timeout": 1e300}])

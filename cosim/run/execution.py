@@ -6,18 +6,39 @@ between communication steps: a pythonfmu FMU runs its Python code in this interp
 KeyboardInterrupt raised mid-step would turn into an FMU error instead of an interruption.  A
 second signal stops the run at once; ``cosim.run.watchdog`` ends a run stuck in an FMU call.
 """
+import os
 import signal
+import sys
 from dataclasses import dataclass, field
 
 from ..errors import ConfigError, CosimError, Interrupted, Terminated
 from ..fmi import isolation
 from ..fmi.factory import can_save_state
 from ..fmi.loader import load_fmus
-from . import algorithms, pacing, step_loop
+from ..fmi.isolation import shared
+from . import algorithms, compiler, kernel_cache, pacing, step_loop
 from .system import SystemStructure
 from .watchdog import Watchdog
 
 MAX_WARNINGS = 5      # FMU warnings shown per component and run
+_SHARED = {}
+
+
+def shared_values():
+    """The path of the library that passes isolated components' values through shared memory
+    (cosim.fmi.isolation.shared), built once per process; None without one (no compiler, not Linux,
+    COSIM_SHARED_VALUES=off): the values then travel on the pipe."""
+    if "path" not in _SHARED:
+        path = None
+        if os.environ.get("COSIM_SHARED_VALUES", "").lower() != "off" and hasattr(os, "memfd_create") \
+                and sys.platform.startswith("linux"):
+            try:
+                path = str(kernel_cache.build(kernel_cache.folder(), shared.SOURCE, step_loop.FLAGS))
+                path = path if shared.load(path) is not None else None
+            except (compiler.CompileError, OSError):
+                path = None
+        _SHARED["path"] = path
+    return _SHARED["path"]
 
 
 class _Signals:
@@ -135,7 +156,8 @@ class Run:
             for name, spec in system.components.items():
                 components[name] = (self.files[name].component(name) if spec.table is not None else
                                     isolation.component(name, self.structure.files[name], spec, spec.isolated,
-                                                        timeouts[name], watchdog.deadline))
+                                                        timeouts[name], watchdog.deadline,
+                                                        shared_values() if spec.isolated else None))
             for name, comp in components.items():
                 spec = system.components[name]
                 comp.instantiate(exp.start, exp.stop, logging=bool(spec.logging),

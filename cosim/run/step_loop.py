@@ -6,8 +6,9 @@ sources of every input with its factor and offset) and the FMI function pointers
 ``FMI2CoSimulation`` are handed to ``step_loop.c``, which makes the Python path's calls in the same order
 with the same arithmetic (results bit for bit the same, tests/test_kernel.py) and writes the
 sampled rows of a block into one array that the observers then get at once.
-Stepped by Python instead, through a callback, with the Python path's code: components that
-are not plain co-simulation ``FMI2CoSimulation``s (model exchange, process proxies), ports with
+An isolated component whose values go through shared memory is called as an FMU is, through
+cosim.fmi.isolation.shared's functions.  Stepped by Python instead, through a callback, with the
+Python path's code: other components (model exchange, FMI 3.0, proxies without shared values), ports with
 Integer, Boolean or String signals, algebraic loops; a run whose recorded signals are not all
 Real, or that has no compiled port, runs the Python loop.  A failed call ends the block; the
 error is then raised as the Python path raises it, after the rows before it are recorded.
@@ -179,8 +180,10 @@ def why():
 
 
 def compiled(port):
-    """Whether the kernel can make this port's FMI calls itself."""
-    return type(port.component) is FMI2CoSimulation and not port.typed_in and not port.typed_out
+    """Whether the kernel can make this port's FMI calls itself (an isolated one's through shared memory)."""
+    c = port.component
+    return (type(c) is FMI2CoSimulation or getattr(c, "shared_values", False) is True) and not port.typed_in \
+        and not port.typed_out
 
 
 def _address(buffer, index=0):
@@ -244,9 +247,12 @@ class CompiledLoop:
             self.rows = (ctypes.c_double * (self.max_rows * self.width))()
 
     def _wire(self, s, port):
-        c, fmu = port.component, port.component.fmu
-        s.instance = fmu.component
-        s.set_real, s.do_step, s.get_real = (_fmi(fmu, f) for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+        c = port.component
+        if type(c) is FMI2CoSimulation:
+            s.instance = c.fmu.component
+            s.set_real, s.do_step, s.get_real = (_fmi(c.fmu, f) for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+        else:                             # cosim.fmi.isolation.shared's functions of the same signatures
+            s.instance, s.set_real, s.do_step, s.get_real = c.compiled_functions()
         s.in_vrs, s.in_values, s.n_in = _address(port.in_vrs), _address(port.in_values), port.n_in
         s.out_vrs, s.out_values, s.n_out = _address(port.out_vrs), _address(port.out_values), port.n_out
         n = max(1, port.n_in)

@@ -4,7 +4,8 @@ mode 0: none; 1: segfault (ctypes reads address 0); 2: os.abort(); 3: os._exit(0
 4: busy loop; 5: sleep; 6: log "100% done %s" (pythonfmu passes the text as a printf format);
 7: log a warning; 8: change the working directory to /; 9: fork a helper that sleeps (its pid
 written to $COSIMERR_PIDFILE), then segfault; 10: write a zero-length frame to every pipe it can
-(the isolation protocol's stray frame), then step on.
+(the isolation protocol's stray frame), then step on; 11: fill the shared block of values of its
+process (cosim.fmi.isolation.shared, "memfd:cosim-values" in /proc/self/maps) with 0xff, then sleep 0.3 s.
 """
 import ctypes
 import os
@@ -64,5 +65,12 @@ class CosimErrCrashPy(Fmi2Slave):
                             os.write(int(fd), bytes(4))
                     except OSError:
                         pass
+            elif self.mode == 11:
+                with open("/proc/self/maps") as fh:
+                    for line in fh:
+                        if "memfd:cosim-values" in line:
+                            start, end = (int(a, 16) for a in line.split()[0].split("-"))
+                            ctypes.memset(start, 0xFF, end - start)
+                time.sleep(0.3)
         self.time = current_time + step_size
         return True

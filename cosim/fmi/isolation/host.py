@@ -1,20 +1,29 @@
-"""The FMU's own process: ``python -m cosim.fmi.isolation.host READ_FD WRITE_FD CALL_FD``.
+"""The FMU's own process: ``python -m cosim.fmi.isolation.host READ_FD WRITE_FD CALL_FD PARENT BLOCK_FD``.
 
 It loads one component (co-simulation or model exchange, as in the master) and answers the
 master's frames until the master closes the pipe.  It ignores SIGINT and SIGTERM (the master
 decides when a run stops) and dies with the master (PR_SET_PDEATHSIG).  Before each call into
 the FMU it writes the call's number into the shared byte CALL_FD, so that the master can name
-the call a crash or a hang happened in.
+the call a crash or a hang happened in.  With a shared block (BLOCK_FD >= 0, cosim.fmi.isolation.shared)
+it serves the values of steps from there after ENTER_SHARED, in C (``host_serve``) for an FMI 2.0
+co-simulation instance, through a Python callback for the others, until the master sends it back
+to the pipe; its log goes on the pipe meanwhile as long as that does not block (else it waits
+here, in order, until the pipe is read again).
 """
 import ctypes
 import mmap
 import os
 import pickle
+import select
 import signal
 import sys
 from collections import deque
 
+from fmpy.fmi1 import FMICallException
+
+from ..fmi2_cs import FMI2CoSimulation
 from . import protocol as p
+from . import shared as sh
 
 PR_SET_PDEATHSIG = 1
 BODY = 1 + p.ID.size      # a request's body starts after its kind and id
@@ -30,8 +39,10 @@ def _die_with_parent(parent):
 
 
 class Host:
-    def __init__(self, channel, call_byte):
-        self.channel, self.call_byte = channel, call_byte
+    def __init__(self, channel, call_byte, parent=0, block=-1):
+        self.channel, self.call_byte, self.parent, self.block = channel, call_byte, parent, block
+        self.shared = None    # (library, Host struct, Mapping, its callback) once the master attached the block
+        self.in_shared, self.queued, self.raised = False, deque(maxlen=10000), None
         self.component = None
         self.buffers = {}     # number -> (value references, values, n)
         self.states = {}      # number -> FMU state of the component
@@ -41,7 +52,12 @@ class Host:
         self.call_byte[0] = p.CALL_NAMES.index(method)
 
     def log(self, text):
-        self.channel.send(p.LOG_MESSAGE + text.encode("utf-8", "replace"))
+        frame = p.LOG_MESSAGE + text.encode("utf-8", "replace")
+        if self.in_shared and (self.queued or len(frame) > 4000
+                               or not select.select([], [self.channel.write_fd], [], 0)[1]):
+            self.queued.append(frame)     # the master reads the pipe again when it leaves the block
+            return
+        self.channel.send(frame)
 
     def reply(self, rid, payload=b"", status=p.OK):
         self.channel.send(p.REPLY + p.REPLY_HEAD.pack(rid, status) + payload)
@@ -53,6 +69,10 @@ class Host:
             except p.Closed:
                 return
             kind, (rid,) = frame[:1], p.ID.unpack_from(frame, 1)
+            if kind == p.ENTER_SHARED:
+                if self.serve_shared() < 0:
+                    return
+                continue
             if kind == p.REGISTER_BUFFER:
                 number, n = p.REGISTER.unpack_from(frame, BODY)
                 self.buffers[number] = self.component.real_buffer(p.unpack_names(frame[BODY + p.REGISTER.size:]))
@@ -111,6 +131,8 @@ class Host:
             self.component.messages = _Forwarding(self.component.messages, self.log)
             return {"can_save_state": self.component.can_save_state}
         self.mark(method if method in p.FMI_CALLS else "call")
+        if method == "shared_attach":
+            return self.attach(*args)
         if method == "save_state":
             number, self.next_state = self.next_state, self.next_state + 1
             self.states[number] = self.component.save_state()
@@ -121,6 +143,97 @@ class Host:
         result = getattr(self.component, method)(*args, **kwargs)
         arrays = [bytes(a) if isinstance(a, ctypes.Array) else None for a in args]
         return result, arrays           # arrays the call filled in, copied back by the master
+
+
+    # --- values through the shared block -----------------------------------------------------
+    def attach(self, library, size, counts):
+        lib = sh.load(library)
+        mapping = sh.Mapping(self.block, counts, size)
+        s = sh.Host(call_byte=ctypes.addressof(ctypes.c_char.from_buffer(self.call_byte)), parent=self.parent,
+                    mark_set=p.CALL_NAMES.index("set_real"), mark_step=p.CALL_NAMES.index("do_step"),
+                    mark_get=p.CALL_NAMES.index("get_real"))
+        mapping.fill(s)
+        c = self.component
+        vrs = (ctypes.c_void_p * max(len(counts), 1))(*[ctypes.addressof(self.buffers[k][0]) if type(c) is
+                                                        FMI2CoSimulation else 0 for k in range(len(counts))])
+        s.vrs = ctypes.addressof(vrs)
+        if type(c) is FMI2CoSimulation:      # the kernel makes its calls (as cosim.run.step_loop does in the master)
+            s.instance = c.fmu.component
+            s.set_real, s.do_step, s.get_real = (ctypes.cast(getattr(c.fmu.dll, f), ctypes.c_void_p).value
+                                                 for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+            s.errors, s.warnings = ctypes.addressof(c.error_count), ctypes.addressof(c.warning_count)
+        else:
+            s.errors = s.warnings = ctypes.addressof(ctypes.c_int.in_dll(lib, "shared_scratch"))
+        if self.shared is not None:
+            s.seq = self.shared[1].seq
+        self.shared = (lib, s, mapping, sh.PYTHON(self._request), vrs)
+        return None
+
+    def _request(self, op, _unused, t, h):
+        """One request for a component the kernel cannot call (FMI 3.0, model exchange): the inputs set,
+        the step, the outputs read, as the pipe's SET_AND_STEP does, with the values in the block."""
+        try:
+            c, mapping = self.component, self.shared[2]
+            head = mapping.head
+            for k in range(min(max(head.n_sets, 0), sh.MAX_SETS)):
+                vrs, values, n = self.buffers[head.sets[k]]
+                ctypes.memmove(values, mapping.slot_address(head.sets[k]), 8 * n)
+                self.mark("set_real")
+                c.set_real(vrs, values, n)
+            if op == sh.OP_STEP:
+                self.mark("do_step")
+                c.do_step(t, h)
+            if head.read >= 0:
+                vrs, values, n = self.buffers[head.read]
+                self.mark("get_real")
+                c.get_real(vrs, values, n)
+                ctypes.memmove(mapping.slot_address(head.read), values, 8 * n)
+            return 0
+        except BaseException as exc:  # noqa: BLE001 - sent to the master once the kernel returns
+            self.raised = exc
+            return 1
+
+    def serve_shared(self):
+        """Serve requests from the block until the master sends this process back to the pipe (0), or
+        is gone (-1)."""
+        lib, s, _, callback, _ = self.shared
+        c = self.component
+        self.in_shared = True
+        try:
+            while True:
+                code = lib.host_serve(ctypes.byref(s), callback)
+                head = self.shared[2].head
+                if s.instance:
+                    c.time = s.time
+                if code <= 0:
+                    return code
+                phase = s.warned_phase if code == 2 else s.failed_phase
+                function = FUNCTIONS[phase]
+                if code == 2:                # the first warning of each call is in the log, as in the master
+                    c.warned(function, head.t if phase != sh.PULL else s.time)
+                    lib.host_publish(ctypes.byref(s), sh.REPLY_OK)
+                    continue
+                if s.instance:
+                    exc = FMICallException(function=function, status=s.status)
+                    c.time = head.t if phase != sh.PULL else s.time
+                    error = (c.step_failed(exc, head.t, s.errors_before) if phase == sh.STEP else c.call_failed(exc))
+                else:
+                    error, self.raised = self.raised, None
+                self.in_shared = False
+                self._flush()
+                self.channel.send(p.SHARED_FAILED + p.REPLY_HEAD.pack(s.seq, p.FAILED) + p.pack_error(error))
+                self.in_shared = True
+                lib.host_publish(ctypes.byref(s), sh.REPLY_FAILED)
+        finally:
+            self.in_shared = False
+            self._flush()
+
+    def _flush(self):
+        while self.queued:
+            self.channel.send(self.queued.popleft())
+
+
+FUNCTIONS = {sh.PUSH: "fmi2SetReal", sh.STEP: "fmi2DoStep", sh.PULL: "fmi2GetReal"}
 
 
 class _Forwarding(deque):
@@ -136,12 +249,12 @@ class _Forwarding(deque):
 
 
 def main(argv):
-    read_fd, write_fd, call_fd, parent = (int(a) for a in argv)
+    read_fd, write_fd, call_fd, parent, block = (int(a) for a in argv)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _die_with_parent(parent)
     call_byte = mmap.mmap(call_fd, 1)
-    Host(p.Channel(read_fd, write_fd), call_byte).serve()
+    Host(p.Channel(read_fd, write_fd), call_byte, parent, block).serve()
     sys.stdout.flush()
     os._exit(0)   # no interpreter teardown with a pythonfmu library loaded (see cosim.cli.leave_process)
 

@@ -16,7 +16,7 @@ import select
 import struct
 import time
 
-from ...errors import ConfigError, CosimError, FmuError, OutputError, SimulationError
+from ...errors import ConfigError, CosimError, FmuError, OutputError, SimulationError, Terminated
 
 HEADER = struct.Struct("<I")
 ID = struct.Struct("<I")          # a request's id, repeated by its reply
@@ -29,8 +29,10 @@ MAX_WAIT = 1e6                    # [s] one select() at most (longer timeouts wa
 
 # Frame kinds, master -> FMU process
 REGISTER_BUFFER, SET_AND_STEP, SET_AND_GET, CALL, ATTRIBUTE = b"B", b"S", b"G", b"C", b"A"
+ENTER_SHARED = b"H"               # serve values from the shared block (cosim.fmi.isolation.shared) until told
 # FMU process -> master
 REPLY, LOG_MESSAGE = b"r", b"L"
+SHARED_FAILED = b"f"              # the error of a request made through the shared block (its sequence number)
 # Reply status
 OK, FAILED = 0, 1
 
@@ -66,7 +68,7 @@ FMI3_CALLS = {**FMI_CALLS,
               "close": "fmi3Terminate", "free": "fmi3FreeInstance"}
 CALL_NAMES = list(FMI_CALLS)
 #: Errors the FMU's process sends back, re-raised as the same class by the master.
-ERRORS = {cls.__name__: cls for cls in (CosimError, ConfigError, FmuError, SimulationError, OutputError)}
+ERRORS = {cls.__name__: cls for cls in (CosimError, ConfigError, FmuError, SimulationError, OutputError, Terminated)}
 
 
 class Closed(Exception):
@@ -172,9 +174,9 @@ def unpack_error(data):
     return RuntimeError(f"{kind} in the FMU's process: {message}")
 
 
-def parse_reply(frame, expected):
-    """(status, payload) of a reply to request ``expected``; ProtocolError for any other frame."""
-    if frame[:1] != REPLY or len(frame) < 1 + REPLY_HEAD.size:
+def parse_reply(frame, expected, kind=REPLY):
+    """(status, payload) of a reply (of ``kind``) to request ``expected``; ProtocolError for any other frame."""
+    if frame[:1] != kind or len(frame) < 1 + REPLY_HEAD.size:
         raise ProtocolError(f"a frame of kind {frame[:1]!r} and {len(frame)} bytes where a reply was due")
     rid, status = REPLY_HEAD.unpack_from(frame, 1)
     if rid != expected or status not in (OK, FAILED):

@@ -6,10 +6,15 @@ over two pipes.  When that process dies or a call does not return within the ste
 the error names the component, the FMI call, the signal or exit code and the time, and the
 master goes on (the run fails with exit code 4; every completed step is recorded).
 
-Inputs set with ``set_real`` are sent with the next message, and the outputs read after a
-step come back with the step's reply: one round trip per FMU and communication step.
+With the shared-memory library (``shared``, handed down by the run), values travel through a
+block both processes map: inputs written there, a futex wake, outputs copied out after the
+host's reply; the compiled step loop calls it as it calls an FMU.  Without it (no compiler, not
+Linux, COSIM_SHARED_VALUES=off) inputs set with ``set_real`` are sent with the next message, and
+the outputs read after a step come back with the step's reply.  Either way: one round trip per
+FMU and communication step.
 """
 import ctypes
+import fcntl
 import mmap
 import os
 import pickle
@@ -23,6 +28,7 @@ from pathlib import Path
 
 from ...errors import FmuError, SimulationError
 from . import protocol as p
+from . import shared as sh
 
 LOAD_TIMEOUT = 120.0      # starting the interpreter and loading the FMU's library
 #: Calls outside the step loop: a failure there is an FMU error (exit 3), as in-process.
@@ -51,10 +57,10 @@ def describe_exit(code):
     return f"exited with code {code}"
 
 
-class ProcessComponent:
+class ProcessComponent(sh.SharedValues):
     """One FMU instance in a process of its own, driven like an in-process component."""
 
-    def __init__(self, name, fmu_file, spec=None, timeout=None, deadline=None, log_limit=200):
+    def __init__(self, name, fmu_file, spec=None, timeout=None, deadline=None, log_limit=200, shared=None):
         from ..factory import can_save_state
 
         self.name, self.file, self.md = name, fmu_file, fmu_file.md
@@ -76,14 +82,26 @@ class ProcessComponent:
         self._call_byte = mmap.mmap(self._call_file.fileno(), 1)
         self._calls = p.FMI3_CALLS if str(self.md.fmiVersion).startswith("3") else p.FMI_CALLS
         self._next_id, self._expect = 0, deque()   # the ids of the requests whose replies are due, in order
+        self._slots = []              # buffer number -> number of values (the shared block's layout)
+        self.error_count, self.warning_count = ctypes.c_int(0), ctypes.c_int(0)   # counted in the FMU's process
+        self._box = -1                # its calls are recorded there, not in this process's blackbox
+        self._lib, self._library = (sh.load(shared) if shared else None), shared
+        self.shared_values = self._lib is not None      # the compiled step loop may call it (compiled_functions)
+        self._block, self._mapping, self._in_shared = (sh.new_block() if self._lib else -1), None, False
+        self._proxy = sh.Proxy(pidfd=-1, after_step=-1, cached=-1, interruptible=1) if self._lib else None
         from_master, to_child = os.pipe()       # (read end, write end)
         from_child, to_master = os.pipe()
         self.process = subprocess.Popen(
             [sys.executable, "-m", "cosim.fmi.isolation.host", str(from_master), str(to_master),
-             str(self._call_file.fileno()), str(os.getpid())],
-            pass_fds=(from_master, to_master, self._call_file.fileno()), env=_environment(),
+             str(self._call_file.fileno()), str(os.getpid()), str(self._block)],
+            pass_fds=(from_master, to_master, self._call_file.fileno(), *([self._block] if self._lib else [])),
+            env=_environment(),
             stdin=subprocess.DEVNULL, process_group=0)
         os.close(from_master)
+        try:                          # room for the log an FMU writes while values go by shared memory
+            fcntl.fcntl(to_master, 1031, 1 << 20)     # F_SETPIPE_SZ
+        except OSError:
+            pass
         os.close(to_master)
         try:                          # its death is seen from the process, not from the pipe
             pidfd = os.pidfd_open(self.process.pid)
@@ -97,6 +115,10 @@ class ProcessComponent:
     def _send(self, kind, payload, method):
         if self._dead is not None:
             raise self._dead
+        if self._in_shared:           # the host goes back to the pipe (the inputs set so far reach the FMU first)
+            self._in_shared = False
+            self._proxy.cached = -1
+            self._shared_status(self._lib.proxy_to_pipe(self._proxy), "set_real")
         if kind in (p.SET_AND_STEP, p.SET_AND_GET, p.CALL):   # the inputs set since the last message go first
             payload = p.SLOT.pack(len(self._pending)) + b"".join(self._pending) + payload
             self._pending.clear()
@@ -105,7 +127,7 @@ class ProcessComponent:
             self.channel.send(kind + p.ID.pack(self._next_id) + payload)
         except OSError:
             raise self._lost(method) from None
-        if kind != p.REGISTER_BUFFER:
+        if kind not in (p.REGISTER_BUFFER, p.ENTER_SHARED):
             self._expect.append(self._next_id)
 
     def _request(self, kind, payload, method):
@@ -152,9 +174,12 @@ class ProcessComponent:
         except p.ProtocolError as exc:
             raise self._lost(method, broken=exc) from None
 
-    def _lost(self, method, timed_out=None, broken=None):
+    def _lost(self, method, timed_out=None, broken=None, drain=False):
         """The error for a process that died, hung or broke the protocol during ``method``; the process
-        (and its process group: what it started) is gone after it."""
+        (and its process group: what it started) is gone after it.  ``drain``: read the log it
+        wrote on the pipe first (a death seen through the shared block)."""
+        if drain:
+            self._drain()
         marked = p.CALL_NAMES[self._call_byte[0]] if self._call_byte[0] < len(p.CALL_NAMES) else method
         call = self._calls.get(marked, self._calls.get(method, method))
         at = f" at t = {self.time:.9g} s" if self.time is not None else ""
@@ -181,6 +206,17 @@ class ProcessComponent:
         self.channel.close()
         return self._dead
 
+    def _drain(self):
+        """The log messages left on the pipe by a process that ended (a second at most)."""
+        end = time.monotonic() + 1.0
+        try:
+            while time.monotonic() < end:
+                frame = self.channel.recv(max(end - time.monotonic(), 0.0))
+                if frame[:1] == p.LOG_MESSAGE:
+                    self.messages.append(frame[1:].decode("utf-8", "replace"))
+        except (p.Closed, p.TimedOut, p.ProtocolError, OSError):
+            pass
+
     def _kill(self):
         """End the process and its process group (the helpers an FMU forked), and reap it."""
         try:
@@ -201,15 +237,27 @@ class ProcessComponent:
     # --- the interface of Component -------------------------------------------------------
     def real_buffer(self, names):
         """The variables travel by name: the FMU's process makes the buffer of its own component
-        (FMI 2.0 value references, or FMI 3.0 whole arrays) from them."""
-        return tuple(names), (ctypes.c_double * len(names))(), len(names)
+        (FMI 2.0 value references, or FMI 3.0 whole arrays) from them.  With shared values the
+        buffer's "value references" hold its number (its slot in the block)."""
+        if self._lib is None:
+            return tuple(names), (ctypes.c_double * len(names))(), len(names)
+        n, number = len(names), len(self._slots)
+        self._slots.append(n)
+        self._send(p.REGISTER_BUFFER, p.REGISTER.pack(number, n) + p.pack_names(names), "set_real")
+        return (ctypes.c_uint * max(n, 1))(number), (ctypes.c_double * n)(), n
 
     def set_real(self, vrs, values, n):
+        if self._lib is not None:
+            self._enter()
+            return self._shared_status(self._lib.proxy_set_real(self._proxy, vrs, n, values), "set_real")
         self._pending.append(p.SLOT.pack(self._number(vrs, n)) + bytes(values))
         self._cached = None
         self._stepped = False
 
     def get_real(self, vrs, values, n):
+        if self._lib is not None:
+            self._enter()
+            return self._shared_status(self._lib.proxy_get_real(self._proxy, vrs, n, values), "get_real")
         number = self._number(vrs, n)
         if self._stepped and self._after_step != number:
             self._after_step = number       # read with every later step's reply
@@ -225,6 +273,11 @@ class ProcessComponent:
 
     def do_step(self, t, h):
         self.time = t
+        if self._lib is not None:
+            self._enter()
+            self._shared_status(self._lib.proxy_do_step(self._proxy, t, h, 1), "do_step")
+            self.time = t + h
+            return
         data = self._request(p.SET_AND_STEP, p.STEP.pack(t, h, self._after_step), "do_step")
         self._cached = (self._after_step, data) if self._after_step >= 0 else None
         self._stepped = True
@@ -268,6 +321,11 @@ class ProcessComponent:
             self._kill()              # also what it started and left behind (its process group)
             self._call_byte.close()
             self._call_file.close()
+            if self._mapping is not None:
+                self._mapping.close()
+            if self._block >= 0:
+                os.close(self._block)
+                self._block = -1
 
     def __getattr__(self, name):
         """Any other attribute or method of the component in the other process."""

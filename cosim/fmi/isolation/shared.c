@@ -1,0 +1,350 @@
+/* Values between the master and an isolated FMU's process through shared memory (Linux futexes).
+ *
+ * cosim/fmi/isolation/shared.py maps one block per isolated component (a memfd both processes map)
+ * and drives this file through ctypes; the pipe protocol (cosim.fmi.isolation.protocol) stays for
+ * everything else: loading, set-up calls, errors, log messages.  The block is a Head and then the
+ * values of every buffer (slot) the master laid out once, each at an offset that only the master's
+ * own table holds.  One hot request (inputs set, a step, outputs read) is:
+ *   master: values of the slots set -> the block; the request (op, t, h, slot to read, slots set);
+ *           request = seq (release), futex wake; then wait until reply == seq (acquire)
+ *   host:   wait until request != its last; set, step, read as asked (the FMU's own calls, or one
+ *           Python callback for components that are not plain FMI 2.0 co-simulation); status; reply = seq
+ * The master trusts nothing it reads from the block but numbers: the reply's sequence number must
+ * be the last request's (or the one before it while the host works), the status OK or FAILED; the
+ * values are copied out by the master's own offsets and counts, never by anything in the block.
+ * While it waits the master looks at the host's pidfd (its death) and at the clock (step and run
+ * timeouts) every WAIT_SLICE; it never waits on anything the host process can hold.
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <linux/futex.h>
+#include <poll.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+#include <sys/syscall.h>
+#include <time.h>
+#include <unistd.h>
+
+typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
+typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
+typedef int (*do_step_fn)(void *, double, double, int);
+typedef int (*python_fn)(int op, int unused, double t, double h);
+
+#define MAX_SETS 64                    /* slots set in one request (more: a request of its own first) */
+#define WAIT_SLICE 0.01                /* [s] between looks at the process and the clock */
+enum { OP_STEP = 1, OP_GET = 2, OP_PIPE = 3 };                 /* requests */
+enum { REPLY_OK = 0, REPLY_FAILED = 1 };                               /* reply status */
+enum { PUSH = 1, STEP = 2, PULL = 3 };                         /* phases of a request in the host */
+/* Proxy.broken: why the last call failed */
+enum { LIVE, DIED, TIMED_OUT, RUN_TIMED_OUT, PROTOCOL, FAILED_IN_HOST, INTERRUPTED, BAD_SLOT };
+#define INTERRUPTED_STATUS 6           /* returned for INTERRUPTED: the call is still in flight (proxy_finish) */
+
+typedef struct {
+    uint32_t request;                  /* the master's last request (a futex word) */
+    uint32_t reply;                    /* the host's last reply (a futex word) */
+    int32_t op, read;                  /* what; the slot whose values the host writes after it (-1: none) */
+    double t, h;
+    int32_t status;                    /* of the reply */
+    int32_t n_sets;                    /* slots set since the last request */
+    int32_t sets[MAX_SETS];
+} Head;
+
+typedef struct {                       /* the master's own view of one block (never in the block) */
+    Head *head;
+    double *values;                    /* after the head */
+    long n_values;
+    const long *offsets, *counts;      /* per slot, the master's table */
+    int n_slots;
+    int pidfd;                         /* -1: none (then only the clock is watched) */
+    double timeout;                    /* [s] per call; <= 0: none */
+    double deadline;                   /* CLOCK_MONOTONIC [s] of the run's end; <= 0: none */
+    int interruptible;                 /* a signal returns INTERRUPTED_STATUS (the Python path) */
+    uint32_t seq;
+    int after_step, cached, stepped;   /* as ProcessComponent's pipe path: the slot read with each step */
+    int n_pending;
+    int32_t pending[MAX_SETS];
+    int broken;                        /* LIVE, or why the last call failed */
+    int flight_op;                     /* the request in flight (OP_STEP / OP_GET), for proxy_finish */
+    double *target;                    /* where an OP_GET's values go */
+    long target_slot;
+    uint32_t bad_reply;                /* a reply's sequence number that was not due (for the message) */
+    int32_t bad_status;
+} Proxy;
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int futex_wait(uint32_t *word, uint32_t value, double seconds) {
+    struct timespec ts;
+    ts.tv_sec = (time_t)seconds;
+    ts.tv_nsec = (long)((seconds - (double)ts.tv_sec) * 1e9);
+    return (int)syscall(SYS_futex, word, FUTEX_WAIT, value, &ts, NULL, 0);
+}
+
+static void futex_wake(uint32_t *word) {
+    syscall(SYS_futex, word, FUTEX_WAKE, 1, NULL, NULL, 0);
+}
+
+static int gone(int pidfd) {
+    struct pollfd fd = {pidfd, POLLIN, 0};
+    return pidfd >= 0 && poll(&fd, 1, 0) > 0;
+}
+
+static int broke(Proxy *p, int why) {
+    p->broken = why;
+    return 3;                          /* fmi2Error: the compiled loop ends its block, Python names why */
+}
+
+static void after(Proxy *p) {          /* the request in flight was answered OK */
+    if (p->flight_op == OP_STEP) {
+        p->cached = p->after_step;
+        p->stepped = 1;
+    } else if (p->target) {
+        memcpy(p->target, p->values + p->offsets[p->target_slot], sizeof(double) * (size_t)p->counts[p->target_slot]);
+        p->cached = -1;
+    }
+    p->flight_op = 0;
+    p->target = NULL;
+}
+
+/* Wait for the reply to p->seq: 0, or 3 with p->broken set, or INTERRUPTED_STATUS. */
+int proxy_finish(Proxy *p) {
+    double start = now(), limit = p->timeout > 0 ? start + p->timeout : 0;
+    uint32_t seq = p->seq;
+    for (;;) {
+        uint32_t r = __atomic_load_n(&p->head->reply, __ATOMIC_ACQUIRE);
+        double t;
+        if (r == seq) {
+            int32_t status = __atomic_load_n(&p->head->status, __ATOMIC_RELAXED);
+            if (status == REPLY_OK) {
+                after(p);
+                return 0;
+            }
+            if (status == REPLY_FAILED)
+                return broke(p, FAILED_IN_HOST);
+            p->bad_reply = r;
+            p->bad_status = status;
+            return broke(p, PROTOCOL);
+        }
+        if (r != seq - 1) {
+            p->bad_reply = r;
+            p->bad_status = __atomic_load_n(&p->head->status, __ATOMIC_RELAXED);
+            return broke(p, PROTOCOL);
+        }
+        if (gone(p->pidfd))
+            return broke(p, DIED);
+        t = now();
+        if (p->deadline > 0 && t >= p->deadline)
+            return broke(p, RUN_TIMED_OUT);
+        if (limit && t >= limit)
+            return broke(p, TIMED_OUT);
+        double slice = WAIT_SLICE;
+        if (limit && limit - t < slice)
+            slice = limit - t;
+        if (p->deadline > 0 && p->deadline - t < slice)
+            slice = p->deadline - t;
+        if (futex_wait(&p->head->reply, r, slice) != 0 && errno == EINTR && p->interruptible) {
+            p->broken = INTERRUPTED;
+            return INTERRUPTED_STATUS;
+        }
+    }
+}
+
+static int request(Proxy *p, int op, int read, double t, double h) {
+    Head *head = p->head;
+    if (p->broken != LIVE && p->broken != INTERRUPTED)
+        return 3;
+    p->broken = LIVE;
+    head->op = op;
+    head->read = read;
+    head->t = t;
+    head->h = h;
+    head->n_sets = p->n_pending;
+    memcpy(head->sets, p->pending, sizeof(int32_t) * (size_t)p->n_pending);
+    p->n_pending = 0;
+    p->flight_op = op;
+    p->seq += 1;
+    __atomic_store_n(&head->request, p->seq, __ATOMIC_RELEASE);
+    futex_wake(&head->request);
+    if (op == OP_PIPE) {               /* the host goes back to the pipe: no reply in the block */
+        p->flight_op = 0;
+        return 0;
+    }
+    return proxy_finish(p);
+}
+
+static int slot_of(Proxy *p, const unsigned int *vrs, size_t n) {
+    long slot = n ? (long)vrs[0] : -1;
+    return slot >= 0 && slot < p->n_slots && p->counts[slot] == (long)n ? (int)slot : -1;
+}
+
+int proxy_set_real(Proxy *p, const unsigned int *vrs, size_t n, const double *values) {
+    int slot = slot_of(p, vrs, n), i;
+    if (slot < 0)
+        return broke(p, BAD_SLOT);
+    if (p->broken != LIVE)
+        return 3;
+    memcpy(p->values + p->offsets[slot], values, sizeof(double) * n);
+    for (i = 0; i < p->n_pending && p->pending[i] != slot; i++)
+        ;
+    if (i == p->n_pending) {
+        if (p->n_pending == MAX_SETS) {
+            int status = request(p, OP_GET, -1, 0, 0);
+            if (status)
+                return status;
+        }
+        p->pending[p->n_pending++] = slot;
+    }
+    p->cached = -1;
+    p->stepped = 0;
+    return 0;
+}
+
+int proxy_do_step(Proxy *p, double t, double h, int no_prior_state) {
+    (void)no_prior_state;
+    return request(p, OP_STEP, p->after_step, t, h);
+}
+
+int proxy_get_real(Proxy *p, const unsigned int *vrs, size_t n, double *values) {
+    int slot = slot_of(p, vrs, n);
+    if (slot < 0)
+        return broke(p, BAD_SLOT);
+    if (p->stepped && p->after_step != slot)
+        p->after_step = slot;          /* read with every later step's reply */
+    p->stepped = 0;
+    if (p->cached == slot && !p->n_pending) {
+        memcpy(values, p->values + p->offsets[slot], sizeof(double) * n);
+        p->cached = -1;
+        return 0;
+    }
+    p->target = values;
+    p->target_slot = slot;
+    return request(p, OP_GET, slot, 0, 0);
+}
+
+/* The inputs set so far reach the FMU (a request of their own when there are any), then the host
+ * goes back to reading the pipe. */
+int proxy_to_pipe(Proxy *p) {
+    int status = p->n_pending ? request(p, OP_GET, -1, 0, 0) : 0;
+    return status ? status : request(p, OP_PIPE, -1, 0, 0);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The host's side.  Returns to Python (in the FMU's process) for OP_PIPE (0), after a call that
+ * failed (1: failed_phase, status) or warned (2: warned_phase) before the reply is published
+ * (host_publish), and -1 when the master is gone. */
+typedef struct {
+    Head *head;
+    double *values;
+    long n_values;
+    const long *offsets, *counts;      /* per slot */
+    const unsigned int *const *vrs;    /* per slot: the component's value references */
+    int n_slots;
+    void *instance;                    /* NULL: the Python callback makes the calls */
+    set_real_fn set_real;
+    do_step_fn do_step;
+    get_real_fn get_real;
+    unsigned char *call_byte;          /* the call in progress, for the master's messages */
+    int mark_set, mark_step, mark_get;
+    int *errors;                       /* the component's error count (its log) */
+    int *warnings;                     /* its warning count */
+    uint32_t seq;                      /* the last request handled */
+    int parent;                        /* the master's pid */
+    double time;                       /* the component's time: t before a step, t + h after it */
+    int failed_phase, status, warned_phase, errors_before;
+} Host;
+
+int shared_scratch;                    /* the error and warning counts of a component the callback calls */
+
+static int host_call(Host *s, int phase, int slot) {
+    Head *head = s->head;
+    int status;
+    if (phase != STEP && (slot < 0 || slot >= s->n_slots))
+        return 3;
+    *s->call_byte = (unsigned char)(phase == PUSH ? s->mark_set : phase == STEP ? s->mark_step : s->mark_get);
+    if (phase == PUSH)
+        status = s->set_real(s->instance, s->vrs[slot], (size_t)s->counts[slot], s->values + s->offsets[slot]);
+    else if (phase == STEP)
+        status = s->do_step(s->instance, head->t, head->h, 1);
+    else
+        status = s->get_real(s->instance, s->vrs[slot], (size_t)s->counts[slot], s->values + s->offsets[slot]);
+    if (status == 1) {
+        ++*s->warnings;
+        s->warned_phase = phase;
+    }
+    return status;
+}
+
+void host_publish(Host *s, int status) {
+    __atomic_store_n(&s->head->status, status, __ATOMIC_RELAXED);
+    __atomic_store_n(&s->head->reply, s->seq, __ATOMIC_RELEASE);
+    futex_wake(&s->head->reply);
+}
+
+int host_serve(Host *s, python_fn python) {
+    Head *head = s->head;
+    for (;;) {
+        uint32_t r = __atomic_load_n(&head->request, __ATOMIC_ACQUIRE);
+        int i, n, failed = 0, status;
+        if (r == s->seq) {
+            if (futex_wait(&head->request, r, 1.0) != 0 && errno == ETIMEDOUT && getppid() != s->parent)
+                return -1;
+            continue;
+        }
+        s->seq = r;
+        s->warned_phase = 0;
+        if (head->op == OP_PIPE) {
+            host_publish(s, REPLY_OK);
+            return 0;
+        }
+        n = head->n_sets < 0 || head->n_sets > MAX_SETS ? 0 : head->n_sets;
+        if (!s->instance) {            /* the whole request in Python: one callback */
+            if (head->op == OP_STEP)
+                s->time = head->t;
+            if (python(head->op, 0, head->t, head->h)) {
+                s->failed_phase = STEP;
+                return 1;
+            }
+            host_publish(s, REPLY_OK);
+            continue;
+        }
+        for (i = 0; i < n && !failed; i++)
+            if ((status = host_call(s, PUSH, head->sets[i])) > 1)
+                failed = PUSH;
+        if (!failed && head->op == OP_STEP) {
+            s->time = head->t;
+            s->errors_before = *s->errors;
+            if ((status = host_call(s, STEP, 0)) > 1)
+                failed = STEP;
+            else
+                s->time = head->t + head->h;
+        }
+        if (!failed && head->read >= 0 && (status = host_call(s, PULL, head->read)) > 1)
+            failed = PULL;
+        if (failed) {
+            s->failed_phase = failed;
+            s->status = status;
+            return 1;
+        }
+        if (s->warned_phase)
+            return 2;
+        host_publish(s, REPLY_OK);
+    }
+}
+
+/* The layout shared.py declares (checked when it loads the library). */
+long shared_layout(int what) {
+    switch (what) {
+    case 0: return (long)sizeof(Head);
+    case 1: return (long)sizeof(Proxy);
+    case 2: return (long)sizeof(Host);
+    case 3: return (long)offsetof(Proxy, bad_status);
+    case 4: return (long)offsetof(Host, errors_before);
+    case 5: return (long)offsetof(Head, sets);
+    default: return -1;
+    }
+}

@@ -1,0 +1,217 @@
+"""The shared block between the master and an isolated FMU's process (cosim.fmi.isolation.shared)
+as a boundary: a process on the other side that writes garbage values, wrong sequence numbers or
+statuses, scribbles over the whole block, dies half-way through writing or never answers.  The
+master's side (the C proxy the step loop calls) must answer each with the values copied by its own
+offsets and counts only (never a byte outside the caller's array), or with the reason it failed.
+
+The other side here is a forked child that writes the block as a hostile FMU's process could; the
+end-to-end cases (an FMU scribbling over the block of its own process, one that dies in a step)
+run the command line.
+"""
+import ctypes
+import os
+import random
+import struct
+import time
+
+import pytest
+from errorfmus import cosimerr_builder
+from errorfmus.cosimerr_harness import run_cli, write_system
+from test_errors_runtime import CLOCK, assert_on_grid, read_csv
+
+from cosim.fmi.isolation import shared as sh
+from cosim.run import execution
+
+COUNTS = [3, 2]                   # two slots: 3 inputs, 2 outputs
+GUARD = 12345.678                 # around the caller's array: must never change
+
+
+@pytest.fixture(scope="module")
+def lib():
+    path = execution.shared_values()
+    if path is None:
+        pytest.skip("no shared-values library here (no C compiler, not Linux or COSIM_SHARED_VALUES=off)")
+    return sh.load(path)
+
+
+class Block:
+    """The master's side of one block: a mapping and a proxy, with a child as the FMU's process."""
+
+    def __init__(self, lib, timeout=2.0):
+        self.lib, self.fd = lib, sh.new_block()
+        self.mapping = sh.Mapping(self.fd, COUNTS)
+        self.proxy = sh.Proxy(pidfd=-1, after_step=-1, cached=-1, interruptible=0, timeout=timeout)
+        self.mapping.fill(self.proxy)
+        self.pid = None
+
+    def other_side(self, act):
+        """Fork the FMU's process: ``act(head, mapping)`` once the master's request is there, then exit."""
+        self.pid = os.fork()
+        if self.pid == 0:           # the child: plain Python on the mapping, then out
+            try:
+                head = self.mapping.head
+                end = time.monotonic() + 5
+                while head.request == 0 and time.monotonic() < end:
+                    time.sleep(0.0002)
+                act(head, self.mapping)
+            finally:
+                os._exit(0)
+        self.proxy.pidfd = os.pidfd_open(self.pid)
+
+    def get(self, slot=1):
+        """proxy_get_real of ``slot`` into an array with guards around it -> (status, values, guards intact)."""
+        n = COUNTS[slot]
+        room = (ctypes.c_double * (n + 2))(GUARD, *[0.0] * n, GUARD)
+        vrs = (ctypes.c_uint * n)(slot)
+        status = self.lib.proxy_get_real(ctypes.byref(self.proxy), vrs, n, ctypes.addressof(room) + 8)
+        return status, list(room[1:n + 1]), room[0] == GUARD and room[n + 1] == GUARD
+
+    def close(self):
+        if self.pid:
+            try:
+                os.kill(self.pid, 9)
+                os.waitpid(self.pid, 0)
+            except (ProcessLookupError, ChildProcessError):
+                pass
+            os.close(self.proxy.pidfd)
+        self.mapping.close()
+        os.close(self.fd)
+
+
+def _reply(head, seq, status=sh.REPLY_OK):
+    head.status = status
+    head.reply = seq
+
+
+def _outputs(mapping, values):
+    ctypes.memmove(mapping.slot_address(1), (ctypes.c_double * len(values))(*values), 8 * len(values))
+
+
+@pytest.fixture
+def block(lib):
+    b = Block(lib)
+    yield b
+    b.close()
+
+
+def test_an_honest_reply_gives_the_values_bit_for_bit(block):
+    odd = [float("nan"), -0.0, 5e-324, float("inf"), 1.0 / 3.0]
+
+    def honest(head, mapping):
+        assert head.op == sh.OP_GET and head.read == 1
+        _outputs(mapping, odd[:2])
+        _reply(head, head.request)
+
+    block.other_side(honest)
+    status, values, guards = block.get()
+    assert status == 0 and guards
+    assert struct.pack("<2d", *values) == struct.pack("<2d", *odd[:2])     # NaN's bits and -0.0 included
+
+
+@pytest.mark.parametrize("reply, status, why", [(7, sh.REPLY_OK, sh.PROTOCOL), (2 ** 32 - 1, sh.REPLY_OK, sh.PROTOCOL),
+                                                (1, 99, sh.PROTOCOL), (1, -1, sh.PROTOCOL),
+                                                (1, sh.REPLY_FAILED, sh.FAILED_IN_HOST)])
+def test_a_wrong_sequence_number_or_status_is_a_protocol_error(block, reply, status, why):
+    block.other_side(lambda head, mapping: _reply(head, reply, status))
+    got, values, guards = block.get()
+    assert got == 3 and block.proxy.broken == why and guards and values == [0.0, 0.0]
+    if why == sh.PROTOCOL:
+        assert (block.proxy.bad_reply, block.proxy.bad_status) == (reply, status)
+
+
+def test_a_writer_that_dies_mid_write_is_seen_dead(block):
+    def half(head, mapping):
+        _outputs(mapping, [1.0])            # one value of two, no reply: the process ends
+        os._exit(0)
+
+    block.other_side(half)
+    status, values, guards = block.get()
+    assert status == 3 and block.proxy.broken == sh.DIED and guards and values == [0.0, 0.0]
+
+
+def test_a_process_that_never_answers_times_out(lib):
+    b = Block(lib, timeout=0.2)
+    try:
+        b.other_side(lambda head, mapping: time.sleep(30))
+        t0 = time.monotonic()
+        status, _, guards = b.get()
+        assert status == 3 and b.proxy.broken == sh.TIMED_OUT and guards and time.monotonic() - t0 < 5
+    finally:
+        b.close()
+
+
+def test_the_run_timeout_ends_the_wait(lib):
+    b = Block(lib, timeout=0)
+    b.proxy.deadline = time.monotonic() + 0.2
+    try:
+        b.other_side(lambda head, mapping: time.sleep(30))
+        assert b.get()[0] == 3 and b.proxy.broken == sh.RUN_TIMED_OUT
+    finally:
+        b.close()
+
+
+def test_a_buffer_the_master_did_not_make_is_refused(block):
+    values = (ctypes.c_double * 3)()
+    for slot, n in ((2, 1), (1, 3), (-1 & 0xFFFFFFFF, 1)):     # beyond the table, the wrong length
+        assert block.lib.proxy_set_real(ctypes.byref(block.proxy), (ctypes.c_uint * n)(slot), n, values) == 3
+        assert block.proxy.broken == sh.BAD_SLOT
+
+
+def test_fuzz_a_process_that_scribbles_over_the_block(lib):
+    """Random bytes anywhere in the block (its head: sequence numbers, status, the request's fields;
+    its values), with or without a right reply, then an exit or silence: every outcome is the values
+    copied within bounds, or a protocol error, a death or a timeout, and the master's next call on a
+    broken proxy fails at once."""
+    rng = random.Random(24)
+    size = ctypes.sizeof(sh.Head) + 8 * sum(COUNTS)
+    for example in range(40):
+        b = Block(lib, timeout=0.05)
+        writes = [(rng.randrange(size), rng.randbytes(rng.randrange(1, 24))) for _ in range(rng.randrange(1, 6))]
+        answer, leave = rng.random() < 0.5, rng.choice(["exit", "silence", "stay"])
+
+        def scribble(head, mapping, writes=writes, answer=answer, leave=leave):
+            seq = head.request
+            for at, data in writes:
+                ctypes.memmove(mapping.address + at, data, min(len(data), size - at))
+            if answer:
+                _reply(head, seq)
+            if leave == "silence":
+                time.sleep(30)
+            elif leave == "stay":
+                time.sleep(0.08)
+
+        try:
+            b.other_side(scribble)
+            status, values, guards = b.get()
+            assert guards, example
+            assert status == 0 or b.proxy.broken in (sh.PROTOCOL, sh.DIED, sh.TIMED_OUT, sh.FAILED_IN_HOST), example
+            if status == 0:                   # numbers read, whatever they are
+                assert len(values) == 2
+            elif b.proxy.broken != sh.FAILED_IN_HOST:
+                assert b.lib.proxy_do_step(ctypes.byref(b.proxy), 0.0, 0.1, 1) == 3
+        finally:
+            b.close()
+
+
+# --- end to end: the command line ----------------------------------------------------------------
+SCRIBBLE = 11
+
+
+@pytest.fixture(scope="module")
+def crash_py():
+    return cosimerr_builder.build("cosimerr_crash_py")
+
+
+def test_an_fmu_that_scribbles_over_its_shared_block(crash_py, tmp_path, lib):
+    """A pythonfmu FMU that finds the block in its process's memory and fills it with 0xff in
+    fmi2DoStep: exit 4, the component, the call and the time named, the process killed, every
+    completed step written."""
+    path = write_system(tmp_path, {"f": {"fmu": str(crash_py), "parameters": {"mode": SCRIBBLE, "at": 0.5},
+                                         "isolated": True}}, experiment=CLOCK, outputs={"variables": ["f.y"]})
+    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    assert code == 4, err
+    assert ("simulation error: component 'f': its process broke the protocol in fmi2DoStep at t = 0.5 s (a reply "
+            "in shared memory numbered 4294967295 with status -1 where the reply to") in err
+    header, rows = read_csv(tmp_path / "out" / "base.csv")
+    assert_on_grid(rows, 0.0, 0.1)
+    assert rows[-1][0] == pytest.approx(0.5)
