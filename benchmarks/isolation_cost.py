@@ -11,7 +11,12 @@ Printed, nothing asserted (docs/errors.md quotes the figures):
                FMU) and end a run, per FMU; results checked bit for bit the same
   crash        the NDO-PD loop with a C FMU that segfaults at t = 1 s, in-process and isolated:
                the rows in the results file against the steps completed before the crash
-The machine's load average is printed with the figures.
+  supervisor   the paper study (python -m cosim.master paper.json --no-figures) with crash
+               containment (cosim.supervisor, the default) and without (COSIM_SUPERVISOR=off),
+               alternated: wall time and CPU time (of the command and its children) medians
+The machine's load average is printed with the figures.  ``measure`` returns them for
+``python -m studies.report --only isolation`` (docs/data/isolation.json), ``render`` the text of
+docs/errors.md's region isolation-cost.
 """
 import argparse
 import json
@@ -148,21 +153,93 @@ def crash_rows(stop):
 SYSTEMS = ("paper.json", "examples/native_plant.json", "examples/paper_fmi3.json")
 
 
+def supervisor_cost(repeats):
+    """{"on"/"off": {"wall_s", "cpu_s"}} medians of the paper study with and without the supervisor, alternated."""
+    import resource
+
+    times = {"on": [], "off": []}
+    with tempfile.TemporaryDirectory() as folder:
+        for k in range(repeats):
+            for mode in ("on", "off"):
+                env = {**os.environ, "PYTHONPATH": str(ROOT), **({"COSIM_SUPERVISOR": "off"} if mode == "off" else {})}
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                done = subprocess.run([sys.executable, "-m", "cosim.master", str(ROOT / "paper.json"), "-q",
+                                       "--no-figures", "-o", str(Path(folder) / f"{mode}{k}")], cwd=ROOT, env=env,
+                                      capture_output=True)
+                wall = time.perf_counter() - t0
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                assert done.returncode == 0, done.stderr[-2000:]
+                cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+                times[mode].append((wall, cpu))
+    return {m: {"wall_s": statistics.median(w for w, _ in v), "cpu_s": statistics.median(c for _, c in v)}
+            for m, v in times.items()}
+
+
+def measure(stop=2.0, repeats=3, supervisor_repeats=5, echo=print):
+    """Every figure of the module's docstring, as a dict (``echo`` gets the lines as they are measured)."""
+    data = {"load_before": os.getloadavg()[0], "stop": stop, "repeats": repeats}
+    echo(f"load average before: {data['load_before']:.2f} ({os.cpu_count()} cores)")
+    data["round_trip_us"] = round_trip() * 1e6
+    echo(f"pipe round trip: {data['round_trip_us']:.1f} us")
+    data["systems"] = {}
+    for path in SYSTEMS:
+        lines, data["systems"][path] = report(ROOT / path, "NDO-PD", stop, repeats)
+        echo("\n".join(lines))
+    data["crash"] = {}
+    for isolated, (n, final) in crash_rows(2.0).items():
+        data["crash"]["isolated" if isolated else "in-process"] = {"rows": n, "final_name": final}
+        echo(f"crash at t = 1 s ({'isolated' if isolated else 'in-process'}): {n} rows of the 1001 completed "
+             f"(t = 0 .. 1 s) in {'NDO-PD.csv' if final else 'NDO-PD.csv.part'}: {1001 - n} lost")
+    data["supervisor"] = sup = supervisor_cost(supervisor_repeats)
+    data["supervisor_repeats"] = supervisor_repeats
+    echo(f"paper study, supervised: {sup['on']['wall_s']:.2f} s wall, {sup['on']['cpu_s']:.2f} s CPU; "
+         f"COSIM_SUPERVISOR=off: {sup['off']['wall_s']:.2f} s wall, {sup['off']['cpu_s']:.2f} s CPU; "
+         f"supervised / off: wall {sup['on']['wall_s'] / sup['off']['wall_s']:.3f}, "
+         f"CPU {sup['on']['cpu_s'] / sup['off']['cpu_s']:.3f}")
+    data["load_after"] = os.getloadavg()[0]
+    echo(f"load average after: {data['load_after']:.2f}")
+    return data
+
+
+def render(data):
+    """docs/errors.md's region isolation-cost from ``measure``'s figures."""
+    names = {"paper.json": "the paper's pythonfmu FMUs (paper.json)",
+             "examples/native_plant.json": "the native C plant with the pythonfmu controller, observer and "
+                                           "trajectory (examples/native_plant.json)",
+             "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json, a Python step loop)"}
+    out = [f"Measured by `python benchmarks/isolation_cost.py` ({data['stop']:g} s of NDO-PD, "
+           f"{next(iter(data['systems'].values()))['steps']} steps x 4 FMUs; in-process, isolated with the values "
+           f"in shared memory and isolated with the values on the pipe alternated in one run, medians of "
+           f"{data['repeats']}; load average {data['load_before']:.1f} to {data['load_after']:.1f} on the "
+           f"{os.cpu_count()} cores while other work ran); a pipe round trip between two processes took "
+           f"{data['round_trip_us']:.0f} us.", ""]
+    out.append("| system | in-process step loop | isolated, shared memory | isolated, pipe | start and end per "
+               "isolated FMU | rows bit for bit |")
+    out.append("|---|---|---|---|---|---|")
+    for path, f in data["systems"].items():
+        cells = [f"{f[m]['step_loop_s']:.3f} s ({f[m]['ratio']:.2f}x, {f[m]['us_per_fmu_step']:+.0f} us per FMU-step)"
+                 for m in MODES[1:]]
+        out.append(f"| {names.get(path, path)} | {f['in_process_s']:.3f} s | {' | '.join(cells)} | "
+                   f"+{f[MODES[1]]['start_end_s_per_fmu']:.2f} s | {'yes' if f['bit_identical'] else 'NO'} |")
+    c, sup = data["crash"], data["supervisor"]
+    out += ["", f"A C FMU that segfaults at t = 1 s (1001 rows completed): {c['in-process']['rows']} rows written "
+                f"in-process (supervised), {c['isolated']['rows']} isolated.  The paper study (`python -m cosim.master "
+                f"paper.json --no-figures`, medians of {data['supervisor_repeats']} alternated runs) took "
+                f"{sup['on']['wall_s']:.2f} s wall and {sup['on']['cpu_s']:.2f} s CPU supervised (the default) and "
+                f"{sup['off']['wall_s']:.2f} s wall and {sup['off']['cpu_s']:.2f} s CPU with `COSIM_SUPERVISOR=off`: "
+                f"{100 * (sup['on']['cpu_s'] / sup['off']['cpu_s'] - 1):+.1f} % CPU, "
+                f"{100 * (sup['on']['wall_s'] / sup['off']['wall_s'] - 1):+.1f} % wall."]
+    return "\n".join(out) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stop", type=float, default=2.0)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--supervisor-repeats", type=int, default=5)
     args = p.parse_args()
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
-    print(f"pipe round trip: {round_trip() * 1e6:.1f} us")
-    for path in SYSTEMS:
-        lines, _ = report(ROOT / path, "NDO-PD", args.stop, args.repeats)
-        print("\n".join(lines))
-    rows = crash_rows(2.0)
-    for isolated, (n, final) in rows.items():
-        print(f"crash at t = 1 s ({'isolated' if isolated else 'in-process'}): {n} rows of the 1001 completed "
-              f"(t = 0 .. 1 s) in {'NDO-PD.csv' if final else 'NDO-PD.csv.part'}: {1001 - n} lost")
-    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    measure(args.stop, args.repeats, args.supervisor_repeats)
 
 
 if __name__ == "__main__":

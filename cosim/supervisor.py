@@ -129,7 +129,7 @@ class Parent:
     def report(self, code):
         """The message and exit code of a child that did not finish; its rows are written first."""
         files = complete_files()
-        comp, call, t = where()
+        comp, call, t, index = where()
         who = f"component '{comp}'" if comp else "an FMU"
         at = f" at t = {t:.9g} s" if not math.isnan(t) else ""
         written = f"the completed steps are written ({', '.join(files)})" if files else "no result file was open"
@@ -140,20 +140,26 @@ class Parent:
             return Interrupted.SIGNALS[signum][1]
         print(f"simulation error: {who} ended the master's run: its process {describe_exit(code)} in "
               f"{call or 'an FMI call'}{at}; {written}; run it isolated (\"isolated\": true or --isolate) to "
-              f"let the study go on", file=sys.stderr)
+              f"let the study go on{last_words(index)}", file=sys.stderr)
         return code_of("simulation error")
 
 
+def last_words(index):
+    """'; its last log messages:' and the lines component ``index`` logged among the run's last ones."""
+    lines = blackbox.logged(index)
+    return "; its last log messages:" + "".join(f"\n  - {line}" for line in lines) if lines else ""
+
+
 def where():
-    """(component, FMI call, time) the child was in when it died, from the blackbox."""
+    """(component, FMI call, time, component number) the child was in when it died, from the blackbox."""
     h = blackbox.HEADER
     if h.loop_owned and h.loop_first >= 0:          # in the compiled step loop's block
         w = step_loop.Where.from_buffer(blackbox.ARENA, blackbox.Header.loop_where.offset)
         index = h.loop_ports[w.port] if 0 <= w.port < blackbox.MAX_PORTS else -1
         if index >= 0:
             return (blackbox.name_of(index, h.names), step_loop.FUNCTIONS.get(w.phase, "an FMI call"),
-                    h.loop_start + (w.step - 1) * h.loop_step)
-    return blackbox.name_of(h.component, h.names), blackbox.name_of(h.call, h.calls), h.time
+                    h.loop_start + (w.step - 1) * h.loop_step, index)
+    return blackbox.name_of(h.component, h.names), blackbox.name_of(h.call, h.calls), h.time, h.component
 
 
 def complete_files():

@@ -55,6 +55,7 @@ MEASUREMENTS = {
     "chattering-h": (lambda d: paper_runs.measure_chattering(ROOT / "paper.json"),
                      "NDO-NTSMC and NTSMC at h = 0.1 ms, 8 perturbed runs each"),
     "ambiguities": (lambda d: ambiguities.measure(), "python -m studies.ambiguities"),
+    "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
 }
 
 #: region name -> (renderer, the measurements it reads)
@@ -75,7 +76,15 @@ REGIONS = {
     "ambiguities-findings": (ambiguities.render_findings, ["ambiguities"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
+    "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
 }
+
+
+def _isolation_cost():
+    """benchmarks/isolation_cost.py (the benchmarks are not installed: from the checkout)."""
+    from benchmarks import isolation_cost
+
+    return isolation_cost
 
 
 def load_data(names=None):

@@ -76,6 +76,8 @@ def test_in_process_crash_is_contained(crash_fmus, tmp_path, kind, mode, loop):
     assert code == SIMULATION, err
     assert (f"simulation error: component 'f' ended the master's run: its process {DIED[mode]} in fmi2DoStep "
             f"at t = 0.5 s; the completed steps are written (base.csv)") in err
+    if kind == "c":                   # its last words, as an isolated FMU's are in its error
+        assert err.rstrip().endswith(f"; its last log messages:\n  - [OK] cosimerr_crash: mode {mode} at t = 0.5")
     rows = rows_until(tmp_path, 0.5)
     assert [y for _, y in rows] == [t for t, _ in rows]
     assert_clean(tmp_path)

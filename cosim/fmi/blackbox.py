@@ -8,6 +8,8 @@ COSIM_SUPERVISOR=off) every function here does nothing.
 
   * where: every FMI call made from Python (``FMI2CoSimulation._checked``) records its component,
     function and time (three stores); the compiled step loop keeps its own ``Where`` struct here.
+  * log: the last LOG_LINES messages the FMUs logged (``log``), each with its component, for the
+    parent's message (an FMU's last words before a crash, as an isolated one's are in its error).
   * rows: a CSV in progress is written through a ``Spill``: its rows go into a shared buffer and
     reach the file when the buffer is full or flushed; the parent writes what the buffer holds.
     The rows of the compiled loop's block in progress are in the shared ``rows`` region.
@@ -26,11 +28,17 @@ SLOTS = 4                 # CSV files in progress at once
 SLOT_BYTES = 1 << 20      # buffered rows per file before they go to the OS
 ROW_BYTES = 8 << 20       # the compiled loop's block of rows (step_loop.MAX_ROW_VALUES doubles)
 WHERE_BYTES = 64          # step_loop.Where
+LOG_LINES = 16            # the last messages the FMUs logged
+LOG_TEXT = 240            # bytes of one (longer ones are cut)
 
 
 class Slot(ctypes.Structure):
     _fields_ = [("active", ctypes.c_int), ("base", ctypes.c_long), ("used", ctypes.c_long),
                 ("path", ctypes.c_char * PATH)]
+
+
+class LogLine(ctypes.Structure):
+    _fields_ = [("component", ctypes.c_int), ("text", ctypes.c_char * LOG_TEXT)]
 
 
 class Header(ctypes.Structure):
@@ -41,7 +49,8 @@ class Header(ctypes.Structure):
                 ("loop_width", ctypes.c_long), ("loop_dec", ctypes.c_long), ("loop_slot", ctypes.c_int),
                 ("loop_start", ctypes.c_double), ("loop_step", ctypes.c_double),
                 ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_where", ctypes.c_char * WHERE_BYTES),
-                ("lock", ctypes.c_char * PATH), ("slots", Slot * SLOTS)]
+                ("lock", ctypes.c_char * PATH), ("slots", Slot * SLOTS), ("n_logged", ctypes.c_long),
+                ("log", LogLine * LOG_LINES)]
 
 
 HEADER_BYTES = (ctypes.sizeof(Header) + 4095) // 4096 * 4096
@@ -92,6 +101,26 @@ def at(component, fname, t):
             h.calls[call].value = fname.encode()[:CALL - 1]
             h.n_calls = call + 1
     h.component, h.call, h.time = component, call, t if t is not None else float("nan")
+
+
+def log(component, text):
+    """Component number ``component`` logged ``text`` (kept among the last LOG_LINES)."""
+    h = HEADER
+    if h is None or component < 0:
+        return
+    line = h.log[h.n_logged % LOG_LINES]
+    line.component = -1                      # a line being written is nobody's
+    line.text = text.encode("utf-8", "replace")[:LOG_TEXT - 1]
+    line.component = component
+    h.n_logged += 1
+
+
+def logged(component):
+    """The lines component number ``component`` logged among the last LOG_LINES, oldest first."""
+    h = HEADER
+    n = h.n_logged
+    lines = [h.log[k % LOG_LINES] for k in range(max(0, n - LOG_LINES), n)]
+    return [line.text.decode("utf-8", "replace") for line in lines if line.component == component >= 0]
 
 
 def finished():

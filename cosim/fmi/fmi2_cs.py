@@ -130,6 +130,8 @@ class FMI2CoSimulation:
         text = message.decode("utf-8", "replace") if message else ""
         self.messages.append(f"[{STATUS.get(status, status)}] {text}")
         self.error_count.value += status >= 3
+        if blackbox.HEADER is not None:       # the last words before a crash, for cosim.supervisor
+            blackbox.log(self._box, self.messages[-1])
 
     # --- the one wrapper ---------------------------------------------------------------
     def _checked(self, fname, *args):
