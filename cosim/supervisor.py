@@ -138,9 +138,28 @@ class Parent:
             print(f"interrupted: stopped by {Interrupted.SIGNALS[signum][0]}; {who} did not return from "
                   f"{call or 'an FMI call'}{at} and the run's process was killed; {written}", file=sys.stderr)
             return Interrupted.SIGNALS[signum][1]
+        if blackbox.HEADER.epitaph_path:      # a serial sweep's run: its row, failed, after the rows before it
+            return self.epitaph(who, code, call, at, index)
         print(f"simulation error: {who} ended the master's run: its process {describe_exit(code)} in "
               f"{call or 'an FMI call'}{at}; {written}; run it isolated (\"isolated\": true or --isolate) to "
               f"let the study go on{last_words(index)}", file=sys.stderr)
+        return code_of("simulation error")
+
+
+    @staticmethod
+    def epitaph(who, code, call, at, index):
+        h = blackbox.HEADER
+        path = Path(os.fsdecode(h.epitaph_path))
+        what = f"{who} ended the run's process: its process {describe_exit(code)} in {call or 'an FMI call'}{at}"
+        cell = '"' + f"simulation error: {what}".replace('"', '""') + '"'
+        try:
+            with open(path, "a", encoding="utf-8") as fh:
+                fh.write(h.epitaph.decode("utf-8").replace(blackbox.CRASH, cell))
+            kept = f"its row is written as failed ({path.name}), after the rows of the runs before it"
+        except (OSError, UnicodeDecodeError) as exc:
+            kept = f"its row could not be written ({getattr(exc, 'strerror', exc)}); the rows before it are in {path}"
+        print(f"simulation error: {what}; {kept}; run the same command again to go on (leave out --in-process to "
+              f"run the FMUs isolated: a crash then fails one run, not the study){last_words(index)}", file=sys.stderr)
         return code_of("simulation error")
 
 

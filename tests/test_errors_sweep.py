@@ -58,6 +58,33 @@ def test_serial_sweep_survives_runs_that_crash_or_hang(crash_study, tmp_path, ca
     assert results(tmp_path / "runs.csv") .keys() == rows.keys()
 
 
+def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path):
+    """--serial --in-process runs the FMUs in the study's process: a segfault there ends the study (exit 4)
+    with the run that crashed as a failed row after the rows before it; the same command goes on."""
+    import subprocess
+    import sys
+
+    from errorfmus.cosimerr_harness import env
+
+    path = write(crash_study, parameters={"f.mode": {"grid": [0, 1, 0.5]}})
+    command = [sys.executable, "-m", "cosim.sweep", str(path), "--serial", "--in-process", "-q", "--no-figures",
+               "-o", str(tmp_path)]
+    first = subprocess.run(command, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    assert first.returncode == 4, first.stderr
+    assert ("simulation error: component 'f' ended the run's process: its process died of SIGSEGV (segmentation "
+            "fault) in fmi2DoStep at t = 0.05 s; its row is written as failed (runs.csv), after the rows of the runs "
+            "before it; run the same command again to go on") in first.stderr
+    assert "its last log messages:\n  - [OK] cosimerr_crash: mode 1 at t = 0.05" in first.stderr
+    rows = results(tmp_path / "runs.csv")
+    assert list(rows) == ["0", "1"] and rows["0"]["status"] == "ok" and rows["1"]["status"] == "failed"
+    assert rows["1"]["error"] == ("simulation error: component 'f' ended the run's process: its process died of "
+                                  "SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.05 s")
+    again = subprocess.run(command, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    rows = results(tmp_path / "runs.csv")
+    assert [rows[m]["status"] for m in ("0", "1", "0.5")] == ["ok", "failed", "ok"]
+
+
 def test_per_run_timeout(crash_study, tmp_path, capsys):
     path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 4.0})
     assert sweep_cli.main([str(path), "--serial", "-q", "--no-figures", "-o", str(tmp_path)]) == 0

@@ -10,6 +10,8 @@ COSIM_SUPERVISOR=off) every function here does nothing.
     function and time (three stores); the compiled step loop keeps its own ``Where`` struct here.
   * log: the last LOG_LINES messages the FMUs logged (``log``), each with its component, for the
     parent's message (an FMU's last words before a crash, as an isolated one's are in its error).
+  * epitaph: a line to append to a file if the process dies now (a serial sweep's failed row for
+    the run in progress, ``epitaph``), its error cell the token CRASH for the parent's message.
   * rows: a CSV in progress is written through a ``Spill``: its rows go into a shared buffer and
     reach the file when the buffer is full or flushed; the parent writes what the buffer holds.
     The rows of the compiled loop's block in progress are in the shared ``rows`` region.
@@ -30,6 +32,8 @@ ROW_BYTES = 8 << 20       # the compiled loop's block of rows (step_loop.MAX_ROW
 WHERE_BYTES = 64          # step_loop.Where
 LOG_LINES = 16            # the last messages the FMUs logged
 LOG_TEXT = 240            # bytes of one (longer ones are cut)
+EPITAPH = 16384           # bytes of the epitaph line (a longer one is not kept)
+CRASH = "@cosim-crash@"   # in the epitaph: the parent's message, as a CSV cell
 
 
 class Slot(ctypes.Structure):
@@ -50,7 +54,8 @@ class Header(ctypes.Structure):
                 ("loop_start", ctypes.c_double), ("loop_step", ctypes.c_double),
                 ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_where", ctypes.c_char * WHERE_BYTES),
                 ("lock", ctypes.c_char * PATH), ("slots", Slot * SLOTS), ("n_logged", ctypes.c_long),
-                ("log", LogLine * LOG_LINES)]
+                ("log", LogLine * LOG_LINES), ("epitaph_path", ctypes.c_char * PATH),
+                ("epitaph", ctypes.c_char * EPITAPH)]
 
 
 HEADER_BYTES = (ctypes.sizeof(Header) + 4095) // 4096 * 4096
@@ -121,6 +126,18 @@ def logged(component):
     n = h.n_logged
     lines = [h.log[k % LOG_LINES] for k in range(max(0, n - LOG_LINES), n)]
     return [line.text.decode("utf-8", "replace") for line in lines if line.component == component >= 0]
+
+
+def epitaph(path, line):
+    """If the process dies before the next call, the parent appends ``line`` to ``path`` (None: nothing)."""
+    h = HEADER
+    if h is None:
+        return
+    data = line.encode("utf-8") if path is not None else b""
+    h.epitaph_path = b""
+    if path is not None and len(data) < EPITAPH and len(os.fsencode(str(path))) < PATH:
+        h.epitaph = data
+        h.epitaph_path = os.fsencode(str(path))
 
 
 def finished():

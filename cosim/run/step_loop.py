@@ -238,7 +238,7 @@ class CompiledLoop:
         self._lock = threading.Lock()     # the watchdog's thread may record rows too (drain)
         self._box = blackbox.NO_LOOP      # the blackbox's Header while this loop holds its memory
         self.where = Where()
-        self.width, self.columns = 0, None
+        self.width, self.columns, self.rows = 0, None, None
         if sampling:
             addresses = [_address(p.out_values, j) for p in exchange.ports.values() for j in range(p.n_out)]
             self.columns = (ctypes.c_void_p * max(1, len(addresses)))(*addresses)

@@ -135,5 +135,11 @@ def _figures(plan, out):
 
 def cli():
     """The command: ``main()``, then leave without finalizing the interpreter, where a pythonfmu
-    library loaded by serial runs can abort the process (see cosim.cli.leave_process)."""
+    library loaded by serial runs can abort the process (see cosim.cli.leave_process).  ``--serial
+    --in-process`` runs under the supervisor (cosim.supervisor), as the master does: a run whose FMU
+    kills the process is a failed row, every row before it kept, exit 4."""
+    if "--serial" in sys.argv[1:] and "--in-process" in sys.argv[1:]:
+        from ..supervisor import supervise
+
+        supervise(main)
     run_and_leave(main)

@@ -12,6 +12,7 @@ import threading
 import time
 
 from ..errors import CosimError, code_of
+from ..fmi import blackbox
 from .worker import bundle, execute, one_line, run_on_worker
 
 CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler, handshake included
@@ -34,6 +35,7 @@ class SerialExecutor:
 
     def __init__(self, plan):
         self.plan = plan
+        self.epitaph = None       # spec -> (path, line): the failed row of a run that kills the process (supervised)
 
     def __enter__(self):
         return self
@@ -42,8 +44,13 @@ class SerialExecutor:
         return False
 
     def results(self, runs):
-        for spec in runs:
-            yield spec, execute(self.plan.system(spec), self.plan.files[spec.variant], self.plan.sweep.analysis)
+        try:
+            for spec in runs:
+                if self.epitaph is not None:
+                    blackbox.epitaph(*self.epitaph(spec))
+                yield spec, execute(self.plan.system(spec), self.plan.files[spec.variant], self.plan.sweep.analysis)
+        finally:
+            blackbox.epitaph(None, "")
 
 
 class DaskExecutor:

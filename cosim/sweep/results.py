@@ -103,10 +103,14 @@ class ResultsFile:
                             out.write(raw.readline().decode("utf-8"))
         os.replace(partial, self.path)
 
-    def append(self, row):
+    def line(self, row):
+        """The text of ``row`` in the file."""
         line = io.StringIO()
         csv.writer(line, lineterminator="\n").writerow([_cell(row.get(c)) for c in self.columns])
-        self._file.write(line.getvalue())
+        return line.getvalue()
+
+    def append(self, row):
+        self._file.write(self.line(row))
         self._file.flush()
         self.done[row["run_id"]] = _cell(row.get("status"))
 

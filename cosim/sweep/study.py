@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import Interrupted
+from ..fmi import blackbox
 from ..results.progress import ProgressLine
 from .results import RESULTS_FILE, ResultsFile
 
@@ -103,6 +104,10 @@ def run_plan(plan, out, executor, retry_failed=False, progress=True, log=None):
             bar.done = skipped
             todo = (r for r in plan.runs if r.run_id not in results.done)     # made as they are submitted
             if skipped < total:
+                if hasattr(executor, "epitaph"):     # a run that kills this process: a failed row (cosim.supervisor)
+                    executor.epitaph = lambda spec: (results.path, results.line(
+                        {"run_id": spec.run_id, "variant": spec.variant, **spec.point, "sample": spec.sample,
+                         "status": "failed", "error": blackbox.CRASH, "steps": 0}))
                 with executor:
                     for spec, row in executor.results(todo):
                         results.append({"run_id": spec.run_id, "variant": spec.variant, **spec.point,
