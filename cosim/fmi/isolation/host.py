@@ -207,12 +207,15 @@ class Host:
                     c.time = s.time
                 if code <= 0:
                     return code
-                phase = s.warned_phase if code == 2 else s.failed_phase
-                function = FUNCTIONS[phase]
                 if code == 2:                # the first warning of each call is in the log, as in the master
-                    c.warned(function, head.t if phase != sh.PULL else s.time)
+                    for phase in (sh.PUSH, sh.STEP, sh.PULL):
+                        if s.warned_phase & (1 << phase):
+                            c.warned(FUNCTIONS[phase], head.t if phase == sh.STEP or phase == sh.PUSH and
+                                     head.op == sh.OP_STEP else s.time)
                     lib.host_publish(ctypes.byref(s), sh.REPLY_OK)
                     continue
+                phase = s.failed_phase
+                function = FUNCTIONS[phase]
                 if s.instance:
                     exc = FMICallException(function=function, status=s.status)
                     c.time = head.t if phase != sh.PULL else s.time

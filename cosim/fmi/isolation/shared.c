@@ -236,7 +236,7 @@ int proxy_to_pipe(Proxy *p) {
 /* ---------------------------------------------------------------------------------------------
  * The host's side.  Returns to Python (in the FMU's process) for OP_PIPE (0), after a call that
  * failed (1: failed_phase, status) or warned (2: warned_phase) before the reply is published
- * (host_publish), and -1 when the master is gone. */
+ * (host_publish; warned_phase: a bit 1 << phase for each phase that warned), and -1 when the master is gone. */
 typedef struct {
     Head *head;
     double *values;
@@ -274,7 +274,7 @@ static int host_call(Host *s, int phase, int slot) {
         status = s->get_real(s->instance, s->vrs[slot], (size_t)s->counts[slot], s->values + s->offsets[slot]);
     if (status == 1) {
         ++*s->warnings;
-        s->warned_phase = phase;
+        s->warned_phase |= 1 << phase;
     }
     return status;
 }
