@@ -57,14 +57,35 @@ def round_trip(n=20000):
     return dt
 
 
+def cpu_seconds():
+    """CPU time of this process (every thread) and of its children still running (the FMUs' processes)."""
+    import glob
+    import resource
+
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    total = own.ru_utime + own.ru_stime
+    tick = os.sysconf("SC_CLK_TCK")
+    for listing in glob.glob(f"/proc/{os.getpid()}/task/*/children"):
+        try:
+            for pid in open(listing).read().split():
+                fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+                total += (int(fields[11]) + int(fields[12])) / tick
+        except OSError:
+            pass
+    return total
+
+
 class Stopwatch(Observer):
-    """The wall time of the step loop alone (observers start after initialization)."""
+    """The wall time of the step loop alone (observers start after initialization), and its CPU time
+    in this process and the FMUs' (the cost a loaded machine does not hide: no waits in it)."""
 
     def start(self, columns, n_samples):
+        self.c0 = cpu_seconds()
         self.t0 = time.perf_counter()
 
     def end(self, status):
         self.wall = time.perf_counter() - self.t0
+        self.cpu = cpu_seconds() - self.c0
 
 
 class Rows(Stopwatch):
@@ -96,7 +117,8 @@ def timed(system, mode):
     result = run.execute([watch])
     execution._SHARED.clear()
     assert result.status == "ok", result.error
-    return watch.wall, time.perf_counter() - t0 - watch.wall, result.steps, len(system.components), watch.rows
+    return (watch.wall, watch.cpu), time.perf_counter() - t0 - watch.wall, result.steps, len(system.components), \
+        watch.rows
 
 
 def per_step(path, variant, stop, repeats):
@@ -105,8 +127,8 @@ def per_step(path, variant, stop, repeats):
     times, rows = {m: [] for m in MODES}, {}
     for _ in range(repeats):
         for mode in MODES:
-            stepping, setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode)
-            times[mode].append((stepping, setup))
+            (stepping, cpu), setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode)
+            times[mode].append((stepping, setup, cpu))
     medians = {m: tuple(map(statistics.median, zip(*times[m]))) for m in MODES}
     return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES)
 
@@ -114,16 +136,20 @@ def per_step(path, variant, stop, repeats):
 def report(path, variant, stop, repeats):
     """The lines printed for one system (and its figures, for docs/data)."""
     medians, steps, n, same = per_step(path, variant, stop, repeats)
-    inside, setup_in = medians["in-process"]
-    lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside}
+    inside, setup_in, cpu_in = medians["in-process"]
+    lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside,
+                          "in_process_cpu_s": cpu_in}
     for mode in MODES[1:]:
-        apart, setup = medians[mode]
-        extra = (apart - inside) / (steps * n)
+        apart, setup, cpu = medians[mode]
+        extra, extra_cpu = (apart - inside) / (steps * n), (cpu - cpu_in) / (steps * n)
         figures[mode] = {"step_loop_s": apart, "ratio": apart / inside, "us_per_fmu_step": extra * 1e6,
+                         "cpu_s": cpu, "cpu_us_per_fmu_step": extra_cpu * 1e6,
                          "start_end_s_per_fmu": (setup - setup_in) / n}
         lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
-                     f"+{extra * 1e6:.1f} us per FMU-step; start and end +{(setup - setup_in) / n:.2f} s per FMU")
-    head = (f"{Path(path).name} {variant}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s; "
+                     f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us); start and end "
+                     f"+{(setup - setup_in) / n:.2f} s per FMU")
+    head = (f"{Path(path).name} {variant}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s "
+            f"(CPU {cpu_in:.3f} s); "
             f"rows bit for bit the same in all {len(MODES)}: {'yes' if same else 'NO'}")
     return [head] + lines, figures
 
@@ -207,19 +233,22 @@ def render(data):
     names = {"paper.json": "the paper's pythonfmu FMUs (paper.json)",
              "examples/native_plant.json": "the native C plant with the pythonfmu controller, observer and "
                                            "trajectory (examples/native_plant.json)",
-             "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json, a Python step loop)"}
+             "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json: in-process the Python step "
+                                         "loop; isolated, Python makes the calls in the FMU's process)"}
     out = [f"Measured by `python benchmarks/isolation_cost.py` ({data['stop']:g} s of NDO-PD, "
            f"{next(iter(data['systems'].values()))['steps']} steps x 4 FMUs; in-process, isolated with the values "
            f"in shared memory and isolated with the values on the pipe alternated in one run, medians of "
            f"{data['repeats']}; load average {data['load_before']:.1f} to {data['load_after']:.1f} on the "
            f"{os.cpu_count()} cores while other work ran); a pipe round trip between two processes took "
-           f"{data['round_trip_us']:.0f} us.", ""]
+           f"{data['round_trip_us']:.0f} us.  Per FMU-step: the extra wall time of the step loop, then the extra CPU "
+           f"time of the master and the FMUs' processes together (what a loaded machine's waits do not "
+           f"inflate).", ""]
     out.append("| system | in-process step loop | isolated, shared memory | isolated, pipe | start and end per "
                "isolated FMU | rows bit for bit |")
     out.append("|---|---|---|---|---|---|")
     for path, f in data["systems"].items():
-        cells = [f"{f[m]['step_loop_s']:.3f} s ({f[m]['ratio']:.2f}x, {f[m]['us_per_fmu_step']:+.0f} us per FMU-step)"
-                 for m in MODES[1:]]
+        cells = [f"{f[m]['step_loop_s']:.3f} s ({f[m]['ratio']:.2f}x, {f[m]['us_per_fmu_step']:+.0f} us per FMU-step; "
+                 f"CPU {f[m]['cpu_us_per_fmu_step']:+.0f} us)" for m in MODES[1:]]
         out.append(f"| {names.get(path, path)} | {f['in_process_s']:.3f} s | {' | '.join(cells)} | "
                    f"+{f[MODES[1]]['start_end_s_per_fmu']:.2f} s | {'yes' if f['bit_identical'] else 'NO'} |")
     c, sup = data["crash"], data["supervisor"]

@@ -9,5 +9,5 @@
   fmi3              FMI 3.0 instances (FMI3CoSimulation, FMI3ModelExchange): whole arrays per call
   factory           which of those classes runs a component (FMI version, interface, isolation)
   blackbox          where a run is and its unwritten rows, in memory shared with cosim.supervisor
-  isolation/        an FMU in a process of its own: proxy, host and the pipe protocol between them
+  isolation/        an FMU in a process of its own: proxy, host, the pipe protocol and the shared block of values
 """

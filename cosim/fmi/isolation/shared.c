@@ -178,7 +178,7 @@ static int request(Proxy *p, int op, int read, double t, double h) {
 }
 
 static int slot_of(Proxy *p, const unsigned int *vrs, size_t n) {
-    long slot = n ? (long)vrs[0] : -1;
+    long slot = (long)vrs[0];          /* ProcessComponent.real_buffer: at least one element, the slot */
     return slot >= 0 && slot < p->n_slots && p->counts[slot] == (long)n ? (int)slot : -1;
 }
 
