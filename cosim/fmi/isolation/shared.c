@@ -115,7 +115,8 @@ static void after(Proxy *p) {          /* the request in flight was answered OK 
 int proxy_finish(Proxy *p) {
     double start = now(), limit = p->timeout > 0 ? start + p->timeout : 0;
     uint32_t seq = p->seq;
-    for (;;) {
+    int first;
+    for (first = 1;; first = 0) {      /* the process is looked at from the second look on: one syscall less per step */
         uint32_t r = __atomic_load_n(&p->head->reply, __ATOMIC_ACQUIRE);
         double t;
         if (r == seq) {
@@ -135,7 +136,7 @@ int proxy_finish(Proxy *p) {
             p->bad_status = __atomic_load_n(&p->head->status, __ATOMIC_RELAXED);
             return broke(p, PROTOCOL);
         }
-        if (gone(p->pidfd))
+        if (!first && gone(p->pidfd))
             return broke(p, DIED);
         t = now();
         if (p->deadline > 0 && t >= p->deadline)
