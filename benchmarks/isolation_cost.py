@@ -3,13 +3,20 @@
 
 Printed, nothing asserted (docs/errors.md quotes the figures):
   round trip   one message each way on a pipe between two processes (the floor of the transport)
-  per step     the paper's NDO-PD loop (4 pythonfmu FMUs) and the native-plant system in this
-               process and isolated, alternated in one run: the isolated / in-process wall-time
-               ratio of the step loop, the extra time per FMU and communication step, and the
-               extra time to start (a process per FMU) and end a run, per FMU
+  per step     the paper's NDO-PD loop (4 pythonfmu FMUs), the native-plant system and the paper's
+               loop in FMI 3.0, in this process and isolated with the values in shared memory
+               (cosim.fmi.isolation.shared) and on the pipe (COSIM_SHARED_VALUES=off), alternated
+               in one run: the isolated / in-process wall-time ratio of the step loop, the extra
+               time per FMU and communication step, and the extra time to start (a process per
+               FMU) and end a run, per FMU; results checked bit for bit the same
   crash        the NDO-PD loop with a C FMU that segfaults at t = 1 s, in-process and isolated:
                the rows in the results file against the steps completed before the crash
-The machine's load average is printed with the figures.
+  supervisor   the paper study (python -m cosim.master paper.json --no-figures) with crash
+               containment (cosim.supervisor, the default) and without (COSIM_SUPERVISOR=off),
+               alternated: wall time and CPU time (of the command and its children) medians
+The machine's load average is printed with the figures.  ``measure`` returns them for
+``python -m studies.report --only isolation`` (docs/data/isolation.json), ``render`` the text of
+docs/errors.md's region isolation-cost.
 """
 import argparse
 import json
@@ -50,36 +57,101 @@ def round_trip(n=20000):
     return dt
 
 
+def cpu_seconds():
+    """CPU time of this process (every thread) and of its children still running (the FMUs' processes)."""
+    import glob
+    import resource
+
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    total = own.ru_utime + own.ru_stime
+    tick = os.sysconf("SC_CLK_TCK")
+    for listing in glob.glob(f"/proc/{os.getpid()}/task/*/children"):
+        try:
+            for pid in open(listing).read().split():
+                fields = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+                total += (int(fields[11]) + int(fields[12])) / tick
+        except OSError:
+            pass
+    return total
+
+
 class Stopwatch(Observer):
-    """The wall time of the step loop alone (observers start after initialization)."""
+    """The wall time of the step loop alone (observers start after initialization), and its CPU time
+    in this process and the FMUs' (the cost a loaded machine does not hide: no waits in it)."""
 
     def start(self, columns, n_samples):
+        self.c0 = cpu_seconds()
         self.t0 = time.perf_counter()
 
     def end(self, status):
         self.wall = time.perf_counter() - self.t0
+        self.cpu = cpu_seconds() - self.c0
 
 
-def timed(system, isolated):
+class Rows(Stopwatch):
+    """The step loop's wall time and every row (to compare the ways bit for bit)."""
+
+    def start(self, columns, n_samples):
+        self.rows = []
+        super().start(columns, n_samples)
+
+    def sample(self, k, row):
+        self.rows.append(tuple(row))
+
+    def samples(self, k, rows):
+        self.rows.extend(map(tuple, rows))
+
+
+MODES = ("in-process", "shared memory", "pipe")
+
+
+def timed(system, mode):
     for spec in system.components.values():
-        spec.isolated = isolated
+        spec.isolated = mode != "in-process"
+    execution._SHARED.clear()
+    if mode == "pipe":
+        execution._SHARED["path"] = None
     run = execution.Run(system)
-    watch = Stopwatch()
+    watch = Rows()
     t0 = time.perf_counter()
     result = run.execute([watch])
+    execution._SHARED.clear()
     assert result.status == "ok", result.error
-    return watch.wall, time.perf_counter() - t0 - watch.wall, result.steps, len(system.components)
+    return (watch.wall, watch.cpu), time.perf_counter() - t0 - watch.wall, result.steps, len(system.components), \
+        watch.rows
 
 
 def per_step(path, variant, stop, repeats):
+    """{mode: (step loop [s], set-up and end [s])} medians, steps, FMUs, whether every mode's rows are the same."""
     study = config.load(path)
-    times = {False: [], True: []}
+    times, rows = {m: [] for m in MODES}, {}
     for _ in range(repeats):
-        for isolated in (False, True):
-            stepping, setup, steps, n = timed(study.system(variant, {"stop": stop}), isolated)
-            times[isolated].append((stepping, setup))
-    (inside, setup_in), (apart, setup_apart) = [tuple(map(statistics.median, zip(*times[k]))) for k in (False, True)]
-    return inside, apart, (apart - inside) / (steps * n), steps, n, (setup_apart - setup_in) / n
+        for mode in MODES:
+            (stepping, cpu), setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode)
+            times[mode].append((stepping, setup, cpu))
+    medians = {m: tuple(map(statistics.median, zip(*times[m]))) for m in MODES}
+    return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES)
+
+
+def report(path, variant, stop, repeats):
+    """The lines printed for one system (and its figures, for docs/data)."""
+    medians, steps, n, same = per_step(path, variant, stop, repeats)
+    inside, setup_in, cpu_in = medians["in-process"]
+    lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside,
+                          "in_process_cpu_s": cpu_in}
+    for mode in MODES[1:]:
+        apart, setup, cpu = medians[mode]
+        extra, extra_cpu = (apart - inside) / (steps * n), (cpu - cpu_in) / (steps * n)
+        figures[mode] = {"step_loop_s": apart, "ratio": apart / inside, "us_per_fmu_step": extra * 1e6,
+                         "cpu_s": cpu, "cpu_us_per_fmu_step": extra_cpu * 1e6,
+                         "start_end_s_per_fmu": (setup - setup_in) / n}
+        lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
+                     f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us); start and end "
+                     f"+{(setup - setup_in) / n:.2f} s per FMU")
+    head = (f"{Path(path).name} {variant}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s "
+            f"(CPU {cpu_in:.3f} s); "
+            f"rows bit for bit the same in all {len(MODES)}: {'yes' if same else 'NO'}")
+    return [head] + lines, figures
 
 
 def crash_rows(stop):
@@ -104,23 +176,99 @@ def crash_rows(stop):
     return out
 
 
+SYSTEMS = ("paper.json", "examples/native_plant.json", "examples/paper_fmi3.json")
+
+
+def supervisor_cost(repeats):
+    """{"on"/"off": {"wall_s", "cpu_s"}} medians of the paper study with and without the supervisor, alternated."""
+    import resource
+
+    times = {"on": [], "off": []}
+    with tempfile.TemporaryDirectory() as folder:
+        for k in range(repeats):
+            for mode in ("on", "off"):
+                env = {**os.environ, "PYTHONPATH": str(ROOT), **({"COSIM_SUPERVISOR": "off"} if mode == "off" else {})}
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                done = subprocess.run([sys.executable, "-m", "cosim.master", str(ROOT / "paper.json"), "-q",
+                                       "--no-figures", "-o", str(Path(folder) / f"{mode}{k}")], cwd=ROOT, env=env,
+                                      capture_output=True)
+                wall = time.perf_counter() - t0
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                assert done.returncode == 0, done.stderr[-2000:]
+                cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+                times[mode].append((wall, cpu))
+    return {m: {"wall_s": statistics.median(w for w, _ in v), "cpu_s": statistics.median(c for _, c in v)}
+            for m, v in times.items()}
+
+
+def measure(stop=2.0, repeats=3, supervisor_repeats=5, echo=print):
+    """Every figure of the module's docstring, as a dict (``echo`` gets the lines as they are measured)."""
+    data = {"load_before": os.getloadavg()[0], "stop": stop, "repeats": repeats}
+    echo(f"load average before: {data['load_before']:.2f} ({os.cpu_count()} cores)")
+    data["round_trip_us"] = round_trip() * 1e6
+    echo(f"pipe round trip: {data['round_trip_us']:.1f} us")
+    data["systems"] = {}
+    for path in SYSTEMS:
+        lines, data["systems"][path] = report(ROOT / path, "NDO-PD", stop, repeats)
+        echo("\n".join(lines))
+    data["crash"] = {}
+    for isolated, (n, final) in crash_rows(2.0).items():
+        data["crash"]["isolated" if isolated else "in-process"] = {"rows": n, "final_name": final}
+        echo(f"crash at t = 1 s ({'isolated' if isolated else 'in-process'}): {n} rows of the 1001 completed "
+             f"(t = 0 .. 1 s) in {'NDO-PD.csv' if final else 'NDO-PD.csv.part'}: {1001 - n} lost")
+    data["supervisor"] = sup = supervisor_cost(supervisor_repeats)
+    data["supervisor_repeats"] = supervisor_repeats
+    echo(f"paper study, supervised: {sup['on']['wall_s']:.2f} s wall, {sup['on']['cpu_s']:.2f} s CPU; "
+         f"COSIM_SUPERVISOR=off: {sup['off']['wall_s']:.2f} s wall, {sup['off']['cpu_s']:.2f} s CPU; "
+         f"supervised / off: wall {sup['on']['wall_s'] / sup['off']['wall_s']:.3f}, "
+         f"CPU {sup['on']['cpu_s'] / sup['off']['cpu_s']:.3f}")
+    data["load_after"] = os.getloadavg()[0]
+    echo(f"load average after: {data['load_after']:.2f}")
+    return data
+
+
+def render(data):
+    """docs/errors.md's region isolation-cost from ``measure``'s figures."""
+    names = {"paper.json": "the paper's pythonfmu FMUs (paper.json)",
+             "examples/native_plant.json": "the native C plant with the pythonfmu controller, observer and "
+                                           "trajectory (examples/native_plant.json)",
+             "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json: in-process the Python step "
+                                         "loop; isolated, Python makes the calls in the FMU's process)"}
+    out = [f"Measured by `python benchmarks/isolation_cost.py` ({data['stop']:g} s of NDO-PD, "
+           f"{next(iter(data['systems'].values()))['steps']} steps x 4 FMUs; in-process, isolated with the values "
+           f"in shared memory and isolated with the values on the pipe alternated in one run, medians of "
+           f"{data['repeats']}; load average {data['load_before']:.1f} to {data['load_after']:.1f} on the "
+           f"{os.cpu_count()} cores while other work ran); a pipe round trip between two processes took "
+           f"{data['round_trip_us']:.0f} us.  Per FMU-step: the extra wall time of the step loop, then the extra CPU "
+           f"time of the master and the FMUs' processes together (what a loaded machine's waits do not "
+           f"inflate).", ""]
+    out.append("| system | in-process step loop | isolated, shared memory | isolated, pipe | start and end per "
+               "isolated FMU | rows bit for bit |")
+    out.append("|---|---|---|---|---|---|")
+    for path, f in data["systems"].items():
+        cells = [f"{f[m]['step_loop_s']:.3f} s ({f[m]['ratio']:.2f}x, {f[m]['us_per_fmu_step']:+.0f} us per FMU-step; "
+                 f"CPU {f[m]['cpu_us_per_fmu_step']:+.0f} us)" for m in MODES[1:]]
+        out.append(f"| {names.get(path, path)} | {f['in_process_s']:.3f} s | {' | '.join(cells)} | "
+                   f"+{f[MODES[1]]['start_end_s_per_fmu']:.2f} s | {'yes' if f['bit_identical'] else 'NO'} |")
+    c, sup = data["crash"], data["supervisor"]
+    out += ["", f"A C FMU that segfaults at t = 1 s (1001 rows completed): {c['in-process']['rows']} rows written "
+                f"in-process (supervised), {c['isolated']['rows']} isolated.  The paper study (`python -m cosim.master "
+                f"paper.json --no-figures`, medians of {data['supervisor_repeats']} alternated runs) took "
+                f"{sup['on']['wall_s']:.2f} s wall and {sup['on']['cpu_s']:.2f} s CPU supervised (the default) and "
+                f"{sup['off']['wall_s']:.2f} s wall and {sup['off']['cpu_s']:.2f} s CPU with `COSIM_SUPERVISOR=off`: "
+                f"{100 * (sup['on']['cpu_s'] / sup['off']['cpu_s'] - 1):+.1f} % CPU, "
+                f"{100 * (sup['on']['wall_s'] / sup['off']['wall_s'] - 1):+.1f} % wall."]
+    return "\n".join(out) + "\n"
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stop", type=float, default=2.0)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--supervisor-repeats", type=int, default=5)
     args = p.parse_args()
-    print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores)")
-    print(f"pipe round trip: {round_trip() * 1e6:.1f} us")
-    for path, variant in ((ROOT / "paper.json", "NDO-PD"), (ROOT / "examples" / "native_plant.json", "NDO-PD")):
-        inside, apart, extra, steps, n, start = per_step(path, variant, args.stop, args.repeats)
-        print(f"{path.name} {variant}: {steps} steps x {n} FMUs, step loop: in-process {inside:.3f} s, isolated "
-              f"{apart:.3f} s, ratio {apart / inside:.2f}, +{extra * 1e6:.1f} us per FMU-step; start and end "
-              f"+{start:.2f} s per FMU")
-    rows = crash_rows(2.0)
-    for isolated, (n, final) in rows.items():
-        print(f"crash at t = 1 s ({'isolated' if isolated else 'in-process'}): {n} rows of the 1001 completed "
-              f"(t = 0 .. 1 s) in {'NDO-PD.csv' if final else 'NDO-PD.csv.part'}: {1001 - n} lost")
-    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    measure(args.stop, args.repeats, args.supervisor_repeats)
 
 
 if __name__ == "__main__":
