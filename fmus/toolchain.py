@@ -40,7 +40,10 @@ FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.
 #: The Linux binary of every pythonfmu FMU we build: the shared part, the header, the FMI 2.0 and 3.0
 #: layers and the writer of their forwarded functions; pythonfmu's own binary goes beside it, unchanged.
 PYLOADER = ROOT / "fmus" / "pyloader"
-PYLOADER_SOURCES = tuple(PYLOADER / name for name in ("pyloader.c", "pyloader.h", "fmi2.c", "fmi3.c", "forwarding.py"))
+#: The FMI layer of each version (FMI 2.0's with the fast path of fmi2GetReal/fmi2SetReal, fastcalls.c).
+PYLOADER_LAYERS = {2: ("fmi2.c", "fastcalls.c", "fastcalls.h"), 3: ("fmi3.c",)}
+PYLOADER_SOURCES = tuple(PYLOADER / name for name in ("pyloader.c", "pyloader.h", "forwarding.py",
+                                                      *(f for layer in PYLOADER_LAYERS.values() for f in layer)))
 PYTHONFMU_BINARY = "libpythonfmu-export.so"
 #: The package that builds the FMUs of each FMI version, and where it keeps its Linux binary.
 PYTHONFMU = {2: ("pythonfmu", "linux64"), 3: ("pythonfmu3", "x86_64-linux")}
@@ -246,11 +249,11 @@ def build_pyloader(binary, home=None, fmi=2):
         functions = forwarding.exported(pythonfmu_binary(fmi), f"fmi{fmi}")
     except (OSError, subprocess.CalledProcessError) as exc:
         return None, f"cannot list the functions of {pythonfmu_binary(fmi)} with nm (binutils): {exc}"
-    layer = f"fmi{fmi}.c"
+    layer = {name: PYLOADER / name for name in PYLOADER_LAYERS[fmi]}
     forwarded = forwarding.forwarded_header(fmi_headers(fmi) / f"fmi{fmi}FunctionTypes.h", functions, fmi)
     with tempfile.TemporaryDirectory(prefix="pyloader_") as folder:
         _compile(Path(folder), {"pyloader.c": PYLOADER / "pyloader.c", "pyloader.h": PYLOADER / "pyloader.h",
-                                layer: PYLOADER / layer, "forwarded.h": forwarded,
+                                **layer, "forwarded.h": forwarded,
                                 "pyloader_config.h": pyloader_config(home)}, binary,
                  include=[include], flags=["-O2", "-std=gnu11", "-fvisibility=hidden", "-Wall", "-Wextra",
                                            "-Wl,-z,defs"], libs=["-ldl", "-lpthread"], what="fmus/pyloader",

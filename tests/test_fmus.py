@@ -592,3 +592,97 @@ def test_setting_an_output_or_reading_an_integer_as_real_is_an_error(open_fmu):
     c = open_fmu("controller").initialize()
     with pytest.raises(FMICallException):
         c.call("getReal", [c.vr["q[1]"], c.vr["law"]])
+
+
+# --- fmus/pyloader's fast path of getReal and setReal (fastcalls.c) --------------------------------------------
+def _slave(fmu):
+    """The Python slave (ArmSlave) behind ``fmu`` (an instance name of its own: an abandoned instance keeps its
+    slave), whose get_real and set_real are made to count their calls."""
+    import gc
+    gc.collect()                           # a slave that pythonfmu's reset replaced
+    slave, = [o for o in gc.get_objects() if any(c.__name__ == "ArmSlave" for c in type(o).__mro__)
+              and o.instance_name == fmu.fmu.instanceName]
+    slave.calls = []
+    for method in ("get_real", "set_real"):
+        def counted(*args, method=method, python=getattr(slave, method)):
+            slave.calls.append(method)
+            return python(*args)
+        setattr(slave, method, counted)    # what pythonfmu's binary calls by name
+    return slave
+
+
+def test_the_steps_real_values_bypass_pythonfmus_path_with_the_same_numbers(open_fmu):
+    """getReal and setReal of our FMUs call the slave's plan without pythonfmu's get_real/set_real; the
+    values are those of its Python path (which reads each variable alone, here), also after reset (a
+    new slave); a list the plan declines (an Integer) goes pythonfmu's way, with its error."""
+    c = open_fmu("controller", "fast_controller").initialize()
+    slave = _slave(c)
+    inputs = {f"{v}[{i}]": 0.1 * k - 0.03 * i for k, v in enumerate(("q", "dq", "qd", "dqd", "ddqd", "f_hat"))
+              for i in (1, 2)}
+    for _ in range(2):
+        c.set(inputs)
+        got = c.get(["tau[2]", "q[1]", "tau[1]", "Kff[2,1]"])
+        assert slave.calls == []
+        assert got == [type(slave).get_real(slave, [c.vr[n]])[0] for n in ["tau[2]", "q[1]", "tau[1]", "Kff[2,1]"]]
+        inputs = {name: -value for name, value in inputs.items()}
+    with pytest.raises(FMICallException):
+        c.call("getReal", [c.vr["q[1]"], c.vr["law"]])
+    assert slave.calls[0] == "get_real"
+    p = open_fmu("plant", "fast_plant").initialize({"q0[1]": 0.25})
+    p.call("reset")
+    fresh = open_fmu("plant").initialize()
+    p.initialize()
+    for fmu in (p, fresh):
+        fmu.set({"tau[1]": 4.0, "tau[2]": -2.0})
+        fmu.step(H)
+    slave = _slave(p)
+    assert p.get(vec("q") + vec("dq")) == fresh.get(vec("q") + vec("dq"))
+    assert slave.calls == []
+
+
+def test_an_error_in_a_fast_read_is_reported_once_as_pythonfmu_reports_it(open_fmu):
+    """The controller refuses bad gains when its torque is read in initialization mode: the fast attempt's
+    message is taken back and pythonfmu's path makes the call again, so the host sees one message and
+    the status pythonfmu gives a raised exception (fmi2Fatal), as with its path alone."""
+    c = open_fmu("controller", "bad_gain", logging_on=True)
+    c.call("setupExperiment", None, 0.0)
+    c.call("enterInitializationMode")
+    c.set({"beta": 4})
+    with pytest.raises(FMICallException) as info:
+        c.call("getReal", [c.vr["tau[1]"], c.vr["tau[2]"]])
+    assert info.value.status == 4      # pythonfmu reports a raised exception at fmi2Fatal
+    errors = [m for status, _, m in c.log if status == 3 and "beta = 4" in m]
+    assert len(errors) == 1, c.log
+
+
+@pytest.mark.parametrize("outcome", ["raises", "false", "logs"])
+def test_a_step_that_does_not_simply_succeed_is_reported_as_pythonfmu_reports_it(open_fmu, outcome):
+    """The fast path makes the step itself; one that raises, returns false or logs is handed to pythonfmu's
+    binary, which reports it as its own: the exception's text at fmi2Fatal, fmi2Discard, or the message
+    and fmi2OK; the step is made once (the plant's time advances by one call)."""
+    fmu = open_fmu("plant", f"step_{outcome}", logging_on=True).initialize()
+    slave = _slave(fmu)
+    cls, steps = type(slave), []
+    original = cls.do_step
+
+    def do_step(self, current_time, step_size):
+        steps.append(current_time)
+        if outcome == "raises":
+            raise ArithmeticError("plant diverged at %s" % current_time)
+        if outcome == "logs":
+            self.log("a note from the step")
+        return outcome != "false"
+    cls.do_step = do_step
+    try:
+        status = fmu.call("fmi2DoStep", fmu.fmu.component, 0.0, H, 1)
+    except FMICallException as failed:   # the instance is abandoned: pythonfmu drops a slave that raised
+        status = failed.status
+    finally:
+        cls.do_step = original
+    assert steps == [0.0]
+    assert status == {"raises": 4, "false": 2, "logs": 0}[outcome]
+    if outcome == "raises":
+        assert any(s == 4 and "ArithmeticError('plant diverged at 0.0')" in m for s, _, m in fmu.log), fmu.log
+    if outcome == "logs":
+        assert [m for _, _, m in fmu.log if "a note" in m] == ["a note from the step"]
+    assert "do_step" not in vars(slave)

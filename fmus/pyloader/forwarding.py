@@ -5,7 +5,8 @@ Each exported function gets a pointer into pythonfmu's binary, looked up by ``py
 one that takes the instance first and returns a status (or nothing) is defined here: for a NULL instance,
 or where the FMU cannot run, it returns an error (or does nothing); otherwise it gives the calling thread a
 lasting Python thread state and calls pythonfmu's function.  The FMI layer (fmi2.c, fmi3.c) defines the
-others (instantiate, version), so the front exports exactly what pythonfmu's binary does.
+others (instantiate, version) and those of ``LAYER``, so the front exports exactly what pythonfmu's binary
+does.
 """
 import re
 import subprocess
@@ -14,6 +15,9 @@ from pathlib import Path
 #: ``typedef RESULT fmiXNameTYPE(PARAMETERS);`` in fmiXFunctionTypes.h
 FUNCTION_TYPE = re.compile(r"typedef\s+([\w\s*]+?)\s*\b(fmi[23]\w+)TYPE\s*\(([^;]*?)\)\s*;", re.S)
 COMMENT = re.compile(r"/\*.*?\*/|//[^\n]*", re.S)
+#: The functions with an instance that the FMI layer defines itself: FMI 2.0's Real values and step take
+#: the fast path of fastcalls.c, which must know when pythonfmu makes (reset) or drops (free) a slave.
+LAYER = {2: ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep", "fmi2Reset", "fmi2FreeInstance"), 3: ()}
 
 
 def function_types(header):
@@ -56,7 +60,8 @@ def forwarded_header(header, functions, fmi):
              "    PYTHONFMU_FUNCTIONS(BIND)", "    return NULL;", "}"]
     for name in functions:
         result, parameters = types[name]
-        if not parameters or not parameters[0].startswith(instance + " ") or result not in (status, "void"):
+        if not parameters or not parameters[0].startswith(instance + " ") or result not in (status, "void") \
+                or name in LAYER[fmi]:
             continue                                                    # defined by the FMI layer
         parameters, names = zip(*(named(p, i) for i, p in enumerate(parameters)))
         error, call = ("", "") if result == "void" else (f" fmi{fmi}Error", "return ")

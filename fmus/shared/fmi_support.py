@@ -5,6 +5,9 @@ registered variables in an FMU state.  ``ArmSlave`` adds all three (the first tw
 fmi_xml.complete, the state with slave_common), so that every FMU passes ``fmpy validate`` and
 a master sees the true direct feedthrough of each output.
 """
+import sys
+from _thread import get_ident
+
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
@@ -16,6 +19,11 @@ PARAMETER = Fmi2Causality.parameter
 INPUT = Fmi2Causality.input
 OUTPUT = Fmi2Causality.output
 CAUSALITY = Fmi2Causality          # by name: CAUSALITY["input"]
+#: The dict that fmus/pyloader (fastcalls.c, REGISTRY) puts in ``sys``: while pythonfmu makes a slave on a
+#: thread, the list under the thread's ident, which the slave appends itself to; pyloader then serves
+#: fmi2GetReal, fmi2SetReal and fmi2DoStep by its ``_fast_calls``.
+FAST_CALLS = "_pyloader_fast_calls"
+NO_PLAN = object()
 
 
 class ArmSlave(SlaveCommon, Fmi2Slave):
@@ -31,6 +39,9 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
         self._places = {}    # value reference -> (attribute, index, index) of every settable Real variable
         self._parameter_vrs = set()
         self._plans = {}     # (get or set, value references) -> the plan of that call, made on its first use
+        made = getattr(sys, FAST_CALLS, {}).get(get_ident())   # fmus/pyloader, while pythonfmu makes us
+        if isinstance(made, list):
+            made.append(self)
 
     # --- variables -----------------------------------------------------------------------
     def scalar(self, name, causality, unit, description, integer=False):
@@ -93,14 +104,14 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
     def get_real(self, vrs):
         """As pythonfmu's (the same values in the same order), each vector read once per call: the
         plan of a list of value references is made on its first call and kept."""
-        plan = self._plans.get(("get", *vrs))
-        if plan is None:
+        plan = self._plans.get(("get", *vrs), NO_PLAN)
+        if plan is NO_PLAN:
             plan = self._plans[("get", *vrs)] = self._read_plan(vrs)
-        if plan is False:   # a variable that is not ours or not Real: pythonfmu's way, with its error
+        if plan is None:   # a variable that is not ours or not Real: pythonfmu's way, with its error
             return super().get_real(vrs)
         values = []
-        for read, indices in plan:
-            if indices is None:
+        for read, indices, whole in plan:
+            if whole:
                 values += read()
             else:
                 vector = read()
@@ -108,10 +119,11 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
         return [float(v) for v in values]
 
     def _read_plan(self, vrs):
-        """[(reader, indices or None for the whole vector in order)] of consecutive reads of one vector."""
+        """[(reader, indices, whether they are the whole vector in order)] of consecutive reads of one
+        vector, or None when a variable is not ours."""
         reads = self._reads
         if any(vr not in reads for vr in vrs):
-            return False
+            return None
         plan = []
         for vr in vrs:
             read, i, n = reads[vr]
@@ -119,36 +131,25 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
                 plan[-1][1].append(i)
             else:
                 plan.append((read, [i], n))
-        return [(read, None if indices == list(range(n)) else indices) for read, indices, n in plan]
+        return [(read, tuple(indices), indices == list(range(n))) for read, indices, n in plan]
 
     def set_real(self, vrs, values):
         """As pythonfmu's setters one by one, but ``inputs_changed`` once per call: it recomputes from
         all current values, so once after the last value is the same as once after each.  Consecutive
         elements of one vector are set as one slice of its list."""
-        plan = self._plans.get(("set", *vrs))
-        if plan is None:
-            plan = self._plans[("set", *vrs)] = self._write_plan(vrs)
-        if plan is False or len(values) != len(vrs):
+        write = self._plans.get(("set", *vrs), NO_PLAN)
+        if write is NO_PLAN:
+            write = self._plans[("set", *vrs)] = self._writer(vrs)
+        if write is None or len(values) != len(vrs):
             return super().set_real(vrs, values)
-        writes, parameters = plan
-        for name, i, j, k, m in writes:
-            if i is None:
-                setattr(self, name, values[k])
-            elif j is None:
-                getattr(self, name)[i:i + m] = values[k:k + m]
-            else:
-                getattr(self, name)[i][j] = values[k]
-        if parameters:
-            self.parameters_changed()
-        if writes:
-            self.inputs_changed()
+        write(values)
 
-    def _write_plan(self, vrs):
-        """([(attribute, i, j, first value, count)] with runs of vector elements merged, whether a
-        parameter is among them), or False when a variable is not ours."""
+    def _writer(self, vrs):
+        """The function that sets ``values`` of ``vrs`` (one slice per run of vector elements), or None
+        when a variable is not ours or not settable."""
         places = self._places
         if any(vr not in places for vr in vrs):
-            return False
+            return None
         writes = []
         for k, vr in enumerate(vrs):
             name, i, j = places[vr]
@@ -157,7 +158,51 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
                 writes[-1][4] += 1
             else:
                 writes.append([name, i, j, k, 1])
-        return [tuple(w) for w in writes], any(vr in self._parameter_vrs for vr in vrs)
+        writes = [tuple(w) for w in writes]
+        parameters = any(vr in self._parameter_vrs for vr in vrs)
+
+        def write(values):
+            for name, i, j, k, m in writes:
+                if i is None:
+                    setattr(self, name, values[k])
+                elif j is None:
+                    getattr(self, name)[i:i + m] = values[k:k + m]
+                else:
+                    getattr(self, name)[i][j] = values[k]
+            if parameters:
+                self.parameters_changed()
+            if writes:
+                self.inputs_changed()
+        return write
+
+    def _fast_calls(self, kind, vrs):
+        """The plan of fmus/pyloader's fast path (fastcalls.c) for fmi2GetReal (``kind`` "get") or
+        fmi2SetReal ("set") of the value references ``vrs``, or for fmi2DoStep ("step", no references),
+        which it then calls in place of pythonfmu's path (C++ calling get_real, set_real or do_step by
+        name, with lists built per call): for get, ((reader, indices), ...), the values being
+        reader()[i] for i in indices, part after part; for set, (writer,), where writer(values) is
+        set_real(vrs, values); for step, (do_step, _replay).  None where pythonfmu's path must serve (a
+        variable that is not ours, a subclass with its own get_real or set_real)."""
+        if kind == "step":
+            return self.do_step, self._replay
+        if kind == "get" and type(self).get_real is ArmSlave.get_real:
+            plan = self._read_plan(vrs)
+            return None if plan is None else tuple((read, indices) for read, indices, _ in plan)
+        if kind == "set" and type(self).set_real is ArmSlave.set_real:
+            write = self._writer(vrs)
+            return None if write is None else (write,)
+        return None
+
+    def _replay(self, outcome):
+        """Have the next call of do_step return ``outcome``, or raise it (an exception), without
+        stepping: fmus/pyloader's fast path hands pythonfmu's binary so a step it made and that did not
+        simply succeed, for pythonfmu to report as it reports its own."""
+        def replayed(current_time, step_size):
+            del self.do_step
+            if isinstance(outcome, BaseException):
+                raise outcome
+            return outcome
+        self.do_step = replayed
 
     def _set_item(self, name, i, value):
         getattr(self, name)[i] = value
