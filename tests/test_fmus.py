@@ -686,3 +686,26 @@ def test_a_step_that_does_not_simply_succeed_is_reported_as_pythonfmu_reports_it
     if outcome == "logs":
         assert [m for _, _, m in fmu.log if "a note" in m] == ["a note from the step"]
     assert "do_step" not in vars(slave)
+
+
+def test_instances_made_at_once_on_several_threads_each_serve_their_own_slave(open_fmu):
+    """Each FMU binary registers the slave pythonfmu makes under the instantiating thread (fastcalls.c):
+    plants and controllers instantiated at the same time on two threads each read their own slave."""
+    import threading
+    made, start = {}, threading.Barrier(2)
+
+    def instantiate(name):
+        start.wait()
+        for k in range(4):
+            made[f"{name}_t{k}"] = open_fmu(name, f"{name}_t{k}")
+    threads = [threading.Thread(target=instantiate, args=(name,)) for name in ("plant", "controller")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for k, (instance, fmu) in enumerate(sorted(made.items())):
+        fmu.initialize({"q0[1]": 0.1 * k} if instance.startswith("plant") else {"kp": 100.0 + k})
+        names = vec("q") + vec("dq") if instance.startswith("plant") else vec("tau") + ["kp"]
+        slave = _slave(fmu)
+        assert fmu.get(names) == type(slave).get_real(slave, [fmu.vr[n] for n in names])
+        assert slave.calls == []       # served by the fast path, from this instance's own slave

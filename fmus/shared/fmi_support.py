@@ -23,7 +23,7 @@ CAUSALITY = Fmi2Causality          # by name: CAUSALITY["input"]
 #: thread, the list under the thread's ident, which the slave appends itself to; pyloader then serves
 #: fmi2GetReal, fmi2SetReal and fmi2DoStep by its ``_fast_calls``.
 FAST_CALLS = "_pyloader_fast_calls"
-NO_PLAN = object()
+NO_PLAN = object()                 # in ArmSlave._plans: no plan made yet for that list (None: pythonfmu's way)
 
 
 class ArmSlave(SlaveCommon, Fmi2Slave):
@@ -34,7 +34,6 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._getters = {}   # value reference -> getter, for every Real variable registered below
         self._reads = {}     # value reference -> (reader of its vector, index, length) of every Real variable
         self._places = {}    # value reference -> (attribute, index, index) of every settable Real variable
         self._parameter_vrs = set()
@@ -93,7 +92,6 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
                 self._units[vname] = unit
 
     def _fast_access(self, var, read, place, causality):
-        self._getters[var.value_reference] = var.getter
         self._reads[var.value_reference] = read
         if place is not None:
             self._places[var.value_reference] = place
@@ -195,8 +193,8 @@ class ArmSlave(SlaveCommon, Fmi2Slave):
 
     def _replay(self, outcome):
         """Have the next call of do_step return ``outcome``, or raise it (an exception), without
-        stepping: fmus/pyloader's fast path hands pythonfmu's binary so a step it made and that did not
-        simply succeed, for pythonfmu to report as it reports its own."""
+        stepping: how fmus/pyloader's fast path hands a step it made, and that did not simply succeed,
+        to pythonfmu's binary, which then reports it as it reports its own."""
         def replayed(current_time, step_size):
             del self.do_step
             if isinstance(outcome, BaseException):
