@@ -18,7 +18,8 @@ from .timing import ROOT, Timing, machine
 
 TIMED = """
 import sys, time
-from cosim import config, execution
+from cosim.description import config
+from cosim.run import execution
 run = execution.Run(config.load(sys.argv[1]).system(sys.argv[2], {"stop": float(sys.argv[3])}))
 w, c = time.perf_counter(), time.process_time()
 result = run.execute([])

@@ -10,6 +10,7 @@ The default run is the whole report on the smallest sizes that still exercise ev
 (SMALL: two ring sizes and two step counts, so that the marginal costs exist; one sweep sample
 of one variant); ``--quick`` as a user runs it is the same check, marked slow (.ci/run runs it).
 """
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -129,3 +130,15 @@ def test_inprocess_loop_takes_the_defaults_of_the_fmus(tmp_path):
                           timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.split() == ["NDO-NTSMC", "identical", "NTSMC", "identical", "NDO-PD", "identical"]
+
+
+@pytest.mark.slow
+def test_before_after_runs_each_variant_in_both_checkouts():
+    """``python -m benchmarks.before_after`` (docs/performance.md) against this checkout itself: its timed
+    script runs the current package layout (it imported modules that had moved), one row per variant."""
+    r = subprocess.run([sys.executable, "-m", "benchmarks.before_after", str(ROOT), "--config", "paper.json",
+                        "--stop", "0.01", "--repeat", "1", "--cpu", str(min(os.sched_getaffinity(0)))],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    rows = [line.split()[0] for line in r.stdout.splitlines()[2:-1]]
+    assert rows == ["NDO-NTSMC", "NTSMC", "NDO-PD", "whole"], r.stdout
