@@ -57,11 +57,16 @@ def run_serial(plan, out):
 
 @pytest.fixture(scope="module")
 def scheduler():
-    """A LocalCluster as the issue asks for CI: 2 worker processes, one thread each."""
+    """A LocalCluster as the issue asks for CI: 2 worker processes, one thread each, without dask's
+    profiler and monitors (the executor's QUIET_WORKERS: they only cost CPU while the cluster waits
+    between the tests, and change no result)."""
+    import dask
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=logging.CRITICAL) as cluster:
+    with dask.config.set(sweep_executors.QUIET_WORKERS):      # read by the workers as they start
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.CRITICAL)
+    with cluster:
         yield cluster.scheduler_address
 
 
@@ -350,12 +355,15 @@ def test_results_of_another_study_are_not_mixed_in(tmp_path):
         run_serial(other, tmp_path)
 
 
-def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path):
-    """6 runs of 0.5 s, Ctrl-C once two are recorded (polled every 0.1 s; a run takes about 1 s)."""
+def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path, capsys):
+    """6 runs of 0.5 s, Ctrl-C once two are recorded (polled every 0.1 s; a run takes about 1 s) in the
+    command's own process; then the command again resumes the study (in this process and with --in-process:
+    the resume is about the results file, and its runs need not be isolated again to show it)."""
     path = write_sweep(tmp_path, variants=["NTSMC"], experiment={"stop": 0.5},
                        parameters={"plant.mu_c": {"grid": {"linspace": [0, 20, 6]}}})
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "cosim.sweep", str(path), "-o", str(out), "--serial", "-q", "--no-figures"]
+    arguments = [str(path), "-o", str(out), "--serial", "-q", "--no-figures"]
+    command = [sys.executable, "-m", "cosim.sweep", *arguments]
     proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     results = out / "runs.csv"
     for _ in range(600):                     # until two runs are recorded (at most 60 s)
@@ -368,9 +376,11 @@ def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path):
     assert "run the same command again to resume" in err and "Traceback" not in err
     done = rows(results)
     assert 2 <= len(done) < 6 and all(r["status"] == "ok" for r in done)
-    again = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert again.returncode == 0, again.stderr
-    assert f"{6 - len(done)} run(s) in" in again.stdout and f"{len(done)} finished earlier" in again.stdout
+    capsys.readouterr()
+    code = sweep_cli.main([*arguments, "--in-process"])
+    again = capsys.readouterr()
+    assert code == 0, again.err
+    assert f"{6 - len(done)} run(s) in" in again.out and f"{len(done)} finished earlier" in again.out
     final = rows(results)
     assert len(final) == 6 and len({r["run_id"] for r in final}) == 6
     assert [r for r in final if r["run_id"] in {d["run_id"] for d in done}] == done
