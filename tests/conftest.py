@@ -158,18 +158,27 @@ PAPER_STOP = 3.0
 
 @pytest.fixture(scope="session")
 def paper_study(tmp_path_factory):
-    """``python -m cosim.master paper.json --stop 3`` once per session, in a child process (with
+    """``python -m cosim.master paper.json --stop 3`` once per test run, in a child process (with
     the metrics and figures): (the completed process, the output folder).  Tests that need the
-    paper study's own results read them from here instead of running it again."""
+    paper study's own results read them from here instead of running it again; the pytest-xdist
+    workers share the one run (support.once_per_run)."""
+    import json
     import subprocess
     import sys
     from pathlib import Path
 
-    out = tmp_path_factory.mktemp("paper_study")
-    done = subprocess.run([sys.executable, "-m", "cosim.master", "paper.json", "-o", str(out), "-q",
-                           "--stop", str(PAPER_STOP)], cwd=Path(__file__).resolve().parent.parent,
-                          capture_output=True, text=True, timeout=300)
-    return done, out
+    from support import once_per_run
+
+    command = [sys.executable, "-m", "cosim.master", "paper.json", "-o", "OUT", "-q", "--stop", str(PAPER_STOP)]
+
+    def run(folder):
+        done = subprocess.run([str(folder / "out") if a == "OUT" else a for a in command],
+                              cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True, timeout=300)
+        (folder / "process.json").write_text(json.dumps([done.args, done.returncode, done.stdout, done.stderr]))
+
+    folder = once_per_run.folder(tmp_path_factory, "paper_study", run)
+    args, returncode, stdout, stderr = json.loads((folder / "process.json").read_text())
+    return subprocess.CompletedProcess(args, returncode, stdout, stderr), folder / "out"
 
 
 def read_rows(path):
