@@ -22,7 +22,9 @@ SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call fl
 
 #: ``python -m benchmarks --quick --no-pin`` with the sizes of the report cut down: parse_args's results
 #: are replaced (every section reads its sizes from them), and the sweep section's Monte Carlo study
-#: gets one sample of one variant (it sets its --quick sizes itself, in the file it writes).
+#: gets one sample of one variant (it sets its --quick sizes itself, in the file it writes), run
+#: --in-process (its --serial runs would start a process per FMU and run; isolated serial sweeps are
+#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below).
 SMALL = """
 import json, sys
 from pathlib import Path
@@ -46,6 +48,8 @@ def one_sample(argv, env=None):
         source.update(samples=1, variants=[next(iter(study["variants"]))], experiment={"stop": 0.02},
                       analysis={"from_time": 0.01})
         path.write_text(json.dumps(source))
+        if "--in-process" not in argv:
+            argv = [*argv, "--in-process"]
     return run_process(argv, env)
 
 

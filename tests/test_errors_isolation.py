@@ -14,7 +14,7 @@ import time
 
 import pytest
 from errorfmus import cosimerr_builder
-from errorfmus.cosimerr_harness import ROOT, command, env, interrupt_twice, run_cli, write_system
+from errorfmus.cosimerr_harness import ROOT, command, env, interrupt_twice, main, run_cli, write_system
 from test_errors_runtime import CLOCK, assert_on_grid, read_csv
 
 from cosim.fmi.fmi2_cs import FMI2CoSimulation
@@ -137,9 +137,9 @@ def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, t
     assert not (tmp_path / "out" / "base.csv").exists()
 
 
-def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
+def test_isolated_run_equals_in_process_bit_for_bit(tmp_path, capsys):
     """The paper loop (FMI 2.0 and, with array ports, FMI 3.0) and an algebraic loop iterated with FMU
-    state rollback: the same bytes."""
+    state rollback: the same bytes (the master in this process; --isolate starts the FMUs' own)."""
     import shutil
 
     from test_errors_runtime import loop
@@ -152,7 +152,7 @@ def test_isolated_run_equals_in_process_bit_for_bit(tmp_path):
         results = []
         for flag in ([], ["--isolate"]):
             out = tmp_path / f"out{len(results)}"
-            code, _, err = run_cli(path, *args, *flag, "-q", "--no-figures", "-o", out)
+            code, _, err = main(capsys, path, *args, *flag, "-q", "--no-figures", "-o", out)
             assert code == 0, err
             results.append({p.name: p.read_bytes() for p in sorted(out.glob("*.csv"))})
         assert results[0] == results[1] and results[0]
