@@ -5,7 +5,10 @@ at most the last 0.1 s of rows.
 
 The misbehaving FMUs: tests/errorfmus/cosimerr_crash.c (C, built with the system compiler) and
 cosimerr_crash_py.py (pythonfmu).  Each run is 1 s of a clock with step 0.1 s that misbehaves
-at t = 0.5 s, in a child process (the command line, as a user runs it).
+at t = 0.5 s.  Where the FMU misbehaves in the master's process, or the test is about signals, the
+master is a child process (the command line, as a user runs it); where the FMU is isolated, its own
+process is the one that misbehaves and the master runs in this process (``main``: the same command
+line, its exit code and output), except in the forking-helper test, which runs the command.
 """
 import os
 import signal
@@ -53,10 +56,10 @@ def rows_until(tmp_path, t_last):
     ("c", EXIT, "exited with code 0"), ("py", SEGFAULT, "died of SIGSEGV (segmentation fault)"),
     ("py", ABORT, "died of SIGABRT (aborted)"), ("py", EXIT, "exited with code 0"),
     ("c", BAD_FORMAT, "died of SIGSEGV (segmentation fault)")])
-def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, kind, mode, what):
+def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, capsys, kind, mode, what):
     """A segfault, abort() or exit(0) in fmi2DoStep, in C or in Python, or a C FMU whose log format
     lacks its arguments: the run fails with exit 4, every completed step is in the CSV."""
-    code, out, err = run_cli(system(tmp_path, crash_fmus[kind], mode), "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, system(tmp_path, crash_fmus[kind], mode), "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
     assert f"simulation error: component 'f': its process {what} in fmi2DoStep at t = 0.5 s; the FMU's log:" in err
     assert "base         failed       5 steps" in out
@@ -64,29 +67,29 @@ def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, kind, mode, what):
 
 
 @pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), ("py", BUSY), ("py", SLEEP)])
-def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, kind, mode):
+def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, mode):
     path = system(tmp_path, crash_fmus[kind], mode, step_timeout=0.5)
-    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
     assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
            "its process was killed" in err
     rows_until(tmp_path, 0.5)
 
 
-def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path):
+def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path, capsys):
     """Every step is done and written before fmi2Terminate; its hang is an FMU error (exit 3)."""
     path = system(tmp_path, crash_fmus["c"], TERMINATE_HANGS, step_timeout=0.5)
-    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == FMU, err
     assert "FMU error: component 'f': fmi2Terminate did not return within 0.5 s (step_timeout) at t = 1 s" in err
     assert len(rows_until(tmp_path, 1.0)) == 11
 
 
-def test_step_timeout_of_a_component_overrides_the_experiments(crash_fmus, tmp_path):
+def test_step_timeout_of_a_component_overrides_the_experiments(crash_fmus, tmp_path, capsys):
     path = system(tmp_path, crash_fmus["c"], SLEEP, step_timeout=100.0)
     text = path.read_text().replace('"isolated": true', '"isolated": true, "step_timeout": 0.3')
     path.write_text(text)
-    code, _, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, _, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION and "did not return within 0.3 s (step_timeout)" in err, err
 
 
@@ -212,10 +215,10 @@ def _state(pid):
         return "Z"
 
 
-def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path):
+def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path, capsys):
     """A zero-length frame from the FMU's process (it used to shift every later reply and end in
     'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept."""
-    code, out, err = run_cli(system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
     assert ("simulation error: component 'f': its process broke the protocol in fmi2DoStep at t = 0.5 s (a frame "
             "of kind b'' and 0 bytes where a reply was due); it was killed") in err
@@ -223,20 +226,20 @@ def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path):
 
 
 @pytest.mark.parametrize("experiment", [{"step_timeout": 1e10}, {"run_timeout": 1e300}, {"step_timeout": 1e300}])
-def test_isolated_run_with_huge_timeouts(crash_fmus, tmp_path, experiment):
+def test_isolated_run_with_huge_timeouts(crash_fmus, tmp_path, capsys, experiment):
     """Timeouts the schema accepts but the OS does not (select() took at most about 9.2e9 s: OverflowError,
     exit 1): waited in turns, the run succeeds."""
-    code, out, err = run_cli(system(tmp_path, crash_fmus["c"], 0, **experiment), "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, system(tmp_path, crash_fmus["c"], 0, **experiment), "-q", "-o", tmp_path / "out")
     assert code == 0, err
     assert len(rows_until(tmp_path, 1.0)) == 11
 
 
-def test_isolated_fmi3_fmu_is_named_in_fmi3_terms(tmp_path):
+def test_isolated_fmi3_fmu_is_named_in_fmi3_terms(tmp_path, capsys):
     from fmi3_fmus import build as fmi3_build
 
     path = write_system(tmp_path, {"f": {"fmu": str(fmi3_build.fmu("crash1")), "isolated": True}},
                         experiment=CLOCK, outputs={"variables": ["f.time"]})
-    code, _, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, _, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
     assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi3DoStep at t = 0.5 s" in err
 

@@ -249,8 +249,9 @@ def test_output_folder_not_writable_is_refused_before_the_run(fmus, tmp_path):
 
 # --- determinism -------------------------------------------------------------------------------
 def test_same_input_gives_byte_identical_csv(tmp_path, capsys):
-    """The paper study, 1 s: two child processes at once and twice in this process, same bytes."""
-    args = ["paper.json", "--stop", "1", "-q", "--no-figures"]
+    """The paper study, 0.5 s (its chattering laws turn any difference of one ulp into others within
+    milliseconds): two child processes at once and twice in this process, same bytes."""
+    args = ["paper.json", "--stop", "0.5", "-q", "--no-figures"]
     procs = [subprocess.Popen(command(*args, "-o", tmp_path / f"p{i}"), cwd=ROOT, env=env(),
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for i in (1, 2)]
     for i in (1, 2):
@@ -262,7 +263,7 @@ def test_same_input_gives_byte_identical_csv(tmp_path, capsys):
     names = sorted(p.name for p in (tmp_path / "p1").glob("*.csv"))
     assert names == ["NDO-NTSMC.csv", "NDO-PD.csv", "NTSMC.csv", "metrics.csv", "observer_steps.csv"]
     reference = {n: (tmp_path / "p1" / n).read_bytes() for n in names}
-    assert len(reference["NDO-NTSMC.csv"].splitlines()) == 1002
+    assert len(reference["NDO-NTSMC.csv"].splitlines()) == 502
     for run in ("p2", "r1", "r2"):
         assert sorted(p.name for p in (tmp_path / run).glob("*.csv")) == names
         for n in names:

@@ -1,8 +1,6 @@
 """Our blocks as FMI 3.0 FMUs (builtin:NAME_fmi3, pythonfmu3): valid, with Float64 array ports and their true
 dependencies, array inputs set despite pythonfmu3's numpy 2.4 trap, FMU states that round-trip, and the paper
 study (all FMI 3.0, and FMI 2.0 and 3.0 mixed) byte-identical to the FMI 2.0 study."""
-import subprocess
-import sys
 from importlib.metadata import version
 from pathlib import Path
 
@@ -10,6 +8,7 @@ import pytest
 from conftest import PAPER_STOP
 from fmpy.validation import validate_fmu
 
+from cosim import master
 from cosim.fmi.fmi2_cs import FMI2CoSimulation
 from cosim.fmi.fmi3 import FMI3CoSimulation
 from cosim.fmi.loader import FmuFile
@@ -134,15 +133,15 @@ def test_fmu_state_round_trips_bit_identically(paths):
 
 @pytest.mark.parametrize("study, variant", [("examples/paper_fmi3.json", None),
                                             ("examples/mixed_fmi2_fmi3.json", "NDO-NTSMC")])
-def test_paper_study_with_fmi3_blocks_is_byte_identical(paper_study, tmp_path, study, variant):
+def test_paper_study_with_fmi3_blocks_is_byte_identical(paper_study, tmp_path, capsys, study, variant):
     """All blocks FMI 3.0, and trajectory and observer FMI 3.0 beside an FMI 2.0 plant and controller: the CSV
-    files of the command line are those of paper.json, byte for byte."""
+    files of the command line (run in this process) are those of paper.json's (a child process), byte for byte."""
     done, reference = paper_study
     assert done.returncode == 0, done.stderr
-    args = [sys.executable, "-m", "cosim.master", study, "-o", str(tmp_path), "-q", "--no-figures", "--stop",
-            str(PAPER_STOP)] + (["-v", variant] if variant else [])
-    run = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
+    args = [str(ROOT / study), "-o", str(tmp_path), "-q", "--no-figures", "--stop", str(PAPER_STOP)] + (
+        ["-v", variant] if variant else [])
+    code = master.main(args)
+    assert code == 0, capsys.readouterr().err
     names = [f"{variant}.csv"] if variant else ["NDO-NTSMC.csv", "NTSMC.csv", "NDO-PD.csv", "metrics.csv"]
     for name in names:
         assert (tmp_path / name).read_bytes() == (reference / name).read_bytes(), name
