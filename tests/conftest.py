@@ -60,6 +60,17 @@ def terminal_signals():
             signal.signal(signum, handler)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def once_per_run_folder(tmp_path_factory):
+    """Names the run's shared folder to the test-FMU builders (support.once_per_run.shared): the xdist
+    workers build each test FMU once per run, not once each."""
+    from support import once_per_run
+
+    os.environ[once_per_run.ENV] = str(once_per_run.root(tmp_path_factory))
+    yield
+    os.environ.pop(once_per_run.ENV, None)
+
+
 #: The four pythonfmu FMUs this suite tests (fmus.build may know more, e.g. native ones).
 NAMES = ["plant", "observer", "controller", "trajectory"]
 

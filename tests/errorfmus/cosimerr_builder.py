@@ -23,26 +23,38 @@ def _folder(prefix):
     return folder
 
 
+def _built_once(name, make):
+    """The folder ``make(folder)`` built into: once per test run for all the pytest-xdist workers
+    (support.once_per_run) under pytest, else once per process."""
+    from support import once_per_run
+
+    folder = once_per_run.shared(name, make)
+    if folder is None:
+        folder = _folder(f"{name}_")
+        make(folder)
+    return folder
+
+
 def build(stem):
     """The FMU of script ``<stem>.py`` (one of SCRIPTS); all of them are built on the first call."""
     if stem not in _BUILT:
-        folder = _folder("cosimerr_fmus_")
-        toolchain.build_pythonfmus([toolchain.PythonFmu(HERE / f"{s}.py", folder / f"{s}.fmu") for s in SCRIPTS])
+        folder = _built_once("cosimerr_fmus", lambda folder: toolchain.build_pythonfmus(
+            [toolchain.PythonFmu(HERE / f"{s}.py", folder / f"{s}.fmu") for s in SCRIPTS]))
         _BUILT.update({s: folder / f"{s}.fmu" for s in SCRIPTS})
     return _BUILT[stem]
 
 
 def build_c(stem, model_identifier, source_dir=HERE):
-    """The FMU of ``<stem>.c`` and ``<stem>.xml`` in ``source_dir``, compiled once per process (with
-    tests/fmi2_stubs.h); None when there is no C compiler."""
+    """The FMU of ``<stem>.c`` and ``<stem>.xml`` in ``source_dir``, compiled once per process (once per test
+    run under pytest; with tests/fmi2_stubs.h); None when there is no C compiler."""
     if stem not in _BUILT:
         if toolchain.compiler() is None:
             return None
         source_dir = Path(source_dir)
-        _BUILT[stem] = toolchain.build_c_fmu(_folder(f"{stem}_") / f"{stem}.fmu", model_identifier,
-                                             (source_dir / f"{stem}.xml").read_text(encoding="utf-8"),
-                                             {f"{stem}.c": source_dir / f"{stem}.c"}, include=[HERE.parent],
-                                             flags=["-O1"], libs=["-lm"])
+        folder = _built_once(stem, lambda folder: toolchain.build_c_fmu(
+            folder / f"{stem}.fmu", model_identifier, (source_dir / f"{stem}.xml").read_text(encoding="utf-8"),
+            {f"{stem}.c": source_dir / f"{stem}.c"}, include=[HERE.parent], flags=["-O1"], libs=["-lm"]))
+        _BUILT[stem] = folder / f"{stem}.fmu"
     return _BUILT[stem]
 
 

@@ -1,4 +1,4 @@
-"""Build the small test FMUs of this folder once per test session (pythonfmu), into a temporary folder.
+"""Build the small test FMUs of this folder once per test run (pythonfmu, shared by the xdist workers), into a temporary folder.
 
 ``fmu(name)`` -> path of one built FMU; all of them are built on first use, by fmus.toolchain (in
 a child interpreter).  Each script has a globally unique module name (``cosimtest_*``) because
@@ -38,9 +38,16 @@ def fmu(name):
     if name not in FMUS:
         raise KeyError(f"no test FMU '{name}'; test FMUs are {', '.join(FMUS)}")
     if _folder is None:
-        folder = Path(tempfile.mkdtemp(prefix="cosim_test_fmus_"))
-        atexit.register(shutil.rmtree, folder, True)
-        toolchain.build_pythonfmus([toolchain.PythonFmu(HERE / script, folder / f"{n}.fmu", BUNDLE, state)
-                                    for n, (script, state) in FMUS.items()])
+        from support import once_per_run
+
+        def make(folder):
+            toolchain.build_pythonfmus([toolchain.PythonFmu(HERE / script, folder / f"{n}.fmu", BUNDLE, state)
+                                        for n, (script, state) in FMUS.items()])
+
+        folder = once_per_run.shared("cosim_test_fmus", make)     # once per test run under pytest
+        if folder is None:
+            folder = Path(tempfile.mkdtemp(prefix="cosim_test_fmus_"))
+            atexit.register(shutil.rmtree, folder, True)
+            make(folder)
         _folder = folder
     return _folder / f"{name}.fmu"

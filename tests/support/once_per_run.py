@@ -5,6 +5,10 @@ the first worker to take a file lock does it, the others wait for it and read it
 run: under xdist in the run's base temporary folder, which the workers share (each worker's own is a
 subfolder of it), and in the plain run's own otherwise.  A ``make`` that raises leaves nothing behind
 (no done mark), so the next worker to ask does the work again and meets the same error.
+
+``shared(name, make)`` is the same for code that has no ``tmp_path_factory`` (the test-FMU builders):
+it uses the folder that $COSIM_TESTS_ONCE_PER_RUN names (tests/conftest.py sets it for the run) and
+returns None where that is not set (the builders used outside pytest then build in a folder of their own).
 """
 import fcntl
 import os
@@ -17,8 +21,21 @@ def root(tmp_path_factory):
     return Path(base).parent if os.environ.get("PYTEST_XDIST_WORKER") else Path(base)
 
 
+#: Names the run's shared folder (root()) to the processes of the run.
+ENV = "COSIM_TESTS_ONCE_PER_RUN"
+
+
 def folder(tmp_path_factory, name, make):
-    shared = root(tmp_path_factory) / "once_per_run"
+    return _once(root(tmp_path_factory), name, make)
+
+
+def shared(name, make):
+    where = os.environ.get(ENV)
+    return _once(Path(where), name, make) if where else None
+
+
+def _once(base, name, make):
+    shared = Path(base) / "once_per_run"
     shared.mkdir(exist_ok=True)
     target, done = shared / name, shared / f"{name}.done"
     with open(shared / f"{name}.lock", "w") as lock:
