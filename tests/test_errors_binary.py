@@ -107,9 +107,11 @@ def test_validate_prints_the_tolerance_of_each_component(fmus, tmp_path, capsys)
     ("other_machine", ["is built for AArch64 (64 bit), not for this machine"]),   # the loader reads the ELF header
     ("no_dostep", ["lacks the FMI function fmi2DoStep"]),
 ])
-def test_a_binary_that_cannot_be_loaded_is_an_fmu_error_in_the_loader_s_words(fmus, tmp_path, case, words, isolated):
+def test_a_binary_that_cannot_be_loaded_is_an_fmu_error_in_the_loader_s_words(fmus, tmp_path, capsys, case, words,
+                                                                           isolated):
+    """The master in this process: nothing crashes, the loader (here or in the FMU's process) refuses the binary."""
     path = write_system(tmp_path, {"b": {"fmu": str(fmus[case]), "isolated": isolated}})
-    code, out, err = run_cli(path, "-o", tmp_path / "out", "-q", "--no-figures")
+    code, out, err = main(capsys, path, "-o", tmp_path / "out", "-q", "--no-figures")
     assert code == 3, err
     assert err.startswith("FMU error: component 'b': ") and "internal error" not in err
     assert any(w in err for w in words), err
@@ -129,12 +131,12 @@ def test_a_constructor_that_crashes_while_the_binary_loads_is_an_fmu_error_when_
     assert len(err.strip().splitlines()) == 1, err
 
 
-def test_an_fmi3_binary_for_another_machine_is_an_fmu_error(tmp_path):
+def test_an_fmi3_binary_for_another_machine_is_an_fmu_error(tmp_path, capsys):
     from fmi3_fmus import build as fmi3_build
 
     fmu = other_machine(fmi3_build.fmu(), tmp_path / "other3.fmu", fmi=3)
     for isolated in (False, True):
         path = write_system(tmp_path, {"t": {"fmu": str(fmu), "isolated": isolated}}, name=f"s{isolated}.json")
-        code, out, err = run_cli(path, "-o", tmp_path / f"out{isolated}", "-q", "--no-figures")
+        code, out, err = main(capsys, path, "-o", tmp_path / f"out{isolated}", "-q", "--no-figures")
         assert code == 3 and "FMU error: component 't': " in err, err
         assert "is built for AArch64 (64 bit), not for this machine" in err, err
