@@ -18,13 +18,11 @@ from cosim.errors import ConfigError
 from fmus import arms, frames, urdf
 from fmus.shared import arm, chain, plant
 
-rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python (the test extra) is the oracle")
-
 ARMS = Path(__file__).resolve().parent.parent / "examples" / "arms"
 FILES = {"paper2": 2, "planar3": 3, "puma560": 6}
 
 
-def oracle(data):
+def oracle(rtb, data):
     """A roboticstoolbox DHRobot of an arm description: its own links, gear ratio 1, no friction."""
     kind = rtb.RevoluteDH if data["dh"] == "standard" else rtb.RevoluteMDH
     links = []
@@ -65,11 +63,13 @@ def cases():
 
 @pytest.fixture(scope="module")
 def errors():
-    """{case: [worst relative error of M, C dq, G, inverse dynamics]} over 20 random states each."""
+    """{case: [worst relative error of M, C dq, G, inverse dynamics]} over 20 random states each (roboticstoolbox
+    is imported here, by the tests that use it: its import costs 2 s, in every xdist worker at collection)."""
+    rtb = pytest.importorskip("roboticstoolbox", reason="roboticstoolbox-python (the test extra) is the oracle")
     rng = np.random.default_rng(1)
     found = {}
     for name, data in cases():
-        robot, model = oracle(data), chain.Chain(arms.from_dh(data))
+        robot, model = oracle(rtb, data), chain.Chain(arms.from_dh(data))
         worst = [0.0] * 4
         for _ in range(20):
             q, dq, ddq = (rng.uniform(-math.pi, math.pi, model.n), rng.uniform(-3, 3, model.n),
