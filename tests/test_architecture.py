@@ -9,6 +9,7 @@ schema refers to).  The parsed description is never rewritten by the structure b
 """
 import ast
 import copy
+import functools
 import json
 from pathlib import Path
 
@@ -37,8 +38,8 @@ def modules():
     return found
 
 
-def imports(name, path):
-    """Project modules imported anywhere in one module (absolute and relative imports)."""
+def imports(name, path, known=None):
+    """Project modules imported anywhere in one module (absolute and relative imports); ``known``: modules()."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -51,12 +52,19 @@ def imports(name, path):
                 base = ".".join(anchor + ([node.module] if node.module else []))
             found.add(base)
             found |= {f"{base}.{a.name}" for a in node.names}
-    known = modules()
+    known = modules() if known is None else known
     return {m for m in found if m in known and m != name}
 
 
 def graph():
-    return {name: imports(name, path) for name, path in modules().items()}
+    """{module: the project modules it imports}: read once per process (half a second), a copy to each test."""
+    return {name: set(deps) for name, deps in _graph().items()}
+
+
+@functools.cache
+def _graph():
+    known = modules()
+    return {name: imports(name, path, known) for name, path in known.items()}
 
 
 def test_the_master_never_imports_our_fmus():
