@@ -157,31 +157,34 @@ def test_without_a_compiler_the_python_loop_runs(monkeypatch, tmp_path):
     assert not (tmp_path / "cache").exists()
 
 
-def test_the_study_without_a_compiler_writes_the_same_csv_bytes(tmp_path):
-    """The README's command on a machine without a C compiler (no $CC, no cc on the PATH, an empty cache)."""
+def test_the_study_without_a_compiler_writes_the_same_csv_bytes(tmp_path, monkeypatch):
+    """The README's command on a machine without a C compiler (no $CC, no cc on the PATH, an empty cache: a
+    process of its own), against the same command with the compiled loop (in this process)."""
+    from cosim import master
+
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "python").symlink_to(sys.executable)
-    runs = {}
-    for name, env in (("none", {"PATH": str(bin_dir), "CC": "", "COSIM_CACHE": str(tmp_path / "empty")}),
-                      ("compiled", {})):
-        done = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path / name)], cwd=ROOT, capture_output=True,
-                              text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
-        assert done.returncode == 0, done.stderr[-2000:]
-        runs[name] = done.stdout.split()
-    assert runs["none"][0] == "python" and runs["compiled"][0] == "compiled"
+    env = {"PATH": str(bin_dir), "CC": "", "COSIM_CACHE": str(tmp_path / "empty")}
+    done = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path / "none")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split()[0] == "python" and step_loop.library() is not None
     assert not (tmp_path / "empty").exists()
+    monkeypatch.chdir(ROOT)
+    assert master.main(PROBE_ARGUMENTS + [str(tmp_path / "compiled")]) == 0
     for variant in config.load(ROOT / "paper.json").variant_names:
         assert (tmp_path / "none" / f"{variant}.csv").read_bytes() == \
             (tmp_path / "compiled" / f"{variant}.csv").read_bytes()
     shutil.rmtree(tmp_path / "none")
 
 
+PROBE_ARGUMENTS = ["paper.json", "--stop", "0.3", "-q", "--no-figures", "-o"]
 PROBE = """
 import sys
 from cosim import master
 from cosim.cli import leave_process
 from cosim.run import step_loop
 print("compiled" if step_loop.library() is not None else "python", flush=True)
-leave_process(master.main(["paper.json", "--stop", "0.3", "-q", "--no-figures", "-o", sys.argv[1]]))
-"""
+leave_process(master.main(%r + [sys.argv[1]]))
+""" % PROBE_ARGUMENTS
