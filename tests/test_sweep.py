@@ -356,13 +356,15 @@ def test_results_of_another_study_are_not_mixed_in(tmp_path):
 
 
 def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path, capsys):
-    """6 runs of 0.5 s, Ctrl-C once two are recorded (polled every 0.1 s; a run takes about 1 s) in the
-    command's own process; then the command again resumes the study (in this process and with --in-process:
-    the resume is about the results file, and its runs need not be isolated again to show it)."""
-    path = write_sweep(tmp_path, variants=["NTSMC"], experiment={"stop": 0.5},
+    """6 runs of 2 s (0.4 s each), Ctrl-C once two are recorded (polled every 0.1 s), to the command in a process
+    of its own; then the same command again resumes the study (in this process: the resume is about the results
+    file).  The runs are --in-process: the signal lands as the third run starts, and isolated FMUs take their
+    processes' start-up to get there (seconds on a loaded machine, past the watchdog's patience: that
+    emergency exit does not name the resume)."""
+    path = write_sweep(tmp_path, variants=["NTSMC"], experiment={"stop": 2.0},
                        parameters={"plant.mu_c": {"grid": {"linspace": [0, 20, 6]}}})
     out = tmp_path / "out"
-    arguments = [str(path), "-o", str(out), "--serial", "-q", "--no-figures"]
+    arguments = [str(path), "-o", str(out), "--serial", "--in-process", "-q", "--no-figures"]
     command = [sys.executable, "-m", "cosim.sweep", *arguments]
     proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     results = out / "runs.csv"
@@ -377,7 +379,7 @@ def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path, capsys):
     done = rows(results)
     assert 2 <= len(done) < 6 and all(r["status"] == "ok" for r in done)
     capsys.readouterr()
-    code = sweep_cli.main([*arguments, "--in-process"])
+    code = sweep_cli.main(arguments)
     again = capsys.readouterr()
     assert code == 0, again.err
     assert f"{6 - len(done)} run(s) in" in again.out and f"{len(done)} finished earlier" in again.out
