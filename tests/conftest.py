@@ -180,11 +180,10 @@ def paper_study(tmp_path_factory):
 
     from support import once_per_run
 
-    command = [sys.executable, "-m", "cosim.master", "paper.json", "-o", "OUT", "-q", "--stop", str(PAPER_STOP)]
-
     def run(folder):
-        done = subprocess.run([str(folder / "out") if a == "OUT" else a for a in command],
-                              cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True, timeout=300)
+        done = subprocess.run([sys.executable, "-m", "cosim.master", "paper.json", "-o", str(folder / "out"), "-q",
+                               "--stop", str(PAPER_STOP)], cwd=Path(__file__).resolve().parent.parent,
+                              capture_output=True, text=True, timeout=300)
         (folder / "process.json").write_text(json.dumps([done.args, done.returncode, done.stdout, done.stderr]))
 
     folder = once_per_run.folder(tmp_path_factory, "paper_study", run)
