@@ -22,6 +22,7 @@ from test_errors_runtime import CLOCK, assert_on_grid, read_csv
 
 from cosim.fmi.fmi2_cs import FMI2CoSimulation
 from cosim.fmi.loader import FmuFile
+from cosim.run import execution
 
 FMU, SIMULATION = 3, 4
 C = cosimerr_builder.Crash
@@ -223,6 +224,7 @@ def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path, capsys, mo
     'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept.
     With the values in shared memory the pipe is next read at fmi2Terminate: every step is done."""
     monkeypatch.setenv("COSIM_SHARED_VALUES", "on" if values == "shared memory" else "off")
+    monkeypatch.setattr(execution, "_SHARED", {})          # read once per process: read again here
     code, out, err = main(capsys, system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
     call, t = ("fmi2Terminate", 1.0) if values == "shared memory" else ("fmi2DoStep", 0.5)
     assert code == SIMULATION, err
