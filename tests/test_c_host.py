@@ -147,7 +147,8 @@ def test_no_invalid_memory_access_up_to_exit(host, fmus, fmus3, tmp_path, fmi):
     if valgrind is None:
         pytest.skip("valgrind is not installed")
     path = plan(tmp_path, fmus, stop=0.002) if fmi == 2 else plan(tmp_path, fmus3, stop=0.002, study=PAPER_FMI3)
-    done = subprocess.run([valgrind, "-q", "--error-exitcode=9", str(host), str(path),
+    suppressions = Path(__file__).parent / "support" / "valgrind_ld.supp"      # ld.so's own, named there
+    done = subprocess.run([valgrind, "-q", "--error-exitcode=9", f"--suppressions={suppressions}", str(host), str(path),
                            "--print", "none", "--cycles", "2", "--thread", "worker"], capture_output=True, text=True,
                           env={}, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
