@@ -256,7 +256,10 @@ def build_pyloader(binary, home=None, fmi=2):
                                 **layer, "forwarded.h": forwarded,
                                 "pyloader_config.h": pyloader_config(home)}, binary,
                  include=[include], flags=["-O2", "-std=gnu11", "-fvisibility=hidden", "-Wall", "-Wextra",
-                                           "-Wl,-z,defs"], libs=["-ldl", "-lpthread"], what="fmus/pyloader",
+                                           "-Wl,-z,defs",
+                                           # __FILE__ in the Python C API's macros: not the temporary folder
+                                           f"-ffile-prefix-map={folder}=fmus/pyloader"],
+                 libs=["-ldl", "-lpthread"], what="fmus/pyloader",
                  fmi=fmi)
     return binary, None
 

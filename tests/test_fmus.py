@@ -96,12 +96,18 @@ def test_build_under_pycache_environment_variables(fmu_paths, tmp_path):
 
     from fmus.build import ROOT
 
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONPYCACHEPREFIX": str(tmp_path / "pycache"),
-           "PYTHONDONTWRITEBYTECODE": "1", "PYTHONOPTIMIZE": "1"}
-    done = subprocess.run([sys.executable, "-m", "fmus.build", "trajectory", "--force", "--dest", str(tmp_path)],
-                          env=env, cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    with zipfile.ZipFile(fmu_paths["trajectory"]) as a, zipfile.ZipFile(tmp_path / "trajectory.fmu") as b:
+    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPYCACHEPREFIX", "PYTHONDONTWRITEBYTECODE",
+                                                                 "PYTHONOPTIMIZE")}
+    builds = {}
+    for name, extra in (("normal", {}), ("odd", {"PYTHONPYCACHEPREFIX": str(tmp_path / "pycache"),
+                                                 "PYTHONDONTWRITEBYTECODE": "1", "PYTHONOPTIMIZE": "1"})):
+        # both build the trajectory alone: its runtime (resources/python) holds what that one FMU's code imports
+        done = subprocess.run([sys.executable, "-m", "fmus.build", "trajectory", "--force", "--dest", str(tmp_path / name)],
+                              env={**clean, "PYTHONPATH": str(ROOT), **extra}, cwd=ROOT, capture_output=True,
+                              text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        builds[name] = tmp_path / name / "trajectory.fmu"
+    with zipfile.ZipFile(builds["normal"]) as a, zipfile.ZipFile(builds["odd"]) as b:
         assert b.namelist() == a.namelist()
         assert [n for n in a.namelist() if a.read(n) != b.read(n)] == ["modelDescription.xml"]
 

@@ -145,7 +145,7 @@ def cached(folder, resources_and_modules):
                 inside = inside if source.name == "__init__.py" else inside.with_suffix(".pyc")
                 compiled = Path(scratch) / "module.pyc"
                 py_compile.compile(str(source), str(compiled), dfile=inside.with_suffix(".py").as_posix(),
-                                   doraise=True)
+                                   doraise=True, optimize=0)   # not the building interpreter's -O level
                 zf.writestr(zipfile.ZipInfo(inside.as_posix(), (1980, 1, 1, 0, 0, 0)), compiled.read_bytes())
         try:
             os.rename(stage, target)   # complete, or not there: a failed build leaves no runtime behind
