@@ -33,7 +33,7 @@ def _process(argv, env=None):
         wall = time.perf_counter() - t0
         after = os.times()
         if done.returncode != 0:
-            raise SystemExit(f"benchmarks: {' '.join(argv)} failed:\n{done.stderr[-2000:]}")
+            raise SystemExit(f"benchmarks: {' '.join(map(str, argv))} failed:\n{done.stderr[-2000:]}")
         return Timing(wall, after.children_user + after.children_system - before.children_user
                       - before.children_system)
     return go

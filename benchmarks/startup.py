@@ -30,12 +30,15 @@ from .timing import ROOT, Section, Timing
 
 PAPER = ["-m", "cosim.master", "paper.json", "-v", "NDO-NTSMC", "--algorithm", "jacobi", "--no-figures", "-q",
          "--stop", "0.001"]
-ONE_FMU = ROOT / "build" / "native_plant.fmu"
+ONE_FMU = "native_plant"          # built here if missing (a fresh clone has only the paper's FMUs)
 ONE_FMU_STOP, ONE_FMU_STEP = 0.01, 0.001
 TARGET = 0.30      # [s] issue 26
 
 
 def fresh_processes(args, tmp, summary):
+    from fmus.build import ensure_built
+
+    one_fmu_file = ensure_built([ONE_FMU])[ONE_FMU]
     archive = None
     try:
         import libcosimpy  # noqa: F401
@@ -48,9 +51,9 @@ def fresh_processes(args, tmp, summary):
         "python -c 'import fmpy'": ["-c", "import fmpy"],
         "ours: paper, --stop 0.001": [*PAPER, "-o", tmp / "startup"],
         "libcosim: its SSP, 1 step": ["-m", "benchmarks.timed_run", "libcosim", archive, 1_000_000, 1] if archive else None,
-        "ours: one FMU": ["-m", "cosim.master", ONE_FMU, *one_fmu, "-q", "-o", tmp / "one_fmu"],
+        "ours: one FMU": ["-m", "cosim.master", one_fmu_file, *one_fmu, "-q", "-o", tmp / "one_fmu"],
         "fmpy simulate: one FMU": ["-c", "import sys; from fmpy.cli import main; sys.argv[0] = 'fmpy'; main()", "simulate",
-                                   ONE_FMU, "--stop-time", ONE_FMU_STOP, "--step-size", ONE_FMU_STEP,
+                                   one_fmu_file, "--stop-time", ONE_FMU_STOP, "--step-size", ONE_FMU_STEP,
                                    "--output-interval", ONE_FMU_STEP, "--output-file", tmp / "fmpy.csv"],
     }
     cases = {k: v for k, v in cases.items() if v is not None}
@@ -66,7 +69,7 @@ def fresh_processes(args, tmp, summary):
             r = times[a] / times[b]
             s.line(f"{label:30s} {r.wall:9.2f} {r.cpu:8.2f}")
     s.line(f"ours: {' '.join(map(str, PAPER[2:]))} (target: <= {TARGET} s, issue 26); one FMU: "
-           f"{ONE_FMU.relative_to(ROOT)}, --stop {ONE_FMU_STOP} --step {ONE_FMU_STEP} (and fmpy's --output-interval),")
+           f"build/{ONE_FMU}.fmu, --stop {ONE_FMU_STOP} --step {ONE_FMU_STEP} (and fmpy's --output-interval),")
     s.line("both writing a CSV (issue 22: no slower than fmpy simulate); best of the repeats, interleaved")
     summary["startup"] = times["ours: paper, --stop 0.001"]
     summary["one_fmu"] = times["ours: one FMU"] / times["fmpy simulate: one FMU"]
