@@ -51,23 +51,12 @@ fmi2Status fmi2Terminate(fmi2Component c) {
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) value[i] = vr[i] == 0 ? x->time : vr[i] == 1 ? x->mode : x->at;
-    return fmi2OK;
+/* value references: 0 y (the time), 1 mode, 2 at */
+static fmi2Real *real_variable(Instance *x, fmi2ValueReference vr) {
+    return vr == 0 ? &x->time : vr == 1 ? &x->mode : vr == 2 ? &x->at : NULL;
 }
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] == 1) x->mode = value[i];
-        else if (vr[i] == 2) x->at = value[i];
-        else return fmi2Error;
-    }
-    return fmi2OK;
-}
+#define REAL_SETTABLE(vr) ((vr) >= 1)
+#include "fmi2_reals.h"
 
 void fmi2FreeInstance(fmi2Component c) {
     if ((int)((Instance *)c)->mode == 10) for (;;) sleep(1000);

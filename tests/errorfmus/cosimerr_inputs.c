@@ -25,30 +25,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 }
 
 /* value references: 0 u, 1 ud, 2 y_u, 3 y_ud, 4 x; Integer 0 n, 1 y_n; Boolean 0 b, 1 y_b */
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        switch (vr[i]) {
-        case 0: case 2: value[i] = x->u; break;
-        case 1: case 3: value[i] = x->ud; break;
-        case 4: value[i] = x->x; break;
-        default: return fmi2Error;
-        }
+static fmi2Real *real_variable(Instance *x, fmi2ValueReference vr) {
+    switch (vr) {
+    case 0: case 2: return &x->u;
+    case 1: case 3: return &x->ud;
+    case 4: return &x->x;
+    default: return NULL;
     }
-    return fmi2OK;
 }
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] == 0) x->u = value[i];
-        else if (vr[i] == 1) x->ud = value[i];
-        else return fmi2Error;
-    }
-    return fmi2OK;
-}
+#define REAL_SETTABLE(vr) ((vr) <= 1)
+#include "fmi2_reals.h"
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
     size_t i;

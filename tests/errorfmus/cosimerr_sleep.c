@@ -28,22 +28,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) value[i] = vr[i] == 0 ? x->time : vr[i] == 1 ? x->at : x->sleep;
-    return fmi2OK;
+/* value references: 0 y (the time), 1 at, 2 sleep */
+static fmi2Real *real_variable(Instance *x, fmi2ValueReference vr) {
+    return vr == 0 ? &x->time : vr == 1 ? &x->at : vr == 2 ? &x->sleep : NULL;
 }
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] == 1) x->at = value[i];
-        else if (vr[i] == 2) x->sleep = value[i];
-        else return fmi2Error;
-    }
-    return fmi2OK;
-}
+#define REAL_SETTABLE(vr) ((vr) >= 1)
+#include "fmi2_reals.h"
 
 #include "fmi2_stubs.h"

@@ -27,21 +27,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     return fmi2OK;
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) value[i] = vr[i] == 0 ? x->time : x->at;
-    return x->warned ? fmi2Warning : fmi2OK;
+/* value references: 0 y (the time), 1 at */
+static fmi2Real *real_variable(Instance *x, fmi2ValueReference vr) {
+    return vr == 0 ? &x->time : vr == 1 ? &x->at : NULL;
 }
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    Instance *x = c;
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] == 1) x->at = value[i];
-        else return fmi2Error;
-    }
-    return fmi2OK;
-}
+#define REAL_SETTABLE(vr) ((vr) == 1)
+#define REAL_GET_STATUS(x) ((x)->warned ? fmi2Warning : fmi2OK)
+#include "fmi2_reals.h"
 
 #include "fmi2_stubs.h"
