@@ -52,21 +52,27 @@ def test_set_values_are_typed_by_the_variable(capsys, tmp_path, cs):
     assert rows[0] == "time,conf_cs.n,conf_cs.b" and len(rows) == 12
 
 
-def test_output_interval_negative(capsys, tmp_path, cs):
-    err = refused(capsys, tmp_path, cs, "--output-interval", "-0.1")
-    assert "config error: --output-interval -0.1: the interval between rows must be a positive number of seconds" in err
-
-
-def test_output_interval_not_dividing_the_run(capsys, tmp_path, cs):
-    err = refused(capsys, tmp_path, cs, "--output-interval", "0.3")
-    assert ("config error: --output-interval 0.3: does not divide the run from 0 s to 1 s (10 steps of 0.1 s into "
-            "rows every 3 steps); use e.g. --output-interval 0.2 or another --stop") in err
-
-
-def test_output_interval_not_a_multiple_of_the_step(capsys, tmp_path, cs):
-    err = refused(capsys, tmp_path, cs, "--step", "0.1", "--output-interval", "0.15")
-    assert ("config error: --output-interval 0.15: not a whole multiple of the step 0.1 s (--step); use e.g. "
-            "--output-interval 0.1 or a --step that divides it") in err
+@pytest.mark.parametrize("args, message", [
+    (["--output-interval", "-0.1"],
+     "config error: --output-interval -0.1: the interval between rows must be a positive number of seconds"),
+    (["--output-interval", "0.3"],
+     "config error: --output-interval 0.3: does not divide the run from 0 s to 1 s (10 steps of 0.1 s into "
+     "rows every 3 steps); use e.g. --output-interval 0.2 or another --stop"),
+    (["--step", "0.1", "--output-interval", "0.15"],
+     "config error: --output-interval 0.15: not a whole multiple of the step 0.1 s (--step); use e.g. "
+     "--output-interval 0.1 or a --step that divides it"),
+    (["--step", "0.3"],
+     "config error: the experiment: start from the FMU's DefaultExperiment, stop from the FMU's "
+     "DefaultExperiment, step from --step: step = 0.3 does not divide stop - start = 1.0"),
+    (["--start", "1", "--stop", "0.5"],
+     "config error: the experiment: start from --start, stop from --stop, step from the FMU's "
+     "DefaultExperiment: stop = 0.5 must be greater than start = 1.0"),
+], ids=["output interval negative", "output interval not dividing the run",
+        "output interval not a multiple of the step", "step not dividing the run", "stop before start"])
+def test_experiment_options_that_cannot_run(capsys, tmp_path, cs, args, message):
+    """Times the single-FMU run cannot keep: one message naming the option, where each time came from,
+    and a fix."""
+    assert message in refused(capsys, tmp_path, cs, *args)
 
 
 def test_fmu_step_shortened_to_divide_the_output_interval(capsys, tmp_path, cs):
@@ -76,18 +82,6 @@ def test_fmu_step_shortened_to_divide_the_output_interval(capsys, tmp_path, cs):
             "run steps at 0.0833333333333 s (3 per interval); give --step to choose another") in err
     assert [r.split(",")[0] for r in (tmp_path / "out" / "base.csv").read_text().splitlines()[1:]] == [
         "0.0", "0.25", "0.5", "0.75", "1.0"]
-
-
-def test_given_step_not_dividing_the_run(capsys, tmp_path, cs):
-    err = refused(capsys, tmp_path, cs, "--step", "0.3")
-    assert ("config error: the experiment: start from the FMU's DefaultExperiment, stop from the FMU's "
-            "DefaultExperiment, step from --step: step = 0.3 does not divide stop - start = 1.0") in err
-
-
-def test_stop_before_start(capsys, tmp_path, cs):
-    err = refused(capsys, tmp_path, cs, "--start", "1", "--stop", "0.5")
-    assert ("config error: the experiment: start from --start, stop from --stop, step from the FMU's "
-            "DefaultExperiment: stop = 0.5 must be greater than start = 1.0") in err
 
 
 def test_directory_as_the_fmu(capsys, tmp_path):
