@@ -1,14 +1,17 @@
-"""``python -m benchmarks [--quick]``: every section of the benchmark, in one process pinned to one core."""
+"""``python -m benchmarks [--quick] [--record FILE]``: every section of the benchmark, in one process pinned to one
+core; with --record, its figures saved as data (what ``python -m studies.report --only benchmarks`` writes into
+docs/data/benchmarks.json and renders into docs/performance.md and README.md)."""
 import argparse
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from cosim.cli import leave_process
 
-from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, process, scaling, split, startup, \
-    targets
+from . import __doc__ as DOC, arms, c_host, floor, libcosim, masters, memory, paper, process, record, scaling, split, \
+    startup, targets
 from . import self_contained
 from .bench_fmus import ensure_built
 from .timing import ROOT, Section, machine, versions
@@ -26,7 +29,12 @@ def parse_args(argv):
                    choices=["split", "floor", "c_host", "masters", "scaling", "memory", "libcosim", "arms", "process",
                             "sweep", "self_contained", "startup"],
                    help="leave out a section (repeatable)")
+    p.add_argument("--record", type=Path, metavar="FILE",
+                   help="also write the figures to FILE as JSON: every section's lines, the targets table, the "
+                        "machine, load average, date and commit (docs/data/benchmarks.json is written so by "
+                        "python -m studies.report --only benchmarks)")
     args = p.parse_args(argv)
+    args.argv = list(argv)
     args.stop = args.stop or (0.2 if args.quick else 10.0)
     args.repeat = args.repeat or (1 if args.quick else 3)
     args.chains = [1, 3] if args.quick else [1, 3, 10, 30]
@@ -38,7 +46,9 @@ def parse_args(argv):
 
 
 def main(argv=None):
+    started = time.perf_counter()
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    args.commit = record.commit() if args.record else None      # what is measured: the checkout as it starts
     if not args.no_pin and hasattr(os, "sched_setaffinity"):
         try:
             os.sched_setaffinity(0, {args.cpu})
@@ -74,7 +84,9 @@ def main(argv=None):
             arms.measure(args, tmp, summary)
         process.measure(args, tmp, summary)
         startup.measure(args, tmp, summary)
-        targets.report(args, summary)
+        table = targets.report(args, summary)
+    if args.record:
+        record.write(args.record, args, m, summary, table, time.perf_counter() - started)
     return 0
 
 

@@ -128,8 +128,10 @@ def measure(args, tmp, summary):
     found, apart, same = plant_replays(stop, args.repeat)
     s = Section(f"arms: the PUMA 560 plant alone on the torques of a {stop:g} s NDO-NTSMC run (CPU time)")
     s.line(f"{'crossing search, model':34s} {'evaluations':>11s} {'crossings':>10s} {'us':>8s}  [per step]")
+    replay = summary["arm_replay"] = {}
     for (dense, specialized), (evaluations, crossings, cost) in found.items():
         label = f"{'dense' if dense else 'regula falsi'}, {'specialized' if specialized else 'generic'}"
+        replay[label] = {"evaluations": evaluations, "crossings": crossings, "us": cost}
         label += {(False, False): " (before)", (True, True): " (the FMU's)"}.get((dense, specialized), "")
         s.line(f"{label:34s} {evaluations:11.2f} {crossings:10.2f} {cost:8.1f}")
     s.line(f"largest |q| difference of the two searches over the run: {apart:.1e} rad; the FMU's code gives the "
@@ -137,8 +139,10 @@ def measure(args, tmp, summary):
     s = Section("arms: one evaluation of the n-joint model (CPU time, us)")
     s.line(f"{'arm':10s} {'n':>2s} {'M, C dq + G generic':>20s} {'specialized':>12s} {'ratio':>6s} "
            f"{'forward dynamics':>17s}")
+    costs = summary["arm_model"] = {}
     for name, n in (("paper2", 2), ("planar3", 3), ("puma560", 6)):
         g, sp, fd = model_costs(name, args.repeat)
+        costs[name] = {"generic": g, "specialized": sp, "forward_dynamics": fd}
         s.line(f"{name:10s} {n:2d} {g:20.1f} {sp:12.1f} {g / sp:6.2f} {fd:17.1f}")
     s = Section(f"arms: FMU step cost for n = 2, 3, 6 (one instrumented run of {stop:g} s each, CPU time)")
     s.line(f"{'arm':28s} {'n':>2s} {'variant':10s} " + " ".join(f"{b:>10s}" for b in BLOCKS) + "  [us per step]")
@@ -158,12 +162,13 @@ def measure(args, tmp, summary):
 
     s = Section(f"arms: the 6-DOF study, examples/puma560.json, every variant, stop {args.stop:g} s, no recording")
     study = config.load(STUDIES["puma560"])
-    total, steps = None, 0
+    total, steps, each = None, 0, {}
     for variant in study.variant_names:
         run = execution.Run(study.system(variant, {"stop": args.stop}))
         (t,) = best_of(1, lambda: cosim(run))
+        each[variant] = t
         steps += run.system.experiment.n_steps
         total = t if total is None else total + t
         s.line(f"{variant:12s} {t.wall:7.2f} s wall {t.cpu:7.2f} s CPU  {us(t.cpu, run.system.experiment.n_steps):7.0f} us/step")
     s.line(f"{'whole study':12s} {total.wall:7.2f} s wall {total.cpu:7.2f} s CPU  ({steps} steps; goal at 10 s: < 30 s)")
-    summary["arm_study"] = {"timing": total, "steps": steps}
+    summary["arm_study"] = {"timing": total, "steps": steps, "variants": each}

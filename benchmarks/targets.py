@@ -1,15 +1,44 @@
-"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13, 14, 16, 22 and 26."""
+"""Section "targets": the figures of the other sections next to the targets of issues 3, 6, 13, 14, 16, 22 and 26.
+
+``rows`` computes the table (figure, wall, CPU, target, met), ``report`` prints it; ``python -m benchmarks
+--record`` stores the same rows and studies/report.py renders them into docs/performance.md."""
 from .timing import Section
+
+TITLE = "targets (issues 3, 6, 13, 14, 16, 22 and 26)"
+#: the lines under the table: what met means
+NOTES = ["'~ 1' is counted as met within 30 %, '~ 0' within 2 MiB.  Wall time is what the targets name; on",
+         "a machine loaded by other work it exceeds the CPU time, which then is the figure to trust",
+         "(docs/performance.md)"]
 
 
 def report(args, summary):
-    s = Section("targets (issues 3, 6, 13, 14, 16, 22 and 26)")
+    """Print the table; its rows."""
+    table = rows(summary)
+    s = Section(TITLE)
     s.line(f"{'figure':62s} {'wall':>7s} {'CPU':>7s} {'target':>7s}  wall / CPU")
+    for r in table:
+        cells = [f"{v:7.2f}" if v is not None else f"{'':7s}" for v in (r["wall"], r["cpu"])]
+        if r["target"] is None:           # a figure beside the one above, no target of its own
+            s.line(f"{r['figure']:62s} {cells[0]} {cells[1]}".rstrip())
+        else:
+            verdict = " / ".join("met" if ok else "NOT met" for ok in r["met"])
+            s.line(f"{r['figure']:62s} {cells[0]} {cells[1]} {r['target']:>7s}  {verdict}")
+    for line in NOTES:
+        s.line(line)
+    return table
+
+
+def rows(summary):
+    """[{"figure", "wall", "cpu", "target", "met"}]: "met" has a verdict for each of wall and CPU that is not None;
+    a row with target None is a figure shown beside the row above it."""
+    table = []
 
     def row(what, wall, cpu, target, ok):
-        verdict = " / ".join("met" if ok(v) else "NOT met" for v in (wall, cpu) if v is not None)
-        cells = [f"{v:7.2f}" if v is not None else f"{'':7s}" for v in (wall, cpu)]
-        s.line(f"{what:62s} {cells[0]} {cells[1]} {target:>7s}  {verdict}")
+        table.append({"figure": what, "wall": wall, "cpu": cpu, "target": target,
+                      "met": [bool(ok(v)) for v in (wall, cpu) if v is not None]})
+
+    def aside(what, wall, cpu):
+        table.append({"figure": what, "wall": wall, "cpu": cpu, "target": None, "met": []})
 
     floor = summary.get("floor", {})
     for label, what in ((next((k for k in floor if k.startswith("paper")), None), "paper FMUs"),
@@ -27,16 +56,15 @@ def report(args, summary):
         r = summary["libcosim"]["ratio"]
         row("ours / libcosim, same FMUs and step, one core", r.wall, r.cpu, "<= 0.8", lambda v: v <= 0.8)
         b = summary["libcosim"]["before"]
-        what = "  (the same, before fmus/pyloader sped up libcosim's worker threads)"
-        s.line(f"{what:62s} {b.wall:7.2f} {b.cpu:7.2f}")
+        aside("  (the same, before fmus/pyloader sped up libcosim's worker threads)", b.wall, b.cpu)
     study = summary["study"]
     r = study["cosim"] / study["inprocess"]
     row("co-simulated study / in-process loop of the same equations", r.wall, r.cpu, "<= 1.5", lambda v: v <= 1.5)
-    issue16(s, row, summary)
+    issue16(row, summary)
     start_up(row, summary)
     if "floor_vs_inprocess" in summary:
-        s.line(f"{'  (the FMI call floor alone, no master, no recording: bare loop / in-process)':62s} "
-               f"{'':7s} {summary['floor_vs_inprocess']:7.2f}")
+        aside("  (the FMI call floor alone, no master, no recording: bare loop / in-process)", None,
+              summary["floor_vs_inprocess"])
     full = study["steps"] == 30_000
     row(f"whole study, co-simulation time [s]{'' if full else ' (shorter: --stop)'}", study["cosim"].wall,
         study["cosim"].cpu, "< 5", lambda v: v < 5)
@@ -54,12 +82,10 @@ def report(args, summary):
         g = summary["memory"]["growth_mib"]
         row(f"flat memory: RSS growth over {summary['memory']['steps']} recorded steps [MiB]", None, g, "~ 0",
             lambda v: abs(v) < 2.0)
-    s.line("'~ 1' is counted as met within 30 %, '~ 0' within 2 MiB.  Wall time is what the targets name; on")
-    s.line("a machine loaded by other work it exceeds the CPU time, which then is the figure to trust")
-    s.line("(docs/performance.md)")
+    return table
 
 
-def issue16(s, row, summary):
+def issue16(row, summary):
     """Issue 16: the compiled step loop against Ecos, libcosim and the in-process equations."""
     study = summary["study"]
     r = study["cosim"] / study["inprocess"]

@@ -82,15 +82,33 @@ def versions():
     return ", ".join(found)
 
 
+#: every section printed in this process, in order: {"title", "lines"} (what ``--record`` stores)
+PRINTED = []
+
+
 class Section:
-    """Prints a titled block of aligned lines."""
+    """Prints a titled block of aligned lines, and keeps them in PRINTED."""
 
     def __init__(self, title):
         print(f"\n== {title} " + "=" * max(0, 76 - len(title)))
+        PRINTED.append({"title": title, "lines": []})
 
     @staticmethod
     def line(text=""):
+        """A line of the section printed last."""
         print("  " + text, flush=True)
+        PRINTED[-1]["lines"].append(text)
+
+
+def as_data(value):
+    """A section's figures (``summary``) as JSON values: a Timing as {"wall", "cpu"} [s], a tuple key joined by ', '."""
+    if isinstance(value, Timing):
+        return {"wall": value.wall, "cpu": value.cpu}
+    if isinstance(value, dict):
+        return {(", ".join(map(str, k)) if isinstance(k, tuple) else str(k)): as_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [as_data(v) for v in value]
+    return value
 
 
 # --- workloads -------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ records the command, the commit and the machine).  So a change in the code chang
 
     python -m studies.report                      # measure everything (about 25 min on 2 cores), write it all
     python -m studies.report --only paper ensemble   # measure these, rewrite every region
+    python -m studies.report --only benchmarks    # python -m benchmarks --record (about N min), rewrite them
     python -m studies.report --render             # rewrite the regions from docs/data, run nothing
     python -m studies.report --check              # exit 1 when a region differs from its data
 
@@ -56,6 +57,7 @@ MEASUREMENTS = {
                      "NDO-NTSMC and NTSMC at h = 0.1 ms, 8 perturbed runs each"),
     "ambiguities": (lambda d: ambiguities.measure(), "python -m studies.ambiguities"),
     "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
+    "benchmarks": (lambda d: _benchmarks().measure(), "python -m benchmarks --record docs/data/benchmarks.json"),
 }
 
 #: region name -> (renderer, the measurements it reads)
@@ -77,6 +79,9 @@ REGIONS = {
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
+    "benchmark-targets": (lambda data: _benchmarks().render_targets(data), ["benchmarks"]),
+    "benchmark-sections": (lambda data: _benchmarks().render_sections(data), ["benchmarks"]),
+    "benchmark-summary": (lambda data: _benchmarks().render_summary(data), ["benchmarks"]),
 }
 
 
@@ -85,6 +90,13 @@ def _isolation_cost():
     from benchmarks import isolation_cost
 
     return isolation_cost
+
+
+def _benchmarks():
+    """benchmarks/record.py: ``python -m benchmarks --record`` and the text written from its figures."""
+    from benchmarks import record
+
+    return record
 
 
 def load_data(names=None):
