@@ -104,7 +104,68 @@ def render_summary(data):
     out = [f"The recorded run ({kind}; {when}) meets {len(rows) - len(missed)} of its {len(rows)} targets (in wall "
            f"and in CPU time, where both are measured)" + ("." if not missed else "; not met:"), ""]
     for r in missed:
-        figures = ", ".join(f"{k} {cell(r[k])}" for k in ("wall", "cpu") if r[k] is not None)
+        figures = ", ".join(f"{label} {cell(r[k])}" for k, label in (("wall", "wall"), ("cpu", "CPU")) if r[k] is not None)
         which = " / ".join("met" if ok else "NOT met" for ok in r["met"])
         out.append(f"* {r['figure']}: {figures} (target {r['target']}; wall / CPU: {which})")
+    return "\n".join(out) + "\n"
+
+
+def run_kind(data):
+    """How the recorded run is described beside a figure quoted from it."""
+    quick = "a quick smoke run, not the real figures; " if data["quick"] else ""
+    return f"{quick}recorded {data['date']}, load average {data['machine']['load']} at the start"
+
+
+def render_arm_speed(data):
+    """README.md's region arm-speed: the 6-DOF study, the crossings and the specialized code, from the arms sections."""
+    f = data["figures"]
+    study, replay, model = f["arm_study"], f["arm_replay"], f["arm_model"]
+    each = ", ".join(f"{v} {t['cpu']:.1f} s" for v, t in study["variants"].items())
+    stop = "" if study["steps"] == 30_000 else f" (stop {data['stop']:g} s: shorter than the goal's 10 s)"
+    ratio = {name: m["generic"] / m["specialized"] for name, m in model.items()}
+    planar = sorted(v for k, v in ratio.items() if k != "puma560")
+    return (f"In the recorded run ({run_kind(data)}) the whole 6-DOF study took {study['timing']['cpu']:.1f} s of CPU "
+            f"time without recording{stop}, against the goal of 30 s for 3 runs x 10 s at 1 ms: {each}. The switching "
+            f"laws make the PUMA's light wrist joints reverse inside a step {replay['dense, specialized']['crossings']:.1f} "
+            f"times per step, and each reversal is an event of the stick-slip plant (§2 of equations.md). The n-joint "
+            f"plant locates it on the RK4 step's continuous extension and reaches it with one RK4 step, which brings a "
+            f"step from {replay['regula falsi, generic']['evaluations']:.0f} evaluations of the dynamics to "
+            f"{replay['dense, generic']['evaluations']:.0f} (4 without a reversal). M and C dq + G run as code "
+            f"specialized for the arm (the generic algorithms without their operations on exact zeros and ones, with "
+            f"the same numbers), {ratio['puma560']:.1f} times faster for the PUMA and {planar[0]:.1f}-{planar[-1]:.1f} "
+            f"times for the planar arms.\n")
+
+
+def render_c_host(data):
+    """README.md's region c-host-cost: our FMUs in the C host against the same loop through fmpy, per FMU and step."""
+    f = data["figures"]
+    fmi3, fmi2 = f["c_host_fmi3"], f["c_host"]
+    return (f"In a C host (its main thread) the FMI 3.0 blocks cost {fmi3['C host, main thread']:.1f} us CPU per FMU and "
+            f"step, {fmi3['ratio']['cpu']:.2f} of the same loop through fmpy (the FMI 2.0 blocks: "
+            f"{fmi2['C host, main thread']:.1f} us, {fmi2['ratio']['cpu']:.2f}; `python -m benchmarks`, section "
+            f"\"C host\"; {run_kind(data)}).\n")
+
+
+def render_c_host_table(data):
+    """docs/interop.md's region c-host-table: sections "C host" and "C host, FMI 3.0 blocks" side by side (CPU)."""
+    f = data["figures"]
+    fmi2, fmi3 = f["c_host"], f["c_host_fmi3"]
+    rows2, rows3 = ([k for k in d if k != "ratio"] for d in (fmi2, fmi3))
+    out = [f"In the recorded run ({run_kind(data)}; NDO-NTSMC to {data['stop']:g} s, best of {data['repeat']}, pinned "
+           f"to one core), us CPU per FMU and step (set inputs, doStep, get outputs):", "",
+           "| host | FMI 2.0 blocks | FMI 3.0 blocks |", "| --- | --- | --- |"]
+    for k, (two, three) in enumerate(zip(rows2, rows3)):
+        label = "fmpy, the same calls from Python (FMI 2.0: the floor section's bare loop)" if k == 0 else two
+        bold = "**" if two == "C host, main thread" else ""
+        out.append(f"| {label} | {bold}{fmi2[two]:.1f}{bold} | {bold}{fmi3[three]:.1f}{bold} |")
+    main, worker = "C host, main thread", "C host, worker thread"
+    out += ["", f"C host main thread / fmpy: {fmi2['ratio']['cpu']:.2f} (FMI 2.0), {fmi3['ratio']['cpu']:.2f} (FMI 3.0); "
+                f"worker / main thread: {fmi2[worker] / fmi2[main]:.2f}, {fmi3[worker] / fmi3[main]:.2f}."]
+    before = "before: pythonfmu's binary, worker thread"
+    if before in fmi2 and before in fmi3:
+        out[-1] += (f"  Without the loader, each call from a thread without a Python thread state cost "
+                    f"{(fmi2[before] - fmi2[worker]) / 3:.0f} us (FMI 2.0) and {(fmi3[before] - fmi3[worker]) / 3:.0f} us "
+                    f"(FMI 3.0) for the thread state pythonfmu created and destroyed (3 calls per FMU step).")
+    more = "more" if fmi3[main] > fmi2[main] else "less"
+    out[-1] += f"  The FMI 3.0 blocks cost {more} per step than the FMI 2.0 ones in the C host."
     return "\n".join(out) + "\n"

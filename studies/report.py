@@ -82,6 +82,9 @@ REGIONS = {
     "benchmark-targets": (lambda data: _benchmarks().render_targets(data), ["benchmarks"]),
     "benchmark-sections": (lambda data: _benchmarks().render_sections(data), ["benchmarks"]),
     "benchmark-summary": (lambda data: _benchmarks().render_summary(data), ["benchmarks"]),
+    "arm-speed": (lambda data: _benchmarks().render_arm_speed(data), ["benchmarks"]),
+    "c-host-cost": (lambda data: _benchmarks().render_c_host(data), ["benchmarks"]),
+    "c-host-table": (lambda data: _benchmarks().render_c_host_table(data), ["benchmarks"]),
 }
 
 

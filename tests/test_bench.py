@@ -10,6 +10,7 @@ The default run is the whole report on the smallest sizes that still exercise ev
 (SMALL: two ring sizes and two step counts, so that the marginal costs exist; one sweep sample
 of one variant); ``--quick`` as a user runs it is the same check, marked slow (.ci/run runs it).
 """
+import json
 import os
 import subprocess
 import sys
@@ -56,7 +57,7 @@ def one_sample(argv, env=None):
 
 
 bench.parse_args, process._process = small, one_sample
-sys.argv[1:] = ["--quick", "--no-pin"]
+sys.argv[1:] = ["--quick", "--no-pin", *sys.argv[1:]]
 bench.cli()
 """
 
@@ -98,9 +99,15 @@ def check_report(done):
         assert figure in table, figure
 
 
-def test_benchmark_prints_every_section():
-    check_report(subprocess.run([sys.executable, "-c", SMALL], cwd=ROOT, capture_output=True, text=True,
-                                timeout=600))
+def test_benchmark_prints_every_section(tmp_path):
+    done = subprocess.run([sys.executable, "-c", SMALL, "--record", str(tmp_path / "b.json")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    check_report(done)
+    sections = json.loads((tmp_path / "b.json").read_text())["result"]["sections"]   # --record keeps what it printed
+    printed = done.stdout.splitlines()
+    assert [line[2:] for line in printed if line.startswith("  ")] == [line for s in sections for line in s["lines"]]
+    titles = [line for line in printed if line.startswith("== ")]
+    assert len(titles) == len(sections) and all(t.startswith(f"== {s['title']} ") for t, s in zip(titles, sections))
 
 
 @pytest.mark.slow

@@ -60,7 +60,9 @@ def test_every_marked_region_is_the_reports_and_matches_its_data(data):
 def test_every_measurement_records_how_it_was_made():
     for name in report.MEASUREMENTS:
         record = json.loads((report.DATA / f"{name}.json").read_text(encoding="utf-8"))
-        assert record["measured_by"] == f"python -m studies.report --only {name}" and record["commit"]
+        own = record["result"].get("command") if isinstance(record["result"], dict) else None   # --record's command
+        made_by = {f"python -m studies.report --only {name}", own}
+        assert record["measured_by"] in made_by and record["commit"], f"{name}: {record['measured_by']}"
 
 
 def test_the_observer_closed_forms_are_measured_again(data):
