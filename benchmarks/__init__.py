@@ -27,6 +27,9 @@ one run so that the figures are comparable (docs/performance.md explains each):
                     the import time of each part (python -X importtime); extraction, schema check and
                     entry points with and without their caches
   targets           the figures above next to the targets of issues 3, 6, 13, 14, 16, 22 and 26
+``python -m benchmarks --record FILE`` also saves the figures as data (record.py: what
+``python -m studies.report --only benchmarks`` writes into docs/data/benchmarks.json and renders into
+docs/performance.md, README.md and docs/interop.md).
 ``python -m benchmarks.before_after OTHER`` runs a study's variants in another checkout and in this
 one, interleaved, each in a fresh pinned process (before/after figures of a change).
 One module per section; timing.py has the machine description, the timing helpers and the

@@ -10,9 +10,10 @@ marked region of README.md or docs/*.md,
 and is written from the measurements in docs/data/*.json, which this command makes (each file
 records the command, the commit and the machine).  So a change in the code changes the text:
 
-    python -m studies.report                      # measure everything (about 25 min on 2 cores), write it all
+    python -m studies.report                      # measure everything (about 25 min on 2 cores, and the
+                                                  # benchmark's run), write it all
     python -m studies.report --only paper ensemble   # measure these, rewrite every region
-    python -m studies.report --only benchmarks    # python -m benchmarks --record (about N min), rewrite them
+    python -m studies.report --only benchmarks    # python -m benchmarks --record (30 min at load 6-11), rewrite all
     python -m studies.report --render             # rewrite the regions from docs/data, run nothing
     python -m studies.report --check              # exit 1 when a region differs from its data
 
