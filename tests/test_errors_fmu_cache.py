@@ -1,16 +1,20 @@
 """The cache of extracted FMUs (cosim.fmi.fmu_cache), treated as hostile (docs/errors.md has a row for
-each test): a folder that differs from its archive in any way (a changed, cut, missing, extra or linked
-file, a link for the folder, a partial extraction), a full disk, a folder of the cache that others may
-write to, a damaged folder that another run uses, processes that start at once, an archive too big to
-keep, a cache over its size.  Each is either used as the archive's exact content or not used (the run
-extracts for itself); never a stale file."""
+each test): a folder that differs from its archive in any way (a changed, cut, replaced, missing, extra or
+linked file, one changed with its times set back, a link for the folder, a partial extraction), a
+manifest that is missing or lies, a remembered key of an archive that was changed or that lies, a full
+disk, a folder of the cache that others may write to, a damaged folder that another run uses, processes
+that start at once, an archive too big to keep, a cache over its size.  Each is either used as the
+archive's exact content or not used (the run extracts for itself); never a stale file."""
 import fcntl
+import json
 import os
 import subprocess
 import sys
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 from errorfmus import cosimerr_builder
@@ -53,10 +57,10 @@ def extract(path):
 
 
 def contents(folder):
-    """{name: bytes} of the regular files under ``folder``; anything else there (a folder that no file is
-    in, a link, a FIFO) is a key with the value None."""
+    """{name: bytes} of the regular files under ``folder`` but the cache's manifest; anything else there (a
+    folder that no file is in, a link, a FIFO) is a key with the value None."""
     found = {p.relative_to(folder).as_posix(): p.read_bytes() if p.is_file() and not p.is_symlink() else None
-             for p in Path(folder).rglob("*")}
+             for p in Path(folder).rglob("*") if p.relative_to(folder).as_posix() != fmu_cache.MANIFEST}
     return {k: v for k, v in found.items() if v is not None or not any(n.startswith(k + "/") for n in found)}
 
 
@@ -95,6 +99,19 @@ def _linked(path):
     pytest.param(lambda e: (e / "resources/cache").mkdir(), id="extra folder"),
     pytest.param(lambda e: _linked(e / "resources/model.py"), id="symbolic link"),
     pytest.param(lambda e: os.mkfifo(e / "resources/fifo"), id="FIFO"),
+    pytest.param(lambda e: _times_kept(e / "resources/model.py", _same_size), id="changed, its times set back"),
+    pytest.param(lambda e: _times_kept(e / "resources/data/table.txt", _cut), id="cut, its times set back"),
+    pytest.param(lambda e: _replaced(e / "resources/model.py"), id="replaced, same size and times"),
+    pytest.param(lambda e: (e / "extra.txt").write_text("x"), id="extra file at the top"),
+    pytest.param(lambda e: (e / fmu_cache.MANIFEST).unlink(), id="no manifest"),
+    pytest.param(lambda e: _manifest(e, lambda m: m["files"]["resources/model.py"].__setitem__(0, 1)),
+                 id="manifest with another CRC-32"),
+    pytest.param(lambda e: _manifest(e, lambda m: m["files"].pop("resources/model.py")), id="manifest without a file"),
+    pytest.param(lambda e: _manifest(e, lambda m: m["files"]["binaries/linux64/m.so"].__setitem__(4, 1)),
+                 id="manifest with another inode"),
+    pytest.param(lambda e: (e / fmu_cache.MANIFEST).write_text("{"), id="manifest not JSON"),
+    pytest.param(lambda e: (e / fmu_cache.MANIFEST).write_text("[]"), id="manifest not an object"),
+    pytest.param(lambda e: _linked(e / fmu_cache.MANIFEST), id="manifest a symbolic link"),
 ])
 def test_a_damaged_folder_is_extracted_again(cache, tmp_path, damage):
     fmu = archive(tmp_path / "a.fmu")
@@ -103,6 +120,126 @@ def test_a_damaged_folder_is_extracted_again(cache, tmp_path, damage):
     forget()
     assert extract(fmu) == entry and contents(entry) == ENTRIES and not (entry / "resources/elsewhere").exists()
     assert not [p for p in cache.iterdir() if p.name.startswith(".")]       # no partial or discarded folder left
+    assert true_manifest(entry, fmu)
+
+
+def _times_kept(path, change):
+    """``change(path)``, then its access and modification times set back to what they were."""
+    before = path.stat()
+    change(path)
+    os.utime(path, ns=(before.st_atime_ns, before.st_mtime_ns))
+
+
+def _replaced(path):
+    """Another file of the same size and times renamed into the place of ``path``."""
+    before = path.stat()
+    other = path.with_name("elsewhere")
+    other.write_bytes(b"GAIN = 8\n")
+    os.utime(other, ns=(before.st_atime_ns, before.st_mtime_ns))
+    os.replace(other, path)
+
+
+def _manifest(entry, change):
+    """The manifest of the folder ``entry`` rewritten after ``change(manifest)``."""
+    path = entry / fmu_cache.MANIFEST
+    manifest = json.loads(path.read_text())
+    change(manifest)
+    path.write_text(json.dumps(manifest))
+
+
+def true_manifest(entry, fmu):
+    """Whether the manifest of ``entry`` says of each file what the archive ``fmu`` and the file system
+    say: the entry's CRC-32 (of the file's bytes too), then the file's size, times, inode and device."""
+    with zipfile.ZipFile(fmu) as zf:
+        crcs = {i.filename: i.CRC for i in zf.infolist() if not i.is_dir()}
+    records = json.loads((entry / fmu_cache.MANIFEST).read_text())["files"]
+    if records.keys() != crcs.keys():
+        return False
+    for name, record in records.items():
+        st = os.lstat(entry / name)
+        if record != [crcs[name], st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev] or \
+                zlib.crc32((entry / name).read_bytes()) != crcs[name]:
+            return False
+    return True
+
+
+@pytest.fixture
+def digests(monkeypatch):
+    """The archives that an extraction hashed (cosim.fmi.fmu_cache._digest), by the name of their file."""
+    hashed, real = [], fmu_cache._digest
+    monkeypatch.setattr(fmu_cache, "_digest", lambda raw, st: hashed.append(Path(raw.name).name) or real(raw, st))
+    return hashed
+
+
+def test_an_archive_changed_just_now_is_hashed_at_every_use(cache, tmp_path, digests):
+    fmu = archive(tmp_path / "a.fmu")
+    entry = extract(fmu)
+    forget()
+    assert extract(fmu) == entry and digests == ["a.fmu", "a.fmu"]
+    assert not list((cache.parent / "fmu-keys").iterdir())       # its key is not remembered
+
+
+def test_the_key_of_an_archive_is_remembered_until_the_file_changes(cache, tmp_path, digests, monkeypatch):
+    monkeypatch.setattr(fmu_cache, "RACY", -10 ** 12)     # as if every archive had been written long ago
+    fmu = archive(tmp_path / "a.fmu")
+    entry = extract(fmu)
+    forget()
+    assert extract(fmu) == entry and digests == ["a.fmu"]           # the second use: not hashed
+    forget()
+    before = fmu.stat()
+    archive(fmu, **{"resources/model.py": b"GAIN = 7\n"})           # rewritten in place: same size, same inode
+    os.utime(fmu, ns=(before.st_atime_ns, before.st_mtime_ns))
+    assert (fmu.stat().st_size, fmu.stat().st_ino) == (before.st_size, before.st_ino)
+    changed = extract(fmu)
+    assert changed != entry and contents(changed)["resources/model.py"] == b"GAIN = 7\n"
+    assert digests == ["a.fmu", "a.fmu"]
+    forget()
+    other = archive(tmp_path / "other.fmu")                          # another file in its place
+    os.utime(other, ns=(before.st_atime_ns, before.st_mtime_ns))
+    os.replace(other, fmu)
+    assert extract(fmu) == entry and contents(entry) == ENTRIES and digests == ["a.fmu"] * 3
+    forget()
+    before = fmu.stat()
+    with zipfile.ZipFile(fmu, "a") as zf:       # the same entries, other bytes (a comment): another key
+        zf.comment = b"x"
+    os.utime(fmu, ns=(before.st_atime_ns, before.st_mtime_ns))
+    commented = extract(fmu)
+    assert commented not in (entry, changed) and contents(commented) == ENTRIES and digests == ["a.fmu"] * 4
+    forget()
+    with zipfile.ZipFile(fmu, "a") as zf:       # the same size, inode and times: only its change time differs
+        zf.comment = b"y"
+    os.utime(fmu, ns=(before.st_atime_ns, before.st_mtime_ns))
+    assert fmu.stat().st_size == before.st_size + 1 and fmu.stat().st_ino == before.st_ino
+    assert extract(fmu) not in (entry, changed, commented) and digests == ["a.fmu"] * 5
+
+
+def test_a_file_system_whose_clock_does_not_move_is_not_cached(cache, tmp_path, monkeypatch):
+    """A folder is made public only once the clock of its file system has passed its files' change times
+    (a write in the same tick would keep them); a clock that stays put makes the run extract for itself."""
+    real = os.lstat
+
+    def stopped(path, *args, **kwargs):
+        st = real(path, *args, **kwargs)
+        return SimpleNamespace(st_ctime_ns=0) if os.path.basename(path) == fmu_cache.MANIFEST else st
+    monkeypatch.setattr(fmu_cache.os, "lstat", stopped)
+    monkeypatch.setattr(fmu_cache, "CLOCK_WAIT", 0.05)
+    folder = extract(archive(tmp_path / "a.fmu"))
+    assert folder.parent == tmp_path / "scratch" and contents(folder) == ENTRIES
+    assert not [p for p in cache.iterdir() if p.is_dir()]       # the extraction is not left in the cache
+
+
+@pytest.mark.parametrize("lie", ["another archive's key", "not a key", "empty"])
+def test_a_remembered_key_that_lies_is_not_believed(cache, tmp_path, monkeypatch, lie):
+    monkeypatch.setattr(fmu_cache, "RACY", -10 ** 12)
+    fmu, other = archive(tmp_path / "a.fmu"), archive(tmp_path / "b.fmu", **{"resources/model.py": b"GAIN = 5\n"})
+    entry, elsewhere = extract(fmu), extract(other)
+    forget()
+    inodes = {p: p.stat().st_ino for p in elsewhere.rglob("*")}
+    (record,) = [p for p in (cache.parent / "fmu-keys").iterdir() if p.read_text() == entry.name]
+    record.write_text({"another archive's key": elsewhere.name, "not a key": "../" + "0" * 29, "empty": ""}[lie])
+    assert extract(fmu) == entry and contents(entry) == ENTRIES
+    assert {p: p.stat().st_ino for p in elsewhere.rglob("*")} == inodes     # the other folder is left alone
+    assert record.read_text() == entry.name                                  # the record is right again
 
 
 def test_a_link_in_place_of_the_folder_is_not_followed(cache, tmp_path):

@@ -23,7 +23,7 @@ import shutil
 import stat
 import tempfile
 import zipfile
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from xml.etree import ElementTree
 
 import fmpy
@@ -290,7 +290,7 @@ def _check_entries(path, infos, required, what):
         raise FmuError(f"{path}: {len(infos)} archive entries exceed the limit of {MAX_ENTRIES}")
     for info in infos:
         name = info.filename
-        parts = PurePosixPath(name).parts
+        parts = [p for p in name.split("/") if p not in ("", ".")]      # as PurePosixPath(name).parts
         if "\\" in name or name.startswith("/") or ":" in name or ".." in parts:
             raise FmuError(f"{path}: unsafe entry '{name}' would escape the extraction folder; refused")
         if not parts or name.strip("/") in ("", "."):
