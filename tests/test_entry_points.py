@@ -19,9 +19,18 @@ GROUP = "cosim.analyses"
 
 @pytest.fixture
 def cache(tmp_path, monkeypatch):
+    """The file that keeps the answer for this test's sys.path."""
     monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
     monkeypatch.setattr(entry_points, "_FOUND", {})
-    return tmp_path / "cache" / "plugins" / "entry_points.json"
+    return tmp_path / "cache" / "plugins" / f"{entry_points.fingerprint()[:32]}.json"
+
+
+@pytest.fixture
+def scans(monkeypatch):
+    """The scans of importlib.metadata (one entry each)."""
+    done, real = [], metadata.entry_points
+    monkeypatch.setattr(metadata, "entry_points", lambda *a, **k: done.append(1) or real(*a, **k))
+    return done
 
 
 def names(group=GROUP):
@@ -108,3 +117,23 @@ def test_a_cache_that_cannot_be_written_only_costs_the_scan(cache):
     cache.parent.parent.mkdir(parents=True)
     (cache.parent.parent / "plugins").write_text("")           # a file where the folder would be
     assert names() == truth()
+
+
+def test_each_sys_path_keeps_its_answer(cache, tmp_path, monkeypatch, scans):
+    """Processes with other sys.paths (another environment, another working folder) alternate without
+    a scan each, and only the KEEP latest answers are kept."""
+    first = names()
+    folder = tmp_path / "site"
+    folder.mkdir()
+    distribution(folder, f"[{GROUP}]\ndemo = json:dumps\n")
+    sys.path.insert(0, str(folder))
+    try:
+        assert ("demo", "json:dumps") in names() and len(scans) == 2
+    finally:
+        sys.path.remove(str(folder))
+    assert names() == first and len(scans) == 2                    # the first sys.path again: not scanned
+    monkeypatch.setattr(entry_points, "KEEP", 3)
+    for i in range(4):
+        monkeypatch.syspath_prepend(str(tmp_path / f"other{i}"))
+        names()
+    assert len(list(cache.parent.iterdir())) == 3 and not cache.exists()   # the oldest answers removed

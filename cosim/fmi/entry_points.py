@@ -3,8 +3,9 @@ cosim.analyses: cosim.results.analysis), read once per process and remembered be
 
 importlib.metadata reads every installed distribution's entry_points.txt for each query, and its import
 brings the email package: together about a tenth of a run's start-up.  Its answer for the groups ``cosim.*``
-is kept in the user cache (``folder()/plugins/entry_points.json``, cosim.fmi.fmu_cache) under a fingerprint
-of what it read: the interpreter, sys.path, and for each folder on it its time of change (a distribution
+is kept in the user cache (``folder()/plugins/<fingerprint>.json``, cosim.fmi.fmu_cache; the ``KEEP`` latest
+ones, so that interpreters, environments and working folders that alternate each keep theirs) under a
+fingerprint of what it read: the interpreter, sys.path, and for each folder on it its time of change (a distribution
 installed or removed) and the size and time of the entry_points.txt of each ``*.dist-info`` and
 ``*.egg-info`` in it (one changed in place); a zip or egg on sys.path by its size and time.  A process whose
 fingerprint differs, or that has a finder of distributions of its own (sys.meta_path; the standard one, or the
@@ -23,6 +24,7 @@ from functools import reduce
 from .fmu_cache import private_folder
 
 PREFIX = "cosim."          # the groups that are remembered
+KEEP = 16                  # answers kept (one per fingerprint); the oldest beyond are removed when one is added
 _FOUND = {}                # the one answer of this process: {"entries": [Entry]}
 
 
@@ -48,7 +50,7 @@ def _installed():
     path = None
     if key is not None:
         try:
-            path = private_folder("plugins") / "entry_points.json"
+            path = cache_file(key)
             known = _read(path, key)
             if known is not None:
                 return known
@@ -62,6 +64,11 @@ def _installed():
     if path is not None:
         _write(path, key, found)
     return found
+
+
+def cache_file(key):
+    """Where the answer of the fingerprint ``key`` is kept."""
+    return private_folder("plugins") / f"{key[:32]}.json"
 
 
 def fingerprint():
@@ -129,5 +136,16 @@ def _write(path, key, entries):
         finally:
             if os.path.exists(partial):
                 os.unlink(partial)
+        names = os.listdir(path.parent)
+        if len(names) > KEEP:
+            for name in sorted(names, key=lambda n: _mtime(path.parent / n))[:len(names) - KEEP]:
+                os.unlink(path.parent / name)
     except OSError:
         pass
+
+
+def _mtime(path):
+    try:
+        return os.stat(path).st_mtime_ns
+    except OSError:
+        return 0
