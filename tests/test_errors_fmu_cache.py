@@ -46,9 +46,10 @@ def forget():
 
 
 def archive(path, entries=ENTRIES, **changes):
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+    """An archive of ``entries`` with ``changes``; the same entries always give the same bytes (no clock)."""
+    with zipfile.ZipFile(path, "w") as zf:
         for name, data in {**entries, **changes}.items():
-            zf.writestr(name, data)
+            zf.writestr(zipfile.ZipInfo(name, (2024, 1, 1, 0, 0, 0)), data, zipfile.ZIP_DEFLATED)
     return path
 
 

@@ -1,7 +1,8 @@
 """Start-up (issue 26): a command imports only what its run needs.  The figures (matplotlib), pandas,
 dask, the live scope's web server, the input tables and the FMI 3.0 classes are imported on first use, and
-jsonschema only for a description not found valid before (cosim.description.valid_cache), importlib.metadata
-only where the installed plug-ins changed (cosim.fmi.entry_points);
+jsonschema only for a description not found valid before (cosim.description.valid_cache), lxml only for an
+FMU's model description not read before (cosim.fmi.model_checks), importlib.metadata only where the
+installed plug-ins changed (cosim.fmi.entry_points);
 these tests keep an import at the top of a module from bringing them back silently (that the lazy
 paths still run: tests/test_input_tables.py, test_fmi3.py, test_realtime.py)."""
 import json
@@ -43,11 +44,12 @@ def imported_by(args, tmp_path):
 
 
 def test_a_run_of_the_paper_imports_no_figures_pandas_dask_or_fmi3(tmp_path):
-    # --validate first (same interpreter, sys.path and cache): the run finds the description valid and the
-    # plug-ins known (cosim.description.valid_cache, cosim.fmi.entry_points), as every run after the first
+    # --validate first (same interpreter, sys.path and cache): the run finds the description valid, the FMUs'
+    # model descriptions read and the plug-ins known (cosim.description.valid_cache, cosim.fmi.model_checks,
+    # cosim.fmi.entry_points), as every run after the first
     imported_by(["paper.json", "--validate", "-v", "NDO-NTSMC"], tmp_path / "v")
     modules = imported_by(["paper.json", "-v", "NDO-NTSMC", "--stop", "0.002", "--no-figures", "-q"], tmp_path)
     assert "cosim.run.execution" in modules and "fmpy" in modules      # the probe sees the run's imports
-    assert sorted((set(NOT_IN_A_RUN) | {"jsonschema", "importlib.metadata", "email"}) & modules) == []
+    assert sorted((set(NOT_IN_A_RUN) | {"jsonschema", "importlib.metadata", "email", "lxml"}) & modules) == []
     assert (tmp_path / "NDO-NTSMC.csv").exists()
 

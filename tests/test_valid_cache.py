@@ -1,18 +1,25 @@
 """Descriptions found valid, remembered between runs (cosim.description.valid_cache): the same data is not
 checked again, and nothing else escapes the check: other data, another schema, another checker, an invalid
 description (checked and reported every time), a file of the cache that does not hold its key, a cache that
-cannot be written."""
+cannot be written.  The same for the model descriptions of FMUs (cosim.fmi.model_checks): one without a
+flaw is read once, as fmpy reads it; one with a flaw, another XML or another reader is read again."""
 import json
 import os
+import pickle
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
+import attrs
+import fmpy
 import jsonschema
 import pytest
+from fmpy import read_model_description
 
 from cosim.description import config, valid_cache
 from cosim.errors import ConfigError
+from cosim.fmi import model_checks
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -117,3 +124,65 @@ def test_the_oldest_files_beyond_the_limit_are_removed(checks, tmp_path, monkeyp
     for stop in (1.0, 2.0, 3.0):
         config.load(description(tmp_path, stop=stop))
     assert len(list((tmp_path / "cache" / "valid").iterdir())) == 2
+
+
+# --- model descriptions found without a flaw (cosim.fmi.model_checks) ----------------------------------
+@pytest.fixture
+def reads(tmp_path, monkeypatch):
+    """An empty cache of this test's; the model descriptions fmpy read (their XML files)."""
+    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("COSIM_VALID_CACHE", raising=False)
+    made, real = [], model_checks.read_model_description
+    monkeypatch.setattr(model_checks, "read_model_description",
+                        lambda xml, **kwargs: made.append(Path(xml).name) or real(xml, **kwargs))
+    return made
+
+
+def model(tmp_path, name="modelDescription.xml", fmu="plant", change=lambda xml: xml):
+    """The model description of a paper FMU (build/), ``change``d, as a file of its own."""
+    from fmus import build
+
+    with zipfile.ZipFile(build.ensure_built([fmu])[fmu]) as zf:
+        xml = zf.read("modelDescription.xml").decode()
+    path = tmp_path / name
+    path.write_text(change(xml))
+    return path
+
+
+def test_a_model_description_without_a_flaw_is_read_once(reads, tmp_path):
+    xml = model(tmp_path)
+    first, second = model_checks.read("plant.fmu", xml), model_checks.read("plant.fmu", xml)
+    assert len(reads) == 1 and first[1] == second[1] == []
+    assert attrs.asdict(second[0]) == attrs.asdict(read_model_description(str(xml)))   # what fmpy reads
+    assert model_checks.read("plant.fmu", model(tmp_path, "other.xml", change=lambda x: x.replace(
+        'description="', 'description="changed: ', 1)))[0].description.startswith("changed: ")
+    assert reads == ["modelDescription.xml", "other.xml"]                  # another XML: read
+
+
+def test_a_model_description_with_a_flaw_is_read_and_warned_of_every_time(reads, tmp_path):
+    xml = model(tmp_path, change=lambda x: x.replace('unit="rad"', 'unit="furlong"', 1))
+    warnings = [model_checks.read("plant.fmu", xml)[1] for _ in range(2)]
+    assert warnings[0] == warnings[1] and "furlong" in warnings[0][0] and len(reads) == 4   # checked, then read
+    assert not list((tmp_path / "cache" / "models").iterdir())             # nothing remembered
+
+
+@pytest.mark.parametrize("content", ["", "garbage", "another key", "not a model description"])
+def test_a_file_that_does_not_hold_its_model_description_is_not_believed(reads, tmp_path, content):
+    xml = model(tmp_path)
+    model_checks.read("plant.fmu", xml)
+    (entry,) = (tmp_path / "cache" / "models").iterdir()
+    md = pickle.loads(entry.read_bytes())[1]
+    entry.write_bytes({"": b"", "garbage": b"garbage", "another key": pickle.dumps(("0" * 64, md)),
+                       "not a model description": pickle.dumps((entry.name, "md"))}[content])
+    assert attrs.asdict(model_checks.read("plant.fmu", xml)[0]) == attrs.asdict(md) and len(reads) == 2
+    assert pickle.loads(entry.read_bytes())[0] == entry.name                # remembered again
+
+
+def test_another_reader_is_another_key(reads, tmp_path, monkeypatch):
+    xml = model(tmp_path)
+    model_checks.read("plant.fmu", xml)
+    monkeypatch.setattr(fmpy, "__version__", "0.0.0")
+    model_checks.read("plant.fmu", xml)
+    monkeypatch.setenv("COSIM_VALID_CACHE", "off")
+    model_checks.read("plant.fmu", xml)
+    assert len(reads) == 3 and len(list((tmp_path / "cache" / "models").iterdir())) == 2

@@ -13,9 +13,8 @@ import hashlib
 import importlib.util
 import json
 import os
-import tempfile
 
-from ..fmi.fmu_cache import private_folder
+from ..fmi import fmu_cache
 
 KEEP = 256
 CHECKERS = ("jsonschema", "referencing")
@@ -24,7 +23,7 @@ CHECKERS = ("jsonschema", "referencing")
 def key(data, *schemas):
     """The key of checking ``data`` against ``schemas`` (the schema, then those it refers to), or None
     when there is none (data that is not plain JSON, a checker package that is not found)."""
-    if os.environ.get("COSIM_VALID_CACHE", "").lower() in ("off", "0", "no"):
+    if not fmu_cache.enabled("COSIM_VALID_CACHE"):
         return None
     try:
         text = json.dumps([data, *schemas], sort_keys=True, separators=(",", ":"), allow_nan=True)
@@ -40,36 +39,9 @@ def key(data, *schemas):
 
 def known(key):
     """Whether the data of ``key`` was found valid before."""
-    try:
-        with open(private_folder("valid") / key, encoding="ascii") as f:
-            return f.read(100) == key
-    except (OSError, ValueError):
-        return False
+    return fmu_cache.recall("valid", key, 100) == key.encode()
 
 
 def remember(key):
     """Record that the data of ``key`` is valid (nothing when the cache cannot be written)."""
-    try:
-        root = private_folder("valid")
-        fd, partial = tempfile.mkstemp(prefix=".part-", dir=root)
-        try:
-            with os.fdopen(fd, "w", encoding="ascii") as f:
-                f.write(key)
-            os.replace(partial, root / key)
-        finally:
-            if os.path.exists(partial):
-                os.unlink(partial)
-        names = os.listdir(root)
-        if len(names) > KEEP:
-            by_age = sorted(names, key=lambda n: _added(root / n))
-            for name in by_age[:len(names) - KEEP]:
-                os.unlink(root / name)
-    except OSError:
-        pass
-
-
-def _added(path):
-    try:
-        return os.stat(path).st_mtime_ns
-    except OSError:
-        return 0
+    fmu_cache.remember("valid", key, key.encode(), KEEP)

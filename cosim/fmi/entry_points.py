@@ -18,10 +18,9 @@ import importlib
 import json
 import os
 import sys
-import tempfile
 from functools import reduce
 
-from .fmu_cache import private_folder
+from .fmu_cache import recall, remember
 
 PREFIX = "cosim."          # the groups that are remembered
 KEEP = 16                  # answers kept (one per fingerprint); the oldest beyond are removed when one is added
@@ -47,28 +46,22 @@ def group(name):
 
 def _installed():
     key = fingerprint()
-    path = None
-    if key is not None:
-        try:
-            path = cache_file(key)
-            known = _read(path, key)
-            if known is not None:
-                return known
-        except OSError:
-            path = None
+    if key is not None and (known := _read(key)) is not None:
+        return known
     from importlib import metadata
 
     installed = metadata.entry_points()          # one scan, every group
     found = [Entry(e.group, e.name, e.value, e.module, e.attr) for name in sorted(installed.groups)
              if name.startswith(PREFIX) for e in installed.select(group=name)]
-    if path is not None:
-        _write(path, key, found)
+    if key is not None:
+        entries = [[e.group, e.name, e.value, e.module, e.attr] for e in found]
+        remember("plugins", _file(key), json.dumps({"key": key, "entries": entries}).encode(), KEEP)
     return found
 
 
-def cache_file(key):
-    """Where the answer of the fingerprint ``key`` is kept."""
-    return private_folder("plugins") / f"{key[:32]}.json"
+def _file(key):
+    """The name of the file that keeps the answer of the fingerprint ``key``."""
+    return f"{key[:32]}.json"
 
 
 def fingerprint():
@@ -111,41 +104,15 @@ def _searches_sys_path(finder):
     return finder is PathFinder or (kind.__module__, kind.__name__) == ("importlib_metadata", "MetadataPathFinder")
 
 
-def _read(path, key):
-    """The remembered entry points if ``path`` holds them for ``key``, else None."""
+def _read(key):
+    """The remembered entry points of the fingerprint ``key``, else None."""
     try:
-        with open(path, encoding="utf-8") as f:
-            data = json.load(f)
+        data = json.loads(recall("plugins", _file(key)))
         entries = data["entries"] if data["key"] == key else None
         if not isinstance(entries, list) or not all(
                 isinstance(e, list) and len(e) == 5 and all(isinstance(v, str) for v in e[:4])
                 and isinstance(e[4], (str, type(None))) for e in entries):
             return None
         return [Entry(*e) for e in entries]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError):
         return None
-
-
-def _write(path, key, entries):
-    try:
-        fd, partial = tempfile.mkstemp(prefix=".part-", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump({"key": key, "entries": [[e.group, e.name, e.value, e.module, e.attr] for e in entries]}, f)
-            os.replace(partial, path)
-        finally:
-            if os.path.exists(partial):
-                os.unlink(partial)
-        names = os.listdir(path.parent)
-        if len(names) > KEEP:
-            for name in sorted(names, key=lambda n: _mtime(path.parent / n))[:len(names) - KEEP]:
-                os.unlink(path.parent / name)
-    except OSError:
-        pass
-
-
-def _mtime(path):
-    try:
-        return os.stat(path).st_mtime_ns
-    except OSError:
-        return 0

@@ -59,8 +59,9 @@ def folder():
     return Path(base)
 
 
-def enabled():
-    return os.environ.get("COSIM_FMU_CACHE", "").lower() not in ("off", "0", "no")
+def enabled(variable="COSIM_FMU_CACHE"):
+    """Whether the environment variable ``variable`` leaves a part of the cache on (off, 0, no: off)."""
+    return os.environ.get(variable, "").lower() not in ("off", "0", "no")
 
 
 def extract(raw, infos, unpack):
@@ -86,12 +87,14 @@ def extract(raw, infos, unpack):
     except OSError:
         return None
     entry = root / key
-    if key != remembered and _intact(entry, infos):
+    if _intact(entry, infos):
         return entry
     if os.path.lexists(entry):             # damaged: replaced only if no other process uses it
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
+            if _intact(entry, infos):      # another process has just renamed its extraction into place
+                return entry
             _release(key)                  # in use: this run extracts for itself
             return None
         try:
@@ -141,12 +144,9 @@ def _identity(st):
 
 def _remembered_key(st):
     """The key remembered for the archive file of status ``st``, or None."""
-    try:
-        with open(private_folder("fmu-keys") / _identity(st), encoding="ascii") as f:
-            key = f.read(33)
-    except (OSError, ValueError):
-        return None
-    return key if len(key) == 32 and all(c in "0123456789abcdef" for c in key) else None
+    key = recall("fmu-keys", _identity(st), 33)
+    return key.decode() if key is not None and len(key) == 32 and all(c in b"0123456789abcdef" for c in key) \
+        else None
 
 
 def _digest(raw, st):
@@ -158,31 +158,41 @@ def _digest(raw, st):
     if (now.st_ino, now.st_size, now.st_mtime_ns, now.st_ctime_ns) == (st.st_ino, st.st_size, st.st_mtime_ns,
                                                                         st.st_ctime_ns) \
             and time.time_ns() - st.st_ctime_ns > RACY:
-        try:
-            _write_small(private_folder("fmu-keys"), _identity(st), key, KEYS_KEEP)
-        except OSError:                    # not remembered: hashed again next time
-            pass
+        remember("fmu-keys", _identity(st), key.encode(), KEYS_KEEP)
     return key
 
 
-def _write_small(root, name, text, keep):
-    """``root/name`` holds ``text`` (written whole or not at all); the oldest files beyond ``keep`` are
-    removed."""
-    fd, partial = tempfile.mkstemp(prefix=".part-", dir=root)
+# --- small files remembered between runs (the keys of archives, cosim.fmi.entry_points, valid_cache, ...) ---
+def recall(name, key, limit=1 << 24):
+    """The bytes (at most ``limit``) remembered under ``key`` in the folder ``name`` of the user cache, or
+    None."""
     try:
-        with os.fdopen(fd, "w", encoding="ascii") as f:
-            f.write(text)
-        os.replace(partial, root / name)
-    finally:
-        if os.path.exists(partial):
-            os.unlink(partial)
-    names = os.listdir(root)
-    if len(names) > keep:
-        for old in sorted(names, key=lambda n: _mtime(root / n))[:len(names) - keep]:
-            try:
+        with open(private_folder(name) / key, "rb") as f:
+            return f.read(limit)
+    except (OSError, ValueError):
+        return None
+
+
+def remember(name, key, data, keep):
+    """Remember the bytes ``data`` under ``key`` in the folder ``name`` of the user cache (written whole or
+    not at all; nothing when the cache cannot be written); the least recently written beyond ``keep``
+    files are removed."""
+    try:
+        root = private_folder(name)
+        fd, partial = tempfile.mkstemp(prefix=".part-", dir=root)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(partial, root / key)
+        finally:
+            if os.path.exists(partial):
+                os.unlink(partial)
+        names = os.listdir(root)
+        if len(names) > keep:
+            for old in sorted(names, key=lambda n: _mtime(root / n))[:len(names) - keep]:
                 os.unlink(root / old)
-            except OSError:
-                pass
+    except OSError:
+        pass
 
 
 # --- locks ----------------------------------------------------------------------------------------

@@ -8,12 +8,27 @@ warning that names the FMI rule and the variable, and the FMU runs, as it does i
 for it (exit 3).  A problem that makes the FMU unusable stays an error: a variable name or value
 reference given twice (which variable a name or a reference means is then a guess), and any
 problem not listed here.  The XML Schema's problems are errors too (``read``).
+
+A model description without a flaw is remembered between runs (``folder()/models/``, cosim.fmi.fmu_cache),
+as fmpy read it, under the SHA-256 of its XML, the interpreter and the files of fmpy's reader and of lxml:
+the next run of the same FMU needs no XML Schema check and no lxml import (COSIM_VALID_CACHE=off: no
+cache).  A description with flaws is read and checked, its warnings given, every time.
 """
+import hashlib
+import importlib.util
+import os
+import pickle
+import sys
+
+import fmpy
 from fmpy import read_model_description
-from fmpy.model_description import ValidationError
+from fmpy.model_description import ModelDescription, ValidationError
 from fmpy.validation import validate_model_description
 
 from ..errors import FmuError
+from . import fmu_cache
+
+KEEP = 256           # remembered model descriptions; the oldest beyond are removed when one is added
 
 #: (words of fmpy's message, the FMI rule it breaks, what the master does about it)
 WARNINGS = (
@@ -51,6 +66,43 @@ def warning(problem):
 def read(path, xml):
     """The model description of an extracted FMU and the warnings of its flaws; FmuError (exit 3) for
     an XML Schema violation or a problem that makes the FMU unusable."""
+    key = _key(xml)
+    if key is not None and (md := _recalled(key)) is not None:
+        return md, []
+    md, warnings = _read(path, xml)
+    if key is not None and not warnings:
+        fmu_cache.remember("models", key, pickle.dumps((key, md), pickle.HIGHEST_PROTOCOL), KEEP)
+    return md, warnings
+
+
+def _key(xml):
+    """The key of reading the model description ``xml`` here (module docstring), or None (no cache)."""
+    if not fmu_cache.enabled("COSIM_VALID_CACHE"):
+        return None
+    try:
+        with open(xml, "rb") as f:
+            seen = [f.read(), sys.version.encode(), fmpy.__version__.encode()]
+        readers = (fmpy.model_description.__file__, fmpy.validation.__file__, importlib.util.find_spec("lxml").origin)
+        for origin in readers:
+            st = os.stat(origin)
+            seen.append(f"{origin}:{st.st_size}:{st.st_mtime_ns}".encode())
+    except (OSError, AttributeError, ImportError, ValueError):
+        return None
+    return hashlib.sha256(b"\0".join(seen)).hexdigest()
+
+
+def _recalled(key):
+    """The model description remembered under ``key``, or None (a file that does not hold it is not believed)."""
+    data = fmu_cache.recall("models", key)
+    try:
+        found, md = pickle.loads(data)
+    except Exception:  # noqa: BLE001 - whatever the file holds, it is not believed
+        return None
+    return md if found == key and isinstance(md, ModelDescription) else None
+
+
+def _read(path, xml):
+    """``read`` without the cache."""
     try:
         return read_model_description(str(xml)), []
     except ValidationError as exc:
