@@ -12,9 +12,12 @@ imports          ``python -X importtime`` of our start-up, each module's own tim
                  importlib.metadata, cosim, the paper's analysis, the FMU provider (fmus), the FMUs' own
                  Python (pythonfmu and their resources), the rest
 the rest         in this process, on the four paper FMUs: extraction into a temporary folder and from the
-                 cache of extracted FMUs (cosim.fmi.fmu_cache), the schema check of paper.json with and without
-                 its remembered result (cosim.description.valid_cache), one scan of the installed entry points
+                 cache of extracted FMUs (cosim.fmi.fmu_cache), the reading of their model descriptions with and
+                 without the remembered result (cosim.fmi.model_checks), the schema check of paper.json with and
+                 without its remembered result (cosim.description.valid_cache), one scan of the installed entry
+                 points
 """
+import contextlib
 import os
 import shutil
 import subprocess
@@ -23,7 +26,7 @@ import time
 from importlib import metadata
 
 from cosim.description import config, ssp_export
-from cosim.fmi import loader
+from cosim.fmi import loader, model_checks
 
 from . import process
 from .timing import ROOT, Section, Timing
@@ -157,25 +160,42 @@ def the_rest(args, tmp):
     one entry-point scan: in this process, best of --repeat."""
     s = Section("start-up: the rest, in this process (best of the repeats)")
     fmus = _paper_fmus()
+    xmls = {p: loader.safe_extract(p, cached=True) / "modelDescription.xml" for p in fmus}
     rows = {"extract the 4 paper FMUs into a temporary folder": lambda: [shutil.rmtree(loader.safe_extract(p))
                                                                         for p in fmus],
             "the same from the cache of extracted FMUs": lambda: [loader.safe_extract(p, cached=True) for p in fmus],
+            "read their model descriptions (fmpy, its XML Schema)": lambda: _read_models(xmls, False),
+            "the same, read before": lambda: _read_models(xmls, True),
             "check paper.json against its schema": lambda: _check(False),
             "the same, found valid before": lambda: _check(True),
             "scan the installed entry points": lambda: metadata.entry_points()}
     for name, work in rows.items():
         best = min(_seconds(work) for _ in range(max(args.repeat, 3)))
         s.line(f"{name:52s} {1e3 * best:7.1f} ms")
-    s.line("a run does the second of each pair, and one scan (cosim.fmi.entry_points); removing the temporary")
-    s.line("folders at exit is part of the first")
+    s.line("a run does the second of each pair, and the scan only where the installed plug-ins changed")
+    s.line("(cosim.fmi.entry_points); removing the temporary folders at exit is part of the first; the first")
+    s.line("reading of model descriptions in a process also imports lxml (in this one: imported before)")
 
 
 def _check(remembered):
     data = config.read_json(ROOT / "paper.json", "system description")[0]
-    env = os.environ.get("COSIM_VALID_CACHE")
-    os.environ["COSIM_VALID_CACHE"] = "on" if remembered else "off"
-    try:
+    with _remembered(remembered):
         assert config.schema_problems(data, config.system_schema()) == []
+
+
+def _read_models(xmls, remembered):
+    with _remembered(remembered):
+        for path, xml in xmls.items():
+            assert model_checks.read(path, xml)[1] == []
+
+
+@contextlib.contextmanager
+def _remembered(on):
+    """The remembered results of checks (COSIM_VALID_CACHE) used or not."""
+    env = os.environ.get("COSIM_VALID_CACHE")
+    os.environ["COSIM_VALID_CACHE"] = "on" if on else "off"
+    try:
+        yield
     finally:
         if env is None:
             del os.environ["COSIM_VALID_CACHE"]

@@ -19,7 +19,6 @@ import os
 import signal
 import sys
 import threading
-import traceback
 
 from .errors import CosimError, Interrupted, code_of
 from .fmi import blackbox
@@ -47,6 +46,8 @@ def check_workers(parser, args):
 def report_internal(exc, debug):
     """A bug of ours: one line on stderr, the traceback only with --debug; the internal error's exit code."""
     if debug:
+        import traceback      # only for a bug, shown: start-up (issue 26)
+
         traceback.print_exception(exc)
     print(f"internal error: {type(exc).__name__}: {exc} (run again with --debug for the traceback)", file=sys.stderr)
     return code_of("internal error")
