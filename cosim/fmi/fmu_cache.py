@@ -3,8 +3,8 @@
 An FMU is extracted into ``folder()/fmus/<key>/``: ``folder()`` is the user cache that the compiled step
 loops share (cosim.run.kernel_cache): $COSIM_CACHE, else $XDG_CACHE_HOME/cosim or ~/.cache/cosim; ``<key>``
 is the SHA-256 of the archive's bytes, so a changed archive is a new folder, never an old one.  Hashing an
-archive costs about a millisecond per MB (the self-contained paper FMUs carry 10 MB each), so the key of
-an archive file is remembered by its identity (device, inode, size, modification and change time:
+archive reads all of it (the self-contained paper FMUs each carry a Python runtime), so the key of an
+archive file is remembered by its identity (device, inode, size, modification and change time:
 ``folder()/fmu-keys/``): a write to the file, or another file put in its place, changes its change time
 (ctime), which no program can set.  An archive changed less than ``RACY`` ago is hashed at every use (a
 change within the same tick of the file system's clock would keep its times).
