@@ -4,7 +4,6 @@
 ``--help`` epilogs are made from it (``epilog``), and so are the tables of README.md and
 docs/errors.md (``render_table``, written by ``python -m studies.report``).
 """
-import difflib
 import signal
 import textwrap
 from typing import NamedTuple
@@ -71,6 +70,8 @@ def render_table(kinds=True):
 
 def did_you_mean(word, candidates):
     """' (did you mean \'x\'?)' for the closest of candidates, or '': every unknown-name message's hint."""
+    import difflib      # only for a message: start-up (issue 26)
+
     close = difflib.get_close_matches(str(word), list(candidates), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
