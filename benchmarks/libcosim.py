@@ -12,6 +12,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 
 from cosim.description import config, ssp_export
+from cosim.description.ssp_export import FAST
 from fmus.toolchain import PYTHONFMU_BINARY
 
 from .timing import ROOT, Section, Timing, best_of, us
@@ -66,10 +67,11 @@ def measure(args, tmp, summary):
 
 def with_pythonfmus_binary(ssp_export, target):
     """A copy of the archive ``ssp`` whose pythonfmu FMUs have pythonfmu's binary back as their Linux
-    binary, as pythonfmu builds them (fmus.toolchain.embed_pyloader undone)."""
+    binary, as pythonfmu builds them (fmus.toolchain.embed_pyloader undone), deflated as fast as the export."""
     def undo(fmu):
         out = io.BytesIO()
-        with zipfile.ZipFile(io.BytesIO(fmu)) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        with zipfile.ZipFile(io.BytesIO(fmu)) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED,
+                                                                    compresslevel=FAST) as zout:
             inner = f"binaries/linux64/{PYTHONFMU_BINARY}"
             if inner not in zin.namelist():
                 return fmu
@@ -79,7 +81,8 @@ def with_pythonfmus_binary(ssp_export, target):
                     zout.writestr(f"binaries/linux64/{model}.so" if name == inner else name, zin.read(name))
         return out.getvalue()
 
-    with zipfile.ZipFile(ssp_export) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
+    with zipfile.ZipFile(ssp_export) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED,
+                                                                         compresslevel=FAST) as zout:
         for name in zin.namelist():
             data = zin.read(name)
             zout.writestr(name, undo(data) if name.endswith(".fmu") else data)
