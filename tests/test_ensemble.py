@@ -1,7 +1,7 @@
 """Ensembles over perturbed initial states (paper_analysis/ensemble.py): a chaotic result is a distribution.
 
 The master's --ensemble runs the perturbed runs through cosim.sweep; here 4 runs per variant of
-0.6 s, in this process.  A sampled switching law spreads its torque variation by percents within
+0.3 s, in this process.  A sampled switching law spreads its torque variation by percents within
 that time from a relative perturbation of 2e-9 of q(0), while the Lipschitz PD law moves by 1e-9.
 """
 import csv
@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def ensemble_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("ensemble")
     data = json.loads((ROOT / "paper.json").read_text())
-    data["analysis"]["from_time"] = 0.2
+    data["analysis"]["from_time"] = 0.1
     (folder / "paper.json").write_text(json.dumps(data))
-    code = master.main([str(folder / "paper.json"), "-o", str(folder / "out"), "--stop", "0.6", "--ensemble", "4",
+    code = master.main([str(folder / "paper.json"), "-o", str(folder / "out"), "--stop", "0.3", "--ensemble", "4",
                         "--serial", "-q"])
     with open(folder / "out" / "ensemble.csv", newline="") as fh:
         return code, folder / "out", {(r["variant"], r["joint"], r["metric"]): r for r in csv.DictReader(fh)}

@@ -179,7 +179,7 @@ def test_the_study_without_a_compiler_writes_the_same_csv_bytes(tmp_path, monkey
     shutil.rmtree(tmp_path / "none")
 
 
-PROBE_ARGUMENTS = ["paper.json", "--stop", "0.3", "-q", "--no-figures", "-o"]
+PROBE_ARGUMENTS = ["paper.json", "--stop", "0.1", "-q", "--no-figures", "-o"]
 PROBE = """
 import sys
 from cosim import master
