@@ -74,7 +74,37 @@ def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, m
     assert code == SIMULATION, err
     assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
            "its process was killed" in err
+    if kind == "c":     # what it logged in the call that hung (in the block's log area: no pipe read since)
+        assert f"  - [OK] cosimerr_crash: mode {mode} at t = 0.5\n" in err
     rows_until(tmp_path, 0.5)
+
+
+def test_isolated_log_messages_arrive_with_their_step(crash_fmus):
+    """A C FMU that logs in each fmi2DoStep from t = 0.5 on (its time in the text), isolated with the
+    values in shared memory: each step's message is in the master's log when the step returns, in
+    order, before the outputs of the next step (it used to wait for the next pipe read: the run's end)."""
+    from cosim.fmi.isolation import component
+
+    shared = execution.shared_values()
+    if shared is None:
+        pytest.skip("no shared-values library here (no C compiler, not Linux or COSIM_SHARED_VALUES=off)")
+    comp = component("f", FmuFile(crash_fmus["c"]), isolated=True, timeout=30.0, shared=shared)
+    try:
+        comp.instantiate(0.0, 1.0)
+        comp.enter_initialization()
+        comp.set_start_values({"mode": 0.0, "at": 0.5})
+        comp.exit_initialization(0.0)
+        vrs, y, n = comp.real_buffer(["y"])
+        logged = []
+        for k in range(10):
+            comp.do_step(k / 10, 0.1)
+            logged.append([m for m in comp.messages if "cosimerr_crash" in m])
+            comp.get_real(vrs, y, n)
+            assert y[0] == pytest.approx((k + 1) / 10)
+        assert logged == [[f"[OK] cosimerr_crash: mode 0 at t = {j / 10:g}" for j in range(5, k + 1)]
+                          for k in range(10)]
+    finally:
+        comp.close()
 
 
 def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path, capsys):

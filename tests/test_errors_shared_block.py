@@ -40,7 +40,8 @@ class Block:
     def __init__(self, lib, timeout=2.0):
         self.lib, self.fd = lib, sh.new_block()
         self.mapping = sh.Mapping(self.fd, COUNTS)
-        self.proxy = sh.Proxy(pidfd=-1, after_step=-1, cached=-1, interruptible=0, timeout=timeout)
+        self.proxy = sh.new_proxy()
+        self.proxy.interruptible, self.proxy.timeout = 0, timeout
         self.mapping.fill(self.proxy)
         self.pid = None
 
@@ -164,9 +165,11 @@ def test_fuzz_a_process_that_scribbles_over_the_block(lib):
     broken proxy fails at once."""
     rng = random.Random(24)
     size = ctypes.sizeof(sh.Head) + 8 * sum(COUNTS)
+    log = sh.Head.log.offset                # half the writes in the head before the log area, half anywhere
     for example in range(40):
         b = Block(lib, timeout=0.05)
-        writes = [(rng.randrange(size), rng.randbytes(rng.randrange(1, 24))) for _ in range(rng.randrange(1, 6))]
+        writes = [(rng.randrange(log if rng.random() < 0.5 else size), rng.randbytes(rng.randrange(1, 24)))
+                  for _ in range(rng.randrange(1, 6))]
         answer, leave = rng.random() < 0.5, rng.choice(["exit", "silence", "stay"])
 
         def scribble(head, mapping, writes=writes, answer=answer, leave=leave):
@@ -189,8 +192,79 @@ def test_fuzz_a_process_that_scribbles_over_the_block(lib):
                 assert len(values) == 2
             elif b.proxy.broken != sh.FAILED_IN_HOST:
                 assert b.lib.proxy_do_step(ctypes.byref(b.proxy), 0.0, 0.1, 1) == 3
+            assert all(isinstance(m, str) for m in sh.read_log(b.proxy)) and b.proxy.log_len == 0
         finally:
             b.close()
+
+
+# --- the log area: messages of the request, in order, read by the master's own bounds ---------------
+def _records(*texts):
+    return b"".join(sh.RECORD.pack(len(t)) + t for t in texts)
+
+
+def _log_reply(head, seq, data, used=None, dropped=0):
+    ctypes.memmove(ctypes.addressof(head) + sh.Head.log.offset, data, len(data))
+    head.log_used = len(data) if used is None else used
+    head.log_dropped = dropped
+    _reply(head, seq)
+
+
+def test_messages_logged_in_a_request_arrive_with_its_reply_in_order(block):
+    def honest(head, mapping):
+        seq = head.request
+        for text in ("[OK] first", "[warning] second: é", "[status] fmi2DoStep returned warning at t = 0.5 s"):
+            sh.write_log(head, text)        # the host's own writer
+        _reply(head, seq)
+
+    block.other_side(honest)
+    assert block.get()[0] == 0
+    assert sh.read_log(block.proxy) == ["[OK] first", "[warning] second: é",
+                                        "[status] fmi2DoStep returned warning at t = 0.5 s"]
+    assert sh.read_log(block.proxy) == []   # read once
+
+
+@pytest.mark.parametrize("data, used, dropped, expected", [
+    (_records(b"kept", b"cut") [:-1], None, 0, ["kept"]),                       # a record past what was written
+    (_records(b"kept") + struct.pack("<I", 2 ** 32 - 1), None, 0, ["kept"]),    # a length past the area
+    (_records(b"kept"), 2 ** 32 - 1, 0, ["kept"]),                              # log_used past the area
+    (b"\xff\xfe\x00", None, 0, []),                                             # less than a length
+    (_records(b"\xff\xfe not UTF-8"), None, 2 ** 32 - 1, None),                  # dropped: a huge count
+])
+def test_a_log_area_that_lies_is_read_within_bounds(block, data, used, dropped, expected):
+    """Lengths past what was written or past the area, a huge log_used or dropped count, bytes that are
+    not UTF-8: the values arrive, the messages are whole records of what was written, or dropped (counted)."""
+    block.other_side(lambda head, mapping: _log_reply(head, head.request, data, used, dropped))
+    status, values, guards = block.get()
+    assert status == 0 and guards
+    texts = sh.read_log(block.proxy)
+    if expected is None:                   # the count is clamped to the area's size, the text replaced
+        assert texts[0].startswith(f"[status] {sh.LOG_BYTES} earlier log messages") and texts[1] == "\ufffd\ufffd not UTF-8"
+    else:
+        assert [t for t in texts if not t.startswith("[status]")] == expected
+
+
+def test_the_masters_copy_keeps_the_newest_messages(lib):
+    """More log than the master's copy holds before Python reads it (many steps of the compiled loop):
+    the oldest messages go, counted; the newest stay, in order."""
+    b = Block(lib)
+    big = [bytes([65 + k]) * (sh.LOG_BYTES - 8) for k in range(6)]      # one full area per request
+
+    def host(head, mapping):
+        for k, text in enumerate(big):
+            while head.request != k + 1:
+                pass
+            _log_reply(head, k + 1, _records(text))
+
+    try:
+        b.other_side(host)
+        for k in range(len(big)):
+            assert b.get()[0] == 0
+        texts = sh.read_log(b.proxy)
+        kept = sh.LOG_KEEP // sh.LOG_BYTES
+        assert texts[0].startswith(f"[status] {len(big) - kept} earlier log messages")
+        assert texts[1:] == [t.decode() for t in big[-kept:]]
+    finally:
+        b.close()
 
 
 # --- end to end: the command line ----------------------------------------------------------------

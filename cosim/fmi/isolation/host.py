@@ -7,14 +7,13 @@ the FMU it writes the call's number into the shared byte CALL_FD, so that the ma
 the call a crash or a hang happened in.  With a shared block (BLOCK_FD >= 0, cosim.fmi.isolation.shared)
 it serves the values of steps from there after ENTER_SHARED, in C (``host_serve``) for an FMI 2.0
 co-simulation instance, through a Python callback for the others, until the master sends it back
-to the pipe; its log goes on the pipe meanwhile as long as that does not block (else it waits
-here, in order, until the pipe is read again).
+to the pipe; the FMU's log messages go into the request's log area meanwhile (``shared.write_log``)
+and reach the master with the reply of the call that logged them.
 """
 import ctypes
 import mmap
 import os
 import pickle
-import select
 import signal
 import sys
 from collections import deque
@@ -42,7 +41,7 @@ class Host:
     def __init__(self, channel, call_byte, parent=0, block=-1):
         self.channel, self.call_byte, self.parent, self.block = channel, call_byte, parent, block
         self.shared = None    # (library, Host struct, Mapping, its callback) once the master attached the block
-        self.in_shared, self.queued, self.raised = False, deque(maxlen=10000), None
+        self.in_shared, self.raised = False, None
         self.component = None
         self.buffers = {}     # number -> (value references, values, n)
         self.states = {}      # number -> FMU state of the component
@@ -52,12 +51,10 @@ class Host:
         self.call_byte[0] = p.CALL_NAMES.index(method)
 
     def log(self, text):
-        frame = p.LOG_MESSAGE + text.encode("utf-8", "replace")
-        if self.in_shared and (self.queued or len(frame) > 4000
-                               or not select.select([], [self.channel.write_fd], [], 0)[1]):
-            self.queued.append(frame)     # the master reads the pipe again when it leaves the block
+        if self.in_shared:                # in the request's log area: it reaches the master with the reply
+            sh.write_log(self.shared[2].head, text)
             return
-        self.channel.send(frame)
+        self.channel.send(p.LOG_MESSAGE + text.encode("utf-8", "replace"))
 
     def reply(self, rid, payload=b"", status=p.OK):
         self.channel.send(p.REPLY + p.REPLY_HEAD.pack(rid, status) + payload)
@@ -222,18 +219,10 @@ class Host:
                     error = (c.step_failed(exc, head.t, s.errors_before) if phase == sh.STEP else c.call_failed(exc))
                 else:
                     error, self.raised = self.raised, None
-                self.in_shared = False
-                self._flush()
                 self.channel.send(p.SHARED_FAILED + p.REPLY_HEAD.pack(s.seq, p.FAILED) + p.pack_error(error))
-                self.in_shared = True
                 lib.host_publish(ctypes.byref(s), sh.REPLY_FAILED)
         finally:
             self.in_shared = False
-            self._flush()
-
-    def _flush(self):
-        while self.queued:
-            self.channel.send(self.queued.popleft())
 
 
 FUNCTIONS = {sh.PUSH: "fmi2SetReal", sh.STEP: "fmi2DoStep", sh.PULL: "fmi2GetReal"}

@@ -14,7 +14,6 @@ the outputs read after a step come back with the step's reply.  Either way: one 
 FMU and communication step.
 """
 import ctypes
-import fcntl
 import mmap
 import os
 import pickle
@@ -65,7 +64,7 @@ class ProcessComponent(sh.SharedValues):
 
         self.name, self.file, self.md = name, fmu_file, fmu_file.md
         self.variables = fmu_file.variables
-        self.messages = deque(maxlen=log_limit)
+        self._messages = deque(maxlen=log_limit)     # read through .messages (shared.SharedValues)
         self.can_save_state = can_save_state(fmu_file, spec)
         self.time = None
         self.timeout, self.deadline = timeout, deadline
@@ -88,7 +87,7 @@ class ProcessComponent(sh.SharedValues):
         self._lib, self._library = (sh.load(shared) if shared else None), shared
         self.shared_values = self._lib is not None      # the compiled step loop may call it (compiled_functions)
         self._block, self._mapping, self._in_shared = (sh.new_block() if self._lib else -1), None, False
-        self._proxy = sh.Proxy(pidfd=-1, after_step=-1, cached=-1, interruptible=1) if self._lib else None
+        self._proxy = sh.new_proxy() if self._lib else None
         from_master, to_child = os.pipe()       # (read end, write end)
         from_child, to_master = os.pipe()
         self.process = subprocess.Popen(
@@ -98,10 +97,6 @@ class ProcessComponent(sh.SharedValues):
             env=_environment(),
             stdin=subprocess.DEVNULL, process_group=0)
         os.close(from_master)
-        try:                          # room for the log an FMU writes while values go by shared memory
-            fcntl.fcntl(to_master, 1031, 1 << 20)     # F_SETPIPE_SZ
-        except OSError:
-            pass
         os.close(to_master)
         try:                          # its death is seen from the process, not from the pipe
             pidfd = os.pidfd_open(self.process.pid)

@@ -32,6 +32,7 @@ typedef int (*do_step_fn)(void *, double, double, int);
 typedef int (*python_fn)(int op, int unused, double t, double h);
 
 #define MAX_SETS 64                    /* slots set in one request (more: a request of its own first) */
+#define LOG_BYTES 65536                /* the log area of one request: records of a 4-byte length and UTF-8 */
 #define WAIT_SLICE 0.01                /* [s] between looks at the process and the clock */
 enum { OP_STEP = 1, OP_GET = 2, OP_PIPE = 3 };                 /* requests */
 enum { REPLY_OK = 0, REPLY_FAILED = 1 };                               /* reply status */
@@ -43,11 +44,16 @@ enum { LIVE, DIED, TIMED_OUT, RUN_TIMED_OUT, PROTOCOL, FAILED_IN_HOST, INTERRUPT
 typedef struct {
     uint32_t request;                  /* the master's last request (a futex word) */
     uint32_t reply;                    /* the host's last reply (a futex word) */
+    uint32_t master_sleeps;            /* the master sleeps on reply: the host wakes it (else no syscall) */
+    uint32_t host_sleeps;              /* the host sleeps on request: the master wakes it */
     int32_t op, read;                  /* what; the slot whose values the host writes after it (-1: none) */
     double t, h;
     int32_t status;                    /* of the reply */
     int32_t n_sets;                    /* slots set since the last request */
     int32_t sets[MAX_SETS];
+    uint32_t log_used;                 /* bytes of log written for this request (the master zeroes it) */
+    uint32_t log_dropped;              /* the host's earlier messages of this request that did not fit */
+    char log[LOG_BYTES];               /* the messages the FMU logged in this request, in order */
 } Head;
 
 typedef struct {                       /* the master's own view of one block (never in the block) */
@@ -70,6 +76,12 @@ typedef struct {                       /* the master's own view of one block (ne
     long target_slot;
     uint32_t bad_reply;                /* a reply's sequence number that was not due (for the message) */
     int32_t bad_status;
+    double spin;                       /* [s] the longest the master spins for a reply before it sleeps */
+    double last_wait;                  /* [s] how long the last reply took (a longer one than spin: no spin) */
+    int spins, caught;                 /* requests spun for, replies caught spinning (for the benchmark) */
+    char *log;                         /* the master's own copy of the messages not yet read by Python */
+    long log_room, log_len;            /* its size (at least LOG_BYTES), bytes used (whole checked records) */
+    long log_dropped;                  /* messages dropped since Python last read (too many, or malformed) */
 } Proxy;
 
 static double now(void) {
@@ -89,6 +101,43 @@ static void futex_wake(uint32_t *word) {
     syscall(SYS_futex, word, FUTEX_WAKE, 1, NULL, NULL, 0);
 }
 
+/* Sleep while *word == value (seconds at most) with *sleeps set meanwhile: the other side makes the
+ * wake syscall only for a sleeper (wake_sleeper).  Both sides store, then load, sequentially
+ * consistent: either the waker sees the flag or the sleeper sees the new word. */
+static int sleep_on(uint32_t *word, uint32_t value, uint32_t *sleeps, double seconds) {
+    int rc = 0, err = 0;
+    __atomic_store_n(sleeps, 1, __ATOMIC_SEQ_CST);
+    if (__atomic_load_n(word, __ATOMIC_SEQ_CST) == value) {
+        rc = futex_wait(word, value, seconds);
+        err = errno;
+    }
+    __atomic_store_n(sleeps, 0, __ATOMIC_RELAXED);
+    errno = err;
+    return rc;
+}
+
+static void wake_sleeper(uint32_t *word, uint32_t value, uint32_t *sleeps) {
+    __atomic_store_n(word, value, __ATOMIC_SEQ_CST);
+    if (__atomic_load_n(sleeps, __ATOMIC_SEQ_CST))
+        futex_wake(word);
+}
+
+/* Spin until *word != value, for ``seconds`` at most: 1 if it changed. */
+static int spin_on(const uint32_t *word, uint32_t value, double seconds) {
+    double end = now() + seconds;
+    int i;
+    do
+        for (i = 0; i < 64; i++) {
+            if (__atomic_load_n(word, __ATOMIC_ACQUIRE) != value)
+                return 1;
+#if defined(__x86_64__) || defined(__i386__)
+            __builtin_ia32_pause();
+#endif
+        }
+    while (now() < end);
+    return 0;
+}
+
 static int gone(int pidfd) {
     struct pollfd fd = {pidfd, POLLIN, 0};
     return pidfd >= 0 && poll(&fd, 1, 0) > 0;
@@ -97,6 +146,45 @@ static int gone(int pidfd) {
 static int broke(Proxy *p, int why) {
     p->broken = why;
     return 3;                          /* fmi2Error: the compiled loop ends its block, Python names why */
+}
+
+/* The log of the request in flight, copied out of the block (the host's messages, in order): the bytes
+ * are copied first, then checked in the copy; a record that runs past what was written is dropped with
+ * what follows it.  Where the copy has no room, its oldest records go. */
+static void take_log(Proxy *p) {
+    uint32_t used = __atomic_load_n(&p->head->log_used, __ATOMIC_ACQUIRE);
+    uint32_t dropped = __atomic_load_n(&p->head->log_dropped, __ATOMIC_RELAXED);
+    long at, end;
+    if (!p->log || p->log_room < LOG_BYTES)
+        return;
+    if (dropped > LOG_BYTES)
+        dropped = LOG_BYTES;
+    p->log_dropped += dropped;
+    if (used > LOG_BYTES)
+        used = LOG_BYTES;
+    if (!used)
+        return;
+    for (at = 0; p->log_len - at + (long)used > p->log_room;) {     /* room: drop the oldest records */
+        uint32_t n;
+        memcpy(&n, p->log + at, 4);
+        at += 4 + (long)n;
+        p->log_dropped++;
+    }
+    if (at) {
+        memmove(p->log, p->log + at, (size_t)(p->log_len - at));
+        p->log_len -= at;
+    }
+    memcpy(p->log + p->log_len, p->head->log, used);
+    for (at = p->log_len, end = p->log_len + (long)used; at + 4 <= end;) {
+        uint32_t n;
+        memcpy(&n, p->log + at, 4);
+        if ((long)n > end - at - 4) {
+            p->log_dropped++;
+            break;
+        }
+        at += 4 + (long)n;
+    }
+    p->log_len = at;                   /* whole records only */
 }
 
 static void after(Proxy *p) {          /* the request in flight was answered OK */
@@ -116,11 +204,20 @@ int proxy_finish(Proxy *p) {
     double start = now(), limit = p->timeout > 0 ? start + p->timeout : 0;
     uint32_t seq = p->seq;
     int first;
+    /* A reply that came within the spin last time is spun for (no sleep, no wake-up on either side);
+     * one that took longer is slept for, and spun for again every 16th request. */
+    if (p->spin > 0 && (p->last_wait <= p->spin || (seq & 15) == 0)) {
+        p->spins++;
+        p->caught += spin_on(&p->head->reply, seq - 1, p->spin);
+    }
     for (first = 1;; first = 0) {      /* the process is looked at from the second look on: one syscall less per step */
         uint32_t r = __atomic_load_n(&p->head->reply, __ATOMIC_ACQUIRE);
         double t;
         if (r == seq) {
             int32_t status = __atomic_load_n(&p->head->status, __ATOMIC_RELAXED);
+            p->last_wait = now() - start;
+            if (status == REPLY_OK || status == REPLY_FAILED)
+                take_log(p);
             if (status == REPLY_OK) {
                 after(p);
                 return 0;
@@ -137,18 +234,18 @@ int proxy_finish(Proxy *p) {
             return broke(p, PROTOCOL);
         }
         if (!first && gone(p->pidfd))
-            return broke(p, DIED);
+            return take_log(p), broke(p, DIED);     /* what it logged in the call it died in */
         t = now();
         if (p->deadline > 0 && t >= p->deadline)
-            return broke(p, RUN_TIMED_OUT);
+            return take_log(p), broke(p, RUN_TIMED_OUT);
         if (limit && t >= limit)
-            return broke(p, TIMED_OUT);
+            return take_log(p), broke(p, TIMED_OUT);
         double slice = WAIT_SLICE;
         if (limit && limit - t < slice)
             slice = limit - t;
         if (p->deadline > 0 && p->deadline - t < slice)
             slice = p->deadline - t;
-        if (futex_wait(&p->head->reply, r, slice) != 0 && errno == EINTR && p->interruptible) {
+        if (sleep_on(&p->head->reply, r, &p->head->master_sleeps, slice) != 0 && errno == EINTR && p->interruptible) {
             p->broken = INTERRUPTED;
             return INTERRUPTED_STATUS;
         }
@@ -165,12 +262,13 @@ static int request(Proxy *p, int op, int read, double t, double h) {
     head->t = t;
     head->h = h;
     head->n_sets = p->n_pending;
+    head->log_used = 0;
+    head->log_dropped = 0;
     memcpy(head->sets, p->pending, sizeof(int32_t) * (size_t)p->n_pending);
     p->n_pending = 0;
     p->flight_op = op;
     p->seq += 1;
-    __atomic_store_n(&head->request, p->seq, __ATOMIC_RELEASE);
-    futex_wake(&head->request);
+    wake_sleeper(&head->request, p->seq, &head->host_sleeps);
     if (op == OP_PIPE) {               /* the host goes back to the pipe: no reply in the block */
         p->flight_op = 0;
         return 0;
@@ -282,8 +380,7 @@ static int host_call(Host *s, int phase, int slot) {
 
 void host_publish(Host *s, int status) {
     __atomic_store_n(&s->head->status, status, __ATOMIC_RELAXED);
-    __atomic_store_n(&s->head->reply, s->seq, __ATOMIC_RELEASE);
-    futex_wake(&s->head->reply);
+    wake_sleeper(&s->head->reply, s->seq, &s->head->master_sleeps);
 }
 
 int host_serve(Host *s, python_fn python) {
@@ -292,7 +389,8 @@ int host_serve(Host *s, python_fn python) {
         uint32_t r = __atomic_load_n(&head->request, __ATOMIC_ACQUIRE);
         int i, n, failed = 0, status;
         if (r == s->seq) {
-            if (futex_wait(&head->request, r, 1.0) != 0 && errno == ETIMEDOUT && getppid() != s->parent)
+            if (sleep_on(&head->request, r, &head->host_sleeps, 1.0) != 0 && errno == ETIMEDOUT
+                && getppid() != s->parent)
                 return -1;
             continue;
         }
@@ -343,9 +441,10 @@ long shared_layout(int what) {
     case 0: return (long)sizeof(Head);
     case 1: return (long)sizeof(Proxy);
     case 2: return (long)sizeof(Host);
-    case 3: return (long)offsetof(Proxy, bad_status);
+    case 3: return (long)offsetof(Proxy, caught);
     case 4: return (long)offsetof(Host, errors_before);
-    case 5: return (long)offsetof(Head, sets);
+    case 5: return (long)offsetof(Head, log);
+    case 6: return LOG_BYTES;
     default: return -1;
     }
 }

@@ -13,6 +13,7 @@ path handed down; ``load`` checks its layout against the declarations here.
 import ctypes
 import mmap
 import os
+import struct
 from pathlib import Path
 
 from ...errors import SimulationError
@@ -20,6 +21,9 @@ from . import protocol
 
 SOURCE = Path(__file__).with_name("shared.c")
 MAX_SETS = 64
+LOG_BYTES = 65536                 # the log area of one request in the block (shared.c)
+LOG_KEEP = 4 * LOG_BYTES          # the master's copy of the messages the step loop has not handed to Python
+RECORD = struct.Struct("<I")      # a log record's length, then its UTF-8 text
 OP_STEP, OP_GET, OP_PIPE = 1, 2, 3
 REPLY_OK, REPLY_FAILED = 0, 1
 PUSH, STEP, PULL = 1, 2, 3
@@ -32,9 +36,11 @@ _long_p, _void_p = ctypes.POINTER(ctypes.c_long), ctypes.c_void_p
 
 
 class Head(ctypes.Structure):
-    _fields_ = [("request", ctypes.c_uint32), ("reply", ctypes.c_uint32), ("op", ctypes.c_int32),
+    _fields_ = [("request", ctypes.c_uint32), ("reply", ctypes.c_uint32), ("master_sleeps", ctypes.c_uint32),
+                ("host_sleeps", ctypes.c_uint32), ("op", ctypes.c_int32),
                 ("read", ctypes.c_int32), ("t", ctypes.c_double), ("h", ctypes.c_double), ("status", ctypes.c_int32),
-                ("n_sets", ctypes.c_int32), ("sets", ctypes.c_int32 * MAX_SETS)]
+                ("n_sets", ctypes.c_int32), ("sets", ctypes.c_int32 * MAX_SETS), ("log_used", ctypes.c_uint32),
+                ("log_dropped", ctypes.c_uint32), ("log", ctypes.c_char * LOG_BYTES)]
 
 
 class Proxy(ctypes.Structure):
@@ -44,7 +50,9 @@ class Proxy(ctypes.Structure):
                 ("after_step", ctypes.c_int), ("cached", ctypes.c_int), ("stepped", ctypes.c_int),
                 ("n_pending", ctypes.c_int), ("pending", ctypes.c_int32 * MAX_SETS), ("broken", ctypes.c_int),
                 ("flight_op", ctypes.c_int), ("target", _void_p), ("target_slot", ctypes.c_long),
-                ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32)]
+                ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32), ("spin", ctypes.c_double),
+                ("last_wait", ctypes.c_double), ("spins", ctypes.c_int), ("caught", ctypes.c_int), ("log", _void_p),
+                ("log_room", ctypes.c_long), ("log_len", ctypes.c_long), ("log_dropped", ctypes.c_long)]
 
 
 class Host(ctypes.Structure):
@@ -66,8 +74,8 @@ def load(path):
         return _LOADED[path]
     lib = ctypes.CDLL(str(path))
     lib.shared_layout.restype, lib.shared_layout.argtypes = ctypes.c_long, [ctypes.c_int]
-    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.bad_status.offset,
-            Host.errors_before.offset, Head.sets.offset]
+    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.caught.offset,
+            Host.errors_before.offset, Head.log.offset, LOG_BYTES]
     if [lib.shared_layout(i) for i in range(len(ours))] != ours:
         lib = None
     else:
@@ -80,6 +88,43 @@ def load(path):
         lib.host_publish.restype, lib.host_publish.argtypes = None, [host, ctypes.c_int]
     _LOADED[path] = lib
     return lib
+
+
+def new_proxy():
+    """The master's Proxy of one block, with its own copy of the log (kept alive by the proxy)."""
+    proxy = Proxy(pidfd=-1, after_step=-1, cached=-1, interruptible=1)
+    proxy._log_copy = ctypes.create_string_buffer(LOG_KEEP)
+    proxy.log, proxy.log_room = ctypes.addressof(proxy._log_copy), LOG_KEEP
+    return proxy
+
+
+def read_log(proxy):
+    """The messages the proxy copied out of the block since the last read, in order (the copy is
+    emptied): records its C side checked, decoded as the pipe's are; a first line counts those dropped."""
+    data = ctypes.string_at(proxy.log, proxy.log_len) if proxy.log and proxy.log_len > 0 else b""
+    dropped, proxy.log_len, proxy.log_dropped = proxy.log_dropped, 0, 0
+    texts, at = ([f"[status] {dropped} earlier log messages of the FMU were dropped (more than "
+                  f"{LOG_BYTES // 1024} KiB in one call, or more than {LOG_KEEP // 1024} KiB unread)"] if dropped else []), 0
+    while at + RECORD.size <= len(data):
+        (n,) = RECORD.unpack_from(data, at)
+        if n:                             # the host writes no empty record (each message has its status)
+            texts.append(data[at + RECORD.size:at + RECORD.size + n].decode("utf-8", "replace"))
+        at += RECORD.size + n
+    return texts
+
+
+def write_log(head, text):
+    """The host's side: one message (str) appended to the log area of the request in progress; the
+    oldest messages of the request go when it is full (counted), a message longer than the area is cut."""
+    data = text.encode("utf-8", "replace")[:LOG_BYTES - RECORD.size]
+    base, used = ctypes.addressof(head) + Head.log.offset, head.log_used
+    while used + RECORD.size + len(data) > LOG_BYTES:
+        first = RECORD.size + RECORD.unpack_from(ctypes.string_at(base, RECORD.size))[0]
+        ctypes.memmove(base, base + first, used - first)
+        used -= first
+        head.log_dropped += 1
+    ctypes.memmove(base + used, RECORD.pack(len(data)) + data, RECORD.size + len(data))
+    head.log_used = used + RECORD.size + len(data)
 
 
 def new_block():
@@ -127,6 +172,14 @@ class Mapping:
 class SharedValues:
     """ProcessComponent's side of the block (mixed into it: its pipe, process and messages)."""
 
+    @property
+    def messages(self):
+        """The FMU's log: what came on the pipe and, in order after it, what the proxy copied out of the
+        block with each reply (so a message is here once the step that logged it has returned)."""
+        if self._proxy is not None and (self._proxy.log_len or self._proxy.log_dropped):
+            self._messages.extend(read_log(self._proxy))
+        return self._messages
+
     def _enter(self):
         """The host serves values from the shared block (laid out anew when buffers were added)."""
         if self._in_shared:
@@ -141,6 +194,7 @@ class SharedValues:
             self._proxy.pidfd = self.channel.pidfd if self.channel.pidfd is not None else -1
             self._proxy.timeout = self.timeout or 0.0
             self._proxy.deadline = self.deadline or 0.0
+            self._proxy.spin = float(os.environ.get("COSIM_SPIN_US", "0")) * 1e-6
         self._send(protocol.ENTER_SHARED, b"", "do_step")
         self._in_shared = True
 
