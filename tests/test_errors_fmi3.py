@@ -79,9 +79,11 @@ def test_narrowing_connections_are_refused(capsys, tmp_path, types):
             "Float32, Integer, Int32, Int64, UInt16, UInt32, UInt64, Enumeration inputs") in err
 
 
-def test_fmi3_terminate_request_ends_the_run_normally(capsys, tmp_path, types):
-    """fmi3DoStep's terminateSimulation after a completed step: exit 0, that step recorded."""
-    code, out, err = run(capsys, tmp_path, {"c": {"fmu": str(types), "parameters": {"t_stop": 0.5}}})
+@pytest.mark.parametrize("flags", [[], ["--isolate"]], ids=["in-process", "isolated"])
+def test_fmi3_terminate_request_ends_the_run_normally(capsys, tmp_path, types, flags):
+    """fmi3DoStep's terminateSimulation after a completed step: exit 0, that step recorded (isolated: the
+    step made by the kernel of the FMU's process, the request decided by cosim.fmi.fmi3 there)."""
+    code, out, err = run(capsys, tmp_path, {"c": {"fmu": str(types), "parameters": {"t_stop": 0.5}}}, (), *flags)
     assert code == 0, err
     assert ("terminated: component 'c' asked to end the simulation at t = 0.5 s (fmi3DoStep: terminateSimulation); "
             "the run ends at t = 0.5 s, every communication point before is recorded") in err

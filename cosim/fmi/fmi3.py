@@ -191,15 +191,26 @@ class FMI3CoSimulation(FMI2CoSimulation):
             raise self._terminate
         self.time = t
         errors = self.errors_logged
-        _, terminate, early, last = self._flags
         try:
             self.fmu.fmi3DoStep(self.fmu.component, t, h, True, *self._flag_refs)
         except FMICallException as exc:
-            if getattr(exc, "status", None) == 2 and terminate.value and errors == self.errors_logged:
-                raise Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} s "
-                                 f"(fmi3DoStep: discard, terminateSimulation)") from None
-            self.worst = max(self.worst, getattr(exc, "status", 4))
-            raise self.failure(exc) from None
+            raise self.step_failed(exc, t, errors) from None
+        self.stepped(t, h)
+
+    def step_failed(self, exc, t, errors):
+        """The error for a failed fmi3DoStep from t (``errors`` messages of status error logged before it):
+        Terminated for a discard that asks to terminate without an error message, else the failure."""
+        if getattr(exc, "status", None) == 2 and self._flags[1].value and errors == self.errors_logged:
+            return Terminated(f"component '{self.name}' asked to end the simulation at t = {t:.9g} s "
+                              f"(fmi3DoStep: discard, terminateSimulation)")
+        self.worst = max(self.worst, getattr(exc, "status", 4))
+        return self.failure(exc)
+
+    def stepped(self, t, h):
+        """After an fmi3DoStep from t that succeeded (its flags set; also called by the kernel of an
+        isolated FMU's process, cosim.fmi.isolation.host): a terminate request inside the step fails it,
+        one at its end ends the run at the next step."""
+        _, terminate, early, last = self._flags
         if terminate.value:
             request = Terminated(f"component '{self.name}' asked to end the simulation at t = "
                                  f"{(last.value if early.value else t + h):.9g} s (fmi3DoStep: terminateSimulation)")

@@ -21,6 +21,7 @@ from collections import deque
 from fmpy.fmi1 import FMICallException
 
 from ..fmi2_cs import FMI2CoSimulation
+from ..fmi3 import FMI3CoSimulation
 from . import protocol as p
 from . import shared as sh
 
@@ -151,19 +152,26 @@ class Host:
                     mark_get=p.CALL_NAMES.index("get_real"))
         mapping.fill(s)
         c = self.component
-        vrs = (ctypes.c_void_p * max(len(counts), 1))(*[ctypes.addressof(self.buffers[k][0]) if type(c) is
-                                                        FMI2CoSimulation else 0 for k in range(len(counts))])
-        s.vrs = ctypes.addressof(vrs)
-        if type(c) is FMI2CoSimulation:      # the kernel makes its calls (as cosim.run.step_loop does in the master)
-            s.instance = c.fmu.component
+        buffers = [self.buffers[k][0] for k in range(len(counts))]
+        fmi3 = type(c) is FMI3CoSimulation and all(access.direct for access in buffers)
+        kernel = type(c) is FMI2CoSimulation or fmi3
+        vrs = (ctypes.c_void_p * max(len(counts), 1))(*[ctypes.addressof(access if not fmi3 else access.vrs)
+                                                        if kernel else 0 for access in buffers])
+        nvrs = (ctypes.c_size_t * max(len(counts), 1))(*[access.nvr if fmi3 else 0 for access in buffers])
+        s.vrs, s.nvrs = ctypes.addressof(vrs), ctypes.addressof(nvrs)
+        if kernel:      # the kernel makes its calls (as cosim.run.step_loop does in the master)
+            s.instance, s.fmi3 = c.fmu.component, fmi3
             s.set_real, s.do_step, s.get_real = (ctypes.cast(getattr(c.fmu.dll, f), ctypes.c_void_p).value
-                                                 for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+                                                 for f in FUNCTIONS[c.fmi].values())
             s.errors, s.warnings = ctypes.addressof(c.error_count), ctypes.addressof(c.warning_count)
-        else:
+            if fmi3:    # its own flags: cosim.fmi.fmi3 reads them after the step
+                s.event, s.terminate, s.early, s.last = map(ctypes.addressof, c._flags)
+                s.refuse_step = c._terminate is not None
+        else:           # model exchange, FMI 3.0 with partial arrays: the Python callback
             s.errors = s.warnings = ctypes.addressof(ctypes.c_int.in_dll(lib, "shared_scratch"))
         if self.shared is not None:
             s.seq = self.shared[1].seq
-        self.shared = (lib, s, mapping, sh.PYTHON(self._request), vrs)
+        self.shared = (lib, s, mapping, sh.PYTHON(self._request), (vrs, nvrs))
         return None
 
     def _request(self, op, _unused, t, h):
@@ -193,28 +201,37 @@ class Host:
     def serve_shared(self):
         """Serve requests from the block until the master sends this process back to the pipe (0), or
         is gone (-1)."""
-        lib, s, _, callback, _ = self.shared
+        lib, s, mapping, callback, _ = self.shared
         c = self.component
+        functions = FUNCTIONS[getattr(c, "fmi", 2)]
         self.in_shared = True
         try:
             while True:
                 code = lib.host_serve(ctypes.byref(s), callback)
-                head = self.shared[2].head
+                head = mapping.head
                 if s.instance:
                     c.time = s.time
                 if code <= 0:
                     return code
-                if code == 2:                # the first warning of each call is in the log, as in the master
+                error = None
+                if code in (2, 3):           # the first warning of each call is in the log, as in the master
                     for phase in (sh.PUSH, sh.STEP, sh.PULL):
                         if s.warned_phase & (1 << phase):
-                            c.warned(FUNCTIONS[phase], head.t if phase == sh.STEP or phase == sh.PUSH and
+                            c.warned(functions[phase], head.t if phase == sh.STEP or phase == sh.PUSH and
                                      head.op == sh.OP_STEP else s.time)
+                if code == 3:                # an FMI 3.0 step that asked to terminate: its end as in cosim.fmi.fmi3
+                    error = self._end_step(head)
+                    s.refuse_step = c._terminate is not None
+                if code in (2, 3) and error is None:
                     lib.host_publish(ctypes.byref(s), sh.REPLY_OK)
                     continue
-                phase = s.failed_phase
-                function = FUNCTIONS[phase]
-                if s.instance:
-                    exc = FMICallException(function=function, status=s.status)
+                if error is not None:
+                    pass
+                elif s.refuse_step and s.failed_phase == sh.STEP:
+                    error = c._terminate
+                elif s.instance:
+                    phase = s.failed_phase
+                    exc = FMICallException(function=functions[phase], status=s.status)
                     c.time = head.t if phase != sh.PULL else s.time
                     error = (c.step_failed(exc, head.t, s.errors_before) if phase == sh.STEP else c.call_failed(exc))
                 else:
@@ -224,8 +241,26 @@ class Host:
         finally:
             self.in_shared = False
 
+    def _end_step(self, head):
+        """After an FMI 3.0 step made by the kernel that asked to terminate: the component decides (a
+        request inside the step fails it, one at its end ends the run at the next), then the outputs are
+        read here; None, or the error of the request."""
+        c, mapping = self.component, self.shared[2]
+        try:
+            c.stepped(head.t, head.h)
+            self.shared[1].time = c.time
+            if head.read >= 0:
+                vrs, values, n = self.buffers[head.read]
+                self.mark("get_real")
+                c.get_real(vrs, values, n)
+                ctypes.memmove(mapping.slot_address(head.read), values, 8 * n)
+            return None
+        except BaseException as exc:  # noqa: BLE001 - sent to the master
+            return exc
 
-FUNCTIONS = {sh.PUSH: "fmi2SetReal", sh.STEP: "fmi2DoStep", sh.PULL: "fmi2GetReal"}
+
+FUNCTIONS = {2: {sh.PUSH: "fmi2SetReal", sh.STEP: "fmi2DoStep", sh.PULL: "fmi2GetReal"},
+             3: {sh.PUSH: "fmi3SetFloat64", sh.STEP: "fmi3DoStep", sh.PULL: "fmi3GetFloat64"}}
 
 
 class _Forwarding(deque):

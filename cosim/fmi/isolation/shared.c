@@ -30,6 +30,10 @@ typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *)
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
 typedef int (*do_step_fn)(void *, double, double, int);
 typedef int (*python_fn)(int op, int unused, double t, double h);
+/* FMI 3.0: fmi3SetFloat64 / fmi3GetFloat64 (instance, vrs, nvr, values, nValues), fmi3DoStep with its flags */
+typedef int (*set_float64_fn)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*get_float64_fn)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*do_step3_fn)(void *, double, double, _Bool, _Bool *, _Bool *, _Bool *, double *);
 
 #define MAX_SETS 64                    /* slots set in one request (more: a request of its own first) */
 #define LOG_BYTES 65536                /* the log area of one request: records of a 4-byte length and UTF-8 */
@@ -335,7 +339,8 @@ int proxy_to_pipe(Proxy *p) {
 /* ---------------------------------------------------------------------------------------------
  * The host's side.  Returns to Python (in the FMU's process) for OP_PIPE (0), after a call that
  * failed (1: failed_phase, status) or warned (2: warned_phase) before the reply is published
- * (host_publish; warned_phase: a bit 1 << phase for each phase that warned), and -1 when the master is gone. */
+ * (host_publish; warned_phase: a bit 1 << phase for each phase that warned), after an FMI 3.0 step
+ * that asked to terminate (3: Python ends the request), and -1 when the master is gone. */
 typedef struct {
     Head *head;
     double *values;
@@ -355,6 +360,11 @@ typedef struct {
     int parent;                        /* the master's pid */
     double time;                       /* the component's time: t before a step, t + h after it */
     int failed_phase, status, warned_phase, errors_before;
+    int fmi3;                          /* the calls are FMI 3.0's (set_real etc. hold fmi3 functions) */
+    const size_t *nvrs;                /* FMI 3.0, per slot: the number of variables (arrays) behind it */
+    _Bool *event, *terminate, *early;  /* FMI 3.0: fmi3DoStep's flags (the component's own) */
+    double *last;
+    int refuse_step;                   /* FMI 3.0: the FMU asked to terminate: Python fails the next step */
 } Host;
 
 int shared_scratch;                    /* the error and warning counts of a component the callback calls */
@@ -365,7 +375,16 @@ static int host_call(Host *s, int phase, int slot) {
     if (phase != STEP && (slot < 0 || slot >= s->n_slots))
         return 3;
     *s->call_byte = (unsigned char)(phase == PUSH ? s->mark_set : phase == STEP ? s->mark_step : s->mark_get);
-    if (phase == PUSH)
+    if (s->fmi3 && phase == PUSH)
+        status = ((set_float64_fn)s->set_real)(s->instance, s->vrs[slot], s->nvrs[slot],
+                                               s->values + s->offsets[slot], (size_t)s->counts[slot]);
+    else if (s->fmi3 && phase == STEP)
+        status = ((do_step3_fn)s->do_step)(s->instance, head->t, head->h, 1, s->event, s->terminate, s->early,
+                                           s->last);
+    else if (s->fmi3)
+        status = ((get_float64_fn)s->get_real)(s->instance, s->vrs[slot], s->nvrs[slot],
+                                               s->values + s->offsets[slot], (size_t)s->counts[slot]);
+    else if (phase == PUSH)
         status = s->set_real(s->instance, s->vrs[slot], (size_t)s->counts[slot], s->values + s->offsets[slot]);
     else if (phase == STEP)
         status = s->do_step(s->instance, head->t, head->h, 1);
@@ -417,8 +436,15 @@ int host_serve(Host *s, python_fn python) {
         if (!failed && head->op == OP_STEP) {
             s->time = head->t;
             s->errors_before = *s->errors;
+            if (s->refuse_step) {      /* Python raises the terminate request the last step made */
+                s->failed_phase = STEP;
+                s->status = 0;
+                return 1;
+            }
             if ((status = host_call(s, STEP, 0)) > 1)
                 failed = STEP;
+            else if (s->fmi3 && *s->terminate)
+                return 3;              /* Python ends the step (cosim.fmi.fmi3: stepped), then reads */
             else
                 s->time = head->t + head->h;
         }
@@ -442,7 +468,7 @@ long shared_layout(int what) {
     case 1: return (long)sizeof(Proxy);
     case 2: return (long)sizeof(Host);
     case 3: return (long)offsetof(Proxy, caught);
-    case 4: return (long)offsetof(Host, errors_before);
+    case 4: return (long)offsetof(Host, refuse_step);
     case 5: return (long)offsetof(Head, log);
     case 6: return LOG_BYTES;
     default: return -1;

@@ -62,7 +62,9 @@ class Host(ctypes.Structure):
                 ("mark_set", ctypes.c_int), ("mark_step", ctypes.c_int), ("mark_get", ctypes.c_int),
                 ("errors", _void_p), ("warnings", _void_p), ("seq", ctypes.c_uint32), ("parent", ctypes.c_int),
                 ("time", ctypes.c_double), ("failed_phase", ctypes.c_int), ("status", ctypes.c_int),
-                ("warned_phase", ctypes.c_int), ("errors_before", ctypes.c_int)]
+                ("warned_phase", ctypes.c_int), ("errors_before", ctypes.c_int), ("fmi3", ctypes.c_int),
+                ("nvrs", _void_p), ("event", _void_p), ("terminate", _void_p), ("early", _void_p), ("last", _void_p),
+                ("refuse_step", ctypes.c_int)]
 
 
 _LOADED = {}
@@ -75,7 +77,7 @@ def load(path):
     lib = ctypes.CDLL(str(path))
     lib.shared_layout.restype, lib.shared_layout.argtypes = ctypes.c_long, [ctypes.c_int]
     ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.caught.offset,
-            Host.errors_before.offset, Head.log.offset, LOG_BYTES]
+            Host.refuse_step.offset, Head.log.offset, LOG_BYTES]
     if [lib.shared_layout(i) for i in range(len(ours))] != ours:
         lib = None
     else:
