@@ -3,8 +3,9 @@
 
 Printed, nothing asserted (docs/errors.md quotes the figures):
   round trip   one message each way on a pipe between two processes (the floor of the transport)
-  per step     the paper's NDO-PD loop (4 pythonfmu FMUs), the native-plant system and the paper's
-               loop in FMI 3.0, in this process and isolated with the values in shared memory
+  per step     the paper's NDO-PD loop (4 pythonfmu FMUs), the native-plant system, the paper's
+               loop in FMI 3.0 and one C FMU that does nothing in its step (the floor: the transport
+               alone), in this process and isolated with the values in shared memory
                (cosim.fmi.isolation.shared) and on the pipe (COSIM_SHARED_VALUES=off), alternated
                in one run: the isolated / in-process wall-time ratio of the step loop, the extra
                time per FMU and communication step, and the extra time to start (a process per
@@ -121,6 +122,17 @@ def timed(system, mode):
         watch.rows
 
 
+def null_system(folder):
+    """A system of one C FMU whose step does nothing (cosimerr_crash, mode 0), 1 ms steps: the cost of
+    isolation's transport alone."""
+    from errorfmus import cosimerr_builder
+    from errorfmus.cosimerr_harness import write_system
+
+    fmu = cosimerr_builder.build_c("cosimerr_crash", "CosimErrCrash")
+    return write_system(folder, {"f": {"fmu": str(fmu), "parameters": {"mode": 0, "at": 1e9}}},
+                        experiment={"start": 0.0, "stop": 2.0, "step": 1e-3}, outputs={"variables": ["f.y"]})
+
+
 def per_step(path, variant, stop, repeats):
     """{mode: (step loop [s], set-up and end [s])} medians, steps, FMUs, whether every mode's rows are the same."""
     study = config.load(path)
@@ -148,7 +160,7 @@ def report(path, variant, stop, repeats):
         lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
                      f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us); start and end "
                      f"+{(setup - setup_in) / n:.2f} s per FMU")
-    head = (f"{Path(path).name} {variant}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s "
+    head = (f"{Path(path).name}{' ' + variant if variant else ''}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s "
             f"(CPU {cpu_in:.3f} s); "
             f"rows bit for bit the same in all {len(MODES)}: {'yes' if same else 'NO'}")
     return [head] + lines, figures
@@ -177,6 +189,7 @@ def crash_rows(stop):
 
 
 SYSTEMS = ("paper.json", "examples/native_plant.json", "examples/paper_fmi3.json")
+NULL = "null C FMU"
 
 
 def supervisor_cost(repeats):
@@ -212,6 +225,9 @@ def measure(stop=2.0, repeats=3, supervisor_repeats=5, echo=print):
     for path in SYSTEMS:
         lines, data["systems"][path] = report(ROOT / path, "NDO-PD", stop, repeats)
         echo("\n".join(lines))
+    with tempfile.TemporaryDirectory() as folder:
+        lines, data["systems"][NULL] = report(null_system(folder), None, stop, repeats)
+        echo("\n".join(lines))
     data["crash"] = {}
     for isolated, (n, final) in crash_rows(2.0).items():
         data["crash"]["isolated" if isolated else "in-process"] = {"rows": n, "final_name": final}
@@ -234,7 +250,8 @@ def render(data):
              "examples/native_plant.json": "the native C plant with the pythonfmu controller, observer and "
                                            "trajectory (examples/native_plant.json)",
              "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json: in-process the Python step "
-                                         "loop; isolated, Python makes the calls in the FMU's process)"}
+                                         "loop; isolated, the compiled loop and C in the FMU's process)",
+             NULL: "one C FMU whose step does nothing (the transport alone; 2000 steps x 1 FMU)"}
     out = [f"Measured by `python benchmarks/isolation_cost.py` ({data['stop']:g} s of NDO-PD, "
            f"{next(iter(data['systems'].values()))['steps']} steps x 4 FMUs; in-process, isolated with the values "
            f"in shared memory and isolated with the values on the pipe alternated in one run, medians of "

@@ -6,12 +6,16 @@
  * values of every buffer (slot) the master laid out once, each at an offset that only the master's
  * own table holds.  One hot request (inputs set, a step, outputs read) is:
  *   master: values of the slots set -> the block; the request (op, t, h, slot to read, slots set);
- *           request = seq (release), futex wake; then wait until reply == seq (acquire)
- *   host:   wait until request != its last; set, step, read as asked (the FMU's own calls, or one
- *           Python callback for components that are not plain FMI 2.0 co-simulation); status; reply = seq
+ *           the log area emptied; request = seq, a futex wake if the host sleeps; then wait until
+ *           reply == seq, and copy the request's log out
+ *   host:   wait until request != its last; set, step, read as asked (the FMU's own calls, FMI 2.0's
+ *           or FMI 3.0's, or one Python callback for model exchange and partial FMI 3.0 arrays); the
+ *           FMU's log messages into the log area as they come; status; reply = seq, a futex wake if
+ *           the master sleeps
  * The master trusts nothing it reads from the block but numbers: the reply's sequence number must
  * be the last request's (or the one before it while the host works), the status OK or FAILED; the
- * values are copied out by the master's own offsets and counts, never by anything in the block.
+ * values are copied out by the master's own offsets and counts, never by anything in the block, and
+ * the log area is copied first, then checked record by record in the master's copy.
  * While it waits the master looks at the host's pidfd (its death) and at the clock (step and run
  * timeouts) every WAIT_SLICE; it never waits on anything the host process can hold.
  */
@@ -80,9 +84,6 @@ typedef struct {                       /* the master's own view of one block (ne
     long target_slot;
     uint32_t bad_reply;                /* a reply's sequence number that was not due (for the message) */
     int32_t bad_status;
-    double spin;                       /* [s] the longest the master spins for a reply before it sleeps */
-    double last_wait;                  /* [s] how long the last reply took (a longer one than spin: no spin) */
-    int spins, caught;                 /* requests spun for, replies caught spinning (for the benchmark) */
     char *log;                         /* the master's own copy of the messages not yet read by Python */
     long log_room, log_len;            /* its size (at least LOG_BYTES), bytes used (whole checked records) */
     long log_dropped;                  /* messages dropped since Python last read (too many, or malformed) */
@@ -124,22 +125,6 @@ static void wake_sleeper(uint32_t *word, uint32_t value, uint32_t *sleeps) {
     __atomic_store_n(word, value, __ATOMIC_SEQ_CST);
     if (__atomic_load_n(sleeps, __ATOMIC_SEQ_CST))
         futex_wake(word);
-}
-
-/* Spin until *word != value, for ``seconds`` at most: 1 if it changed. */
-static int spin_on(const uint32_t *word, uint32_t value, double seconds) {
-    double end = now() + seconds;
-    int i;
-    do
-        for (i = 0; i < 64; i++) {
-            if (__atomic_load_n(word, __ATOMIC_ACQUIRE) != value)
-                return 1;
-#if defined(__x86_64__) || defined(__i386__)
-            __builtin_ia32_pause();
-#endif
-        }
-    while (now() < end);
-    return 0;
 }
 
 static int gone(int pidfd) {
@@ -208,18 +193,11 @@ int proxy_finish(Proxy *p) {
     double start = now(), limit = p->timeout > 0 ? start + p->timeout : 0;
     uint32_t seq = p->seq;
     int first;
-    /* A reply that came within the spin last time is spun for (no sleep, no wake-up on either side);
-     * one that took longer is slept for, and spun for again every 16th request. */
-    if (p->spin > 0 && (p->last_wait <= p->spin || (seq & 15) == 0)) {
-        p->spins++;
-        p->caught += spin_on(&p->head->reply, seq - 1, p->spin);
-    }
     for (first = 1;; first = 0) {      /* the process is looked at from the second look on: one syscall less per step */
         uint32_t r = __atomic_load_n(&p->head->reply, __ATOMIC_ACQUIRE);
         double t;
         if (r == seq) {
             int32_t status = __atomic_load_n(&p->head->status, __ATOMIC_RELAXED);
-            p->last_wait = now() - start;
             if (status == REPLY_OK || status == REPLY_FAILED)
                 take_log(p);
             if (status == REPLY_OK) {
@@ -467,7 +445,7 @@ long shared_layout(int what) {
     case 0: return (long)sizeof(Head);
     case 1: return (long)sizeof(Proxy);
     case 2: return (long)sizeof(Host);
-    case 3: return (long)offsetof(Proxy, caught);
+    case 3: return (long)offsetof(Proxy, log_dropped);
     case 4: return (long)offsetof(Host, refuse_step);
     case 5: return (long)offsetof(Head, log);
     case 6: return LOG_BYTES;

@@ -4,8 +4,10 @@ One block per component, a memfd that the master makes before it starts the FMU'
 inherits it): the master lays the block out once from the buffers the connections use (a slot
 each, at offsets only the master's own table holds) and sends the layout over the pipe; from then
 on a step is the inputs written into the block, a futex wake, and the outputs copied out when the
-host's reply (its sequence number and status) is there.  The pipe keeps everything else.  The
-master reads numbers from the block and nothing else: no offsets, counts, pointers or objects.
+host's reply (its sequence number and status) is there, with the FMU's log messages of that call
+(the request's log area: ``write_log`` in the host, ``read_log`` of the master's copy).  The pipe
+keeps everything else.  The master reads numbers and checked log records from the block and nothing
+else: no offsets, counts, pointers or objects.
 
 The library is built by the run floor (``cosim.run.execution`` through the kernel cache) and its
 path handed down; ``load`` checks its layout against the declarations here.
@@ -50,8 +52,7 @@ class Proxy(ctypes.Structure):
                 ("after_step", ctypes.c_int), ("cached", ctypes.c_int), ("stepped", ctypes.c_int),
                 ("n_pending", ctypes.c_int), ("pending", ctypes.c_int32 * MAX_SETS), ("broken", ctypes.c_int),
                 ("flight_op", ctypes.c_int), ("target", _void_p), ("target_slot", ctypes.c_long),
-                ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32), ("spin", ctypes.c_double),
-                ("last_wait", ctypes.c_double), ("spins", ctypes.c_int), ("caught", ctypes.c_int), ("log", _void_p),
+                ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32), ("log", _void_p),
                 ("log_room", ctypes.c_long), ("log_len", ctypes.c_long), ("log_dropped", ctypes.c_long)]
 
 
@@ -76,7 +77,7 @@ def load(path):
         return _LOADED[path]
     lib = ctypes.CDLL(str(path))
     lib.shared_layout.restype, lib.shared_layout.argtypes = ctypes.c_long, [ctypes.c_int]
-    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.caught.offset,
+    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.log_dropped.offset,
             Host.refuse_step.offset, Head.log.offset, LOG_BYTES]
     if [lib.shared_layout(i) for i in range(len(ours))] != ours:
         lib = None
@@ -196,7 +197,6 @@ class SharedValues:
             self._proxy.pidfd = self.channel.pidfd if self.channel.pidfd is not None else -1
             self._proxy.timeout = self.timeout or 0.0
             self._proxy.deadline = self.deadline or 0.0
-            self._proxy.spin = float(os.environ.get("COSIM_SPIN_US", "0")) * 1e-6
         self._send(protocol.ENTER_SHARED, b"", "do_step")
         self._in_shared = True
 
