@@ -160,8 +160,8 @@ def report(path, variant, stop, repeats):
         lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
                      f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us); start and end "
                      f"+{(setup - setup_in) / n:.2f} s per FMU")
-    head = (f"{Path(path).name}{' ' + variant if variant else ''}: {steps} steps x {n} FMUs, step loop in-process {inside:.3f} s "
-            f"(CPU {cpu_in:.3f} s); "
+    head = (f"{Path(path).name}{' ' + variant if variant else ''}: {steps} steps x {n} FMUs, step loop in-process "
+            f"{inside:.3f} s (CPU {cpu_in:.3f} s); "
             f"rows bit for bit the same in all {len(MODES)}: {'yes' if same else 'NO'}")
     return [head] + lines, figures
 

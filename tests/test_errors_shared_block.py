@@ -238,7 +238,8 @@ def test_a_log_area_that_lies_is_read_within_bounds(block, data, used, dropped, 
     assert status == 0 and guards
     texts = sh.read_log(block.proxy)
     if expected is None:                   # the count is clamped to the area's size, the text replaced
-        assert texts[0].startswith(f"[status] {sh.LOG_BYTES} earlier log messages") and texts[1] == "\ufffd\ufffd not UTF-8"
+        assert texts[0].startswith(f"[status] {sh.LOG_BYTES} earlier log messages")
+        assert texts[1] == "\ufffd\ufffd not UTF-8"
     else:
         assert [t for t in texts if not t.startswith("[status]")] == expected
 

@@ -106,8 +106,10 @@ def read_log(proxy):
     emptied): records its C side checked, decoded as the pipe's are; a first line counts those dropped."""
     data = ctypes.string_at(proxy.log, proxy.log_len) if proxy.log and proxy.log_len > 0 else b""
     dropped, proxy.log_len, proxy.log_dropped = proxy.log_dropped, 0, 0
-    texts, at = ([f"[status] {dropped} earlier log messages of the FMU were dropped (more than "
-                  f"{LOG_BYTES // 1024} KiB in one call, or more than {LOG_KEEP // 1024} KiB unread)"] if dropped else []), 0
+    texts, at = [], 0
+    if dropped:
+        texts.append(f"[status] {dropped} earlier log messages of the FMU were dropped (more than "
+                     f"{LOG_BYTES // 1024} KiB in one call, or more than {LOG_KEEP // 1024} KiB unread)")
     while at + RECORD.size <= len(data):
         (n,) = RECORD.unpack_from(data, at)
         if n:                             # the host writes no empty record (each message has its status)
