@@ -251,14 +251,17 @@ def _state(pid):
 @pytest.mark.parametrize("values", ["shared memory", "pipe"])
 def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path, capsys, monkeypatch, values):
     """A zero-length frame from the FMU's process (it used to shift every later reply and end in
-    'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept.
-    With the values in shared memory the pipe is next read at fmi2Terminate: every step is done."""
+    'internal error: UnpicklingError'): a protocol error, the process killed, the rows kept.  With the
+    values in shared memory the pipe is next read at fmi2Terminate: every step is done, and the error
+    is the awaited call's, an FMU error (exit 3) as a hang there is (it was 3 or 4, whether the process
+    had marked fmi2Terminate yet); on the pipe it is seen in fmi2DoStep (exit 4)."""
     monkeypatch.setenv("COSIM_SHARED_VALUES", "on" if values == "shared memory" else "off")
     monkeypatch.setattr(execution, "_SHARED", {})          # read once per process: read again here
     code, out, err = main(capsys, system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
-    call, t = ("fmi2Terminate", 1.0) if values == "shared memory" else ("fmi2DoStep", 0.5)
-    assert code == SIMULATION, err
-    assert (f"simulation error: component 'f': its process broke the protocol in {call} at t = {t:g} s (a frame "
+    call, t, expected, kind = (("fmi2Terminate", 1.0, FMU, "FMU error") if values == "shared memory" else
+                               ("fmi2DoStep", 0.5, SIMULATION, "simulation error"))
+    assert code == expected, err
+    assert (f"{kind}: component 'f': its process broke the protocol in {call} at t = {t:g} s (a frame "
             "of kind b'' and 0 bytes where a reply was due); it was killed") in err
     rows_until(tmp_path, t)
 

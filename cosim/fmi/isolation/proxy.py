@@ -178,7 +178,8 @@ class ProcessComponent(sh.SharedValues):
         marked = p.CALL_NAMES[self._call_byte[0]] if self._call_byte[0] < len(p.CALL_NAMES) else method
         call = self._calls.get(marked, self._calls.get(method, method))
         at = f" at t = {self.time:.9g} s" if self.time is not None else ""
-        error = FmuError if marked in SETUP_CALLS else SimulationError
+        # a broken protocol is named by the request whose reply was due (the process may be past it: racy)
+        error = FmuError if (method if broken is not None else marked) in SETUP_CALLS else SimulationError
         if broken is not None:        # named by the request whose reply was due (the process may be past it)
             self._kill()
             what = f"its process broke the protocol in {self._calls.get(method, method)}{at} ({broken}); it was killed"
