@@ -74,7 +74,37 @@ def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, m
     assert code == SIMULATION, err
     assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
            "its process was killed" in err
+    if kind == "c":     # what it logged in the call that hung (in the block's log area: no pipe read since)
+        assert f"  - [OK] cosimerr_crash: mode {mode} at t = 0.5\n" in err
     rows_until(tmp_path, 0.5)
+
+
+def test_isolated_log_messages_arrive_with_their_step(crash_fmus):
+    """A C FMU that logs in each fmi2DoStep from t = 0.5 on (its time in the text), isolated with the
+    values in shared memory: each step's message is in the master's log when the step returns, in
+    order, before the outputs of the next step (it used to wait for the next pipe read: the run's end)."""
+    from cosim.fmi.isolation import component
+
+    shared = execution.shared_values()
+    if shared is None:
+        pytest.skip("no shared-values library here (no C compiler, not Linux or COSIM_SHARED_VALUES=off)")
+    comp = component("f", FmuFile(crash_fmus["c"]), isolated=True, timeout=30.0, shared=shared)
+    try:
+        comp.instantiate(0.0, 1.0)
+        comp.enter_initialization()
+        comp.set_start_values({"mode": 0.0, "at": 0.5})
+        comp.exit_initialization(0.0)
+        vrs, y, n = comp.real_buffer(["y"])
+        logged = []
+        for k in range(10):
+            comp.do_step(k / 10, 0.1)
+            logged.append([m for m in comp.messages if "cosimerr_crash" in m])
+            comp.get_real(vrs, y, n)
+            assert y[0] == pytest.approx((k + 1) / 10)
+        assert logged == [[f"[OK] cosimerr_crash: mode 0 at t = {j / 10:g}" for j in range(5, k + 1)]
+                          for k in range(10)]
+    finally:
+        comp.close()
 
 
 def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path, capsys):
@@ -221,14 +251,17 @@ def _state(pid):
 @pytest.mark.parametrize("values", ["shared memory", "pipe"])
 def test_isolated_fmu_that_writes_a_stray_frame(crash_fmus, tmp_path, capsys, monkeypatch, values):
     """A zero-length frame from the FMU's process (it used to shift every later reply and end in
-    'internal error: UnpicklingError'): a protocol error, exit 4, the process killed, the rows kept.
-    With the values in shared memory the pipe is next read at fmi2Terminate: every step is done."""
+    'internal error: UnpicklingError'): a protocol error, the process killed, the rows kept.  With the
+    values in shared memory the pipe is next read at fmi2Terminate: every step is done, and the error
+    is the awaited call's, an FMU error (exit 3) as a hang there is (it was 3 or 4, whether the process
+    had marked fmi2Terminate yet); on the pipe it is seen in fmi2DoStep (exit 4)."""
     monkeypatch.setenv("COSIM_SHARED_VALUES", "on" if values == "shared memory" else "off")
     monkeypatch.setattr(execution, "_SHARED", {})          # read once per process: read again here
     code, out, err = main(capsys, system(tmp_path, crash_fmus["py"], STRAY_FRAME), "-q", "-o", tmp_path / "out")
-    call, t = ("fmi2Terminate", 1.0) if values == "shared memory" else ("fmi2DoStep", 0.5)
-    assert code == SIMULATION, err
-    assert (f"simulation error: component 'f': its process broke the protocol in {call} at t = {t:g} s (a frame "
+    call, t, expected, kind = (("fmi2Terminate", 1.0, FMU, "FMU error") if values == "shared memory" else
+                               ("fmi2DoStep", 0.5, SIMULATION, "simulation error"))
+    assert code == expected, err
+    assert (f"{kind}: component 'f': its process broke the protocol in {call} at t = {t:g} s (a frame "
             "of kind b'' and 0 bytes where a reply was due); it was killed") in err
     rows_until(tmp_path, t)
 

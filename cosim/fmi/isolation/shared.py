@@ -4,8 +4,10 @@ One block per component, a memfd that the master makes before it starts the FMU'
 inherits it): the master lays the block out once from the buffers the connections use (a slot
 each, at offsets only the master's own table holds) and sends the layout over the pipe; from then
 on a step is the inputs written into the block, a futex wake, and the outputs copied out when the
-host's reply (its sequence number and status) is there.  The pipe keeps everything else.  The
-master reads numbers from the block and nothing else: no offsets, counts, pointers or objects.
+host's reply (its sequence number and status) is there, with the FMU's log messages of that call
+(the request's log area: ``write_log`` in the host, ``read_log`` of the master's copy).  The pipe
+keeps everything else.  The master reads numbers and checked log records from the block and nothing
+else: no offsets, counts, pointers or objects.
 
 The library is built by the run floor (``cosim.run.execution`` through the kernel cache) and its
 path handed down; ``load`` checks its layout against the declarations here.
@@ -13,6 +15,7 @@ path handed down; ``load`` checks its layout against the declarations here.
 import ctypes
 import mmap
 import os
+import struct
 from pathlib import Path
 
 from ...errors import SimulationError
@@ -20,6 +23,9 @@ from . import protocol
 
 SOURCE = Path(__file__).with_name("shared.c")
 MAX_SETS = 64
+LOG_BYTES = 65536                 # the log area of one request in the block (shared.c)
+LOG_KEEP = 4 * LOG_BYTES          # the master's copy of the messages the step loop has not handed to Python
+RECORD = struct.Struct("<I")      # a log record's length, then its UTF-8 text
 OP_STEP, OP_GET, OP_PIPE = 1, 2, 3
 REPLY_OK, REPLY_FAILED = 0, 1
 PUSH, STEP, PULL = 1, 2, 3
@@ -32,9 +38,11 @@ _long_p, _void_p = ctypes.POINTER(ctypes.c_long), ctypes.c_void_p
 
 
 class Head(ctypes.Structure):
-    _fields_ = [("request", ctypes.c_uint32), ("reply", ctypes.c_uint32), ("op", ctypes.c_int32),
+    _fields_ = [("request", ctypes.c_uint32), ("reply", ctypes.c_uint32), ("master_sleeps", ctypes.c_uint32),
+                ("host_sleeps", ctypes.c_uint32), ("op", ctypes.c_int32),
                 ("read", ctypes.c_int32), ("t", ctypes.c_double), ("h", ctypes.c_double), ("status", ctypes.c_int32),
-                ("n_sets", ctypes.c_int32), ("sets", ctypes.c_int32 * MAX_SETS)]
+                ("n_sets", ctypes.c_int32), ("sets", ctypes.c_int32 * MAX_SETS), ("log_used", ctypes.c_uint32),
+                ("log_dropped", ctypes.c_uint32), ("log", ctypes.c_char * LOG_BYTES)]
 
 
 class Proxy(ctypes.Structure):
@@ -44,7 +52,8 @@ class Proxy(ctypes.Structure):
                 ("after_step", ctypes.c_int), ("cached", ctypes.c_int), ("stepped", ctypes.c_int),
                 ("n_pending", ctypes.c_int), ("pending", ctypes.c_int32 * MAX_SETS), ("broken", ctypes.c_int),
                 ("flight_op", ctypes.c_int), ("target", _void_p), ("target_slot", ctypes.c_long),
-                ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32)]
+                ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32), ("log", _void_p),
+                ("log_room", ctypes.c_long), ("log_len", ctypes.c_long), ("log_dropped", ctypes.c_long)]
 
 
 class Host(ctypes.Structure):
@@ -54,7 +63,9 @@ class Host(ctypes.Structure):
                 ("mark_set", ctypes.c_int), ("mark_step", ctypes.c_int), ("mark_get", ctypes.c_int),
                 ("errors", _void_p), ("warnings", _void_p), ("seq", ctypes.c_uint32), ("parent", ctypes.c_int),
                 ("time", ctypes.c_double), ("failed_phase", ctypes.c_int), ("status", ctypes.c_int),
-                ("warned_phase", ctypes.c_int), ("errors_before", ctypes.c_int)]
+                ("warned_phase", ctypes.c_int), ("errors_before", ctypes.c_int), ("fmi3", ctypes.c_int),
+                ("nvrs", _void_p), ("event", _void_p), ("terminate", _void_p), ("early", _void_p), ("last", _void_p),
+                ("refuse_step", ctypes.c_int)]
 
 
 _LOADED = {}
@@ -66,8 +77,8 @@ def load(path):
         return _LOADED[path]
     lib = ctypes.CDLL(str(path))
     lib.shared_layout.restype, lib.shared_layout.argtypes = ctypes.c_long, [ctypes.c_int]
-    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.bad_status.offset,
-            Host.errors_before.offset, Head.sets.offset]
+    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.log_dropped.offset,
+            Host.refuse_step.offset, Head.log.offset, LOG_BYTES]
     if [lib.shared_layout(i) for i in range(len(ours))] != ours:
         lib = None
     else:
@@ -80,6 +91,45 @@ def load(path):
         lib.host_publish.restype, lib.host_publish.argtypes = None, [host, ctypes.c_int]
     _LOADED[path] = lib
     return lib
+
+
+def new_proxy():
+    """The master's Proxy of one block, with its own copy of the log (kept alive by the proxy)."""
+    proxy = Proxy(pidfd=-1, after_step=-1, cached=-1, interruptible=1)
+    proxy._log_copy = ctypes.create_string_buffer(LOG_KEEP)
+    proxy.log, proxy.log_room = ctypes.addressof(proxy._log_copy), LOG_KEEP
+    return proxy
+
+
+def read_log(proxy):
+    """The messages the proxy copied out of the block since the last read, in order (the copy is
+    emptied): records its C side checked, decoded as the pipe's are; a first line counts those dropped."""
+    data = ctypes.string_at(proxy.log, proxy.log_len) if proxy.log and proxy.log_len > 0 else b""
+    dropped, proxy.log_len, proxy.log_dropped = proxy.log_dropped, 0, 0
+    texts, at = [], 0
+    if dropped:
+        texts.append(f"[status] {dropped} earlier log messages of the FMU were dropped (more than "
+                     f"{LOG_BYTES // 1024} KiB in one call, or more than {LOG_KEEP // 1024} KiB unread)")
+    while at + RECORD.size <= len(data):
+        (n,) = RECORD.unpack_from(data, at)
+        if n:                             # the host writes no empty record (each message has its status)
+            texts.append(data[at + RECORD.size:at + RECORD.size + n].decode("utf-8", "replace"))
+        at += RECORD.size + n
+    return texts
+
+
+def write_log(head, text):
+    """The host's side: one message (str) appended to the log area of the request in progress; the
+    oldest messages of the request go when it is full (counted), a message longer than the area is cut."""
+    data = text.encode("utf-8", "replace")[:LOG_BYTES - RECORD.size]
+    base, used = ctypes.addressof(head) + Head.log.offset, head.log_used
+    while used + RECORD.size + len(data) > LOG_BYTES:
+        first = RECORD.size + RECORD.unpack_from(ctypes.string_at(base, RECORD.size))[0]
+        ctypes.memmove(base, base + first, used - first)
+        used -= first
+        head.log_dropped += 1
+    ctypes.memmove(base + used, RECORD.pack(len(data)) + data, RECORD.size + len(data))
+    head.log_used = used + RECORD.size + len(data)
 
 
 def new_block():
@@ -126,6 +176,14 @@ class Mapping:
 
 class SharedValues:
     """ProcessComponent's side of the block (mixed into it: its pipe, process and messages)."""
+
+    @property
+    def messages(self):
+        """The FMU's log: what came on the pipe and, in order after it, what the proxy copied out of the
+        block with each reply (so a message is here once the step that logged it has returned)."""
+        if self._proxy is not None and (self._proxy.log_len or self._proxy.log_dropped):
+            self._messages.extend(read_log(self._proxy))
+        return self._messages
 
     def _enter(self):
         """The host serves values from the shared block (laid out anew when buffers were added)."""
