@@ -31,7 +31,7 @@ from pathlib import Path
 
 from cosim import errors
 
-from . import ambiguities, observer_integration, paper_runs, paper_text, step_convergence
+from . import ambiguities, arm_properties, observer_integration, paper_runs, paper_text, step_convergence
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
@@ -57,6 +57,7 @@ MEASUREMENTS = {
     "chattering-h": (lambda d: paper_runs.measure_chattering(ROOT / "paper.json"),
                      "NDO-NTSMC and NTSMC at h = 0.1 ms, 8 perturbed runs each"),
     "ambiguities": (lambda d: ambiguities.measure(), "python -m studies.ambiguities"),
+    "arm-properties": (lambda d: arm_properties.measure(), "eigenvalues of M(q) of the paper arm, planar3 and the PUMA 560"),
     "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
     "benchmarks": (lambda d: _benchmarks().measure(), "python -m benchmarks --record docs/data/benchmarks.json"),
 }
@@ -77,6 +78,7 @@ REGIONS = {
     "ambiguities-intro": (ambiguities.render_intro, ["ambiguities"]),
     "ambiguities-table": (ambiguities.render_table, ["ambiguities"]),
     "ambiguities-findings": (ambiguities.render_findings, ["ambiguities"]),
+    "arm-properties": (arm_properties.render, ["arm-properties"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),

@@ -15,7 +15,7 @@ import pytest
 from cosim.description import config
 from cosim.results.recorder import MemoryRecorder
 from cosim.run import execution
-from studies import paper_runs, report
+from studies import arm_properties, paper_runs, report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,6 +67,11 @@ def test_every_measurement_records_how_it_was_made():
 
 def test_the_observer_closed_forms_are_measured_again(data):
     same(roundtrip(paper_runs.measure_theory(data["paper"])), data["observer-theory"])
+
+
+def test_the_arm_properties_are_measured_again(data):
+    """The eigenvalues of M(q) over the seeded random poses (no run, under a second)."""
+    same(roundtrip(arm_properties.measure()), data["arm-properties"])
 
 
 def test_the_ndo_pd_numbers_are_what_the_code_computes(data):
