@@ -31,7 +31,8 @@ from pathlib import Path
 
 from cosim import errors
 
-from . import ambiguities, arm_properties, observer_integration, paper_runs, paper_text, step_convergence
+from . import (ambiguities, arm_properties, observer_integration, paper_runs, paper_text, step_convergence,
+               sweep_text)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
@@ -79,6 +80,7 @@ REGIONS = {
     "ambiguities-table": (ambiguities.render_table, ["ambiguities"]),
     "ambiguities-findings": (ambiguities.render_findings, ["ambiguities"]),
     "arm-properties": (arm_properties.render, ["arm-properties"]),
+    "sweep-durations": (sweep_text.render_durations, ["benchmarks"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
