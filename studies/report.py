@@ -59,6 +59,7 @@ MEASUREMENTS = {
                      "NDO-NTSMC and NTSMC at h = 0.1 ms, 8 perturbed runs each"),
     "ambiguities": (lambda d: ambiguities.measure(), "python -m studies.ambiguities"),
     "arm-properties": (lambda d: arm_properties.measure(), "eigenvalues of M(q) of the paper arm, planar3 and the PUMA 560"),
+    "sweep-memory": (lambda d: sweep_text.measure_memory(), "python benchmarks/sweep_memory.py (10^6 runs)"),
     "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
     "benchmarks": (lambda d: _benchmarks().measure(), "python -m benchmarks --record docs/data/benchmarks.json"),
 }
@@ -81,6 +82,7 @@ REGIONS = {
     "ambiguities-findings": (ambiguities.render_findings, ["ambiguities"]),
     "arm-properties": (arm_properties.render, ["arm-properties"]),
     "sweep-durations": (sweep_text.render_durations, ["benchmarks"]),
+    "sweep-memory": (sweep_text.render_memory, ["sweep-memory"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),

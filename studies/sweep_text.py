@@ -42,3 +42,36 @@ def render_durations(benchmarks):
               f"{benchmarks['commit']}; its section \"sweep throughput\" in [performance.md](performance.md)). "
               "A LocalCluster spreads it over the cores, plus a few seconds to start."]
     return "\n".join(lines)
+
+
+# --- the driver's memory for 10^6 runs: benchmarks/sweep_memory.py ------------------------------------------------
+STAGE = re.compile(r"^(?P<stage>start|planned|made|resumed|rewrote)\b.*?(?:runs\.csv of (?P<csv>\d+) MiB.*?)?"
+                   r"peak (?P<peak>\d+) MiB$")
+
+
+def measure_memory(runs=10 ** 6):
+    """Run benchmarks/sweep_memory.py (about 1.5 min of CPU): its printed lines and the peak after each stage.
+
+    The peak (ru_maxrss) a process starts with is its parent's: Linux keeps it across fork and exec, so the
+    start line says what the stages' figures are above."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "sweep_memory.py"), "--runs", str(runs)],
+                          capture_output=True, text=True, cwd=ROOT, check=True)
+    lines = done.stdout.splitlines()
+    stages = {m["stage"]: m for m in map(STAGE.match, lines) if m}
+    return {"runs": runs, "lines": lines, "csv_mib": int(stages["made"]["csv"]),
+            "peak_mib": {stage: int(m["peak"]) for stage, m in stages.items()}}
+
+
+def render_memory(data):
+    """docs/sweeps.md's paragraph on the driver's memory."""
+    peak = data["peak_mib"]
+    made = (f"was {peak['made']} MiB after planning and making every run id, " if peak["made"] > peak["start"] else
+            f"did not rise above the {peak['start']} MiB it started with (its parent's, the report's) while planning "
+            "and making every run id; it was ")
+    return (f"`python benchmarks/sweep_memory.py` plans a grid of {data['runs']:,} runs of the paper's system and "
+            f"resumes it from a `runs.csv` holding all of them ({data['csv_mib']} MiB): the driver's peak resident "
+            f"memory {made}{peak['resumed']} MiB after reading `runs.csv` for the resume (the id and status of each "
+            f"run), and {peak['rewrote']} MiB after rewriting it in study order at the end.")
