@@ -21,6 +21,8 @@ ARMS = {"paper": ("paper.json", "examples/arms/paper2.json"),
         "puma560": ("examples/puma560.json", "examples/arms/puma560.json")}
 SAMPLES = 2000          # random joint angles per arm, uniform in [-pi, pi)
 SETTLED = 0.02          # the 98 % time: exp(-t r/lambda_max) = 2 %
+#: RK4 is stable for h lambda on the negative real axis down to -2.785 (the root of |1 + z + ... + z^4/24| = 1)
+RK4_REAL_LIMIT = 2.7852935634052933
 
 
 def measure(samples=SAMPLES, seed=0):
@@ -71,5 +73,5 @@ def render(data):
         f"  {g(puma['settle_98'], 1)} s (the paper's arm: {g(paper['slowest'])} 1/s, {g(paper['settle_98'])} s). "
         f"The fastest, r/lambda_min(M), {g(planar['fastest'])} 1/s on the 3-link arm and {g(puma['fastest'])} 1/s "
         "on the PUMA,",
-        "  must keep the observer's RK4 stable: h_s r/lambda_min < 2.78 (`n_substeps` shortens h_s).",
+        f"  must keep the observer's RK4 stable: h_s r/lambda_min < {RK4_REAL_LIMIT:.3f} (`n_substeps` shortens h_s).",
     ])

@@ -31,14 +31,14 @@ from pathlib import Path
 
 from cosim import errors
 
-from . import (ambiguities, arm_properties, observer_integration, paper_runs, paper_text, step_convergence,
-               sweep_text)
+from . import (ambiguities, arm_properties, equation_checks, fmu_facts, observer_integration, paper_runs,
+               paper_text, step_convergence, sweep_text)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
 DOCUMENTS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
 REGION = re.compile(r"<!-- begin (?P<name>[\w-]+) \(written by python -m studies\.report\) -->\n(?P<body>.*?)"
-                    r"<!-- end (?P=name) -->", re.S)
+                    r"(?P<indent>[ \t]*)<!-- end (?P=name) -->", re.S)      # indented in a list item
 
 #: measurement name -> (function(measured data so far) -> JSON-able result, what it runs)
 MEASUREMENTS = {
@@ -60,6 +60,8 @@ MEASUREMENTS = {
     "ambiguities": (lambda d: ambiguities.measure(), "python -m studies.ambiguities"),
     "arm-properties": (lambda d: arm_properties.measure(), "eigenvalues of M(q) of the paper arm, planar3 and the PUMA 560"),
     "sweep-memory": (lambda d: sweep_text.measure_memory(), "python benchmarks/sweep_memory.py (10^6 runs)"),
+    "fmu-states": (lambda d: fmu_facts.measure_states(), "serialized FMU states of the paper FMUs and the FMI 3.0 plant"),
+    "equation-checks": (lambda d: equation_checks.measure(), "RK4 of the 2-DOF arm: naive sgn friction, printed Coriolis"),
     "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
     "benchmarks": (lambda d: _benchmarks().measure(), "python -m benchmarks --record docs/data/benchmarks.json"),
 }
@@ -83,6 +85,10 @@ REGIONS = {
     "arm-properties": (arm_properties.render, ["arm-properties"]),
     "sweep-durations": (sweep_text.render_durations, ["benchmarks"]),
     "sweep-memory": (sweep_text.render_memory, ["sweep-memory"]),
+    "fmu-state-sizes": (fmu_facts.render_states, ["fmu-states"]),
+    "observer-substep": (fmu_facts.render_substep, ["arm-properties"]),
+    "stiction-why": (equation_checks.render_stiction, ["equation-checks"]),
+    "coriolis-energy": (equation_checks.render_energy, ["equation-checks"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
@@ -153,7 +159,7 @@ def write(data, check=False):
             new = rendered(name, data) if name in REGIONS else match["body"]
             if new != match["body"]:
                 differ.append(f"{path.relative_to(ROOT)}: {name}")
-            return f"<!-- begin {name} (written by python -m studies.report) -->\n{new}<!-- end {name} -->"
+            return f"<!-- begin {name} (written by python -m studies.report) -->\n{new}{match['indent']}<!-- end {name} -->"
 
         new_text = REGION.sub(body, text)
         if not check and new_text != text:

@@ -2,8 +2,9 @@
 
 The marked regions must be the report's and equal what its renderers make of the committed
 measurements; the cheap measurements run again here and must give the committed data: the
-closed forms of the observer and the NDO-PD run (its law is Lipschitz, so one run is the
-result).  A change of the code that moves those numbers fails here until the report is run.
+closed forms of the observer, the NDO-PD run (its law is Lipschitz, so one run is the
+result), the arms' eigenvalues and docs/equations.md's RK4 checks.  A change of the code that
+moves those numbers fails here until the report is run.
 """
 import json
 import math
@@ -15,7 +16,7 @@ import pytest
 from cosim.description import config
 from cosim.results.recorder import MemoryRecorder
 from cosim.run import execution
-from studies import arm_properties, paper_runs, report
+from studies import arm_properties, equation_checks, paper_runs, report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,6 +73,15 @@ def test_the_observer_closed_forms_are_measured_again(data):
 def test_the_arm_properties_are_measured_again(data):
     """The eigenvalues of M(q) over the seeded random poses (no run, under a second)."""
     same(roundtrip(arm_properties.measure()), data["arm-properties"])
+
+
+def test_the_equation_checks_are_measured_again(data):
+    """docs/equations.md's RK4 runs of the 2-DOF arm (naive sgn friction, the printed Coriolis vector; numpy, 7000
+    steps)."""
+    again, committed = roundtrip(equation_checks.measure()), json.loads(json.dumps(data["equation-checks"]))
+    rounding = [d["energy"].pop("derived") for d in (again, committed)]      # rounding-sized: not reproducible
+    assert max(map(abs, rounding)) < 1e-9 * committed["energy"]["energy"]
+    same(again, committed, rel=1e-6)
 
 
 def test_the_ndo_pd_numbers_are_what_the_code_computes(data):
