@@ -31,8 +31,8 @@ from pathlib import Path
 
 from cosim import errors
 
-from . import (ambiguities, arm_properties, equation_checks, fmu_facts, observer_integration, paper_runs,
-               paper_text, step_convergence, sweep_text)
+from . import (ambiguities, arm_properties, equation_checks, fmu_facts, libcosim_check, observer_integration,
+               paper_runs, paper_text, step_convergence, sweep_text)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
@@ -62,6 +62,7 @@ MEASUREMENTS = {
     "sweep-memory": (lambda d: sweep_text.measure_memory(), "python benchmarks/sweep_memory.py (10^6 runs)"),
     "fmu-states": (lambda d: fmu_facts.measure_states(), "serialized FMU states of the paper FMUs and the FMI 3.0 plant"),
     "equation-checks": (lambda d: equation_checks.measure(), "RK4 of the 2-DOF arm: naive sgn friction, printed Coriolis"),
+    "libcosim": (lambda d: libcosim_check.measure(), "paper.json's SSP export in libcosim vs our Jacobi"),
     "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
     "benchmarks": (lambda d: _benchmarks().measure(), "python -m benchmarks --record docs/data/benchmarks.json"),
 }
@@ -89,6 +90,7 @@ REGIONS = {
     "observer-substep": (fmu_facts.render_substep, ["arm-properties"]),
     "stiction-why": (equation_checks.render_stiction, ["equation-checks"]),
     "coriolis-energy": (equation_checks.render_energy, ["equation-checks"]),
+    "libcosim-measured": (libcosim_check.render, ["libcosim"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
