@@ -97,3 +97,17 @@ def test_the_figures_the_documents_show_exist():
     for path in report.DOCUMENTS:
         for target in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", path.read_text(encoding="utf-8")):
             assert (path.parent / target).is_file(), f"{path.name} shows {target}, which does not exist"
+
+
+def test_a_region_inside_a_list_item_is_written_back_indented(tmp_path, monkeypatch, data):
+    """docs/equations.md's coriolis-energy sits in a list item: its markers keep their indentation when rewritten."""
+    doc = tmp_path / "equations.md"
+    text = (ROOT / "docs" / "equations.md").read_text(encoding="utf-8")
+    body = report.rendered("coriolis-energy", data)
+    assert f"  <!-- begin coriolis-energy (written by python -m studies.report) -->\n{body}  <!-- end" in text
+    doc.write_text(text.replace(body, "  - typed by hand\n"), encoding="utf-8")
+    monkeypatch.setattr(report, "ROOT", tmp_path)
+    monkeypatch.setattr(report, "DOCUMENTS", [doc])
+    assert report.write(data, check=True) == ["equations.md: coriolis-energy"]
+    assert report.write(data) == ["equations.md: coriolis-energy"]
+    assert doc.read_text(encoding="utf-8") == text
