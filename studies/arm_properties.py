@@ -58,7 +58,7 @@ def render(data):
         "* *u2's cap.* The printed u2 has a magnitude of at least Gamma and switches at every step, so the",
         "  velocity chatters by about Gamma h / lambda_min(M). Near the singular set of (26), u2 grows to the",
         "  cap Gamma/(2 u2_eps) of R4, and that set is reached more often with more joints. The paper's arm",
-        f"  hides both: its {rotor} kg.m2 rotor inertias give lambda_min(M) >= {paper['lambda_min']:.2f}. The 3-link arm "
+        f"  hides both: its {rotor} kg.m2 rotor inertias give lambda_min(M) >= {math.floor(paper['lambda_min'] * 100) / 100:.2f}. The 3-link arm "
         f"has {g(planar['lambda_min'])} and the",
         f"  PUMA {g(puma['lambda_min'])} (the least eigenvalue of M(q) over {puma['samples']} random poses).",
         "  With the default u2_eps = 1e-3 the NTSMC diverges on the 3-link arm, so both studies set",
