@@ -2,8 +2,9 @@
 
 The marked regions must be the report's and equal what its renderers make of the committed
 measurements; the cheap measurements run again here and must give the committed data: the
-closed forms of the observer and the NDO-PD run (its law is Lipschitz, so one run is the
-result).  A change of the code that moves those numbers fails here until the report is run.
+closed forms of the observer, the NDO-PD run (its law is Lipschitz, so one run is the
+result), the arms' eigenvalues and docs/equations.md's RK4 checks.  A change of the code that
+moves those numbers fails here until the report is run.
 """
 import json
 import math
@@ -15,7 +16,7 @@ import pytest
 from cosim.description import config
 from cosim.results.recorder import MemoryRecorder
 from cosim.run import execution
-from studies import paper_runs, report
+from studies import arm_properties, equation_checks, paper_runs, report
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -69,6 +70,20 @@ def test_the_observer_closed_forms_are_measured_again(data):
     same(roundtrip(paper_runs.measure_theory(data["paper"])), data["observer-theory"])
 
 
+def test_the_arm_properties_are_measured_again(data):
+    """The eigenvalues of M(q) over the seeded random poses (no run, under a second)."""
+    same(roundtrip(arm_properties.measure()), data["arm-properties"])
+
+
+def test_the_equation_checks_are_measured_again(data):
+    """docs/equations.md's RK4 runs of the 2-DOF arm (naive sgn friction, the printed Coriolis vector; numpy, 7000
+    steps)."""
+    again, committed = roundtrip(equation_checks.measure()), json.loads(json.dumps(data["equation-checks"]))
+    rounding = [d["energy"].pop("derived") for d in (again, committed)]      # rounding-sized: not reproducible
+    assert max(map(abs, rounding)) < 1e-9 * committed["energy"]["energy"]
+    same(again, committed, rel=1e-6)
+
+
 def test_the_ndo_pd_numbers_are_what_the_code_computes(data):
     """NDO-PD is deterministic (a Lipschitz law: its ensemble band is 1e-14 wide): one 10 s run must give the
     committed metrics and observer steps."""
@@ -82,3 +97,17 @@ def test_the_figures_the_documents_show_exist():
     for path in report.DOCUMENTS:
         for target in re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", path.read_text(encoding="utf-8")):
             assert (path.parent / target).is_file(), f"{path.name} shows {target}, which does not exist"
+
+
+def test_a_region_inside_a_list_item_is_written_back_indented(tmp_path, monkeypatch, data):
+    """docs/equations.md's coriolis-energy sits in a list item: its markers keep their indentation when rewritten."""
+    doc = tmp_path / "equations.md"
+    text = (ROOT / "docs" / "equations.md").read_text(encoding="utf-8")
+    body = report.rendered("coriolis-energy", data)
+    assert f"  <!-- begin coriolis-energy (written by python -m studies.report) -->\n{body}  <!-- end" in text
+    doc.write_text(text.replace(body, "  - typed by hand\n"), encoding="utf-8")
+    monkeypatch.setattr(report, "ROOT", tmp_path)
+    monkeypatch.setattr(report, "DOCUMENTS", [doc])
+    assert report.write(data, check=True) == ["equations.md: coriolis-energy"]
+    assert report.write(data) == ["equations.md: coriolis-energy"]
+    assert doc.read_text(encoding="utf-8") == text
