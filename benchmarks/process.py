@@ -4,7 +4,7 @@ whole process  ``python -m cosim.master paper.json -v NDO-NTSMC --algorithm jaco
                metrics) with the compiled and with the Python step loop, against libcosim running the
                variant's SSP export for the same time (timed_run.py: start Python, import libcosimpy,
                load, step), without recording and writing its results (its file observer), each a
-               fresh process on the pinned core, timed from outside
+               fresh process on the pinned core, timed from outside, after one warm-up run of each
 sweep          runs per hour of ``python -m cosim.sweep sweeps/monte_carlo.json`` (one dask worker on the
                pinned core; --quick: 2 samples of 0.2 s, serial), with each step loop, and the worker's
                efficiency: its rate over the serial in-process rate (--serial --in-process)
@@ -23,13 +23,27 @@ from .timing import ROOT, Section, Timing, best_of
 PYTHON_LOOP = {"COSIM_STEP_LOOP": "python"}
 
 
+def child_env(env=None):
+    """The environment of a timed child process: ours, plus ``env``, without PYTHONDONTWRITEBYTECODE (a
+    user's default writes bytecode; with it set, every start-up would recompile the modules it imports)."""
+    merged = {**os.environ, **(env or {})}
+    merged.pop("PYTHONDONTWRITEBYTECODE", None)
+    return merged
+
+
+def warm_up(*runs):
+    """Run each callable once, unmeasured (its bytecode written, its files in the page cache)."""
+    for run in runs:
+        run()
+
+
 def _process(argv, env=None):
-    """Timing (wall, CPU of the children) of one command, from start to exit."""
+    """Timing (wall, CPU of the children) of one command, from start to exit (environment: child_env)."""
     def go():
         before = os.times()
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, *map(str, argv)], cwd=ROOT, capture_output=True, text=True, timeout=3600,
-                              env={**os.environ, **(env or {})})
+                              env=child_env(env))
         wall = time.perf_counter() - t0
         after = os.times()
         if done.returncode != 0:
@@ -59,6 +73,7 @@ def whole_process(args, tmp, summary):
         names += ["libcosim", "libcosim, writing"]
     except ImportError:
         s.line("libcosim: not installed (pip install libcosimpy)")
+    warm_up(*runs)
     times = dict(zip(names, best_of(args.repeat, *runs)))
     s.line(f"{'':22s} {'wall [s]':>9s} {'CPU [s]':>8s} {'/ libcosim':>10s} {'CPU':>6s} {'/ writing':>10s} {'CPU':>6s}")
     for name, t in times.items():

@@ -5,7 +5,9 @@ fresh processes  each a fresh process on the pinned core, timed from outside, be
                  -v NDO-NTSMC --algorithm jacobi --no-figures --stop 0.001``: load, one step, CSV, metrics)
                  against libcosim's (the variant's SSP export, one step), and a one-FMU run
                  (``python -m cosim.master build/native_plant.fmu``) against ``fmpy simulate`` on the same
-                 FMU and settings, both writing their CSV
+                 FMU and settings, both writing their CSV; every child runs without
+                 PYTHONDONTWRITEBYTECODE (a user's default writes bytecode) and once, unmeasured, before
+                 the repeats (process.child_env, process.warm_up)
 imports          ``python -X importtime`` of our start-up, each module's own time given to the part it
                  belongs to (the nearest module above it in the import tree that names a part): the
                  interpreter's site (.pth files), numpy, fmpy (with lxml and attrs), jsonschema,
@@ -29,7 +31,7 @@ from cosim.description import config, ssp_export
 from cosim.fmi import loader, model_checks
 
 from . import process
-from .timing import ROOT, Section, Timing
+from .timing import ROOT, Section, best_of
 
 PAPER = ["-m", "cosim.master", "paper.json", "-v", "NDO-NTSMC", "--algorithm", "jacobi", "--no-figures", "-q",
          "--stop", "0.001"]
@@ -61,7 +63,9 @@ def fresh_processes(args, tmp, summary):
     }
     cases = {k: v for k, v in cases.items() if v is not None}
     s = Section("start-up: fresh processes, timed from outside")
-    times = dict(zip(cases, _best_of(args.repeat, [process._process(argv) for argv in cases.values()])))
+    runs = [process._process(argv) for argv in cases.values()]
+    process.warm_up(*runs)
+    times = dict(zip(cases, best_of(args.repeat, *runs)))
     s.line(f"{'':30s} {'wall [s]':>9s} {'CPU [s]':>8s}")
     for name, t in times.items():
         s.line(f"{name:30s} {t.wall:9.3f} {t.cpu:8.3f}")
@@ -78,18 +82,12 @@ def fresh_processes(args, tmp, summary):
     summary["one_fmu"] = times["ours: one FMU"] / times["fmpy simulate: one FMU"]
 
 
-def _best_of(repeat, runs):
-    best = [Timing() for _ in runs]
-    for _ in range(repeat):
-        for b, run in zip(best, runs):
-            b.keep_best(run())
-    return best
-
-
 def imports(args, tmp):
-    """The import time of each part of our start-up (one run with -X importtime)."""
-    done = subprocess.run([sys.executable, "-X", "importtime", *PAPER, "-o", tmp / "importtime"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    """The import time of each part of our start-up (one run with -X importtime, after one warm-up run)."""
+    for _ in range(2):      # the first writes the bytecode
+        done = subprocess.run([sys.executable, "-X", "importtime", *PAPER, "-o", tmp / "importtime"], cwd=ROOT,
+                              capture_output=True, text=True, timeout=600,
+                              env=process.child_env({"PYTHONPATH": str(ROOT)}))
     if done.returncode != 0:
         raise SystemExit(f"benchmarks: the start-up run with -X importtime failed:\n{done.stderr[-2000:]}")
     parts = {}
