@@ -46,6 +46,30 @@ def test_every_python_file_comes_with_bytecode_checked_against_its_source(fmu_pa
             assert data[8:16] == importlib.util.source_hash(text)
 
 
+def test_the_fmus_pythonfmu_imports_its_builder_only_when_asked(fmu_paths, tmp_path):
+    """The FMUs' copy of pythonfmu (fmus.toolchain.lazy_builder) offers what the installed one does, and
+    imports its builder (argparse, logging, xml.dom.minidom) on first use only; a pythonfmu whose
+    ``__init__`` no longer has the line to make lazy is refused at build time."""
+    import subprocess
+
+    from fmus import toolchain
+
+    with zipfile.ZipFile(fmu_paths["controller"]) as zf:
+        zf.extractall(tmp_path, [n for n in zf.namelist() if n.startswith("resources/pythonfmu/")])
+    probe = ("import sys, pythonfmu; builder = 'pythonfmu.builder' in sys.modules; "
+             "from pythonfmu import Fmi2Slave, Real, FmuBuilder; "
+             "print(builder, FmuBuilder.__module__, pythonfmu.__file__.startswith(sys.argv[1]))")
+    done = subprocess.run([sys.executable, "-c", probe, str(tmp_path)], cwd=tmp_path / "resources",
+                          capture_output=True, text=True, env={"PYTHONPATH": str(tmp_path / "resources")})
+    assert done.stdout.split() == ["False", "pythonfmu.builder", "True"], done.stderr
+    assert toolchain.lazy_builder("resources/other/__init__.py", b"from .builder import FmuBuilder\n") == \
+        b"from .builder import FmuBuilder\n"
+    lazy = zipfile.ZipFile(fmu_paths["controller"]).read("resources/pythonfmu/__init__.py")
+    assert toolchain.lazy_builder("resources/pythonfmu/__init__.py", lazy) == lazy      # once only
+    with pytest.raises(toolchain.BuildError, match="BUILDER_IMPORT"):
+        toolchain.lazy_builder("resources/pythonfmu/__init__.py", b"from .fmi2slave import Fmi2Slave\n")
+
+
 def cache_from_source(source):
     """Where import looks for the bytecode of ``source`` in an FMU's resources: the standard library's
     name without the PYTHONPYCACHEPREFIX (or -X pycache_prefix) of the process that runs the tests."""
