@@ -5,7 +5,7 @@ Each FMU script ``fmus/<block>/<script>.py`` imports the shared model code as th
 so every FMU carries its own copy and no two FMUs share a module name in one interpreter.
 The same scripts build as FMI 3.0 FMUs with array ports (pythonfmu3): ``NAME_fmi3``, run under the
 module name ``<script>_fmi3`` with the package ``<script>_fmi3_lib`` (fmus/toolchain.py stages the
-script so).  An FMU is rebuilt when it is missing or older than any of its sources.  fmus/toolchain.py does
+script so).  An FMU is rebuilt when it is missing or older than any of its sources (fmus/stamp.py remembers the decision for the next run).  fmus/toolchain.py does
 the building (pythonfmu FMUs in a child interpreter, C FMUs with the system C compiler).
 
 The native plant FMUs (C, no Python inside; fmus/build_native.py) need a C compiler; without one,
@@ -21,13 +21,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import build_native, toolchain
+from . import build_native, stamp, toolchain
 from .pyloader import runtime as python_runtime
+from .stamp import BUILD_DIR, HERE, ROOT  # noqa: F401 (ROOT: for importers)
 from .toolchain import BuildError
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-BUILD_DIR = ROOT / "build"
 SHARED = HERE / "shared"
 
 #: FMU name (as used in system descriptions) -> script.  The FMU file is build/<name>.fmu.
@@ -82,12 +80,16 @@ def ensure_built(names=None, build_dir=BUILD_DIR, force=False, runtime=True):
         names = [n for n in BY_VERSION[2] if n not in build_native.NATIVE]
     names = list(names or BY_VERSION[2])
     with toolchain.build_lock(build_dir):
+        recipe = stamp.identities(stamp.recipe())     # taken before deciding: a later change shows
+        inputs = {n: stamp.identities(sources(n)) for n in names}
         todo = [n for n in names if force or stale(n, fmu_path(n, build_dir), runtime)]
         toolchain.build_pythonfmus([pythonfmu_job(n, fmu_path(n, build_dir))
                                     for n in todo if n not in build_native.NATIVE], runtime_folder(build_dir, runtime))
         for name in todo:
             if name in build_native.NATIVE:
                 build_native.build(name, fmu_path(name, build_dir))
+        if runtime:     # the stamp describes the default build (fmus.registry)
+            stamp.write(build_dir, FMUS, recipe, {n: (fmu_path(n, build_dir), inputs[n]) for n in names})
     return {name: fmu_path(name, build_dir) for name in names}
 
 

@@ -3,23 +3,32 @@
 The master knows nothing of this package: it finds ``BUILTINS`` through the entry point declared
 in pyproject.toml and asks it for paths; an FMU is built here when it is missing or stale.  The
 one build option is ``arm`` (an arm description or a URDF, fmus/arm_build.py): without it the
-FMUs are the paper's 2-DOF arm.
+FMUs are the paper's 2-DOF arm.  fmus.build is imported only where fmus/stamp.py cannot tell that the FMUs
+asked for are fresh.
 """
-from . import build
+from . import stamp
 
 
 class Builtins:
     """The provider interface of cosim.fmi.loader: ``names()`` and ``paths(requests)``."""
 
     def names(self):
-        return list(build.FMUS)
+        known = stamp.names()
+        if known is None:
+            from . import build
+            known = list(build.FMUS)
+        return known
 
     def paths(self, requests):
         """One path (or the exception that says why not) per (name, options) request, in order."""
         results = [None] * len(requests)
         plain = [i for i, (_, options) in enumerate(requests) if not options]
         if plain:
-            built = build.ensure_built(sorted({requests[i][0] for i in plain}))
+            wanted = sorted({requests[i][0] for i in plain})
+            built = stamp.fresh(wanted)
+            if built is None:
+                from . import build
+                built = build.ensure_built(wanted)
             for i in plain:
                 results[i] = built[requests[i][0]]
         by_arm = {}
