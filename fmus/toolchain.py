@@ -32,6 +32,8 @@ from pathlib import Path, PurePosixPath
 from cosim.results.output import atomic_path
 from cosim.run.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
 
+from . import lazy_builder
+
 #: The folder that holds this package: the child interpreter imports this module from there.
 ROOT = Path(__file__).resolve().parent.parent
 #: The headers of each FMI version that fmpy ships (in fmpy/c-code).
@@ -48,7 +50,7 @@ PYTHONFMU_BINARY = "libpythonfmu-export.so"
 #: The package that builds the FMUs of each FMI version, and where it keeps its Linux binary.
 PYTHONFMU = {2: ("pythonfmu", "linux64"), 3: ("pythonfmu3", "x86_64-linux")}
 #: What every pythonfmu FMU is built from besides its own files (a change makes it stale).
-PYTHONFMU_SOURCES = PYLOADER_SOURCES
+PYTHONFMU_SOURCES = (*PYLOADER_SOURCES, ROOT / "fmus" / "lazy_builder.py")
 
 
 class BuildError(Exception):
@@ -317,46 +319,19 @@ def bytecode_name(source):
     return str(source.parent / "__pycache__" / f"{source.stem}.{sys.implementation.cache_tag}.pyc")
 
 
-#: The line of pythonfmu's and pythonfmu3's ``__init__`` that imports their builder (argparse, logging,
-#: xml.dom.minidom, ...), which an FMU never uses: in the FMUs' copy it is imported on first use instead.
-BUILDER_IMPORT = "from .builder import FmuBuilder\n"
-LAZY_BUILDER = '''
-
-def __getattr__(name):  # added by fmus.toolchain: the builder only on first use (PEP 562)
-    if name == "FmuBuilder":
-        from .builder import FmuBuilder
-        return FmuBuilder
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-'''
-
-
-def lazy_builder(name, data):
-    """The bytes of the archive entry ``name`` as the FMU carries them: pythonfmu's (pythonfmu3's)
-    ``__init__`` with its builder imported on first use (BUILDER_IMPORT); any other entry unchanged."""
-    if name not in ("resources/pythonfmu/__init__.py", "resources/pythonfmu3/__init__.py"):
-        return data
-    text = data.decode("utf-8")
-    if text.endswith(LAZY_BUILDER):     # made lazy before (an FMU built here, copied again)
-        return data
-    lines = text.splitlines(keepends=True)
-    if BUILDER_IMPORT not in lines:
-        raise BuildError(f"{name}: pythonfmu's __init__ no longer has the line {BUILDER_IMPORT.strip()!r} that "
-                         f"fmus.toolchain makes lazy; update fmus.toolchain.BUILDER_IMPORT")
-    return ("".join(line for line in lines if line != BUILDER_IMPORT) + LAZY_BUILDER).encode("utf-8")
-
-
 def with_bytecode(fmu, target):
     """Copy the FMU ``fmu`` to ``target`` with the bytecode of each Python file in its resources beside it,
-    as checked-hash .pyc files (PEP 552), and pythonfmu's builder imported lazily (lazy_builder): this interpreter then imports them without compiling the sources
-    again after every extraction, and only while each source is the one it was compiled from (another
-    Python version looks for its own file name and compiles, as without them).  The bytecode is
+    as checked-hash .pyc files (PEP 552) (pythonfmu's __init__ first made lazy: fmus.lazy_builder): this
+    interpreter then imports them without compiling the sources again after every extraction, and only
+    while each source is the one it was compiled from (another Python version looks for its own file
+    name and compiles, as without them).  The bytecode is
     unoptimized (optimize=0) and named by ``bytecode_name``: the same FMU whatever the builder's
     PYTHONPYCACHEPREFIX, PYTHONOPTIMIZE or PYTHONDONTWRITEBYTECODE."""
     with tempfile.TemporaryDirectory(prefix="bytecode_") as folder, zipfile.ZipFile(fmu) as zin, \
             zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         source, compiled = Path(folder) / "source.py", Path(folder) / "compiled.pyc"
         for entry in zin.infolist():
-            data = lazy_builder(entry.filename, zin.read(entry))
+            data = lazy_builder.entry(entry.filename, zin.read(entry))
             zout.writestr(entry, data)
             if entry.filename.startswith("resources/") and entry.filename.endswith(".py"):
                 source.write_bytes(data)

@@ -1,4 +1,5 @@
 """What a component reports: its own FMU log messages, and where a value went non-finite."""
+import ctypes
 from pathlib import Path
 
 import pytest
@@ -50,3 +51,26 @@ def test_a_non_finite_output_during_initialization_names_the_variable():
     result = execution.Run(system).execute([])
     assert result.status == "failed"
     assert str(result.error).startswith("trajectory.dqd[1] = inf during initialization")
+
+
+def test_later_instances_load_the_functions_fmpy_types_for_the_first():
+    """cosim.fmi.fmi2_cs._remembering: the second and later fmpy objects of a class take the FMI
+    functions' types from the first (no inspection), each function from its own binary, as fmpy types them."""
+    from fmpy.fmi2 import FMU2Slave
+
+    files = load_fmus(config.load(ROOT / "paper.json").system("NDO-PD", {"stop": 0.01}))
+    plant, again, observer = (FMI2CoSimulation(n, files[k]) for n, k in (("a", "plant"), ("b", "plant"),
+                                                                           ("c", "observer")))
+    md = files["observer"].md
+    plain = FMU2Slave(guid=md.guid, unzipDirectory=str(files["observer"].unzip_dir),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="d")
+    assert type(observer.fmu).__name__ == "FMU2Slave" and isinstance(observer.fmu, FMU2Slave)
+    assert observer.fmu._functions.keys() == plain._functions.keys()
+    for name, f in plain._functions.items():
+        ours = observer.fmu._functions[name]
+        assert (ours.argnames, ours.argtypes, ours.restype) == (f.argnames, f.argtypes, f.restype), name
+        assert ctypes.cast(ours, ctypes.c_void_p).value == ctypes.cast(f, ctypes.c_void_p).value, name
+        assert ctypes.cast(ours, ctypes.c_void_p).value != ctypes.cast(plant.fmu._functions[name], ctypes.c_void_p).value
+    for c in (plant, again, observer):
+        c.instantiate(0.0, 0.01)
+        c.close()

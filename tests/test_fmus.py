@@ -47,12 +47,12 @@ def test_every_python_file_comes_with_bytecode_checked_against_its_source(fmu_pa
 
 
 def test_the_fmus_pythonfmu_imports_its_builder_only_when_asked(fmu_paths, tmp_path):
-    """The FMUs' copy of pythonfmu (fmus.toolchain.lazy_builder) offers what the installed one does, and
+    """The FMUs' copy of pythonfmu (fmus.lazy_builder) offers what the installed one does, and
     imports its builder (argparse, logging, xml.dom.minidom) on first use only; a pythonfmu whose
-    ``__init__`` no longer has the line to make lazy is refused at build time."""
+    ``__init__`` no longer has the line to make lazy fails the build (ValueError in its child)."""
     import subprocess
 
-    from fmus import toolchain
+    from fmus import lazy_builder
 
     with zipfile.ZipFile(fmu_paths["controller"]) as zf:
         zf.extractall(tmp_path, [n for n in zf.namelist() if n.startswith("resources/pythonfmu/")])
@@ -62,12 +62,12 @@ def test_the_fmus_pythonfmu_imports_its_builder_only_when_asked(fmu_paths, tmp_p
     done = subprocess.run([sys.executable, "-c", probe, str(tmp_path)], cwd=tmp_path / "resources",
                           capture_output=True, text=True, env={"PYTHONPATH": str(tmp_path / "resources")})
     assert done.stdout.split() == ["False", "pythonfmu.builder", "True"], done.stderr
-    assert toolchain.lazy_builder("resources/other/__init__.py", b"from .builder import FmuBuilder\n") == \
+    assert lazy_builder.entry("resources/other/__init__.py", b"from .builder import FmuBuilder\n") == \
         b"from .builder import FmuBuilder\n"
     lazy = zipfile.ZipFile(fmu_paths["controller"]).read("resources/pythonfmu/__init__.py")
-    assert toolchain.lazy_builder("resources/pythonfmu/__init__.py", lazy) == lazy      # once only
-    with pytest.raises(toolchain.BuildError, match="BUILDER_IMPORT"):
-        toolchain.lazy_builder("resources/pythonfmu/__init__.py", b"from .fmi2slave import Fmi2Slave\n")
+    assert lazy_builder.entry("resources/pythonfmu/__init__.py", lazy) == lazy      # once only
+    with pytest.raises(ValueError, match="BUILDER_IMPORT"):
+        lazy_builder.entry("resources/pythonfmu/__init__.py", b"from .fmi2slave import Fmi2Slave\n")
 
 
 def cache_from_source(source):

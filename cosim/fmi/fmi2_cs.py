@@ -34,6 +34,36 @@ _LOG_TARGETS = {}     # componentEnvironment number -> Component._log of a live 
 _LOG_NUMBERS = itertools.count(1)
 
 
+def _remembering(cls):
+    """The fmpy FMU class ``cls`` whose instances take the argument and result types of their FMI
+    functions from the first instance made in this process: fmpy's _loadFunctions finds them by
+    inspecting every method's signature, the same for every instance of a class; later instances
+    only look their functions up in their own binary.  Same name (fmpy picks the FMI version by it);
+    FMI 2.0 and 3.0 classes (an FMI 1.0 class is returned as it is)."""
+    found = _REMEMBERING.get(cls)
+    if found is None and cls.__name__.startswith("FMU1"):    # FMI 1.0 names its functions by its model
+        return cls
+    if found is None:
+        def _loadFunctions(self):
+            table = _FUNCTION_TYPES.get(cls)
+            if table is None:
+                super(found, self)._loadFunctions()
+                _FUNCTION_TYPES[cls] = {name: (f.argnames, f.argtypes, f.restype) for name, f in self._functions.items()}
+                return
+            for name, (argnames, argtypes, restype) in table.items():
+                function = getattr(self.dll, name)    # AttributeError for a missing one, as in fmpy
+                function.argnames, function.argtypes, function.restype = argnames, argtypes, restype
+                self._functions[name] = function
+
+        found = _REMEMBERING[cls] = type(cls.__name__, (cls,), {"_loadFunctions": _loadFunctions,
+                                                                "__module__": __name__, "__doc__": cls.__doc__})
+    return found
+
+
+_REMEMBERING = {}       # fmpy class -> _remembering(class)
+_FUNCTION_TYPES = {}    # fmpy class -> {FMI function: (argnames, argtypes, restype)} of its first instance
+
+
 def _route_log(env, instance, status, category, message):
     """The one logger behind fmpy's formatting proxy: dispatches on the componentEnvironment."""
     target = _LOG_TARGETS.get(env or 0)
@@ -98,7 +128,7 @@ class FMI2CoSimulation:
         self.can_save_state = bool(interface.canGetAndSetFMUstate)
         #: the fmpy object of this instance, for tools that call FMI functions directly (benchmarks, kernels)
         try:
-            self.fmu = self.fmpy_class(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
+            self.fmu = _remembering(self.fmpy_class)(guid=self.md.guid, unzipDirectory=str(fmu_file.unzip_dir),
                                        modelIdentifier=interface.modelIdentifier, instanceName=name)
         except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception (dlopen) or AttributeError (symbol)
             raise binary_failure(name, fmu_file, exc) from None
