@@ -32,6 +32,8 @@ from pathlib import Path, PurePosixPath
 from cosim.results.output import atomic_path
 from cosim.run.compiler import NO_COMPILER, CompileError, compiler, shared_library  # noqa: F401 (the one lookup)
 
+from . import lazy_builder
+
 #: The folder that holds this package: the child interpreter imports this module from there.
 ROOT = Path(__file__).resolve().parent.parent
 #: The headers of each FMI version that fmpy ships (in fmpy/c-code).
@@ -48,7 +50,7 @@ PYTHONFMU_BINARY = "libpythonfmu-export.so"
 #: The package that builds the FMUs of each FMI version, and where it keeps its Linux binary.
 PYTHONFMU = {2: ("pythonfmu", "linux64"), 3: ("pythonfmu3", "x86_64-linux")}
 #: What every pythonfmu FMU is built from besides its own files (a change makes it stale).
-PYTHONFMU_SOURCES = PYLOADER_SOURCES
+PYTHONFMU_SOURCES = (*PYLOADER_SOURCES, ROOT / "fmus" / "lazy_builder.py")
 
 
 class BuildError(Exception):
@@ -319,16 +321,17 @@ def bytecode_name(source):
 
 def with_bytecode(fmu, target):
     """Copy the FMU ``fmu`` to ``target`` with the bytecode of each Python file in its resources beside it,
-    as checked-hash .pyc files (PEP 552): this interpreter then imports them without compiling the sources
-    again after every extraction, and only while each source is the one it was compiled from (another
-    Python version looks for its own file name and compiles, as without them).  The bytecode is
+    as checked-hash .pyc files (PEP 552) (pythonfmu's __init__ first made lazy: fmus.lazy_builder): this
+    interpreter then imports them without compiling the sources again after every extraction, and only
+    while each source is the one it was compiled from (another Python version looks for its own file
+    name and compiles, as without them).  The bytecode is
     unoptimized (optimize=0) and named by ``bytecode_name``: the same FMU whatever the builder's
     PYTHONPYCACHEPREFIX, PYTHONOPTIMIZE or PYTHONDONTWRITEBYTECODE."""
     with tempfile.TemporaryDirectory(prefix="bytecode_") as folder, zipfile.ZipFile(fmu) as zin, \
             zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
         source, compiled = Path(folder) / "source.py", Path(folder) / "compiled.pyc"
         for entry in zin.infolist():
-            data = zin.read(entry)
+            data = lazy_builder.entry(entry.filename, zin.read(entry))
             zout.writestr(entry, data)
             if entry.filename.startswith("resources/") and entry.filename.endswith(".py"):
                 source.write_bytes(data)
