@@ -129,6 +129,6 @@ def leave_process(code):
     sys.stdout.flush()
     sys.stderr.flush()
     atexit._run_exitfuncs()
-    blackbox.finished()     # a supervising parent (cosim.supervisor) passes the code on
+    blackbox.finished(cleaned=True)     # a supervising parent (cosim.supervisor) passes the code on
     os._exit(code)
 

@@ -15,6 +15,7 @@ without its exit handlers (a crash, the watchdog's emergency exit) (cosim.fmi.lo
 in one process (as do a system without fork and a process that already runs threads).
 """
 import ctypes
+import gc
 import math
 import os
 import select
@@ -33,6 +34,7 @@ from .run import step_loop
 from .run.watchdog import GRACE
 
 KILL_AFTER = GRACE + 2.0     # [s] after the second signal
+ORPHAN_MARGIN = 0.05         # [s] a file's ctime may lag time.time() (the kernel's coarse clock: a tick)
 PR_SET_PDEATHSIG = 1
 
 
@@ -43,11 +45,12 @@ def enabled():
 
 def supervise(main):
     """Run ``main()`` in a supervised child (see the module docstring); leaves the process."""
-    if not enabled():
+    gc.freeze()               # what the imports made is never collected: a child's collections do not
+    if not enabled():         # touch (and copy) the pages it shares with the parent; the same without it
         run_and_leave(main)
     blackbox.open_arena()
     sys.stdout.flush(), sys.stderr.flush()
-    parent = os.getpid()
+    parent, forked = os.getpid(), time.time()
     pid = os.fork()
     if pid == 0:
         _child(parent)
@@ -56,7 +59,9 @@ def supervise(main):
         os.setpgid(pid, pid)
     except OSError:           # the child did it first (or has already ended)
         pass
-    code = Parent(pid).wait()
+    parent = Parent(pid)
+    loader.remove_orphans(before=forked - ORPHAN_MARGIN)   # other runs' (while the child runs; not its own)
+    code = parent.wait()
     sys.stdout.flush(), sys.stderr.flush()
     os._exit(code)
 
@@ -93,7 +98,8 @@ class Parent:
         code = os.waitstatus_to_exitcode(status)
         if not blackbox.HEADER.finished:
             code = self.report(code)
-        loader.remove_orphans()    # the extracted FMUs of a child that left without its exit handlers
+        if not blackbox.HEADER.cleaned:   # the extracted FMUs of a child that left without its exit handlers
+            loader.remove_orphans()
         if blackbox.HEADER.lock:              # the child's lock file (its flock ended with it)
             try:
                 with lock_folder(Path(os.fsdecode(blackbox.HEADER.lock))):
@@ -192,10 +198,13 @@ def complete_files():
         partial = partial_path(path)
         try:
             with open(partial, "r+b") as fh:
-                fh.truncate(slot.base)
-                fh.seek(slot.base)
-                start = blackbox.SLOTS_AT + i * blackbox.SLOT_BYTES
-                fh.write(blackbox.ARENA[start:start + slot.used])
+                if slot.used:                 # (an empty buffer: every byte is in the file, see blackbox.Spill)
+                    fh.truncate(slot.base)
+                    fh.seek(slot.base)
+                    start = blackbox.SLOTS_AT + i * blackbox.SLOT_BYTES
+                    fh.write(blackbox.ARENA[start:start + slot.used])
+                else:
+                    fh.seek(0, os.SEEK_END)
                 if h.loop_owned and h.loop_first >= 0 and h.loop_slot == i:
                     fh.write(_block_rows(h).encode())
             commit_partial(path)

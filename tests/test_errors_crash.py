@@ -162,3 +162,84 @@ def test_supervisor_killed_ends_the_run_as_sigterm(tmp_path):
     header, rows = read_csv(out / "NDO-NTSMC.csv")
     assert header[0] == "time" and len(rows) > 100
     assert_on_grid(rows, 0.0, 0.001)
+
+
+# --- the flight recorder's rows, in this process: the parent's completion at any moment of a write ------
+@pytest.fixture
+def arena():
+    from cosim.fmi import blackbox
+
+    blackbox.open_arena()
+    yield blackbox
+    blackbox.close_arena()
+
+
+def _spill(blackbox, tmp_path):
+    from cosim.results.output import AtomicFile
+
+    path = tmp_path / "x.csv"
+    file = AtomicFile(path, "w", newline="", encoding="utf-8")
+    return path, file, blackbox.Spill.open(file.file, path)
+
+
+def _lines(first, count, width=40):
+    return "".join(f"{k},{'é' * width}\n" for k in range(first, first + count))   # two UTF-8 bytes a character
+
+
+@pytest.mark.parametrize("moment", ["buffered", "written, not counted", "counted, base old"])
+def test_the_parent_completes_a_spilled_file_whatever_the_moment(arena, tmp_path, moment):
+    """A text longer than the shared buffer goes in parts (its flushes cut rows and characters); a process
+    that dies with rows in the buffer, after handing them to the OS but before emptying the buffer, or
+    between emptying it and recording the file's new length: the parent writes every row once."""
+    from cosim.supervisor import complete_files
+
+    path, file, spill = _spill(arena, tmp_path)
+    text = "time,y\n" + _lines(0, 30000) + _lines(30000, 5)     # 2.5 MiB, then a few rows in the buffer
+    spill.write(text[:-400])
+    spill.write(text[-400:])
+    s = spill.s
+    assert 0 < s.used < arena.SLOT_BYTES and s.base == file.file.buffer.tell() > arena.SLOT_BYTES
+    if moment != "buffered":          # the flush's steps, stopped where the process died
+        raw, base = file.file.buffer, s.base
+        raw.write(spill.buffer[:s.used])
+        raw.flush()
+        if moment == "counted, base old":
+            s.used = 0
+        assert s.base == base
+    assert complete_files() == ["x.csv"]
+    assert path.read_text(encoding="utf-8") == text
+    file.file.close()
+
+
+def test_a_block_of_rows_is_the_csv_of_its_rows(arena, tmp_path):
+    """CsvRecorder.samples (a block of the compiled loop) writes what a row at a time writes, into the
+    shared buffer and without it, with a paced run's lateness column; floats round-trip exactly."""
+    from cosim.results.recorder import CsvRecorder
+
+    class Pacer:
+        def lateness_of_sample(self, k):
+            return k * 1e-3
+
+    rows = [[k * 0.1, 1 / (k + 3), -k * 1e300, float("inf"), float("nan"), -0.0] for k in range(700)]
+    texts = []
+    for shared, block, pacer in [(s, b, p) for s in (True, False) for b in (True, False) for p in (None, Pacer())]:
+        arena.HEADER = arena.Header.from_buffer(arena.ARENA) if shared else None
+        out = tmp_path / f"{shared}{block}{pacer is not None}.csv"
+        rec = CsvRecorder(out, lateness=pacer is not None)
+        if pacer is not None:
+            rec.paced(pacer)
+        rec.start(["a", "b", "c", "d", "e"], len(rows))
+        assert (rec._spill is not None) == shared
+        if block:
+            rec.samples(1, rows[:300])
+            rec.samples(301, rows[300:])
+        else:
+            for k, row in enumerate(rows, 1):
+                rec.sample(k, row)
+        rec.end("ok")
+        texts.append((pacer is not None, out.read_text()))
+    for paced in (False, True):
+        same = {t for p, t in texts if p == paced}
+        assert len(same) == 1
+    plain = next(t for p, t in texts if not p).splitlines()
+    assert len(plain) == 701 and [float(v) for v in plain[5].split(",")] == pytest.approx(rows[4], nan_ok=True)

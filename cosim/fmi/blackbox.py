@@ -46,7 +46,7 @@ class LogLine(ctypes.Structure):
 
 
 class Header(ctypes.Structure):
-    _fields_ = [("finished", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
+    _fields_ = [("finished", ctypes.c_int), ("cleaned", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
                 ("time", ctypes.c_double), ("n_names", ctypes.c_int), ("n_calls", ctypes.c_int),
                 ("names", (ctypes.c_char * NAME) * MAX_NAMES), ("calls", (ctypes.c_char * CALL) * MAX_CALLS),
                 ("loop_owned", ctypes.c_int), ("loop_first", ctypes.c_long), ("loop_recorded", ctypes.c_long),
@@ -140,9 +140,11 @@ def epitaph(path, line):
         h.epitaph_path = os.fsencode(str(path))
 
 
-def finished():
-    """The run's process ends as it meant to (its exit code and message are its own)."""
+def finished(cleaned=False):
+    """The run's process ends as it meant to (its exit code and message are its own); ``cleaned``: its
+    exit handlers have run (its extracted FMUs are removed: the parent need not look for them)."""
     if HEADER is not None:
+        HEADER.cleaned = int(cleaned)
         HEADER.finished = 1
 
 
@@ -193,7 +195,8 @@ class Spill:
     """A text file's writer whose unwritten part is in the arena (``file``: the open .part file;
     ``path`` its final name).  ``write`` appends to the shared buffer; ``flush`` hands it to the OS:
     the slot's ``base`` is the file's length the buffer continues, so that the parent, truncating
-    to it and appending the buffer, writes every row once whatever moment the process died at."""
+    to it and appending the buffer (or, the buffer empty, keeping the file as it is), writes every
+    row once whatever moment the process died at."""
 
     def __init__(self, file, path, slot):
         self.file, self.slot = file, slot
@@ -215,27 +218,29 @@ class Spill:
         return None
 
     def write(self, text):
-        data = text.encode("utf-8")
+        data = memoryview(text.encode("utf-8"))
         s = self.s
-        used = s.used
-        if used + len(data) > SLOT_BYTES:
-            self.flush()
-            used = 0
-            if len(data) > SLOT_BYTES:           # a row longer than the buffer: straight to the OS
-                self.file.write(text)
-                self.file.flush()
-                s.base = self.file.tell()
-                return len(text)
-        self.buffer[used:used + len(data)] = data
-        s.used = used + len(data)
+        while data:                               # a text longer than the room left: in parts
+            if s.used == SLOT_BYTES:
+                self.flush()
+            used = s.used
+            part = data[:SLOT_BYTES - used]
+            self.buffer[used:used + len(part)] = part
+            s.used = used + len(part)
+            data = data[len(part):]
         return len(text)
 
     def flush(self):
+        """The buffer to the OS (through the file's binary layer: its text layer holds nothing).  Then
+        ``used`` is 0 before ``base`` is the new length: a process that dies in between leaves a slot
+        with nothing in its buffer and every byte in the file, which the parent keeps as it is."""
         s = self.s
         if s.used:
-            self.file.write(bytes(self.buffer[:s.used]).decode("utf-8"))
-            self.file.flush()
-            s.base, s.used = self.file.tell(), 0      # written twice at worst: the parent truncates to base
+            raw = self.file.buffer
+            raw.write(self.buffer[:s.used])
+            raw.flush()
+            s.used = 0
+            s.base = raw.tell()
 
     def close(self):
         """Flush and free the slot (the caller then commits the file)."""

@@ -336,9 +336,11 @@ def scratch_folder(label):
     return folder
 
 
-def remove_orphans():
+def remove_orphans(before=None):
     """Remove the folders of processes that were killed before they could remove them (also called by
-    cosim.supervisor when the process doing a run has died)."""
+    cosim.supervisor, while its child runs and when that child has died).  With ``before`` (a
+    time.time()), only those of lock files made before it: a process that began later may be between
+    making its lock file and locking it."""
     root = Path(tempfile.gettempdir())
     for lock in root.glob(f"{SCRATCH_PREFIX}*.lock"):
         try:
@@ -346,8 +348,10 @@ def remove_orphans():
         except OSError:
             continue
         try:
+            if before is not None and os.fstat(fd).st_ctime >= before:
+                raise OSError("made since")
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:     # its process is alive
+        except OSError:     # its process is alive (or may be)
             os.close(fd)
             continue
         for folder in root.glob(f"{lock.stem}_*"):

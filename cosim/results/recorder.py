@@ -10,6 +10,7 @@ error, and the file keeps its whole rows only; a file without even its whole hea
 full from the start) is removed, not left empty under the final name for an analysis to read.
 """
 import csv
+import io
 import time
 from pathlib import Path
 
@@ -69,6 +70,22 @@ class CsvRecorder(Observer):
     def sample(self, k, row):
         self._guard(self._writer.writerow, row + [self._pacer.lateness_of_sample(k)] if self._pacer else row)  # floats are written with repr: full precision, round-trip exact
         self.rows += 1
+        if time.perf_counter() > self._next_flush:
+            self._guard(self._out.flush)
+            self._next_flush = time.perf_counter() + FLUSH_INTERVAL
+
+    def samples(self, first, rows):
+        """A block of rows (the compiled step loop's) at once, by the same csv writer's rules: no Python
+        call per row; into the shared buffer (blackbox.Spill) as one text."""
+        if self._pacer:
+            rows = [row + [self._pacer.lateness_of_sample(k)] for k, row in enumerate(rows, first)]
+        if self._spill is None:
+            self._guard(self._writer.writerows, rows)
+        else:
+            block = io.StringIO(newline="")       # a new one: a reused one is slower to write
+            csv.writer(block, lineterminator="\n").writerows(rows)
+            self._guard(self._spill.write, block.getvalue())
+        self.rows += len(rows)
         if time.perf_counter() > self._next_flush:
             self._guard(self._out.flush)
             self._next_flush = time.perf_counter() + FLUSH_INTERVAL
