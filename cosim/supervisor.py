@@ -9,10 +9,17 @@ to its final name and say, in one message, which component, FMI call, signal and
 
 Signals reach the parent (the child has a process group of its own) and are passed on; a child that
 has not ended ``KILL_AFTER`` seconds after the second one (an FMU stuck in a call that its watchdog
-cannot end) is killed, its rows written.  The parent removes the extracted FMUs of a child that left
-without its exit handlers (a crash, the watchdog's emergency exit) (cosim.fmi.loader.remove_orphans); a parent killed ends the child as SIGTERM does
-(PR_SET_PDEATHSIG).  COSIM_SUPERVISOR=off runs the command
-in one process (as do a system without fork and a process that already runs threads).
+cannot end) is killed, its rows written.  While the child runs, the parent removes the extracted
+FMUs of killed runs (cosim.fmi.loader.remove_orphans, of lock files made before the fork); those of
+its child only when the child left without its exit handlers (a crash, the watchdog's emergency
+exit).  A parent killed ends the child as SIGTERM does (PR_SET_PDEATHSIG).  COSIM_SUPERVISOR=off
+runs the command in one process (as do a system without fork and a process that already runs
+threads).
+
+What it costs (docs/errors.md, "Crash containment without isolation"): the fork (the imports'
+objects frozen first, so that the child's collections do not copy the pages it shares with the
+parent), nothing per step, and per CSV row the copy into the shared buffer of the text that the
+compiled loop's blocks are written as at once (cosim.results.recorder.CsvRecorder.samples).
 """
 import ctypes
 import gc

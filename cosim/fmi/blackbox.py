@@ -19,6 +19,7 @@ COSIM_SUPERVISOR=off) every function here does nothing.
 import ctypes
 import mmap
 import os
+import struct
 
 NAME = 64                 # bytes of a component name (longer ones are cut)
 MAX_NAMES = 256           # components named (later ones are "an FMU")
@@ -63,6 +64,9 @@ ROWS_AT = HEADER_BYTES
 SLOTS_AT = ROWS_AT + ROW_BYTES
 SIZE = SLOTS_AT + SLOTS * SLOT_BYTES
 
+_WHERE, _WHERE_AT, _NAN = struct.Struct("@iid"), Header.component.offset, float("nan")
+assert (Header.call.offset - _WHERE_AT, Header.time.offset - _WHERE_AT) == (4, 8), "Header: component, call, time"
+
 ARENA = None              # the shared mmap, or None
 HEADER = None             # its Header
 _CALL_IDS = {}
@@ -97,15 +101,21 @@ def register(name):
 
 
 def at(component, fname, t):
-    """An FMI call from Python: component number ``component`` calls ``fname`` at time t."""
-    h = HEADER
+    """An FMI call from Python: component number ``component`` calls ``fname`` at time t (one store of
+    the three fields, which are adjacent in the Header: ``_WHERE``)."""
     call = _CALL_IDS.get(fname)
     if call is None:
-        call = _CALL_IDS[fname] = h.n_calls if h.n_calls < MAX_CALLS else -1
-        if call >= 0:
-            h.calls[call].value = fname.encode()[:CALL - 1]
-            h.n_calls = call + 1
-    h.component, h.call, h.time = component, call, t if t is not None else float("nan")
+        call = _call_number(fname)
+    _WHERE.pack_into(ARENA, _WHERE_AT, component, call, _NAN if t is None else t)
+
+
+def _call_number(fname):
+    h = HEADER
+    call = _CALL_IDS[fname] = h.n_calls if h.n_calls < MAX_CALLS else -1
+    if call >= 0:
+        h.calls[call].value = fname.encode()[:CALL - 1]
+        h.n_calls = call + 1
+    return call
 
 
 def log(component, text):
