@@ -379,6 +379,23 @@ def test_extraction_folders_of_killed_runs_are_removed(tmp_path):
     assert sorted(p.name for p in scratch.iterdir()) == ["cosim-alive.lock", "cosim-alive_plant_x2"]
 
 
+def test_orphans_made_since_a_time_are_left_alone(tmp_path, monkeypatch):
+    """The supervising parent sweeps while its child runs: a lock file made after the fork may be its
+    child's, not yet locked (remove_orphans(before=...) leaves it); once the child has died, it goes."""
+    import tempfile
+    import time
+
+    from cosim.fmi import loader
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    (tmp_path / "cosim-new.lock").write_text("")
+    (tmp_path / "cosim-new_plant_x1").mkdir()
+    loader.remove_orphans(before=time.time() - 5)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cosim-new.lock", "cosim-new_plant_x1"]
+    loader.remove_orphans()
+    assert list(tmp_path.iterdir()) == []
+
+
 def _c_fmu_with_binary(tmp_path, change):
     fmu = cosimerr_builder.crash_fmu()
     name = "binaries/linux64/CosimErrCrash.so"
