@@ -16,13 +16,11 @@ exit).  A parent killed ends the child as SIGTERM does (PR_SET_PDEATHSIG).  COSI
 runs the command in one process (as do a system without fork and a process that already runs
 threads).
 
-What it costs (docs/errors.md, "Crash containment without isolation"): the fork (the imports'
-objects frozen first, so that the child's collections do not copy the pages it shares with the
-parent), nothing per step, and per CSV row the copy into the shared buffer of the text that the
-compiled loop's blocks are written as at once (cosim.results.recorder.CsvRecorder.samples).
+What it costs (docs/errors.md, "Crash containment without isolation"): the fork and the pages the
+two processes then copy, nothing per step, and per CSV row the copy into the shared buffer of the
+text that the compiled loop's blocks are written as at once (cosim.results.recorder.CsvRecorder.samples).
 """
 import ctypes
-import gc
 import math
 import os
 import select
@@ -52,8 +50,7 @@ def enabled():
 
 def supervise(main):
     """Run ``main()`` in a supervised child (see the module docstring); leaves the process."""
-    gc.freeze()               # what the imports made is never collected: a child's collections do not
-    if not enabled():         # touch (and copy) the pages it shares with the parent; the same without it
+    if not enabled():
         run_and_leave(main)
     blackbox.open_arena()
     sys.stdout.flush(), sys.stderr.flush()
