@@ -19,6 +19,7 @@ COSIM_SUPERVISOR=off) every function here does nothing.
 import ctypes
 import mmap
 import os
+import struct
 
 NAME = 64                 # bytes of a component name (longer ones are cut)
 MAX_NAMES = 256           # components named (later ones are "an FMU")
@@ -46,7 +47,7 @@ class LogLine(ctypes.Structure):
 
 
 class Header(ctypes.Structure):
-    _fields_ = [("finished", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
+    _fields_ = [("finished", ctypes.c_int), ("cleaned", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
                 ("time", ctypes.c_double), ("n_names", ctypes.c_int), ("n_calls", ctypes.c_int),
                 ("names", (ctypes.c_char * NAME) * MAX_NAMES), ("calls", (ctypes.c_char * CALL) * MAX_CALLS),
                 ("loop_owned", ctypes.c_int), ("loop_first", ctypes.c_long), ("loop_recorded", ctypes.c_long),
@@ -62,6 +63,9 @@ HEADER_BYTES = (ctypes.sizeof(Header) + 4095) // 4096 * 4096
 ROWS_AT = HEADER_BYTES
 SLOTS_AT = ROWS_AT + ROW_BYTES
 SIZE = SLOTS_AT + SLOTS * SLOT_BYTES
+
+_WHERE, _WHERE_AT, _NAN = struct.Struct("@iid"), Header.component.offset, float("nan")
+assert (Header.call.offset - _WHERE_AT, Header.time.offset - _WHERE_AT) == (4, 8), "Header: component, call, time"
 
 ARENA = None              # the shared mmap, or None
 HEADER = None             # its Header
@@ -97,15 +101,21 @@ def register(name):
 
 
 def at(component, fname, t):
-    """An FMI call from Python: component number ``component`` calls ``fname`` at time t."""
-    h = HEADER
+    """An FMI call from Python: component number ``component`` calls ``fname`` at time t (one store of
+    the three fields, which are adjacent in the Header: ``_WHERE``)."""
     call = _CALL_IDS.get(fname)
     if call is None:
-        call = _CALL_IDS[fname] = h.n_calls if h.n_calls < MAX_CALLS else -1
-        if call >= 0:
-            h.calls[call].value = fname.encode()[:CALL - 1]
-            h.n_calls = call + 1
-    h.component, h.call, h.time = component, call, t if t is not None else float("nan")
+        call = _call_number(fname)
+    _WHERE.pack_into(ARENA, _WHERE_AT, component, call, _NAN if t is None else t)
+
+
+def _call_number(fname):
+    h = HEADER
+    call = _CALL_IDS[fname] = h.n_calls if h.n_calls < MAX_CALLS else -1
+    if call >= 0:
+        h.calls[call].value = fname.encode()[:CALL - 1]
+        h.n_calls = call + 1
+    return call
 
 
 def log(component, text):
@@ -140,9 +150,11 @@ def epitaph(path, line):
         h.epitaph_path = os.fsencode(str(path))
 
 
-def finished():
-    """The run's process ends as it meant to (its exit code and message are its own)."""
+def finished(cleaned=False):
+    """The run's process ends as it meant to (its exit code and message are its own); ``cleaned``: its
+    exit handlers have run (its extracted FMUs are removed: the parent need not look for them)."""
     if HEADER is not None:
+        HEADER.cleaned = int(cleaned)
         HEADER.finished = 1
 
 
@@ -193,7 +205,8 @@ class Spill:
     """A text file's writer whose unwritten part is in the arena (``file``: the open .part file;
     ``path`` its final name).  ``write`` appends to the shared buffer; ``flush`` hands it to the OS:
     the slot's ``base`` is the file's length the buffer continues, so that the parent, truncating
-    to it and appending the buffer, writes every row once whatever moment the process died at."""
+    to it and appending the buffer (or, the buffer empty, keeping the file as it is), writes every
+    row once whatever moment the process died at."""
 
     def __init__(self, file, path, slot):
         self.file, self.slot = file, slot
@@ -215,27 +228,29 @@ class Spill:
         return None
 
     def write(self, text):
-        data = text.encode("utf-8")
+        data = memoryview(text.encode("utf-8"))
         s = self.s
-        used = s.used
-        if used + len(data) > SLOT_BYTES:
-            self.flush()
-            used = 0
-            if len(data) > SLOT_BYTES:           # a row longer than the buffer: straight to the OS
-                self.file.write(text)
-                self.file.flush()
-                s.base = self.file.tell()
-                return len(text)
-        self.buffer[used:used + len(data)] = data
-        s.used = used + len(data)
+        while data:                               # a text longer than the room left: in parts
+            if s.used == SLOT_BYTES:
+                self.flush()
+            used = s.used
+            part = data[:SLOT_BYTES - used]
+            self.buffer[used:used + len(part)] = part
+            s.used = used + len(part)
+            data = data[len(part):]
         return len(text)
 
     def flush(self):
+        """The buffer to the OS (through the file's binary layer: its text layer holds nothing).  Then
+        ``used`` is 0 before ``base`` is the new length: a process that dies in between leaves a slot
+        with nothing in its buffer and every byte in the file, which the parent keeps as it is."""
         s = self.s
         if s.used:
-            self.file.write(bytes(self.buffer[:s.used]).decode("utf-8"))
-            self.file.flush()
-            s.base, s.used = self.file.tell(), 0      # written twice at worst: the parent truncates to base
+            raw = self.file.buffer
+            raw.write(self.buffer[:s.used])
+            raw.flush()
+            s.used = 0
+            s.base = raw.tell()
 
     def close(self):
         """Flush and free the slot (the caller then commits the file)."""
