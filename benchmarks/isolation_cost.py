@@ -1,5 +1,5 @@
 """What running FMUs in processes of their own costs, and what a crash loses with and without it:
-``python benchmarks/isolation_cost.py [--stop 2] [--repeats 3]``.
+``python benchmarks/isolation_cost.py [--stop 2] [--repeats 5] [--supervisor-repeats 9]``.
 
 Printed, nothing asserted (docs/errors.md quotes the figures):
   round trip   one message each way on a pipe between two processes (the floor of the transport)
@@ -193,7 +193,9 @@ NULL = "null C FMU"
 
 
 def supervisor_cost(repeats):
-    """{"on"/"off": {"wall_s", "cpu_s"}} medians of the paper study with and without the supervisor, alternated."""
+    """{"on"/"off": {"wall_s", "cpu_s", "best_wall_s", "best_cpu_s"}}: medians and bests of the paper study with and
+    without the supervisor, alternated (this shared machine's speed varies by tens of percent from run to run, more
+    than the cost measured: the best of many runs is the least disturbed)."""
     import resource
 
     times = {"on": [], "off": []}
@@ -211,11 +213,11 @@ def supervisor_cost(repeats):
                 assert done.returncode == 0, done.stderr[-2000:]
                 cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
                 times[mode].append((wall, cpu))
-    return {m: {"wall_s": statistics.median(w for w, _ in v), "cpu_s": statistics.median(c for _, c in v)}
-            for m, v in times.items()}
+    return {m: {"wall_s": statistics.median(w for w, _ in v), "cpu_s": statistics.median(c for _, c in v),
+                "best_wall_s": min(w for w, _ in v), "best_cpu_s": min(c for _, c in v)} for m, v in times.items()}
 
 
-def measure(stop=2.0, repeats=3, supervisor_repeats=5, echo=print):
+def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
     """Every figure of the module's docstring, as a dict (``echo`` gets the lines as they are measured)."""
     data = {"load_before": os.getloadavg()[0], "stop": stop, "repeats": repeats}
     echo(f"load average before: {data['load_before']:.2f} ({os.cpu_count()} cores)")
@@ -238,7 +240,8 @@ def measure(stop=2.0, repeats=3, supervisor_repeats=5, echo=print):
     echo(f"paper study, supervised: {sup['on']['wall_s']:.2f} s wall, {sup['on']['cpu_s']:.2f} s CPU; "
          f"COSIM_SUPERVISOR=off: {sup['off']['wall_s']:.2f} s wall, {sup['off']['cpu_s']:.2f} s CPU; "
          f"supervised / off: wall {sup['on']['wall_s'] / sup['off']['wall_s']:.3f}, "
-         f"CPU {sup['on']['cpu_s'] / sup['off']['cpu_s']:.3f}")
+         f"CPU {sup['on']['cpu_s'] / sup['off']['cpu_s']:.3f}; best CPU {sup['on']['best_cpu_s']:.2f} / "
+         f"{sup['off']['best_cpu_s']:.2f} s")
     data["load_after"] = os.getloadavg()[0]
     echo(f"load average after: {data['load_after']:.2f}")
     return data
@@ -275,15 +278,18 @@ def render(data):
                 f"{sup['on']['wall_s']:.2f} s wall and {sup['on']['cpu_s']:.2f} s CPU supervised (the default) and "
                 f"{sup['off']['wall_s']:.2f} s wall and {sup['off']['cpu_s']:.2f} s CPU with `COSIM_SUPERVISOR=off`: "
                 f"{100 * (sup['on']['cpu_s'] / sup['off']['cpu_s'] - 1):+.1f} % CPU, "
-                f"{100 * (sup['on']['wall_s'] / sup['off']['wall_s'] - 1):+.1f} % wall."]
+                f"{100 * (sup['on']['wall_s'] / sup['off']['wall_s'] - 1):+.1f} % wall"
+                + (f"; the best runs {sup['on']['best_cpu_s']:.2f} s against {sup['off']['best_cpu_s']:.2f} s CPU "
+                   f"({100 * (sup['on']['best_cpu_s'] / sup['off']['best_cpu_s'] - 1):+.1f} %)."
+                   if "best_cpu_s" in sup["on"] else ".")]
     return "\n".join(out) + "\n"
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stop", type=float, default=2.0)
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--supervisor-repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--supervisor-repeats", type=int, default=9)
     args = p.parse_args()
     measure(args.stop, args.repeats, args.supervisor_repeats)
 

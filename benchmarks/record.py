@@ -136,10 +136,14 @@ def render_arm_speed(data):
             f"times for the planar arms.\n")
 
 
+def _c_host_figures(data):
+    """The sections "C host" and "C host, FMI 3.0 blocks" of a recording: (FMI 2.0 figures, FMI 3.0 figures)."""
+    return data["figures"]["c_host"], data["figures"]["c_host_fmi3"]
+
+
 def render_c_host(data):
     """README.md's region c-host-cost: our FMUs in the C host against the same loop through fmpy, per FMU and step."""
-    f = data["figures"]
-    fmi3, fmi2 = f["c_host_fmi3"], f["c_host"]
+    fmi2, fmi3 = _c_host_figures(data)
     return (f"In a C host (its main thread) the FMI 3.0 blocks cost {fmi3['C host, main thread']:.1f} us CPU per FMU and "
             f"step, {fmi3['ratio']['cpu']:.2f} of the same loop through fmpy (the FMI 2.0 blocks: "
             f"{fmi2['C host, main thread']:.1f} us, {fmi2['ratio']['cpu']:.2f}; `python -m benchmarks`, section "
@@ -148,8 +152,7 @@ def render_c_host(data):
 
 def render_c_host_table(data):
     """docs/interop.md's region c-host-table: sections "C host" and "C host, FMI 3.0 blocks" side by side (CPU)."""
-    f = data["figures"]
-    fmi2, fmi3 = f["c_host"], f["c_host_fmi3"]
+    fmi2, fmi3 = _c_host_figures(data)
     rows2, rows3 = ([k for k in d if k != "ratio"] for d in (fmi2, fmi3))
     out = [f"In the recorded run ({run_kind(data)}; NDO-NTSMC to {data['stop']:g} s, best of {data['repeat']}, pinned "
            f"to one core), us CPU per FMU and step (set inputs, doStep, get outputs):", "",
