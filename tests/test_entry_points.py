@@ -137,3 +137,25 @@ def test_each_sys_path_keeps_its_answer(cache, tmp_path, monkeypatch, scans):
         monkeypatch.syspath_prepend(str(tmp_path / f"other{i}"))
         names()
     assert len(list(cache.parent.iterdir())) == 3 and not cache.exists()   # the oldest answers removed
+
+
+def test_a_file_saved_in_a_folder_on_sys_path_costs_no_scan(cache, tmp_path, monkeypatch, scans):
+    """A checkout on sys.path changes with every file saved in it: the fingerprint follows the
+    distributions in a folder, not the folder's time (a test ran -X importtime between two commands
+    and saw importlib.metadata whenever another test had written a file at the checkout's root)."""
+    folder = tmp_path / "checkout"
+    folder.mkdir()
+    monkeypatch.syspath_prepend(str(folder))
+    first = names()
+    (folder / "notes.txt").write_text("saved")
+    os.utime(folder, ns=(10**18, 10**18))
+    assert names() == first and len(scans) == 1
+    info = distribution(folder, f"[{GROUP}]\ndemo = json:dumps\n")     # a distribution installed there: seen
+    assert ("demo", "json:dumps") in names() and len(scans) == 2
+    upper = info.rename(folder / "COSIM_DEMO_PLUGIN-1.0.DIST-INFO")    # importlib.metadata ignores the case
+    found = names()
+    assert len(scans) == 3 and ("demo", "json:dumps") in found and found == truth()    # truth(): scan 4
+    for child in upper.iterdir():
+        child.unlink()
+    upper.rmdir()                                    # and removed: the first state again, its answer remembered
+    assert names() == first and len(scans) == 4 and first == truth()

@@ -5,9 +5,10 @@ importlib.metadata reads every installed distribution's entry_points.txt for eac
 brings the email package: together about a tenth of a run's start-up.  Its answer for the groups ``cosim.*``
 is kept in the user cache (``folder()/plugins/<fingerprint>.json``, cosim.fmi.fmu_cache; the ``KEEP`` latest
 ones, so that interpreters, environments and working folders that alternate each keep theirs) under a
-fingerprint of what it read: the interpreter, sys.path, and for each folder on it its time of change (a distribution
-installed or removed) and the size and time of the entry_points.txt of each ``*.dist-info`` and
-``*.egg-info`` in it (one changed in place); a zip or egg on sys.path by its size and time.  A process whose
+fingerprint of what it read: the interpreter, sys.path, and for each folder on it the names of the
+``*.dist-info``, ``*.egg-info`` and ``*.egg`` in it (a distribution installed or removed; not the folder's time,
+which every file saved in a checkout on sys.path changes) and the size and time of each one's entry_points.txt
+(one changed in place); a zip or egg on sys.path by its size and time.  A process whose
 fingerprint differs, or that has a finder of distributions of its own (sys.meta_path; the standard one, or the
 importlib_metadata backport's that replaces it, search sys.path), asks importlib.metadata
 (and remembers its answer); a file of the cache that does not read as such an answer is not believed.  An
@@ -77,12 +78,13 @@ def fingerprint():
         except (OSError, ValueError):
             seen.append("-")
             continue
-        seen.append(f"{st.st_mode}:{st.st_size}:{st.st_mtime_ns}")
-        if not os.path.isdir(folder):
+        if not os.path.isdir(folder):          # a zip or egg: by its size and time
+            seen.append(f"{st.st_mode}:{st.st_size}:{st.st_mtime_ns}")
             continue
-        try:
+        seen.append("folder")                  # by the distributions in it, not its time: a file saved in a
+        try:                                   # checkout on sys.path would otherwise cost every run a scan
             with os.scandir(folder) as it:
-                names = sorted(e.name for e in it if e.name.endswith((".dist-info", ".egg-info", ".egg")))
+                names = sorted(e.name for e in it if e.name.lower().endswith((".dist-info", ".egg-info", ".egg")))
         except OSError:
             seen.append("unreadable")
             continue
