@@ -94,12 +94,6 @@ REGIONS = {
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
-    "benchmark-targets": (lambda data: _benchmarks().render_targets(data), ["benchmarks"]),
-    "benchmark-sections": (lambda data: _benchmarks().render_sections(data), ["benchmarks"]),
-    "benchmark-summary": (lambda data: _benchmarks().render_summary(data), ["benchmarks"]),
-    "arm-speed": (lambda data: _benchmarks().render_arm_speed(data), ["benchmarks"]),
-    "c-host-cost": (lambda data: _benchmarks().render_c_host(data), ["benchmarks"]),
-    "c-host-table": (lambda data: _benchmarks().render_c_host_table(data), ["benchmarks"]),
 }
 
 
@@ -115,6 +109,14 @@ def _benchmarks():
     from benchmarks import record
 
     return record
+
+
+#: region name -> its renderer in benchmarks/record.py; each reads the recording "benchmarks"
+BENCHMARK_REGIONS = {"benchmark-targets": "render_targets", "benchmark-sections": "render_sections",
+                     "benchmark-summary": "render_summary", "arm-speed": "render_arm_speed",
+                     "c-host-cost": "render_c_host", "c-host-table": "render_c_host_table"}
+REGIONS.update({region: ((lambda name: lambda data: getattr(_benchmarks(), name)(data))(renderer), ["benchmarks"])
+                for region, renderer in BENCHMARK_REGIONS.items()})
 
 
 def load_data(names=None):
