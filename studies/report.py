@@ -32,7 +32,7 @@ from pathlib import Path
 from cosim import errors
 
 from . import (ambiguities, arm_properties, equation_checks, fmu_facts, libcosim_check, observer_integration,
-               paper_runs, paper_text, step_convergence, sweep_text)
+               paper_runs, paper_text, step_convergence, stop_grid, sweep_text)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
@@ -93,6 +93,7 @@ REGIONS = {
     "libcosim-measured": (libcosim_check.render, ["libcosim"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
+    "stop-grid": (stop_grid.render, []),                              # no measurement: config.Experiment's grid
     "isolation-cost": (lambda data: _isolation_cost().render(data), ["isolation"]),
 }
 

@@ -17,6 +17,7 @@ from support.harness import Memory
 from cosim.description import config
 from cosim.results.recorder import CsvRecorder
 from cosim.run import execution
+from studies.stop_grid import STEPS, STOPS, pairs_past
 
 
 def experiment(stop, step, **more):
@@ -96,11 +97,6 @@ def test_typed_connections_and_widening_into_real(cs, tmp_path):
 
 
 # --- the stop time --------------------------------------------------------------------------------
-#: 9 stop times x 13 steps: the (stop, step) pairs of the closing note
-STOPS = (1, 2, 3, 5, 10, 20, 30, 60, 100)
-STEPS = (1e-4, 2e-4, 2.5e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 5e-3, 1e-2, 2e-2, 2.5e-2, 5e-2, 0.1)
-
-
 def test_last_step_lands_exactly_on_the_stop_time():
     """t_n-1 + h rounds past stop for 28 of these 117 pairs; the last step is then shortened by an
     ulp, so that it lands on stop exactly, and is left as h everywhere else (bit-identical runs)."""
@@ -112,8 +108,7 @@ def test_last_step_lands_exactly_on_the_stop_time():
             past += t + step > stop
             assert t + exp.last_step == stop and exp.time(exp.n_steps) == stop
             assert exp.last_step == step or t + step != stop
-    print(f"t_n-1 + h past the stop time: {past} of {len(STOPS) * len(STEPS)} pairs")
-    assert past == 28
+    assert past == len(pairs_past()) == 28       # (docs/interop.md's count, written from pairs_past)
 
 
 def test_strict_fmu_runs_to_a_stop_time_the_grid_rounds_past(cs, tmp_path):
