@@ -154,14 +154,16 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
     results, written, t0 = [], {}, time.perf_counter()
     if args.live:
         from .results import live
+    keep = bool(analysis and analysis.supports("report"))    # its values, for the analysis: not read back
+    series = {}
     for r in runs:
         name = r.system.variant
-        recorder = CsvRecorder(paths[name], lateness=args.lateness_column)
+        recorder = CsvRecorder(paths[name], lateness=args.lateness_column, keep=keep)
         scope = [live.LiveScope(args.live[0], name, args.live[1][name])] if args.live else []
         result = r.execute([recorder] + ([] if args.quiet else [Progress(name)]) + scope)
         results.append(result)
         if recorder.committed:
-            written[name] = paths[name]
+            written[name], series[name] = paths[name], recorder.series()
         for w in result.fmu_warnings:
             print(f"warning: {w}", file=sys.stderr)
         if result.error is not None:
@@ -171,7 +173,8 @@ def _run_and_analyse(study, runs, paths, out, analysis, args):
     wall = time.perf_counter() - t0
     figures, notes, codes = [], [], []
     if analysis and analysis.supports("report") and written:
-        finished = [analyses.Finished(res.variant, written.get(res.variant), res.status, res.steps) for res in results]
+        finished = [analyses.Finished(res.variant, written.get(res.variant), res.status, res.steps, series.get(res.variant))
+                    for res in results]
         try:
             figures, notes = analysis.plugin.report(analysis.settings, finished, out,
                                                     not args.no_figures and results[-1].status != "interrupted")

@@ -11,11 +11,10 @@
                 coupling (N.m) into this joint's estimate from the other joints' steps
 
 A results "frame" is anything that maps column names to arrays and iterates over its column
-names: the dict ``read_csv`` returns, a pandas DataFrame.  ``run_metrics`` gives every metric of
-a run, per joint; ``metric_columns`` names them as the one-row-per-run tables (the sweep's
-runs.csv) do.  The metric names below are the only list of them.
+names: the dict cosim.results.recorder.read_csv returns (or the recorder kept), a pandas DataFrame.
+``run_metrics`` gives every metric of a run, per joint; ``metric_columns`` names them as the
+one-row-per-run tables (the sweep's runs.csv) do.  The metric names below are the only list of them.
 """
-import csv
 import math
 
 import numpy as np
@@ -28,31 +27,22 @@ OBSERVER_PREFIX = "observer_"
 OBSERVER_WINDOW = 1.0       # s: the longest window a step response is measured over (analysis.observer_window)
 
 
-def read_csv(path):
-    """A results CSV as {column: float array} (every value exactly as written)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        header = next(csv.reader(fh), [])
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2) if header else np.empty((0, 0))
-    if data.size == 0:
-        data = np.empty((0, len(header)))
-    return {name: data[:, i] for i, name in enumerate(header)}
-
-
 def vector(frame, name):
     """Columns name[1], name[2], ... of a results frame, in joint order."""
     cols = [c for c in frame if c.startswith(name + "[")]
     return [np.asarray(frame[c]) for c in sorted(cols, key=lambda c: int(c[len(name) + 1:-1]))]
 
 
-def run_metrics(frame, analysis):
+def run_metrics(frame, analysis, steps=None):
     """Every metric of one run, per joint: [{"joint": j, "rms": ..., "observer_steps": ...}, ...].
 
     Tracking metrics need ``analysis.position`` and ``reference`` (else: no rows); the observer's
-    are added where the run has an estimate and a disturbance."""
+    are added where the run has an estimate and a disturbance (from ``steps``, its ``observer_steps``
+    when the caller has them already)."""
     if not analysis.get("position") or not analysis.get("reference"):
         return []
     rows = tracking(frame, analysis)
-    estimates = {obs["joint"]: obs for obs in observer(frame, analysis)}
+    estimates = {obs["joint"]: obs for obs in observer(frame, analysis, steps)}
     for row in rows:
         row.update({OBSERVER_PREFIX + k: v for k, v in estimates.get(row["joint"], {}).items() if k != "joint"})
     return rows
@@ -122,10 +112,11 @@ def observer_steps(frame, analysis):
     return step_response.steps(frame["time"], *signals, analysis.get("observer_window", OBSERVER_WINDOW))
 
 
-def observer(frame, analysis):
-    """Per-joint observer metrics (empty when the run has no estimate or truth)."""
+def observer(frame, analysis, steps=None):
+    """Per-joint observer metrics (empty when the run has no estimate or truth), from ``steps`` (the
+    run's ``observer_steps``) if given."""
     signals = _observer_signals(frame, analysis)
     if signals is None:
         return []
-    rows = observer_steps(frame, analysis)
+    rows = observer_steps(frame, analysis) if steps is None else steps
     return [{"joint": j + 1, **m} for j, m in enumerate(step_response.summary(rows, len(signals[0])))]

@@ -47,13 +47,14 @@ class PaperAnalysis:
     def report(self, settings, finished, out, figures):
         """metrics.csv (next to Table 2, printed), observer_steps.csv and Figures 3-6, from the CSVs
         this command wrote (never an earlier run's)."""
-        frames = {r.variant: metrics.read_csv(r.path) for r in finished if r.path is not None}
+        frames = {r.variant: r.frame() for r in finished if r.path is not None}
         unfinished = {r.variant: f"{r.status} after {r.steps} steps" for r in finished if r.status != "ok"}
-        rows = table2.rows(frames, unfinished, settings)
+        steps = table2.observer_steps(frames, settings)       # once per run: for both tables
+        rows = table2.rows(frames, unfinished, settings, steps)
         table2.write_table(out / "metrics.csv", rows)
-        steps = table2.step_rows(frames, settings)
-        if steps:
-            table2.write_table(out / "observer_steps.csv", steps)
+        step_rows = table2.step_rows(steps)
+        if step_rows:
+            table2.write_table(out / "observer_steps.csv", step_rows)
         table2.print_table(rows, settings)
         note = ("  (one run per variant: where a law is chaotic, its RMS and TV are one sample of a distribution; "
                 "--ensemble 32 gives the median and 10-90 % band over perturbed initial states)")

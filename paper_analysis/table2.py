@@ -9,13 +9,19 @@ from cosim.results.output import atomic_write
 from . import metrics
 
 
-def rows(frames, unfinished, analysis):
+def observer_steps(frames, analysis):
+    """{variant: metrics.observer_steps of its frame}: what ``rows`` and ``step_rows`` are made from."""
+    return {variant: metrics.observer_steps(frame, analysis) for variant, frame in frames.items()}
+
+
+def rows(frames, unfinished, analysis, steps=None):
     """metrics.csv: per variant and joint the tracking metrics, the paper's RMS and the relative
-    difference, then the observer's metrics; a run that did not finish is marked "unfinished"."""
+    difference, then the observer's metrics (from ``steps``, ``observer_steps(frames, analysis)``, if
+    given); a run that did not finish is marked "unfinished"."""
     paper = analysis.get("paper_rms", {})
     out = []
     for variant, frame in frames.items():
-        for m in metrics.run_metrics(frame, analysis):
+        for m in metrics.run_metrics(frame, analysis, None if steps is None else steps[variant]):
             j = m.pop("joint")
             ref = paper.get(variant, [math.nan] * j)[j - 1] if j <= len(paper.get(variant, [])) else math.nan
             tracking = {k: m.pop(k) for k in metrics.TRACKING if k in m}
@@ -25,10 +31,10 @@ def rows(frames, unfinished, analysis):
     return out
 
 
-def step_rows(frames, analysis):
-    """observer_steps.csv: every step of the true disturbance with the estimate's response."""
-    return [{"variant": variant, **metrics.flat_step(r)} for variant, frame in frames.items()
-            for r in metrics.observer_steps(frame, analysis)]
+def step_rows(steps):
+    """observer_steps.csv: every step of the true disturbance with the estimate's response (``steps``:
+    ``observer_steps``)."""
+    return [{"variant": variant, **metrics.flat_step(r)} for variant, rows in steps.items() for r in rows]
 
 
 def write_table(path, rows):

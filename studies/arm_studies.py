@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.description import config
-from cosim.results.recorder import CsvRecorder
+from cosim.results.recorder import CsvRecorder, read_csv
 from cosim.run import execution
 from fmus.build import FMI3
 from paper_analysis import figures, metrics
@@ -41,7 +41,7 @@ def run(path, variant, stop, csv_path, q0_shift=0.0):
     result = execution.Run(system).execute([CsvRecorder(csv_path)])
     if result.status != "ok":
         sys.exit(f"{path.name} {variant}: {result.error.report()}")
-    return metrics.read_csv(csv_path), time.process_time() - t0
+    return read_csv(csv_path), time.process_time() - t0
 
 
 def paper_with_arm(folder):
@@ -115,7 +115,7 @@ def fmi3_section(stop, tmp, cpu):
         for variant in config.load(path).variant_names:
             fmi2, fmi3 = tmp / f"{name}_{variant}.csv", tmp / f"{name}_fmi3_{variant}.csv"
             frame, seconds = run(path, variant, stop, fmi3)
-            reference = metrics.read_csv(fmi2)
+            reference = read_csv(fmi2)
             assert list(frame) == list(reference), f"{name} {variant}: other columns with FMI 3.0 blocks"
             apart = np.abs(np.array([frame[c] for c in frame]) - np.array([reference[c] for c in reference]))
             same = "byte-identical" if fmi2.read_bytes() == fmi3.read_bytes() else "differs"

@@ -17,6 +17,7 @@ from scipy.linalg import expm
 
 from cosim import master
 from cosim.description import config
+from cosim.results.recorder import read_csv
 from cosim.sweep import DaskExecutor
 from fmus.shared import arm
 from paper_analysis import ensemble, metrics
@@ -45,7 +46,7 @@ def measure_study(path, figures):
             shutil.copyfile(out / name, figures / name)
         result = {"study": path.name, "name": study.data.get("name", path.stem), "variants": {}}
         for variant in study.variant_names:
-            result["variants"][variant] = variant_data(metrics.read_csv(out / f"{variant}.csv"), analysis)
+            result["variants"][variant] = variant_data(read_csv(out / f"{variant}.csv"), analysis)
     result["paper_rms"] = analysis.get("paper_rms", {})
     result["paper_observer"] = analysis.get("paper_observer", {})
     return result
@@ -54,10 +55,11 @@ def measure_study(path, figures):
 def variant_data(frame, analysis):
     """One run's metrics per joint and its observer steps, each with q2 at the step."""
     q2 = metrics.vector(frame, analysis["position"])[1]
+    found = metrics.observer_steps(frame, analysis)
     steps = [{**metrics.flat_step(r), "q2": float(q2[int(np.searchsorted(frame["time"], r["time"] - 1e-12))])}
-             for r in metrics.observer_steps(frame, analysis)]
-    return {"joints": [{k: v for k, v in m.items() if k != "joint"} for m in metrics.run_metrics(frame, analysis)],
-            "steps": steps}
+             for r in found]
+    return {"joints": [{k: v for k, v in m.items() if k != "joint"}
+                       for m in metrics.run_metrics(frame, analysis, found)], "steps": steps}
 
 
 def measure_ensembles(root, figures, samples=None):

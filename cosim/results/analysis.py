@@ -18,7 +18,8 @@ written, ``plugin`` included) first.  Call order, in the spirit of libcosim's ob
                                             nothing run): returns warnings, raises ConfigError
   report(settings, finished, out, figures)  master, after the runs, when at least one CSV was
                                             written: ``finished`` lists ``Finished`` of every run
-                                            (path None where none was written); writes its files
+                                            (path None where none was written; ``frame()`` its
+                                            values, as the CSV holds them); writes its files
                                             into ``out``, prints its table, draws its figures if
                                             ``figures``; returns (figure paths, notes: lines the
                                             master prints after its summary of the runs)
@@ -49,6 +50,7 @@ from dataclasses import dataclass
 from ..description import config
 from ..errors import ConfigError, CosimError, did_you_mean
 from ..fmi import entry_points
+from .recorder import read_csv
 
 ENTRY_POINT_GROUP = "cosim.analyses"
 _REGISTERED = {}     # name -> analysis, registered at run time, found before the entry points
@@ -71,11 +73,18 @@ class Selected:
 
 @dataclass
 class Finished:
-    """One run as ``report`` sees it: its variant, its CSV (None when none was written), how it ended."""
+    """One run as ``report`` sees it: its variant, its CSV (None when none was written), how it ended, and
+    the values of its CSV as its recorder kept them (``series``, cosim.results.recorder.CsvRecorder.series;
+    None: ``frame()`` reads them from the file)."""
     variant: str
     path: object
     status: str
     steps: int
+    series: dict = None
+
+    def frame(self):
+        """{column: float array} of the run's CSV, every value exactly as written."""
+        return self.series if self.series is not None else read_csv(self.path)
 
 
 @dataclass

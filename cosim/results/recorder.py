@@ -8,6 +8,12 @@ that much (none under cosim.supervisor: the rows not yet written are in memory i
 cosim.fmi.blackbox); a write that fails (a full disk, a file size limit) ends the run with an output
 error, and the file keeps its whole rows only; a file without even its whole header line (a disk
 full from the start) is removed, not left empty under the final name for an analysis to read.
+Asked to (``keep``), it also keeps the values it writes (``SeriesRecorder``): ``series()`` is then what
+``read_csv`` would read back from the file, without writing, reading and parsing the text again.
+
+A row is written as csv.writer writes it: a float by its repr (full precision, round-trip exact), any
+other value by str; the compiled step loop's blocks of floats are joined into one text at once
+(``csv_lines``, the same bytes, tests/test_recorder.py).
 """
 import csv
 import io
@@ -20,6 +26,25 @@ from .output import AtomicFile
 from .progress import ProgressLine
 
 FLUSH_INTERVAL = 0.1   # [s] of wall time
+NUMBERS = (float, int)  # the values whose repr is the text csv.writer writes (bool, a subclass of int, is not one)
+
+
+def csv_lines(rows):
+    """The CSV text of ``rows`` of numbers (``NUMBERS``), as csv.writer with lineterminator "\\n" writes
+    them: it writes a float as its repr and an int as its str (= repr), and neither ever needs quotes."""
+    return "\n".join([",".join(map(repr, row)) for row in rows]) + "\n"
+
+
+def read_csv(path):
+    """A results CSV as {column: float array} (every value exactly as written; numpy imported here only)."""
+    import numpy as np
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        header = next(csv.reader(fh), [])
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2) if header else np.empty((0, 0))
+    if data.size == 0:
+        data = np.empty((0, len(header)))
+    return {name: data[:, i] for i, name in enumerate(header)}
 
 
 class Observer:
@@ -48,9 +73,13 @@ class Observer:
 
 
 class CsvRecorder(Observer):
-    def __init__(self, path, lateness=False):
+    """Writes the run's CSV; with ``keep``, also keeps its values for ``series()`` (an analysis that reads the
+    file in this process: memory grows by 8 bytes per value then, and stays flat without)."""
+
+    def __init__(self, path, lateness=False, keep=False):
         self.path = Path(path)
         self.lateness, self._pacer = lateness, None   # a paced run's CSV may end with its lateness [s]
+        self.kept = SeriesRecorder() if keep else None
         self._file = None
         self.rows = 0
         self.committed = False     # the file is under its final name
@@ -62,29 +91,42 @@ class CsvRecorder(Observer):
         self._out = self._spill or self._file.file
         self._writer = csv.writer(self._out, lineterminator="\n")
         self._next_flush = time.perf_counter() + FLUSH_INTERVAL
-        self._guard(self._writer.writerow, ["time"] + list(columns) + (["lateness"] if self._pacer else []))
+        columns = list(columns) + (["lateness"] if self._pacer else [])
+        if self.kept is not None:
+            self.kept.start(columns, n_samples)
+        self._guard(self._writer.writerow, ["time"] + columns)
 
     def paced(self, pacer):
         self._pacer = pacer if self.lateness else None
 
     def sample(self, k, row):
-        self._guard(self._writer.writerow, row + [self._pacer.lateness_of_sample(k)] if self._pacer else row)  # floats are written with repr: full precision, round-trip exact
+        if self._pacer:
+            row = row + [self._pacer.lateness_of_sample(k)]
+        if self.kept is not None:
+            self.kept.sample(k, row)
+        self._guard(self._writer.writerow, row)
         self.rows += 1
         if time.perf_counter() > self._next_flush:
             self._guard(self._out.flush)
             self._next_flush = time.perf_counter() + FLUSH_INTERVAL
 
     def samples(self, first, rows):
-        """A block of rows (the compiled step loop's) at once, by the same csv writer's rules: no Python
-        call per row; into the shared buffer (blackbox.Spill) as one text."""
+        """A block of rows (the compiled step loop's) at once, as csv.writer writes them, as one text (into
+        the file's buffer, or the shared one: blackbox.Spill): rows of numbers by ``csv_lines`` (checked on
+        the first row; the compiled loop's are floats), any others by csv.writer."""
+        if not rows:
+            return
         if self._pacer:
             rows = [row + [self._pacer.lateness_of_sample(k)] for k, row in enumerate(rows, first)]
-        if self._spill is None:
-            self._guard(self._writer.writerows, rows)
+        if self.kept is not None:
+            self.kept.samples(first, rows)
+        if all(type(v) in NUMBERS for v in rows[0]):
+            text = csv_lines(rows)
         else:
-            block = io.StringIO(newline="")       # a new one: a reused one is slower to write
+            block = io.StringIO(newline="")
             csv.writer(block, lineterminator="\n").writerows(rows)
-            self._guard(self._spill.write, block.getvalue())
+            text = block.getvalue()
+        self._guard(self._out.write, text)
         self.rows += len(rows)
         if time.perf_counter() > self._next_flush:
             self._guard(self._out.flush)
@@ -95,6 +137,7 @@ class CsvRecorder(Observer):
             write(*args)
         except OSError as exc:
             self._strerror = exc.strerror
+            self.kept = None          # the file keeps fewer rows than were computed: it is what an analysis reads
             self.failure = OutputError(f"writing {self._file.partial} failed after {self.rows} row(s): "
                                        f"{exc.strerror}; the rows written so far are kept in {self.path}; free space "
                                        f"or choose another folder with -o")
@@ -105,6 +148,13 @@ class CsvRecorder(Observer):
             self._out.flush()
         except (AttributeError, OSError, ValueError):  # not started, ended, or the disk is full
             pass
+
+    def series(self):
+        """{column: float array} of what the CSV holds, as ``read_csv`` reads it back, when ``keep`` was asked
+        and kept it all (the file is whole under its name, every value a number); else None: read the file."""
+        if self.kept is None or not self.committed or self.failure is not None:
+            return None
+        return self.kept.frame()
 
     @property
     def blackbox_slot(self):
@@ -129,6 +179,51 @@ class CsvRecorder(Observer):
                 self.failure.args = (f"writing {self._file_partial} failed before its header line was whole: "
                                      f"{self._strerror}; no {self.path.name} is left; free space or choose another "
                                      f"folder with -o",)
+
+
+class SeriesRecorder(Observer):
+    """The recorded values in one float array, made for the run's samples at ``start`` and filled as they
+    come (no Python object kept per value): ``frame()`` is {column: float array}, "time" first, the
+    values a CSV of the same rows reads back as (repr round-trips a float; every NaN reads back as the one
+    NaN numpy parses, and is made that one).  A row of values that are not all numbers (a Boolean or String
+    signal, which a CSV holds as text) or more rows than announced end the keeping: ``frame()`` is None."""
+
+    def start(self, columns, n_samples):
+        import numpy as np
+
+        self.columns = ["time"] + list(columns)
+        self.data = np.empty((n_samples, len(self.columns)))   # pages reach memory as rows fill them
+        self.n = 0
+
+    def sample(self, k, row):
+        if self.data is not None:
+            if self.n < len(self.data) and len(row) == len(self.columns) and all(type(v) in NUMBERS for v in row):
+                self.data[self.n] = row
+                self.n += 1
+            else:
+                self.data = None
+
+    def samples(self, first, rows):
+        """A block of rows, as one assignment (its types checked on the first row: the compiled loop's)."""
+        n = self.n + len(rows)
+        if self.data is not None and rows:
+            if n <= len(self.data) and all(type(v) in NUMBERS for v in rows[0]):
+                try:
+                    self.data[self.n:n] = rows
+                    self.n = n
+                    return
+                except (TypeError, ValueError):       # a later row not of numbers, or of another length
+                    pass
+            self.data = None
+
+    def frame(self):
+        if getattr(self, "data", None) is None:
+            return None
+        import numpy as np
+
+        data = self.data[:self.n]
+        data[np.isnan(data)] = np.nan
+        return {name: data[:, i] for i, name in enumerate(self.columns)}
 
 
 class MemoryRecorder(Observer):
