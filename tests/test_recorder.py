@@ -132,6 +132,11 @@ def test_what_is_not_kept_is_read_from_the_file(tmp_path):
     kept.sample(0, [0.0, 1.0])
     kept.samples(1, [[0.1, 2.0], [0.2, "x"]])                                      # a later row not numbers
     assert kept.frame() is None
+    for later in ([0.1, "x"], [0.1, 2.0, 3.0]):                                  # row by row: text, too long
+        kept.start(["x"], 3)
+        kept.sample(0, [0.0, 1.0])
+        kept.sample(1, later)
+        assert kept.frame() is None
     kept.start(["x"], 3)
     kept.sample(0, [0.0, 1.0])
     assert {k: v.tolist() for k, v in kept.frame().items()} == {"time": [0.0], "x": [1.0]}

@@ -186,7 +186,9 @@ class SeriesRecorder(Observer):
     come (no Python object kept per value): ``frame()`` is {column: float array}, "time" first, the
     values a CSV of the same rows reads back as (repr round-trips a float; every NaN reads back as the one
     NaN numpy parses, and is made that one).  A row of values that are not all numbers (a Boolean or String
-    signal, which a CSV holds as text) or more rows than announced end the keeping: ``frame()`` is None."""
+    signal, which a CSV holds as text) or more rows than announced end the keeping: ``frame()`` is None.
+    A column's values are of its signal's type: the types are checked on the run's first row and on the
+    first row of each block."""
 
     def start(self, columns, n_samples):
         import numpy as np
@@ -197,14 +199,17 @@ class SeriesRecorder(Observer):
 
     def sample(self, k, row):
         if self.data is not None:
-            if self.n < len(self.data) and len(row) == len(self.columns) and all(type(v) in NUMBERS for v in row):
-                self.data[self.n] = row
-                self.n += 1
-            else:
-                self.data = None
+            if self.n < len(self.data) and (self.n or all(type(v) in NUMBERS for v in row)):
+                try:
+                    self.data[self.n] = row
+                    self.n += 1
+                    return
+                except (TypeError, ValueError):       # not numbers, or another length
+                    pass
+            self.data = None
 
     def samples(self, first, rows):
-        """A block of rows, as one assignment (its types checked on the first row: the compiled loop's)."""
+        """A block of rows, as one assignment."""
         n = self.n + len(rows)
         if self.data is not None and rows:
             if n <= len(self.data) and all(type(v) in NUMBERS for v in rows[0]):
@@ -212,7 +217,7 @@ class SeriesRecorder(Observer):
                     self.data[self.n:n] = rows
                     self.n = n
                     return
-                except (TypeError, ValueError):       # a later row not of numbers, or of another length
+                except (TypeError, ValueError):
                     pass
             self.data = None
 
