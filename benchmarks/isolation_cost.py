@@ -3,13 +3,19 @@
 
 Printed, nothing asserted (docs/errors.md quotes the figures):
   round trip   one message each way on a pipe between two processes (the floor of the transport)
+  floor        the handshake of shared memory alone (benchmarks/isolation_floor.c: two processes, the
+               futex wake and wait of cosim/fmi/isolation/shared.c, nothing else), on one core (both
+               pinned to this process's core) and on two: what the operating system takes per round
+               trip; and four hosts woken one after the other against all at once (a Jacobi step)
   per step     the paper's NDO-PD loop (4 pythonfmu FMUs), the native-plant system, the paper's
-               loop in FMI 3.0 and one C FMU that does nothing in its step (the floor: the transport
-               alone), in this process and isolated with the values in shared memory
-               (cosim.fmi.isolation.shared) and on the pipe (COSIM_SHARED_VALUES=off), alternated
-               in one run: the isolated / in-process wall-time ratio of the step loop, the extra
-               time per FMU and communication step, and the extra time to start (a process per
-               FMU) and end a run, per FMU; results checked bit for bit the same
+               loop in FMI 3.0 and one C FMU that does nothing in its step (the transport alone;
+               10 times the steps, 3 times the repeats), in this process and isolated with the values
+               in shared memory (cosim.fmi.isolation.shared) and on the pipe (COSIM_SHARED_VALUES=off),
+               alternated in one run: the isolated / in-process wall-time ratio of the step loop, the
+               extra time per FMU and communication step (wall and CPU), and the extra time to start
+               (a process per FMU) and end a run, per FMU; results checked bit for bit the same.  The
+               null C FMU also on one pinned core (its processes inherit the pinning), set against the
+               floor on one core: the floor, and what cosim.fmi.isolation adds above it
   crash        the NDO-PD loop with a C FMU that segfaults at t = 1 s, in-process and isolated:
                the rows in the results file against the steps completed before the crash
   supervisor   the paper study (python -m cosim.master paper.json --no-figures) with crash
@@ -33,7 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from cosim.description import config
+from benchmarks import isolation_floor  # noqa: E402
+from cosim.description import config  # noqa: E402
 from cosim.results.recorder import Observer  # noqa: E402
 from cosim.run import execution  # noqa: E402
 
@@ -106,7 +113,8 @@ class Rows(Stopwatch):
 MODES = ("in-process", "shared memory", "pipe")
 
 
-def timed(system, mode):
+def timed(system, mode, cpu=None):
+    """One run of ``system`` in ``mode`` (on the core ``cpu`` with its FMUs' processes, if given)."""
     for spec in system.components.values():
         spec.isolated = mode != "in-process"
     execution._SHARED.clear()
@@ -114,8 +122,14 @@ def timed(system, mode):
         execution._SHARED["path"] = None
     run = execution.Run(system)
     watch = Rows()
-    t0 = time.perf_counter()
-    result = run.execute([watch])
+    allowed = os.sched_getaffinity(0)
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})      # the FMUs' processes inherit it
+    try:
+        t0 = time.perf_counter()
+        result = run.execute([watch])
+    finally:
+        os.sched_setaffinity(0, allowed)
     execution._SHARED.clear()
     assert result.status == "ok", result.error
     return (watch.wall, watch.cpu), time.perf_counter() - t0 - watch.wall, result.steps, len(system.components), \
@@ -133,21 +147,22 @@ def null_system(folder):
                         experiment={"start": 0.0, "stop": 2.0, "step": 1e-3}, outputs={"variables": ["f.y"]})
 
 
-def per_step(path, variant, stop, repeats):
-    """{mode: (step loop [s], set-up and end [s])} medians, steps, FMUs, whether every mode's rows are the same."""
+def per_step(path, variant, stop, repeats, cpu=None):
+    """{mode: (step loop [s], set-up and end [s], CPU [s])} medians, steps, FMUs, whether every mode's rows are the
+    same; the modes alternated (in-process, shared memory, pipe, in-process, ...), on the core ``cpu`` if given."""
     study = config.load(path)
     times, rows = {m: [] for m in MODES}, {}
     for _ in range(repeats):
         for mode in MODES:
-            (stepping, cpu), setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode)
-            times[mode].append((stepping, setup, cpu))
+            (stepping, used), setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode, cpu)
+            times[mode].append((stepping, setup, used))
     medians = {m: tuple(map(statistics.median, zip(*times[m]))) for m in MODES}
     return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES)
 
 
-def report(path, variant, stop, repeats):
-    """The lines printed for one system (and its figures, for docs/data)."""
-    medians, steps, n, same = per_step(path, variant, stop, repeats)
+def report(path, variant, stop, repeats, cpu=None, name=None):
+    """The lines printed for one system (and its figures, for docs/data); on the core ``cpu`` if given."""
+    medians, steps, n, same = per_step(path, variant, stop, repeats, cpu)
     inside, setup_in, cpu_in = medians["in-process"]
     lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside,
                           "in_process_cpu_s": cpu_in}
@@ -160,7 +175,8 @@ def report(path, variant, stop, repeats):
         lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
                      f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us); start and end "
                      f"+{(setup - setup_in) / n:.2f} s per FMU")
-    head = (f"{Path(path).name}{' ' + variant if variant else ''}: {steps} steps x {n} FMUs, step loop in-process "
+    name = name or f"{Path(path).name}{' ' + variant if variant else ''}"
+    head = (f"{name}: {steps} steps x {n} FMUs, step loop in-process "
             f"{inside:.3f} s (CPU {cpu_in:.3f} s); "
             f"rows bit for bit the same in all {len(MODES)}: {'yes' if same else 'NO'}")
     return [head] + lines, figures
@@ -217,19 +233,57 @@ def supervisor_cost(repeats):
                 "best_wall_s": min(w for w, _ in v), "best_cpu_s": min(c for _, c in v)} for m, v in times.items()}
 
 
+def per_step_figures(stop, repeats, echo=print):
+    """The floor, every system's per-step figures and the null C FMU's on one core, as a dict."""
+    data = {}
+    data["floor"] = floor(echo)
+    data["systems"] = {}
+    for path in SYSTEMS:
+        lines, data["systems"][path] = report(ROOT / path, "NDO-PD", stop, repeats)
+        echo("\n".join(lines))
+    with tempfile.TemporaryDirectory() as folder:
+        null = null_system(folder)
+        lines, data["systems"][NULL] = report(null, None, 10 * stop, 3 * repeats, name=NULL)
+        echo("\n".join(lines))
+        core = data["floor"]["one core"]["cpus"][0]
+        lines, data["null_one_core"] = report(null, None, 10 * stop, 3 * repeats, core, f"{NULL} on core {core}")
+        echo("\n".join(lines))
+    echo(above_floor(data))
+    return data
+
+
+def floor(echo, n=20000):
+    """The floor (isolation_floor): per placement, one host's round trip and four hosts' in turn and at once."""
+    out = {}
+    for place, (master, host) in isolation_floor.placements().items():
+        one = isolation_floor.round_trip(n, 1, False, master, host)
+        turn = isolation_floor.round_trip(n // 4, 4, False, master, host)
+        once = isolation_floor.round_trip(n // 4, 4, True, master, host)
+        out[place] = {"cpus": [master, host], "one": one, "four_in_turn": turn, "four_at_once": once}
+        echo(f"floor, {place} (master on core {master}, host on {host}): round trip {one['wall_us']:.1f} us wall, "
+             f"{one['cpu_us']:.1f} us CPU of both, futex waits per round trip {one['master_waits']:.2f} (master) "
+             f"{one['host_waits']:.2f} (host); 4 hosts per step, in turn {turn['wall_us']:.1f} us wall "
+             f"{turn['cpu_us']:.1f} us CPU per host, all woken at once {once['wall_us']:.1f} us wall "
+             f"{once['cpu_us']:.1f} us CPU per host")
+    return out
+
+
+def above_floor(data):
+    """The line that splits the null C FMU's cost on one core into the floor and what isolation adds."""
+    f, mine = data["floor"]["one core"]["one"], data["null_one_core"][MODES[1]]
+    return (f"null C FMU on one core, isolated (shared memory): +{mine['us_per_fmu_step']:.1f} us wall, "
+            f"+{mine['cpu_us_per_fmu_step']:.1f} us CPU per FMU-step = the floor {f['wall_us']:.1f} us wall, "
+            f"{f['cpu_us']:.1f} us CPU + ours {mine['us_per_fmu_step'] - f['wall_us']:+.1f} us wall, "
+            f"{mine['cpu_us_per_fmu_step'] - f['cpu_us']:+.1f} us CPU")
+
+
 def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
     """Every figure of the module's docstring, as a dict (``echo`` gets the lines as they are measured)."""
     data = {"load_before": os.getloadavg()[0], "stop": stop, "repeats": repeats}
     echo(f"load average before: {data['load_before']:.2f} ({os.cpu_count()} cores)")
     data["round_trip_us"] = round_trip() * 1e6
     echo(f"pipe round trip: {data['round_trip_us']:.1f} us")
-    data["systems"] = {}
-    for path in SYSTEMS:
-        lines, data["systems"][path] = report(ROOT / path, "NDO-PD", stop, repeats)
-        echo("\n".join(lines))
-    with tempfile.TemporaryDirectory() as folder:
-        lines, data["systems"][NULL] = report(null_system(folder), None, stop, repeats)
-        echo("\n".join(lines))
+    data.update(per_step_figures(stop, repeats, echo))
     data["crash"] = {}
     for isolated, (n, final) in crash_rows(2.0).items():
         data["crash"]["isolated" if isolated else "in-process"] = {"rows": n, "final_name": final}
@@ -247,6 +301,23 @@ def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
     return data
 
 
+def floor_text(data):
+    """The floor and what isolation adds above it, for the docs."""
+    one, two = data["floor"]["one core"], data["floor"].get("two cores")
+    mine, f = data["null_one_core"][MODES[1]], one["one"]
+    text = (f"The floor (`benchmarks/isolation_floor.c`: two processes doing shared memory's futex handshake and "
+            f"nothing else) took {f['wall_us']:.1f} us wall and {f['cpu_us']:.1f} us CPU per round trip on one core"
+            + (f", {two['one']['wall_us']:.1f} us wall and {two['one']['cpu_us']:.1f} us CPU across two (a sleeping "
+               f"core is woken)" if two else "")
+            + f".  The null C FMU pinned to one core cost {mine['us_per_fmu_step']:+.1f} us wall and "
+            f"{mine['cpu_us_per_fmu_step']:+.1f} us CPU per FMU-step: the operating system's {f['wall_us']:.1f} us "
+            f"and {f['cpu_us']:.1f} us, and isolation's own {mine['us_per_fmu_step'] - f['wall_us']:+.1f} us wall and "
+            f"{mine['cpu_us_per_fmu_step'] - f['cpu_us']:+.1f} us CPU.  Four hosts woken at once and then waited for "
+            f"(what a Jacobi step could do) took {one['four_at_once']['wall_us']:.1f} us wall per host on one core "
+            f"against {one['four_in_turn']['wall_us']:.1f} us one after the other.")
+    return text
+
+
 def render(data):
     """docs/errors.md's region isolation-cost from ``measure``'s figures."""
     names = {"paper.json": "the paper's pythonfmu FMUs (paper.json)",
@@ -254,7 +325,8 @@ def render(data):
                                            "trajectory (examples/native_plant.json)",
              "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json: in-process the Python step "
                                          "loop; isolated, the compiled loop and C in the FMU's process)",
-             NULL: "one C FMU whose step does nothing (the transport alone; 2000 steps x 1 FMU)"}
+             NULL: f"one C FMU whose step does nothing (the transport alone; "
+                   f"{data['systems'][NULL]['steps']} steps x 1 FMU)" if NULL in data["systems"] else NULL}
     out = [f"Measured by `python benchmarks/isolation_cost.py` ({data['stop']:g} s of NDO-PD, "
            f"{next(iter(data['systems'].values()))['steps']} steps x 4 FMUs; in-process, isolated with the values "
            f"in shared memory and isolated with the values on the pipe alternated in one run, medians of "
@@ -271,6 +343,8 @@ def render(data):
                  f"CPU {f[m]['cpu_us_per_fmu_step']:+.0f} us)" for m in MODES[1:]]
         out.append(f"| {names.get(path, path)} | {f['in_process_s']:.3f} s | {' | '.join(cells)} | "
                    f"+{f[MODES[1]]['start_end_s_per_fmu']:.2f} s | {'yes' if f['bit_identical'] else 'NO'} |")
+    if "floor" in data:           # recorded since the floor was measured
+        out += ["", floor_text(data)]
     c, sup = data["crash"], data["supervisor"]
     out += ["", f"A C FMU that segfaults at t = 1 s (1001 rows completed): {c['in-process']['rows']} rows written "
                 f"in-process (supervised), {c['isolated']['rows']} isolated.  The paper study (`python -m cosim.master "
@@ -290,8 +364,14 @@ def main():
     p.add_argument("--stop", type=float, default=2.0)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--supervisor-repeats", type=int, default=9)
+    p.add_argument("--per-step", action="store_true", help="only the floor and the per-step figures")
     args = p.parse_args()
-    measure(args.stop, args.repeats, args.supervisor_repeats)
+    if args.per_step:
+        print(f"load average before: {os.getloadavg()[0]:.2f}")
+        per_step_figures(args.stop, args.repeats)
+        print(f"load average after: {os.getloadavg()[0]:.2f}")
+    else:
+        measure(args.stop, args.repeats, args.supervisor_repeats)
 
 
 if __name__ == "__main__":

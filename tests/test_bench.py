@@ -158,3 +158,17 @@ def test_before_after_runs_each_variant_in_both_checkouts():
     assert r.returncode == 0, r.stderr
     rows = [line.split()[0] for line in r.stdout.splitlines()[2:-1]]
     assert rows == ["NDO-NTSMC", "NTSMC", "NDO-PD", "whole"], r.stdout
+
+
+def test_isolation_floor_counts_one_wait_at_most_per_side_and_round_trip():
+    """The floor of isolation (benchmarks/isolation_floor.c) runs shared.c's own handshake: each side sleeps about
+    once per round trip at most (a side that never slept, or spun on its futex, would count more; a wait slice
+    that runs out on a loaded machine counts one more now and then), on one core and on two, hosts in turn and
+    at once."""
+    from benchmarks import isolation_floor
+
+    for master, host in isolation_floor.placements().values():
+        for hosts, at_once in ((1, False), (3, True)):
+            got = isolation_floor.round_trip(300, hosts, at_once, master, host)
+            assert got["wall_us"] > 0 and got["cpu_us"] > 0
+            assert 0 <= got["master_waits"] <= 1.1 and 0 <= got["host_waits"] <= 1.1, got
