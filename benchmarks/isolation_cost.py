@@ -7,9 +7,10 @@ Printed, nothing asserted (docs/errors.md quotes the figures):
                futex wake and wait of cosim/fmi/isolation/shared.c, nothing else), on one core (both
                pinned to this process's core) and on two: what the operating system takes per round
                trip; and four hosts woken one after the other against all at once (a Jacobi step)
-  per step     the paper's NDO-PD loop (4 pythonfmu FMUs), the native-plant system, the paper's
-               loop in FMI 3.0 and one C FMU that does nothing in its step (the transport alone;
-               10 times the steps, 3 times the repeats), in this process and isolated with the values
+  per step     the paper's NDO-PD loop (4 pythonfmu FMUs; also under Jacobi, where the isolated FMUs'
+               steps are asked at once), the native-plant system, the paper's loop in FMI 3.0 and one
+               C FMU that does nothing in its step (the transport alone; 10 times the steps, 3 times
+               the repeats), in this process and isolated with the values
                in shared memory (cosim.fmi.isolation.shared) and on the pipe (COSIM_SHARED_VALUES=off),
                alternated in one run: the isolated / in-process wall-time ratio of the step loop, the
                extra time per FMU and communication step (wall and CPU), and the extra time to start
@@ -147,22 +148,24 @@ def null_system(folder):
                         experiment={"start": 0.0, "stop": 2.0, "step": 1e-3}, outputs={"variables": ["f.y"]})
 
 
-def per_step(path, variant, stop, repeats, cpu=None):
+def per_step(path, variant, stop, repeats, cpu=None, algorithm=None):
     """{mode: (step loop [s], set-up and end [s], CPU [s])} medians, steps, FMUs, whether every mode's rows are the
-    same; the modes alternated (in-process, shared memory, pipe, in-process, ...), on the core ``cpu`` if given."""
+    same; the modes alternated (in-process, shared memory, pipe, in-process, ...), on the core ``cpu`` if given, with
+    the ``algorithm`` given (default: the study's)."""
     study = config.load(path)
     times, rows = {m: [] for m in MODES}, {}
     for _ in range(repeats):
         for mode in MODES:
-            (stepping, used), setup, steps, n, rows[mode] = timed(study.system(variant, {"stop": stop}), mode, cpu)
+            overrides = {"stop": stop, **({"algorithm": algorithm} if algorithm else {})}
+            (stepping, used), setup, steps, n, rows[mode] = timed(study.system(variant, overrides), mode, cpu)
             times[mode].append((stepping, setup, used))
     medians = {m: tuple(map(statistics.median, zip(*times[m]))) for m in MODES}
     return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES)
 
 
-def report(path, variant, stop, repeats, cpu=None, name=None):
+def report(path, variant, stop, repeats, cpu=None, name=None, algorithm=None):
     """The lines printed for one system (and its figures, for docs/data); on the core ``cpu`` if given."""
-    medians, steps, n, same = per_step(path, variant, stop, repeats, cpu)
+    medians, steps, n, same = per_step(path, variant, stop, repeats, cpu, algorithm)
     inside, setup_in, cpu_in = medians["in-process"]
     lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside,
                           "in_process_cpu_s": cpu_in}
@@ -205,6 +208,7 @@ def crash_rows(stop):
 
 
 SYSTEMS = ("paper.json", "examples/native_plant.json", "examples/paper_fmi3.json")
+JACOBI = "paper.json, Jacobi"     # the paper's loop under Jacobi: the isolated FMUs' steps asked at once
 NULL = "null C FMU"
 
 
@@ -241,6 +245,9 @@ def per_step_figures(stop, repeats, echo=print):
     for path in SYSTEMS:
         lines, data["systems"][path] = report(ROOT / path, "NDO-PD", stop, repeats)
         echo("\n".join(lines))
+    lines, data["systems"][JACOBI] = report(ROOT / SYSTEMS[0], "NDO-PD", stop, repeats, name=JACOBI,
+                                            algorithm="jacobi")
+    echo("\n".join(lines))
     with tempfile.TemporaryDirectory() as folder:
         null = null_system(folder)
         lines, data["systems"][NULL] = report(null, None, 10 * stop, 3 * repeats, name=NULL)
@@ -321,6 +328,8 @@ def floor_text(data):
 def render(data):
     """docs/errors.md's region isolation-cost from ``measure``'s figures."""
     names = {"paper.json": "the paper's pythonfmu FMUs (paper.json)",
+             JACOBI: "the paper's pythonfmu FMUs under Jacobi (`--algorithm jacobi`: isolated, every FMU's step "
+                     "asked before any reply is waited for)",
              "examples/native_plant.json": "the native C plant with the pythonfmu controller, observer and "
                                            "trajectory (examples/native_plant.json)",
              "examples/paper_fmi3.json": "the FMI 3.0 FMUs (examples/paper_fmi3.json: in-process the Python step "

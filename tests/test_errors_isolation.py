@@ -67,6 +67,26 @@ def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, capsys, kind, mode, wha
     rows_until(tmp_path, 0.5)
 
 
+
+@pytest.mark.parametrize("mode, what", [(SEGFAULT, "died of SIGSEGV (segmentation fault)"),
+                                        (EXIT, "exited with code 0")])
+def test_isolated_fmu_that_crashes_in_a_jacobi_step(crash_fmus, tmp_path, capsys, mode, what):
+    """Under Jacobi the compiled loop asks every isolated FMU's step before it waits for any reply
+    (shared.c, at_once; without timeouts: with them the Python loop runs): a crash in one is still named
+    by its step and time, the other FMU's step in flight is waited for as the run ends, and every
+    completed step is written."""
+    fmu = str(crash_fmus["c"])
+    path = write_system(tmp_path, {"f": {"fmu": fmu, "parameters": {"mode": mode, "at": 0.5}, "isolated": True},
+                                   "g": {"fmu": fmu, "parameters": {"mode": 0, "at": 1e9}, "isolated": True}},
+                        experiment={**CLOCK, "algorithm": "jacobi"}, outputs={"variables": ["f.y", "g.y"]})
+    code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert f"simulation error: component 'f': its process {what} in fmi2DoStep at t = 0.5 s; the FMU's log:" in err
+    header, rows = read_csv(tmp_path / "out" / "base.csv")
+    assert header == ["time", "f.y", "g.y"]
+    assert_on_grid(rows, 0.0, 0.1)
+    assert rows[-1][0] == pytest.approx(0.5)
+
 @pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), ("py", BUSY), ("py", SLEEP)])
 def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, mode):
     path = system(tmp_path, crash_fmus[kind], mode, step_timeout=0.5)
@@ -182,6 +202,7 @@ def test_isolated_run_equals_in_process_bit_for_bit(tmp_path, capsys):
     for stem in ("cosimerr_gain",):
         shutil.copy(cosimerr_builder.build(stem), tmp_path / f"{stem}.fmu")
     cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), []),
+             (ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05", "--algorithm", "jacobi"]),  # steps asked at once
              (ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"]),   # FMI 3.0 arrays
              (ROOT / "examples" / "native_plant.json", ["-v", "NDO-PD-ME", "--stop", "0.05"])]   # model exchange
     for path, args in cases:

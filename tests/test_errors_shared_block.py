@@ -268,6 +268,69 @@ def test_the_masters_copy_keeps_the_newest_messages(lib):
         b.close()
 
 
+
+# --- a step asked at once (Jacobi: every FMU steps before any output is read) -----------------------
+def _step_at_once(block, t=0.25, h=0.05):
+    """proxy_do_step with at_once, the outputs (slot 1) read with the step: returns before the reply."""
+    block.proxy.at_once, block.proxy.after_step = 1, 1
+    return block.lib.proxy_do_step(ctypes.byref(block.proxy), t, h, 1)
+
+
+def test_a_step_asked_at_once_returns_before_its_reply_and_the_read_waits_for_it(block):
+    """The host replies only once the master, back from proxy_do_step, says so (a proxy_do_step that waited
+    would time out instead); the read then waits for the reply and gets the step's outputs bit for bit."""
+    go_r, go_w = os.pipe()
+    odd = [5e-324, -0.0]
+
+    def host(head, mapping):
+        assert (head.op, head.read, head.t, head.h) == (sh.OP_STEP, 1, 0.25, 0.05)
+        os.read(go_r, 1)
+        _outputs(mapping, odd)
+        _reply(head, head.request)
+
+    block.proxy.timeout = 1.0
+    block.other_side(host)
+    assert _step_at_once(block) == 0 and block.proxy.in_flight == 1
+    os.write(go_w, b"x")
+    status, values, guards = block.get()
+    assert status == 0 and guards and block.proxy.in_flight == 0
+    assert struct.pack("<2d", *values) == struct.pack("<2d", *odd)
+    os.close(go_r), os.close(go_w)
+
+
+def test_inputs_set_while_a_step_is_in_flight_wait_for_its_reply(block):
+    """The host reads a step's inputs from the block while it works: a set_real after a step asked at
+    once waits for the reply before it writes (the step saw the values it was asked with)."""
+    def host(head, mapping):
+        time.sleep(0.2)               # the master's set_real comes meanwhile
+        seen = (ctypes.c_double * 3).from_address(mapping.slot_address(0))
+        _outputs(mapping, list(seen)[:2])
+        _reply(head, head.request)
+
+    first = (ctypes.c_double * 3)(1.0, 2.0, 3.0)
+    assert block.lib.proxy_set_real(ctypes.byref(block.proxy), (ctypes.c_uint * 3)(0), 3, first) == 0
+    block.other_side(host)
+    assert _step_at_once(block) == 0
+    later = (ctypes.c_double * 3)(7.0, 8.0, 9.0)
+    assert block.lib.proxy_set_real(ctypes.byref(block.proxy), (ctypes.c_uint * 3)(0), 3, later) == 0
+    assert block.proxy.in_flight == 0 and block.proxy.broken == sh.LIVE
+    assert list((ctypes.c_double * 2).from_address(block.mapping.slot_address(1))) == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("act, why", [(lambda head, mapping: os._exit(0), sh.DIED),
+                                      (lambda head, mapping: _reply(head, head.request, sh.REPLY_FAILED),
+                                       sh.FAILED_IN_HOST),
+                                      (lambda head, mapping: _reply(head, 99), sh.PROTOCOL)])
+def test_a_step_asked_at_once_fails_where_its_reply_is_waited_for(block, act, why):
+    """A host that dies, fails or breaks the protocol in a step asked at once: the read that waits fails,
+    named as the step (failed_op, and the step's time for the message)."""
+    block.other_side(act)
+    assert _step_at_once(block, 0.5, 0.1) == 0
+    status, values, guards = block.get()
+    assert status == 3 and block.proxy.broken == why and guards and values == [0.0, 0.0]
+    assert (block.proxy.failed_op, block.proxy.failed_t) == (sh.OP_STEP, 0.5)
+    assert block.lib.proxy_finish(ctypes.byref(block.proxy)) == 0     # nothing in flight: nothing waited for
+
 # --- end to end: the command line ----------------------------------------------------------------
 SCRIBBLE = 11
 

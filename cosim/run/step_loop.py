@@ -251,8 +251,8 @@ class CompiledLoop:
         if type(c) is FMI2CoSimulation:
             s.instance = c.fmu.component
             s.set_real, s.do_step, s.get_real = (_fmi(c.fmu, f) for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
-        else:                             # cosim.fmi.isolation.shared's functions of the same signatures
-            s.instance, s.set_real, s.do_step, s.get_real = c.compiled_functions()
+        else:                             # cosim.fmi.isolation.shared's functions (Jacobi: the steps asked at once)
+            s.instance, s.set_real, s.do_step, s.get_real = c.compiled_functions(self.scheme == SCHEMES[Jacobi])
         s.in_vrs, s.in_values, s.n_in = _address(port.in_vrs), _address(port.in_values), port.n_in
         s.out_vrs, s.out_values, s.n_out = _address(port.out_vrs), _address(port.out_values), port.n_out
         n = max(1, port.n_in)

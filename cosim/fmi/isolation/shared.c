@@ -12,6 +12,8 @@
  *           or FMI 3.0's, or one Python callback for model exchange and partial FMI 3.0 arrays); the
  *           FMU's log messages into the log area as they come; status; reply = seq, a futex wake if
  *           the master sleeps
+ * Under Jacobi (Proxy.at_once) a step whose outputs come with it returns once asked and its reply is
+ * waited for when they are read: the master asks every FMU's process before it waits for any.
  * The master trusts nothing it reads from the block but numbers: the reply's sequence number must
  * be the last request's (or the one before it while the host works), the status OK or FAILED; the
  * values are copied out by the master's own offsets and counts, never by anything in the block, and
@@ -87,6 +89,11 @@ typedef struct {                       /* the master's own view of one block (ne
     char *log;                         /* the master's own copy of the messages not yet read by Python */
     long log_room, log_len;            /* its size (at least LOG_BYTES), bytes used (whole checked records) */
     long log_dropped;                  /* messages dropped since Python last read (too many, or malformed) */
+    int at_once;                       /* a step whose outputs are read with it returns once asked (Jacobi) */
+    int in_flight;                     /* a request asked and its reply not yet taken */
+    double flight_t;                   /* its time (the master's own copy: the block is the host's to scribble on) */
+    int failed_op;                     /* the request the last failure was of (OP_STEP: its time failed_t) */
+    double failed_t;
 } Proxy;
 
 static double now(void) {
@@ -188,8 +195,25 @@ static void after(Proxy *p) {          /* the request in flight was answered OK 
     p->target = NULL;
 }
 
-/* Wait for the reply to p->seq: 0, or 3 with p->broken set, or INTERRUPTED_STATUS. */
+static int finish(Proxy *p);
+
+/* Wait for the reply to p->seq, if one is due: 0, or 3 with p->broken set, or INTERRUPTED_STATUS (then the
+ * request is still in flight: called again). */
 int proxy_finish(Proxy *p) {
+    int status;
+    if (!p->in_flight)
+        return 0;
+    status = finish(p);
+    if (status != INTERRUPTED_STATUS)
+        p->in_flight = 0;
+    if (status && status != INTERRUPTED_STATUS) {
+        p->failed_op = p->flight_op;
+        p->failed_t = p->flight_t;
+    }
+    return status;
+}
+
+static int finish(Proxy *p) {
     double start = now(), limit = p->timeout > 0 ? start + p->timeout : 0;
     uint32_t seq = p->seq;
     int first;
@@ -234,8 +258,13 @@ int proxy_finish(Proxy *p) {
     }
 }
 
-static int request(Proxy *p, int op, int read, double t, double h) {
+/* Ask the host for one request and wait for its reply (unless `wait` is 0: proxy_finish then, before the
+ * next request or anything that touches the block). */
+static int request(Proxy *p, int op, int read, double t, double h, int wait) {
     Head *head = p->head;
+    int status = proxy_finish(p);      /* the reply of a step asked at once, first */
+    if (status)
+        return status;
     if (p->broken != LIVE && p->broken != INTERRUPTED)
         return 3;
     p->broken = LIVE;
@@ -249,13 +278,16 @@ static int request(Proxy *p, int op, int read, double t, double h) {
     memcpy(head->sets, p->pending, sizeof(int32_t) * (size_t)p->n_pending);
     p->n_pending = 0;
     p->flight_op = op;
+    p->flight_t = t;
+    p->failed_op = 0;
     p->seq += 1;
     wake_sleeper(&head->request, p->seq, &head->host_sleeps);
     if (op == OP_PIPE) {               /* the host goes back to the pipe: no reply in the block */
         p->flight_op = 0;
         return 0;
     }
-    return proxy_finish(p);
+    p->in_flight = 1;
+    return wait ? proxy_finish(p) : 0;
 }
 
 static int slot_of(Proxy *p, const unsigned int *vrs, size_t n) {
@@ -264,9 +296,11 @@ static int slot_of(Proxy *p, const unsigned int *vrs, size_t n) {
 }
 
 int proxy_set_real(Proxy *p, const unsigned int *vrs, size_t n, const double *values) {
-    int slot = slot_of(p, vrs, n), i;
+    int slot = slot_of(p, vrs, n), i, status;
     if (slot < 0)
         return broke(p, BAD_SLOT);
+    if ((status = proxy_finish(p)) != 0)   /* the host may still read the values of a step asked at once */
+        return status;
     if (p->broken != LIVE)
         return 3;
     memcpy(p->values + p->offsets[slot], values, sizeof(double) * n);
@@ -274,8 +308,7 @@ int proxy_set_real(Proxy *p, const unsigned int *vrs, size_t n, const double *va
         ;
     if (i == p->n_pending) {
         if (p->n_pending == MAX_SETS) {
-            int status = request(p, OP_GET, -1, 0, 0);
-            if (status)
+            if ((status = request(p, OP_GET, -1, 0, 0, 1)) != 0)
                 return status;
         }
         p->pending[p->n_pending++] = slot;
@@ -285,15 +318,21 @@ int proxy_set_real(Proxy *p, const unsigned int *vrs, size_t n, const double *va
     return 0;
 }
 
+/* With at_once (the compiled loop's Jacobi steps, where every FMU steps before any output is read) a step
+ * whose outputs come with it returns once it is asked: the master asks every host before it waits for
+ * any (one core: N + 1 context switches per macro step instead of 2N); the reply is waited for by the
+ * read of those outputs (or whatever call comes first), which then fails for the step if it did. */
 int proxy_do_step(Proxy *p, double t, double h, int no_prior_state) {
     (void)no_prior_state;
-    return request(p, OP_STEP, p->after_step, t, h);
+    return request(p, OP_STEP, p->after_step, t, h, !(p->at_once && p->after_step >= 0));
 }
 
 int proxy_get_real(Proxy *p, const unsigned int *vrs, size_t n, double *values) {
-    int slot = slot_of(p, vrs, n);
+    int slot = slot_of(p, vrs, n), status;
     if (slot < 0)
         return broke(p, BAD_SLOT);
+    if ((status = proxy_finish(p)) != 0)
+        return status;
     if (p->stepped && p->after_step != slot)
         p->after_step = slot;          /* read with every later step's reply */
     p->stepped = 0;
@@ -304,14 +343,16 @@ int proxy_get_real(Proxy *p, const unsigned int *vrs, size_t n, double *values) 
     }
     p->target = values;
     p->target_slot = slot;
-    return request(p, OP_GET, slot, 0, 0);
+    return request(p, OP_GET, slot, 0, 0, 1);
 }
 
 /* The inputs set so far reach the FMU (a request of their own when there are any), then the host
  * goes back to reading the pipe. */
 int proxy_to_pipe(Proxy *p) {
-    int status = p->n_pending ? request(p, OP_GET, -1, 0, 0) : 0;
-    return status ? status : request(p, OP_PIPE, -1, 0, 0);
+    int status = proxy_finish(p);
+    if (!status && p->n_pending)
+        status = request(p, OP_GET, -1, 0, 0, 1);
+    return status ? status : request(p, OP_PIPE, -1, 0, 0, 1);
 }
 
 /* ---------------------------------------------------------------------------------------------
@@ -445,7 +486,7 @@ long shared_layout(int what) {
     case 0: return (long)sizeof(Head);
     case 1: return (long)sizeof(Proxy);
     case 2: return (long)sizeof(Host);
-    case 3: return (long)offsetof(Proxy, log_dropped);
+    case 3: return (long)offsetof(Proxy, failed_t);
     case 4: return (long)offsetof(Host, refuse_step);
     case 5: return (long)offsetof(Head, log);
     case 6: return LOG_BYTES;

@@ -53,7 +53,9 @@ class Proxy(ctypes.Structure):
                 ("n_pending", ctypes.c_int), ("pending", ctypes.c_int32 * MAX_SETS), ("broken", ctypes.c_int),
                 ("flight_op", ctypes.c_int), ("target", _void_p), ("target_slot", ctypes.c_long),
                 ("bad_reply", ctypes.c_uint32), ("bad_status", ctypes.c_int32), ("log", _void_p),
-                ("log_room", ctypes.c_long), ("log_len", ctypes.c_long), ("log_dropped", ctypes.c_long)]
+                ("log_room", ctypes.c_long), ("log_len", ctypes.c_long), ("log_dropped", ctypes.c_long),
+                ("at_once", ctypes.c_int), ("in_flight", ctypes.c_int), ("flight_t", ctypes.c_double),
+                ("failed_op", ctypes.c_int), ("failed_t", ctypes.c_double)]
 
 
 class Host(ctypes.Structure):
@@ -77,7 +79,7 @@ def load(path):
         return _LOADED[path]
     lib = ctypes.CDLL(str(path))
     lib.shared_layout.restype, lib.shared_layout.argtypes = ctypes.c_long, [ctypes.c_int]
-    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.log_dropped.offset,
+    ours = [ctypes.sizeof(Head), ctypes.sizeof(Proxy), ctypes.sizeof(Host), Proxy.failed_t.offset,
             Host.refuse_step.offset, Head.log.offset, LOG_BYTES]
     if [lib.shared_layout(i) for i in range(len(ours))] != ours:
         lib = None
@@ -202,12 +204,15 @@ class SharedValues:
         self._send(protocol.ENTER_SHARED, b"", "do_step")
         self._in_shared = True
 
-    def compiled_functions(self):
-        """(instance, fmi2SetReal, fmi2DoStep, fmi2GetReal) addresses for the compiled step loop, or None."""
+    def compiled_functions(self, at_once=False):
+        """(instance, fmi2SetReal, fmi2DoStep, fmi2GetReal) addresses for the compiled step loop, or None.
+        ``at_once`` (Jacobi: every FMU steps before any output is read): a step returns once asked, its
+        reply is waited for when its outputs are read (shared.c, proxy_do_step)."""
         if self._lib is None or self._dead is not None:
             return None
         self._enter()
         self._proxy.interruptible = 0     # the run's watchdog answers signals while the kernel waits
+        self._proxy.at_once = int(at_once)
         address = ctypes.cast
         return (ctypes.addressof(self._proxy), *(address(getattr(self._lib, f), ctypes.c_void_p).value
                                                  for f in ("proxy_set_real", "proxy_do_step", "proxy_get_real")))
@@ -229,6 +234,8 @@ class SharedValues:
         """The error for a call through the block that failed (the proxy's ``broken`` says why)."""
         proxy = self._proxy
         why = proxy.broken
+        if proxy.failed_op == OP_STEP:    # a step asked at once fails where its reply is waited for
+            method, self.time = "do_step", proxy.failed_t
         if why == FAILED_IN_HOST:  # the FMU's error, sent on the pipe
             proxy.broken = LIVE
             try:
