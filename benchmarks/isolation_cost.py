@@ -160,24 +160,31 @@ def per_step(path, variant, stop, repeats, cpu=None, algorithm=None):
             (stepping, used), setup, steps, n, rows[mode] = timed(study.system(variant, overrides), mode, cpu)
             times[mode].append((stepping, setup, used))
     medians = {m: tuple(map(statistics.median, zip(*times[m]))) for m in MODES}
-    return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES)
+    return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES), times
 
 
 def report(path, variant, stop, repeats, cpu=None, name=None, algorithm=None):
     """The lines printed for one system (and its figures, for docs/data); on the core ``cpu`` if given."""
-    medians, steps, n, same = per_step(path, variant, stop, repeats, cpu, algorithm)
+    medians, steps, n, same, times = per_step(path, variant, stop, repeats, cpu, algorithm)
     inside, setup_in, cpu_in = medians["in-process"]
     lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside,
                           "in_process_cpu_s": cpu_in}
     for mode in MODES[1:]:
         apart, setup, cpu = medians[mode]
         extra, extra_cpu = (apart - inside) / (steps * n), (cpu - cpu_in) / (steps * n)
+        # each repeat's isolated run against the in-process run just before it (the load drifts less in between)
+        pairs = [((a[0] - b[0]) / (steps * n), (a[2] - b[2]) / (steps * n)) for a, b in zip(times[mode],
+                                                                                       times["in-process"])]
+        paired, paired_cpu = (statistics.median(x) * 1e6 for x in zip(*pairs))
+        best = (min(t[0] for t in times[mode]) - min(t[0] for t in times["in-process"])) / (steps * n) * 1e6
         figures[mode] = {"step_loop_s": apart, "ratio": apart / inside, "us_per_fmu_step": extra * 1e6,
                          "cpu_s": cpu, "cpu_us_per_fmu_step": extra_cpu * 1e6,
-                         "start_end_s_per_fmu": (setup - setup_in) / n}
+                         "start_end_s_per_fmu": (setup - setup_in) / n, "paired_us_per_fmu_step": paired,
+                         "paired_cpu_us_per_fmu_step": paired_cpu, "best_us_per_fmu_step": best}
         lines.append(f"  isolated, values by {mode}: {apart:.3f} s, ratio {apart / inside:.2f}, "
-                     f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us); start and end "
-                     f"+{(setup - setup_in) / n:.2f} s per FMU")
+                     f"+{extra * 1e6:.1f} us per FMU-step (CPU +{extra_cpu * 1e6:.1f} us; paired with the in-process "
+                     f"run before it {paired:+.1f} us, CPU {paired_cpu:+.1f} us; best against best {best:+.1f} us); "
+                     f"start and end +{(setup - setup_in) / n:.2f} s per FMU")
     name = name or f"{Path(path).name}{' ' + variant if variant else ''}"
     head = (f"{name}: {steps} steps x {n} FMUs, step loop in-process "
             f"{inside:.3f} s (CPU {cpu_in:.3f} s); "
