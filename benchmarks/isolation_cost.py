@@ -148,13 +148,15 @@ def null_system(folder):
                         experiment={"start": 0.0, "stop": 2.0, "step": 1e-3}, outputs={"variables": ["f.y"]})
 
 
-def per_step(path, variant, stop, repeats, cpu=None, algorithm=None):
+def per_step(path, variant, stop, repeats, cpu=None, algorithm=None, between=None):
     """{mode: (step loop [s], set-up and end [s], CPU [s])} medians, steps, FMUs, whether every mode's rows are the
     same; the modes alternated (in-process, shared memory, pipe, in-process, ...), on the core ``cpu`` if given, with
-    the ``algorithm`` given (default: the study's)."""
+    the ``algorithm`` given (default: the study's); ``between()`` is called before each repeat."""
     study = config.load(path)
     times, rows = {m: [] for m in MODES}, {}
     for _ in range(repeats):
+        if between is not None:
+            between()
         for mode in MODES:
             overrides = {"stop": stop, **({"algorithm": algorithm} if algorithm else {})}
             (stepping, used), setup, steps, n, rows[mode] = timed(study.system(variant, overrides), mode, cpu)
@@ -163,9 +165,9 @@ def per_step(path, variant, stop, repeats, cpu=None, algorithm=None):
     return medians, steps, n, all(rows[m] == rows["in-process"] for m in MODES), times
 
 
-def report(path, variant, stop, repeats, cpu=None, name=None, algorithm=None):
+def report(path, variant, stop, repeats, cpu=None, name=None, algorithm=None, between=None):
     """The lines printed for one system (and its figures, for docs/data); on the core ``cpu`` if given."""
-    medians, steps, n, same, times = per_step(path, variant, stop, repeats, cpu, algorithm)
+    medians, steps, n, same, times = per_step(path, variant, stop, repeats, cpu, algorithm, between)
     inside, setup_in, cpu_in = medians["in-process"]
     lines, figures = [], {"steps": steps, "fmus": n, "bit_identical": same, "in_process_s": inside,
                           "in_process_cpu_s": cpu_in}
@@ -259,9 +261,13 @@ def per_step_figures(stop, repeats, echo=print):
         null = null_system(folder)
         lines, data["systems"][NULL] = report(null, None, 10 * stop, 3 * repeats, name=NULL)
         echo("\n".join(lines))
-        core = data["floor"]["one core"]["cpus"][0]
-        lines, data["null_one_core"] = report(null, None, 10 * stop, 3 * repeats, core, f"{NULL} on core {core}")
+        core, floors = data["floor"]["one core"]["cpus"][0], []
+        lines, data["null_one_core"] = report(null, None, 10 * stop, 3 * repeats, core, f"{NULL} on core {core}",
+                                              between=lambda: floors.append(isolation_floor.round_trip(20000, 1, False,
+                                                                                                       core, core)))
         echo("\n".join(lines))
+        # the floor beside it: measured before each of its repeats (the load drifts), medians
+        data["null_one_core"]["floor"] = {k: statistics.median(f[k] for f in floors) for k in floors[0]}
     echo(above_floor(data))
     return data
 
@@ -284,11 +290,11 @@ def floor(echo, n=20000):
 
 def above_floor(data):
     """The line that splits the null C FMU's cost on one core into the floor and what isolation adds."""
-    f, mine = data["floor"]["one core"]["one"], data["null_one_core"][MODES[1]]
-    return (f"null C FMU on one core, isolated (shared memory): +{mine['us_per_fmu_step']:.1f} us wall, "
-            f"+{mine['cpu_us_per_fmu_step']:.1f} us CPU per FMU-step = the floor {f['wall_us']:.1f} us wall, "
-            f"{f['cpu_us']:.1f} us CPU + ours {mine['us_per_fmu_step'] - f['wall_us']:+.1f} us wall, "
-            f"{mine['cpu_us_per_fmu_step'] - f['cpu_us']:+.1f} us CPU")
+    f, mine = data["null_one_core"]["floor"], data["null_one_core"][MODES[1]]
+    wall, cpu = mine["paired_us_per_fmu_step"], mine["paired_cpu_us_per_fmu_step"]
+    return (f"null C FMU on one core, isolated (shared memory), paired medians: {wall:+.1f} us wall, {cpu:+.1f} us "
+            f"CPU per FMU-step = the floor (measured before each repeat, medians) {f['wall_us']:.1f} us wall, "
+            f"{f['cpu_us']:.1f} us CPU + ours {wall - f['wall_us']:+.1f} us wall, {cpu - f['cpu_us']:+.1f} us CPU")
 
 
 def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
@@ -318,18 +324,19 @@ def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
 def floor_text(data):
     """The floor and what isolation adds above it, for the docs."""
     one, two = data["floor"]["one core"], data["floor"].get("two cores")
-    mine, f = data["null_one_core"][MODES[1]], one["one"]
-    text = (f"The floor (`benchmarks/isolation_floor.c`: two processes doing shared memory's futex handshake and "
-            f"nothing else) took {f['wall_us']:.1f} us wall and {f['cpu_us']:.1f} us CPU per round trip on one core"
-            + (f", {two['one']['wall_us']:.1f} us wall and {two['one']['cpu_us']:.1f} us CPU across two (a sleeping "
-               f"core is woken)" if two else "")
-            + f".  The null C FMU pinned to one core cost {mine['us_per_fmu_step']:+.1f} us wall and "
-            f"{mine['cpu_us_per_fmu_step']:+.1f} us CPU per FMU-step: the operating system's {f['wall_us']:.1f} us "
-            f"and {f['cpu_us']:.1f} us, and isolation's own {mine['us_per_fmu_step'] - f['wall_us']:+.1f} us wall and "
-            f"{mine['cpu_us_per_fmu_step'] - f['cpu_us']:+.1f} us CPU.  Four hosts woken at once and then waited for "
-            f"(what a Jacobi step could do) took {one['four_at_once']['wall_us']:.1f} us wall per host on one core "
-            f"against {one['four_in_turn']['wall_us']:.1f} us one after the other.")
-    return text
+    mine, f = data["null_one_core"][MODES[1]], data["null_one_core"]["floor"]
+    wall, cpu = mine["paired_us_per_fmu_step"], mine["paired_cpu_us_per_fmu_step"]
+    return (f"The floor (`benchmarks/isolation_floor.c`: two processes doing shared memory's futex handshake and "
+            f"nothing else) took {f['wall_us']:.1f} us wall and {f['cpu_us']:.1f} us CPU per round trip on one core "
+            f"(medians, measured before each repeat of the null C FMU on that core)"
+            + (f", {two['one']['wall_us']:.1f} us wall and {two['one']['cpu_us']:.1f} us CPU with the host on the "
+               f"other core" if two else "")
+            + f".  The null C FMU pinned to one core cost {wall:+.1f} us wall and {cpu:+.1f} us CPU per FMU-step "
+            f"(each run against the in-process run before it, medians): the operating system's {f['wall_us']:.1f} us "
+            f"and {f['cpu_us']:.1f} us, and isolation's own {wall - f['wall_us']:+.1f} us wall and "
+            f"{cpu - f['cpu_us']:+.1f} us CPU.  Four hosts woken at once and then waited for (a Jacobi step) took "
+            f"{one['four_at_once']['wall_us']:.1f} us wall per host on one core against "
+            f"{one['four_in_turn']['wall_us']:.1f} us one after the other (the Gauss-Seidel order).")
 
 
 def render(data):
