@@ -114,6 +114,44 @@ def test_model_description_semantics(capsys, tmp_path, good):
     assert 'The unit "furlong" of variable "y" (line' in err and "is not defined" in err
 
 
+#: model descriptions that the FMI version check reads (expat, no tree: start-up, issue 26), each checked
+#: against what ElementTree, which it replaced, reads of them: the same root tag, version and error text
+DOCUMENTS = {
+    "fine": b'<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0"><a/></fmiModelDescription>',
+    "utf-16": '<?xml version="1.0" encoding="UTF-16"?><fmiModelDescription fmiVersion="3.0"/>'.encode("utf-16"),
+    "latin-1": '<?xml version="1.0" encoding="ISO-8859-1"?><fmiModelDescription fmiVersion="2.0" d="\xe9"/>'
+               .encode("latin-1"),
+    "no version": b'<fmiModelDescription><a/></fmiModelDescription>',
+    "other root": b'<model fmiVersion="2.0"/>',
+    "in a namespace": b'<fmiModelDescription xmlns="urn:x" fmiVersion="2.0"/>',
+    "prefixed": b'<m:fmiModelDescription xmlns:m="urn:x" fmiVersion="2.0"/>',
+    "mismatched tag": b'<fmiModelDescription fmiVersion="2.0">\n  <a>\n</fmiModelDescription>',
+    "after the root": b'<fmiModelDescription fmiVersion="2.0"/><second/>',
+    "unbound prefix": b'<fmiModelDescription fmiVersion="2.0"><x:a/></fmiModelDescription>',
+    "empty": b"",
+    "bad encoding": b'<?xml version="1.0" encoding="UTF-8"?><fmiModelDescription fmiVersion="\xff\xfe"/>',
+}
+
+
+@pytest.mark.parametrize("name", DOCUMENTS)
+def test_the_fmi_version_check_reads_as_elementtree(tmp_path, name):
+    from xml.etree import ElementTree
+
+    xml = tmp_path / "modelDescription.xml"
+    xml.write_bytes(DOCUMENTS[name])
+    try:
+        root = ElementTree.parse(xml).getroot()
+        expected = (root.get("fmiVersion", "(none given)") if root.tag == "fmiModelDescription" else
+                    f"x.fmu: modelDescription.xml has root element <{root.tag}>, not <fmiModelDescription>")
+    except ElementTree.ParseError as exc:
+        expected = f"x.fmu: modelDescription.xml is not well-formed XML: {exc}"
+    try:
+        found = loader._fmi_version("x.fmu", xml)
+    except FmuError as exc:
+        found = str(exc)
+    assert found == expected
+
+
 @pytest.mark.parametrize("version", ["1.0", "3.1", "4.2"])
 def test_fmi_version_not_supported(capsys, tmp_path, good, version):
     fmu = cosimerr_builder.rewrite(good, tmp_path / f"fmi{version}.fmu",

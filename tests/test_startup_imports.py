@@ -1,5 +1,6 @@
 """Start-up (issue 26): a command imports only what its run needs.  The figures (matplotlib), pandas,
-dask, the live scope's web server, the input tables and the FMI 3.0 classes are imported on first use, and
+dask, the live scope's web server, the input tables, the FMI 3.0 classes and model descriptions and xml.etree
+(the SSP importer's; the FMI version of an FMU is read with expat) are imported on first use, and
 jsonschema only for a description not found valid before (cosim.description.valid_cache), lxml only for an
 FMU's model description not read before (cosim.fmi.model_checks), importlib.metadata only where the
 installed plug-ins changed (cosim.fmi.entry_points);
@@ -15,10 +16,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: never imported by ``import cosim.master`` (the command's own modules)
 NOT_AT_IMPORT = ("pandas", "matplotlib", "dask", "distributed", "jsonschema", "http.server", "cosim.results.live",
-                 "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.sweep", "cosim.description.ssp_import")
-#: never imported by a run of the paper's FMI 2.0 study without figures
+                 "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.fmi.fmi3_description", "cosim.sweep",
+                 "cosim.description.ssp_import", "xml.etree.ElementTree")
+#: never imported by a run of the paper's FMI 2.0 study without figures (xml.etree is: pythonfmu, in the FMUs, imports it)
 NOT_IN_A_RUN = ("pandas", "matplotlib", "dask", "distributed", "http.server", "cosim.results.live",
-                "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.sweep", "cosim.description.ssp_import")
+                "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.fmi.fmi3_description", "cosim.sweep",
+                "cosim.description.ssp_import")
+#: never imported by a run of one FMI 2.0 FMU in C (the native plant), besides NOT_IN_A_RUN
+NOT_IN_A_ONE_FMU_RUN = ("xml.etree.ElementTree", "jsonschema", "importlib.metadata", "email", "lxml")
 
 
 def _env():
@@ -53,3 +58,14 @@ def test_a_run_of_the_paper_imports_no_figures_pandas_dask_or_fmi3(tmp_path):
     assert sorted((set(NOT_IN_A_RUN) | {"jsonschema", "importlib.metadata", "email", "lxml"}) & modules) == []
     assert (tmp_path / "NDO-NTSMC.csv").exists()
 
+
+
+def test_a_run_of_one_fmu_imports_no_xml_etree_fmi3_or_the_plug_ins_scan(tmp_path):
+    from fmus.build import ensure_built
+
+    fmu = str(ensure_built(["native_plant"])["native_plant"])
+    imported_by([fmu, "--validate"], tmp_path / "v")      # its model description read before, as every run after the first
+    modules = imported_by([fmu, "--stop", "0.002", "--step", "0.001", "-q"], tmp_path)
+    assert "cosim.run.execution" in modules and "fmpy" in modules      # the probe sees the run's imports
+    assert sorted(set(NOT_IN_A_RUN + NOT_IN_A_ONE_FMU_RUN) & modules) == []
+    assert (tmp_path / "base.csv").exists()

@@ -3,7 +3,6 @@ regular files only, their size checked before a byte is read and at most the lim
 or entities, in whatever encoding the document declares (the check is expat's, not a byte search)."""
 import os
 import stat
-from xml.etree import ElementTree
 from xml.parsers import expat
 
 #: Largest XML file an importer reads (an SSD, an .ssv, an .ssm, a provider's XML build option).
@@ -44,6 +43,8 @@ def parse_xml(data):
     """The root element of an XML document (bytes); ValueError for one that is malformed or declares a
     DTD or entities.  A first pass with expat stops at a DOCTYPE or entity declaration, before any
     expansion, in the document's own encoding (UTF-16 included); only then is the tree built."""
+    from xml.etree import ElementTree      # for the importers only, not for a run: start-up (issue 26)
+
     scanner = expat.ParserCreate()
 
     def refuse(*_):

@@ -24,12 +24,12 @@ import stat
 import tempfile
 import zipfile
 from pathlib import Path
-from xml.etree import ElementTree
+from xml.parsers import expat
 
 import fmpy
 
 from ..errors import ConfigError, CosimError, FmuError, did_you_mean
-from . import binaries, entry_points, fmi3_description, fmu_cache, model_checks
+from . import binaries, entry_points, fmu_cache, model_checks
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 BUILTIN_PREFIX = "builtin:"   # "fmu": "builtin:NAME" names an FMU of a provider
@@ -181,6 +181,8 @@ class FmuFile:
         #: the flaws of the model description that do not stop a simulation (cosim.fmi.model_checks)
         self.md, self.warnings = model_checks.read(self.path, xml)
         if self.fmi == 3:
+            from . import fmi3_description     # the FMI 3.0 code only for an FMI 3.0 FMU: start-up (issue 26)
+
             fmi3_description.refuse_clocks(self.md, self.path)
         interface = self.md.coSimulation or self.md.modelExchange  # model exchange: cosim.fmi.fmi2_me
         if interface is None:
@@ -201,6 +203,8 @@ class FmuFile:
         take the dimensions these values give (the same file, extracted once); itself when there are none."""
         if not structural:
             return self
+        from . import fmi3_description     # structural parameters are FMI 3.0's
+
         view = copy.copy(self)
         view.structural = dict(structural)
         view.variables = fmi3_description.elements(self.md, view.structural, where)
@@ -209,6 +213,8 @@ class FmuFile:
     def feedthrough(self):
         """Names of the inputs that some output depends on directly (all inputs when undeclared)."""
         if self.fmi == 3:
+            from . import fmi3_description
+
             return fmi3_description.feedthrough(self.md, self.variables)
         inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
         through = set()
@@ -220,14 +226,21 @@ class FmuFile:
 
 
 def _fmi_version(path, xml):
-    """The fmiVersion attribute, read before anything else so that other versions get a clear message."""
+    """The fmiVersion attribute, read before anything else so that other versions get a clear message.
+    expat checks the whole document and builds no tree (xml.etree is not imported for a run: start-up,
+    issue 26); a name in a namespace reads as ElementTree gives it, '{uri}name'."""
+    parser, root = expat.ParserCreate(namespace_separator="}"), []
+    parser.StartElementHandler = lambda name, attributes: root or root.append((name, attributes))
     try:
-        root = ElementTree.parse(xml).getroot()
-    except ElementTree.ParseError as exc:
+        with open(xml, "rb") as f:
+            parser.ParseFile(f)
+    except expat.ExpatError as exc:
         raise FmuError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
-    if root.tag != "fmiModelDescription":
-        raise FmuError(f"{path}: modelDescription.xml has root element <{root.tag}>, not <fmiModelDescription>")
-    return root.get("fmiVersion", "(none given)")
+    tag, attributes = root[0]
+    tag = "{" + tag if "}" in tag else tag
+    if tag != "fmiModelDescription":
+        raise FmuError(f"{path}: modelDescription.xml has root element <{tag}>, not <fmiModelDescription>")
+    return attributes.get("fmiVersion", "(none given)")
 
 
 def safe_extract(path, required="modelDescription.xml", what="an FMU", cached=False):
