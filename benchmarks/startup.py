@@ -1,7 +1,10 @@
 """Section "start-up": what a run costs before and around its steps (issues 22 and 26).
 
 fresh processes  each a fresh process on the pinned core, timed from outside, best of --repeat, interleaved:
-                 the bare interpreter, ``import fmpy``, our start-up (``python -m cosim.master paper.json
+                 the bare interpreter, ``import fmpy``, fmpy's FMI modules alone (a copy of fmpy whose
+                 ``__init__`` stops before its tail imports model_description, simulation and util, with
+                 attrs and numpy: what a master built on fmpy would need of it), ``import cosim.master``
+                 (our modules, no run), our start-up (``python -m cosim.master paper.json
                  -v NDO-NTSMC --algorithm jacobi --no-figures --stop 0.001``: load, one step, CSV, metrics)
                  against libcosim's (the variant's SSP export, one step), and a one-FMU run
                  (``python -m cosim.master build/native_plant.fmu``) against ``fmpy simulate`` on the same
@@ -51,9 +54,13 @@ def fresh_processes(args, tmp, summary):
     except ImportError:
         pass
     one_fmu = ["--stop", ONE_FMU_STOP, "--step", ONE_FMU_STEP]
+    bare = _fmpy_without_its_tail(tmp)
     cases = {
         "python -c pass": ["-c", "pass"],
         "python -c 'import fmpy'": ["-c", "import fmpy"],
+        "fmpy.fmi1/2/3 without its tail": ["-c", f"import sys; sys.path.insert(0, {str(bare)!r}); "
+                                                 "import fmpy.fmi1, fmpy.fmi2, fmpy.fmi3"] if bare else None,
+        "import cosim.master, no run": ["-c", "import cosim.master"],
         "ours: paper, --stop 0.001": [*PAPER, "-o", tmp / "startup"],
         "libcosim: its SSP, 1 step": ["-m", "benchmarks.timed_run", "libcosim", archive, 1_000_000, 1] if archive else None,
         "ours: one FMU": ["-m", "cosim.master", one_fmu_file, *one_fmu, "-q", "-o", tmp / "one_fmu"],
@@ -77,9 +84,35 @@ def fresh_processes(args, tmp, summary):
             s.line(f"{label:30s} {r.wall:9.2f} {r.cpu:8.2f}")
     s.line(f"ours: {' '.join(map(str, PAPER[2:]))} (target: <= {TARGET} s, issue 26); one FMU: "
            f"build/{ONE_FMU}.fmu, --stop {ONE_FMU_STOP} --step {ONE_FMU_STEP} (and fmpy's --output-interval),")
-    s.line("both writing a CSV (issue 22: no slower than fmpy simulate); best of the repeats, interleaved")
+    s.line("both writing a CSV (issue 22: no slower than fmpy simulate); best of the repeats, interleaved;")
+    s.line("fmpy's FMI modules alone: fmpy/__init__ without its last lines (model_description, simulation, util:")
+    s.line("attrs, numpy), which every import of fmpy.fmi2 runs; a master on fmpy starts no faster than 'import fmpy'")
     summary["startup"] = times["ours: paper, --stop 0.001"]
     summary["one_fmu"] = times["ours: one FMU"] / times["fmpy simulate: one FMU"]
+
+
+#: The first line of the tail of fmpy/__init__.py that imports its reader, simulation and utilities (and with
+#: them attrs and numpy): the copy of fmpy that measures its FMI modules alone stops before it.
+FMPY_TAIL = "from .model_description import read_model_description"
+
+
+def _fmpy_without_its_tail(tmp):
+    """A folder holding a copy of the installed fmpy (its files linked) whose ``__init__`` stops before FMPY_TAIL (None when
+    fmpy's ``__init__`` has no such line: a version this measurement does not know)."""
+    import fmpy
+
+    source = os.path.dirname(fmpy.__file__)
+    with open(os.path.join(source, "__init__.py"), encoding="utf-8") as f:
+        text = f.read()
+    if FMPY_TAIL not in text:
+        return None
+    folder = tmp / "fmpy_without_its_tail"
+    (folder / "fmpy").mkdir(parents=True)
+    for name in os.listdir(source):     # the rest of the package as it is installed (links)
+        if name not in ("__init__.py", "__pycache__"):
+            os.symlink(os.path.join(source, name), folder / "fmpy" / name)
+    (folder / "fmpy" / "__init__.py").write_text(text[:text.index(FMPY_TAIL)], encoding="utf-8")
+    return folder
 
 
 def imports(args, tmp):
