@@ -33,7 +33,6 @@ from pathlib import Path
 from .cli import run_and_leave
 from .errors import Interrupted, OutputError, code_of
 from .fmi import blackbox, loader
-from .fmi.isolation.proxy import describe_exit
 from .results.output import commit_partial, lock_folder, partial_path
 from .run import step_loop
 from .run.watchdog import GRACE
@@ -150,6 +149,8 @@ class Parent:
             return Interrupted.SIGNALS[signum][1]
         if blackbox.HEADER.epitaph_path:      # a serial sweep's run: its row, failed, after the rows before it
             return self.epitaph(who, code, call, at, index)
+        from .fmi.isolation.proxy import describe_exit    # only for a child that died: start-up (issue 26)
+
         print(f"simulation error: {who} ended the master's run: its process {describe_exit(code)} in "
               f"{call or 'an FMI call'}{at}; {written}; run it isolated (\"isolated\": true or --isolate) to "
               f"let the study go on{last_words(index)}", file=sys.stderr)
@@ -158,6 +159,8 @@ class Parent:
 
     @staticmethod
     def epitaph(who, code, call, at, index):
+        from .fmi.isolation.proxy import describe_exit
+
         h = blackbox.HEADER
         path = Path(os.fsdecode(h.epitaph_path))
         what = f"{who} ended the run's process: its process {describe_exit(code)} in {call or 'an FMI call'}{at}"

@@ -15,7 +15,6 @@ from ..errors import ConfigError, CosimError, Interrupted, Terminated
 from ..fmi import isolation
 from ..fmi.factory import can_save_state
 from ..fmi.loader import load_fmus
-from ..fmi.isolation import shared
 from . import algorithms, compiler, kernel_cache, pacing, step_loop
 from .system import SystemStructure
 from .watchdog import Watchdog
@@ -29,6 +28,8 @@ def shared_values():
     (cosim.fmi.isolation.shared), built once per process; None without one (no compiler, not Linux,
     COSIM_SHARED_VALUES=off): the values then travel on the pipe."""
     if "path" not in _SHARED:
+        from ..fmi.isolation import shared      # for isolated components only: start-up (issue 26)
+
         path = None
         if os.environ.get("COSIM_SHARED_VALUES", "").lower() != "off" and hasattr(os, "memfd_create") \
                 and sys.platform.startswith("linux"):
