@@ -2,16 +2,20 @@
 description chooses ("interface"), or the one the FMU has (co-simulation first)."""
 from ..errors import FmuError
 from .fmi2_cs import FMI2CoSimulation
-from .fmi2_me import DEFAULT_TOLERANCE, FMI2ModelExchange
 
 
-def classes(fmi):
-    """FMI version -> (co-simulation class, model-exchange class); FMI 3.0's imported on first use (start-up)."""
+def component_class(fmi, model_exchange):
+    """The class of a member of FMI version ``fmi`` through the interface it uses; all but FMI 2.0
+    co-simulation imported on first use (start-up, issue 26)."""
     if fmi == 3:
         from .fmi3 import FMI3CoSimulation, FMI3ModelExchange
 
-        return FMI3CoSimulation, FMI3ModelExchange
-    return FMI2CoSimulation, FMI2ModelExchange
+        return FMI3ModelExchange if model_exchange else FMI3CoSimulation
+    if model_exchange:
+        from .fmi2_me import FMI2ModelExchange
+
+        return FMI2ModelExchange
+    return FMI2CoSimulation
 
 
 def uses_model_exchange(fmu_file, spec=None):
@@ -23,6 +27,8 @@ def tolerance(fmu_file, spec):
     description's, else the FMU's DefaultExperiment tolerance (what its exporter intended; fmpy does the
     same), else none (toleranceDefined = false, as fmpy).  Model exchange: CVODE's (cosim.fmi.fmi2_me)."""
     if uses_model_exchange(fmu_file, spec):
+        from .fmi2_me import DEFAULT_TOLERANCE
+
         return (spec.tolerance, "description") if spec.tolerance else (DEFAULT_TOLERANCE, "CVODE's default")
     if spec.tolerance is not None:
         return spec.tolerance, "description"
@@ -39,13 +45,12 @@ def make_component(name, fmu_file, spec=None):
     if interface == "co-simulation" and fmu_file.md.coSimulation is None:
         raise FmuError(f"component '{name}': the description asks for co-simulation, but {fmu_file.path} has "
                        f"no CoSimulation interface; remove \"interface\" to integrate it as model exchange")
-    co_simulation, model_exchange = classes(fmu_file.fmi)
     if uses_model_exchange(fmu_file, spec):
         if fmu_file.md.modelExchange is None:
             raise FmuError(f"component '{name}': the description asks for model exchange, but {fmu_file.path} "
                            f"has no ModelExchange interface; remove \"interface\" to use co-simulation")
-        return model_exchange(name, fmu_file, tolerance=getattr(spec, "tolerance", None))
-    return co_simulation(name, fmu_file)
+        return component_class(fmu_file.fmi, True)(name, fmu_file, tolerance=getattr(spec, "tolerance", None))
+    return component_class(fmu_file.fmi, False)(name, fmu_file)
 
 
 def can_save_state(fmu_file, spec=None):
