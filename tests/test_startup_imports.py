@@ -3,10 +3,11 @@ dask, the live scope's web server, the input tables, the FMI 3.0 classes and mod
 (the SSP importer's; the FMI version of an FMU is read with expat), the isolation of components in processes
 of their own (the supervisor's message for a child that died included) and model exchange are imported on
 first use, and jsonschema only for a description not found valid before (cosim.description.valid_cache), lxml
-only for an FMU's model description not read before (cosim.fmi.model_checks), importlib.metadata only where
-the installed plug-ins changed (cosim.fmi.entry_points); these tests keep an import at the top of a module
-from bringing them back silently (that the lazy paths still run: tests/test_input_tables.py, test_fmi3.py,
-test_realtime.py, test_model_exchange.py, test_errors_isolation.py, test_errors_crash.py)."""
+and fmpy's validation only for an FMU's model description not read before (cosim.fmi.model_checks),
+importlib.metadata only where the installed plug-ins changed (cosim.fmi.entry_points); these tests keep an
+import at the top of a module from bringing them back silently (that the lazy paths still run:
+tests/test_input_tables.py, test_fmi3.py, test_realtime.py, test_model_exchange.py, test_errors_isolation.py,
+test_errors_crash.py, test_errors_model_checks.py)."""
 import json
 import os
 import subprocess
@@ -23,7 +24,7 @@ NOT_AT_IMPORT = ("pandas", "matplotlib", "dask", "distributed", "jsonschema", "h
 NOT_IN_A_RUN = ("pandas", "matplotlib", "dask", "distributed", "http.server", "cosim.results.live",
                 "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.fmi.fmi3_description", "cosim.sweep",
                 "cosim.description.ssp_import", "cosim.fmi.isolation.proxy", "cosim.fmi.isolation.shared",
-                "cosim.fmi.isolation.protocol", "cosim.fmi.fmi2_me")
+                "cosim.fmi.isolation.protocol", "cosim.fmi.fmi2_me", "fmpy.validation")
 #: never imported by a run of one FMI 2.0 co-simulation FMU in C (the native plant), besides NOT_IN_A_RUN
 NOT_IN_A_ONE_FMU_RUN = ("xml.etree.ElementTree", "jsonschema", "importlib.metadata", "email", "lxml")
 

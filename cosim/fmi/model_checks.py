@@ -23,7 +23,6 @@ import sys
 import fmpy
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription, ValidationError
-from fmpy.validation import validate_model_description
 
 from ..errors import FmuError
 from . import fmu_cache
@@ -82,7 +81,8 @@ def _key(xml):
     try:
         with open(xml, "rb") as f:
             seen = [f.read(), sys.version.encode(), fmpy.__version__.encode()]
-        readers = (fmpy.model_description.__file__, fmpy.validation.__file__, importlib.util.find_spec("lxml").origin)
+        readers = (fmpy.model_description.__file__,
+                   *(importlib.util.find_spec(module).origin for module in ("fmpy.validation", "lxml")))
         for origin in readers:
             st = os.stat(origin)
             seen.append(f"{origin}:{st.st_size}:{st.st_mtime_ns}".encode())
@@ -103,6 +103,8 @@ def _recalled(key):
 
 def _read(path, xml):
     """``read`` without the cache."""
+    from fmpy.validation import validate_model_description     # a description not read before: start-up
+
     try:
         return read_model_description(str(xml)), []
     except ValidationError as exc:
