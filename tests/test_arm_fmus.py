@@ -35,12 +35,14 @@ NAMES = tuple(build.PYTHON_FMUS)                 # the FMI 2.0 builds; NAME_fmi3
 
 
 @pytest.fixture(scope="module")
-def built():
-    """{arm: {name: (path, unzipdir, model description)}} for planar3 and the PUMA 560, FMI 2.0 and 3.0."""
-    found = {}
+def built(tmp_path_factory):
+    """{arm: {name: (path, unzipdir, model description)}} for planar3 and the PUMA 560, FMI 2.0 and 3.0
+    (extracted under pytest's temporary folder: fmpy.extract's own temporary folders are never removed)."""
+    found, root = {}, tmp_path_factory.mktemp("arm_fmus")
     for name in ("planar3", "puma560"):
         paths = arm_build.ensure_built(arm_build.ARM_FMUS, ARMS / f"{name}.json")
-        found[name] = {k: (p, extract(str(p)), read_model_description(str(p))) for k, p in paths.items()}
+        found[name] = {k: (p, extract(str(p), unzipdir=str(root / name / k)), read_model_description(str(p)))
+                       for k, p in paths.items()}
     return found
 
 

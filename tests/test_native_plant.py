@@ -90,11 +90,11 @@ def test_standard_fmu_without_python(fmus):
             assert b"libpython" not in zf.read(f"binaries/linux64/{model_id}.so")
 
 
-def open_loop(fmu, n_substeps, steps=4000, h=1e-3):
+def open_loop(fmu, n_substeps, unzipdir, steps=4000, h=1e-3):
     """Drive the native CS plant and plant.step with the same torques (velocity reversals, sticking):
     (the native outputs q, dq, tau_f of every step, the same from plant.step, friction mode changes)."""
     md = read_model_description(str(fmu))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu), unzipdir=str(unzipdir)),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="native")
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
@@ -123,8 +123,8 @@ def max_diff(rows_a, rows_b):
 
 
 @pytest.mark.parametrize("n_substeps", [1, 3])
-def test_open_loop_matches_python_plant(fmus, n_substeps):
-    native, python, events = open_loop(fmus["native_plant"], n_substeps)
+def test_open_loop_matches_python_plant(fmus, n_substeps, tmp_path):
+    native, python, events = open_loop(fmus["native_plant"], n_substeps, tmp_path / "native_plant")
     print(f"native vs Python plant, open loop, n_substeps={n_substeps}: max |diff| = {max_diff(native, python):.3g} "
           f"({events} friction mode changes)")
     assert events >= 3   # the comparison covers stick-slip, not only smooth sliding
