@@ -27,7 +27,9 @@ SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call fl
 #: are replaced (every section reads its sizes from them), and the sweep section's Monte Carlo study
 #: gets one sample of one variant (it sets its --quick sizes itself, in the file it writes), run
 #: --in-process (its --serial runs would start a process per FMU and run; isolated serial sweeps are
-#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below).
+#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below).  The fresh
+#: processes of "whole process" and "start-up" run once each, without the unmeasured warm-up run before the
+#: timed one (process.warm_up: it only steadies a figure this test does not read; the slow test keeps it).
 SMALL = """
 import json, sys
 from pathlib import Path
@@ -56,7 +58,7 @@ def one_sample(argv, env=None):
     return run_process(argv, env)
 
 
-bench.parse_args, process._process = small, one_sample
+bench.parse_args, process._process, process.warm_up = small, one_sample, lambda *runs: None
 sys.argv[1:] = ["--quick", "--no-pin", *sys.argv[1:]]
 bench.cli()
 """

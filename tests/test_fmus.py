@@ -628,17 +628,32 @@ def test_setting_an_output_or_reading_an_integer_as_real_is_an_error(open_fmu):
 def _slave(fmu):
     """The Python slave (ArmSlave) behind ``fmu`` (an instance name of its own: an abandoned instance keeps its
     slave), whose get_real and set_real are made to count their calls."""
+    return _slaves([fmu])[0]
+
+
+def _slaves(fmus):
+    """``_slave`` of each of ``fmus``, in their order, from one collection and one scan of the heap for all."""
     import gc
     gc.collect()                           # a slave that pythonfmu's reset replaced
-    slave, = [o for o in gc.get_objects() if any(c.__name__ == "ArmSlave" for c in type(o).__mro__)
-              and o.instance_name == fmu.fmu.instanceName]
-    slave.calls = []
-    for method in ("get_real", "set_real"):
-        def counted(*args, method=method, python=getattr(slave, method)):
-            slave.calls.append(method)
-            return python(*args)
-        setattr(slave, method, counted)    # what pythonfmu's binary calls by name
-    return slave
+    names = [fmu.fmu.instanceName for fmu in fmus]
+    found, slave_types = {name: [] for name in names}, {}
+    for o in gc.get_objects():
+        kind = type(o)
+        if kind not in slave_types:        # the question asked once per type, not once per object
+            slave_types[kind] = any(c.__name__ == "ArmSlave" for c in kind.__mro__)
+        if slave_types[kind] and o.instance_name in found:
+            found[o.instance_name].append(o)
+    slaves = []
+    for name in names:
+        slave, = found[name]
+        slave.calls = []
+        for method in ("get_real", "set_real"):
+            def counted(*args, method=method, python=getattr(slave, method), slave=slave):
+                slave.calls.append(method)
+                return python(*args)
+            setattr(slave, method, counted)    # what pythonfmu's binary calls by name
+        slaves.append(slave)
+    return slaves
 
 
 def test_the_steps_real_values_bypass_pythonfmus_path_with_the_same_numbers(open_fmu):
@@ -733,9 +748,10 @@ def test_instances_made_at_once_on_several_threads_each_serve_their_own_slave(op
         t.start()
     for t in threads:
         t.join()
-    for k, (instance, fmu) in enumerate(sorted(made.items())):
+    instances = sorted(made.items())
+    for k, (instance, fmu) in enumerate(instances):
         fmu.initialize({"q0[1]": 0.1 * k} if instance.startswith("plant") else {"kp": 100.0 + k})
+    for (instance, fmu), slave in zip(instances, _slaves([fmu for _, fmu in instances])):
         names = vec("q") + vec("dq") if instance.startswith("plant") else vec("tau") + ["kp"]
-        slave = _slave(fmu)
         assert fmu.get(names) == type(slave).get_real(slave, [fmu.vr[n] for n in names])
         assert slave.calls == []       # served by the fast path, from this instance's own slave

@@ -186,8 +186,8 @@ def test_a_million_rows_are_read(tmp_path):
     """A 10^6-row table is read (its size is within the limits) and holds what was written."""
     n = 10 ** 6
     t = np.arange(n) * 1e-6
-    np.savetxt(tmp_path / "big.csv", np.column_stack([t, np.sin(t)]), delimiter=",", header="time,u",
-               comments="", fmt="%.17g")
+    rows = map("{:.17g},{:.17g}\n".format, t.tolist(), np.sin(t).tolist())   # np.savetxt's text, in half its time
+    (tmp_path / "big.csv").write_text("time,u\n" + "".join(rows))
     table = tables.read(tmp_path / "big.csv")
     assert table.values.shape == (1, n) and np.array_equal(table.time, t)
 
