@@ -35,10 +35,10 @@ def test_import_of_the_master_leaves_out_what_a_run_imports_on_first_use():
     assert json.loads(out.stdout) == ["cosim.run.table_source"]
 
 
-def imported_by(args, tmp_path):
+def imported_by(args, tmp_path, env=None):
     """Every module a command imports (parent and the supervisor's child), from ``-X importtime``."""
     proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim.master", *args, "-o", str(tmp_path)],
-                          capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=120)
+                          capture_output=True, text=True, env={**_env(), **(env or {})}, cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return {line.rsplit("|", 1)[1].strip() for line in proc.stderr.splitlines() if line.startswith("import time:")}
 
@@ -46,9 +46,13 @@ def imported_by(args, tmp_path):
 def test_a_run_of_the_paper_imports_no_figures_pandas_dask_or_fmi3(tmp_path):
     # --validate first (same interpreter, sys.path and cache): the run finds the description valid, the FMUs'
     # model descriptions read and the plug-ins known (cosim.description.valid_cache, cosim.fmi.model_checks,
-    # cosim.fmi.entry_points), as every run after the first
-    imported_by(["paper.json", "--validate", "-v", "NDO-NTSMC"], tmp_path / "v")
-    modules = imported_by(["paper.json", "-v", "NDO-NTSMC", "--stop", "0.002", "--no-figures", "-q"], tmp_path)
+    # cosim.fmi.entry_points), as every run after the first.  Both in a cache of their own: in the shared user
+    # cache, other processes (the suite's other worker, other runs on the machine) add remembered checks
+    # between the two commands and can push the paper's out (valid_cache.KEEP), so that jsonschema came back
+    # in full runs on a busy machine only
+    cache = {"COSIM_CACHE": str(tmp_path / "cache")}
+    imported_by(["paper.json", "--validate", "-v", "NDO-NTSMC"], tmp_path / "v", cache)
+    modules = imported_by(["paper.json", "-v", "NDO-NTSMC", "--stop", "0.002", "--no-figures", "-q"], tmp_path, cache)
     assert "cosim.run.execution" in modules and "fmpy" in modules      # the probe sees the run's imports
     assert sorted((set(NOT_IN_A_RUN) | {"jsonschema", "importlib.metadata", "email", "lxml"}) & modules) == []
     assert (tmp_path / "NDO-NTSMC.csv").exists()
