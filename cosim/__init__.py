@@ -16,7 +16,8 @@ the system structure (``run.system``) to write resolved connections, writes thro
   errors        the errors users see, with their exit codes
   cli           what every command shares: exit codes, signals, --debug
   supervisor    crash containment: the command a parent that outlives the process doing the run
-  master        python -m cosim.master system.json (or model.fmu)
+  master        python -m cosim.master system.json (or model.fmu): the entry point, light (forks first)
+  command       ... what that command does: its options, the runs of the variants, the summary
   api           cosim.simulate and cosim.run_description: the master from Python (results as arrays)
 
 A run flows description -> fmi.loader -> run.system -> run.algorithms -> run.execution -> results.

@@ -77,6 +77,12 @@ def hold_signals():
             signal.signal(signum, _hold)
 
 
+def held_signals():
+    """The signals recorded so far and not yet acted on (a supervising parent counts them: its child,
+    forked with them, acts on them)."""
+    return list(_HELD)
+
+
 def hold_signals_of_a_command():
     """hold_signals() in a process that is a command (called by cosim/__init__.py, on the first import)."""
     if is_command():
@@ -87,6 +93,7 @@ def run_command(body, args, where="outside a run", outcome="finished runs are wr
     """``body(args)``'s exit code, every failure reported as one message (see the module docstring)."""
     in_main = threading.current_thread() is threading.main_thread()
     previous = {signum: signal.signal(signum, _raise_interrupted) for signum in Interrupted.SIGNALS} if in_main else {}
+    blackbox.begun()            # a supervising parent: what the process dies of from here is the command's
     try:
         if _HELD:                   # a signal during the imports: the command ends before it starts
             raise Interrupted(_HELD.pop(0))
@@ -109,7 +116,9 @@ def run_command(body, args, where="outside a run", outcome="finished runs are wr
 
 
 def run_and_leave(main):
-    """A console command: ``main()``, an FMU's exit() reported (cosim.run.watchdog), then leave_process."""
+    """A console command: ``main()``, an FMU's exit() reported (cosim.run.watchdog), then leave_process; a
+    failure before run_command took over (the command's modules, imported by ``main``, fail to import) is
+    an internal error as one message too."""
     from .run.watchdog import install_exit_hook
 
     install_exit_hook()     # safe: leave_process ends the process with os._exit
@@ -117,6 +126,8 @@ def run_and_leave(main):
         code = main()
     except SystemExit as exc:   # --help, an argparse error: still through leave_process
         code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
+    except Exception as exc:  # noqa: BLE001 - before run_command: an import of the command's modules failed
+        code = report_internal(exc, "--debug" in sys.argv[1:])
     leave_process(code)
 
 

@@ -76,6 +76,21 @@ def did_you_mean(word, candidates):
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def describe_exit(code):
+    """'died of SIGSEGV (segmentation fault)' or 'exited with code 0': a process's end (a wait status
+    as os.waitstatus_to_exitcode gives it, None: it stopped answering), as an isolated FMU's or a
+    supervised run's process is reported."""
+    if code is None:
+        return "stopped answering"
+    if code < 0:
+        try:
+            sig = signal.Signals(-code)
+            return f"died of {sig.name} ({signal.strsignal(sig).lower()})"
+        except ValueError:
+            return f"died of signal {-code}"
+    return f"exited with code {code}"
+
+
 class CosimError(Exception):
     """An error with a message for the user; ``exit_code`` is what the command returns."""
 

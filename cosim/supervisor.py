@@ -1,24 +1,31 @@
 """Crash containment without isolation: the command as a parent that outlives the process doing the run.
 
 ``supervise(main)`` maps the run's flight recorder (cosim.fmi.blackbox: where the run is, the rows not
-yet written) in shared memory, then forks before any FMU is loaded; the child runs the command as
-before (cosim.cli.run_and_leave) and marks the blackbox finished when it leaves as it meant to.  A
+yet written) in shared memory, then forks before the command's modules are imported (cosim.master is
+a light entry point: fmpy, numpy and the FMU code are the child's alone, and the parent, this
+module's few imports, never imports them, after a crash neither); the child runs the command
+(cosim.cli.run_and_leave) and marks the blackbox finished when it leaves as it meant to.  A
 child that dies by a signal (a segfault or abort() in an FMU) or exits without finishing (an FMU
 calling _exit) leaves the parent to write the rows it had not written, rename every CSV in progress
-to its final name and say, in one message, which component, FMI call, signal and time: exit 4.
+to its final name and say, in one message, which component, FMI call, signal and time: exit 4.  A
+child that dies while it imports the command's modules (before cosim.cli.run_command begins) is an
+internal error (exit 1) that says so; nothing was run.
 
-Signals reach the parent (the child has a process group of its own) and are passed on; a child that
+Signals reach the parent (the child has a process group of its own) and are passed on (blocked from
+the fork until each process has its handlers: none is lost, none counted twice; one that came before
+the fork the child acts on, and the parent counts); a child that
 has not ended ``KILL_AFTER`` seconds after the second one (an FMU stuck in a call that its watchdog
 cannot end) is killed, its rows written.  While the child runs, the parent removes the extracted
-FMUs of killed runs (cosim.fmi.loader.remove_orphans, of lock files made before the fork); those of
+FMUs of killed runs (cosim.fmi.scratch.remove_orphans, of lock files made before the fork); those of
 its child only when the child left without its exit handlers (a crash, the watchdog's emergency
 exit).  A parent killed ends the child as SIGTERM does (PR_SET_PDEATHSIG).  COSIM_SUPERVISOR=off
 runs the command in one process (as do a system without fork and a process that already runs
 threads).
 
-What it costs (docs/errors.md, "Crash containment without isolation"): the fork and the pages the
-two processes then copy, nothing per step, and per CSV row the copy into the shared buffer of the
-text that the compiled loop's blocks are written as at once (cosim.results.recorder.CsvRecorder.samples).
+What it costs (docs/errors.md, "Crash containment without isolation"): the fork of a small process
+(before the imports: the child copies none of a shared heap), nothing per step, and per CSV row the
+copy into the shared buffer of the text that the compiled loop's blocks are written as at once
+(cosim.results.recorder.CsvRecorder.samples).
 """
 import ctypes
 import math
@@ -30,17 +37,17 @@ import threading
 import time
 from pathlib import Path
 
-from .cli import run_and_leave
-from .errors import Interrupted, OutputError, code_of
-from .fmi import blackbox, loader
-from .fmi.isolation.proxy import describe_exit
+from . import cli
+from .errors import Interrupted, OutputError, code_of, describe_exit
+from .fmi import blackbox
+from .fmi.scratch import remove_orphans
 from .results.output import commit_partial, lock_folder, partial_path
-from .run import step_loop
 from .run.watchdog import GRACE
 
 KILL_AFTER = GRACE + 2.0     # [s] after the second signal
 ORPHAN_MARGIN = 0.05         # [s] a file's ctime may lag time.time() (the kernel's coarse clock: a tick)
 PR_SET_PDEATHSIG = 1
+SIGNALS = tuple(Interrupted.SIGNALS)
 
 
 def enabled():
@@ -51,20 +58,22 @@ def enabled():
 def supervise(main):
     """Run ``main()`` in a supervised child (see the module docstring); leaves the process."""
     if not enabled():
-        run_and_leave(main)
+        cli.run_and_leave(main)
     blackbox.open_arena()
     sys.stdout.flush(), sys.stderr.flush()
     parent, forked = os.getpid(), time.time()
+    signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)     # until each process has its handlers: none is lost
     pid = os.fork()
     if pid == 0:
         _child(parent)
-        run_and_leave(main)
+        cli.run_and_leave(main)
     try:
         os.setpgid(pid, pid)
     except OSError:           # the child did it first (or has already ended)
         pass
     parent = Parent(pid)
-    loader.remove_orphans(before=forked - ORPHAN_MARGIN)   # other runs' (while the child runs; not its own)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)   # one that came since the fork: passed on now
+    remove_orphans(before=forked - ORPHAN_MARGIN)         # other runs' (while the child runs; not its own)
     code = parent.wait()
     sys.stdout.flush(), sys.stderr.flush()
     os._exit(code)
@@ -72,6 +81,9 @@ def supervise(main):
 
 def _child(parent):
     os.setpgid(0, 0)          # the terminal's signals go to the parent, which passes them on
+    for signum in signal.sigpending() & set(SIGNALS):   # sent to the group before that: the parent has it too
+        signal.sigwait([signum])
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
     try:                      # the parent killed: the run ends as after SIGTERM, its rows written
         ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):
@@ -84,8 +96,13 @@ class Parent:
     """Waits for the child, passes signals on, and completes the run of a child that died."""
 
     def __init__(self, pid):
-        self.pid, self.signals, self.killed, self.second = pid, [], False, None
-        for signum in Interrupted.SIGNALS:
+        self.pid, self.killed, self.second = pid, False, None
+        self.signals = cli.held_signals()   # before the fork: the child holds them too, and acts on them
+        self._woken, woken = os.pipe()      # a signal wakes the wait (select, restarted, would not see it)
+        for end in (self._woken, woken):
+            os.set_blocking(end, False)
+        signal.set_wakeup_fd(woken, warn_on_full_buffer=False)
+        for signum in SIGNALS:
             signal.signal(signum, self._forward)
 
     def _forward(self, signum, frame):
@@ -103,7 +120,7 @@ class Parent:
         if not blackbox.HEADER.finished:
             code = self.report(code)
         if not blackbox.HEADER.cleaned:   # the extracted FMUs of a child that left without its exit handlers
-            loader.remove_orphans()
+            remove_orphans()
         if blackbox.HEADER.lock:              # the child's lock file (its flock ended with it)
             try:
                 with lock_folder(Path(os.fsdecode(blackbox.HEADER.lock))):
@@ -123,7 +140,11 @@ class Parent:
                 deadline = self.second + KILL_AFTER if self.second is not None else None
                 timeout = max(0.0, deadline - time.monotonic()) if deadline is not None else None
                 if fd is not None:
-                    select.select([fd], [], [], timeout)
+                    select.select([fd, self._woken], [], [], timeout)
+                    try:
+                        os.read(self._woken, 512)
+                    except BlockingIOError:
+                        pass
                 else:
                     time.sleep(0.05 if timeout is None else min(0.05, timeout))
                 done, status = os.waitpid(self.pid, os.WNOHANG)
@@ -143,6 +164,8 @@ class Parent:
         who = f"component '{comp}'" if comp else "an FMU"
         at = f" at t = {t:.9g} s" if not math.isnan(t) else ""
         written = f"the completed steps are written ({', '.join(files)})" if files else "no result file was open"
+        if not blackbox.HEADER.begun:         # before the command began: importing its modules
+            return self.starting(code)
         if self.killed:
             signum = self.signals[-1]
             print(f"interrupted: stopped by {Interrupted.SIGNALS[signum][0]}; {who} did not return from "
@@ -155,6 +178,17 @@ class Parent:
               f"let the study go on{last_words(index)}", file=sys.stderr)
         return code_of("simulation error")
 
+    def starting(self, code):
+        """A child that ended while it imported the command's modules (fmpy, numpy, the FMU code): nothing ran."""
+        if self.killed:
+            name, exit_code = Interrupted.SIGNALS[self.signals[-1]]
+            print(f"interrupted: stopped by {name}; the run's process did not end while it was starting (importing "
+                  f"the master's modules) and was killed; nothing was run", file=sys.stderr)
+            return exit_code
+        print(f"internal error: the run's process {describe_exit(code)} while it was starting (importing the "
+              f"master's modules, before it read the description); nothing was run; check the Python environment "
+              f"(python -c \"import cosim.command\")", file=sys.stderr)
+        return code_of("internal error")
 
     @staticmethod
     def epitaph(who, code, call, at, index):
@@ -183,10 +217,10 @@ def where():
     """(component, FMI call, time, component number) the child was in when it died, from the blackbox."""
     h = blackbox.HEADER
     if h.loop_owned and h.loop_first >= 0:          # in the compiled step loop's block
-        w = step_loop.Where.from_buffer(blackbox.ARENA, blackbox.Header.loop_where.offset)
+        w = h.loop_where
         index = h.loop_ports[w.port] if 0 <= w.port < blackbox.MAX_PORTS else -1
         if index >= 0:
-            return (blackbox.name_of(index, h.names), step_loop.FUNCTIONS.get(w.phase, "an FMI call"),
+            return (blackbox.name_of(index, h.names), blackbox.FUNCTIONS.get(w.phase, "an FMI call"),
                     h.loop_start + (w.step - 1) * h.loop_step, index)
     return blackbox.name_of(h.component, h.names), blackbox.name_of(h.call, h.calls), h.time, h.component
 
@@ -222,7 +256,7 @@ def complete_files():
 
 def _block_rows(h):
     """The CSV text of the rows the compiled loop's block wrote and had not handed to the recorder."""
-    w = step_loop.Where.from_buffer(blackbox.ARENA, blackbox.Header.loop_where.offset)
+    w = h.loop_where
     width, dec = h.loop_width, h.loop_dec
     count = (w.step - 1) // dec - h.loop_first // dec
     if count <= h.loop_recorded or width <= 0:

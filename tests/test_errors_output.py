@@ -385,14 +385,14 @@ def test_orphans_made_since_a_time_are_left_alone(tmp_path, monkeypatch):
     import tempfile
     import time
 
-    from cosim.fmi import loader
+    from cosim.fmi import scratch
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     (tmp_path / "cosim-new.lock").write_text("")
     (tmp_path / "cosim-new_plant_x1").mkdir()
-    loader.remove_orphans(before=time.time() - 5)
+    scratch.remove_orphans(before=time.time() - 5)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cosim-new.lock", "cosim-new_plant_x1"]
-    loader.remove_orphans()
+    scratch.remove_orphans()
     assert list(tmp_path.iterdir()) == []
 
 

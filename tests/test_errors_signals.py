@@ -62,14 +62,21 @@ def test_the_commands_are_the_projects_scripts():
 @pytest.mark.parametrize("signum, inherited", [(signal.SIGINT, "background"), (signal.SIGTERM, "terminal")])
 def test_a_signal_during_the_imports(tmp_path, signum, inherited):
     """The signal arrives while the command still imports its modules (numpy is mapped: cosim is
-    being imported).  Was: a KeyboardInterrupt traceback (exit 1 or -2), SIGTERM's default death
-    (-15), or, with SIGINT ignored, nothing: it was lost and a FIFO description then hung open()."""
+    being imported, in the supervisor's child; the signal goes to the command, its parent).  Was: a
+    KeyboardInterrupt traceback (exit 1 or -2), SIGTERM's default death (-15), or, with SIGINT
+    ignored, nothing: it was lost and a FIFO description then hung open()."""
     proc = start([ROOT / "paper.json", "--validate"], inherited)
-    maps = Path(f"/proc/{proc.pid}/maps")
-    if not maps.exists():
+    if not Path(f"/proc/{proc.pid}/maps").exists():
         proc.kill()
         pytest.skip("no /proc here")
-    wait_for(lambda: "_multiarray_umath" in maps.read_text(), proc)
+
+    def numpy_mapped():
+        try:
+            pids = [proc.pid] + open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()
+            return any("_multiarray_umath" in Path(f"/proc/{pid}/maps").read_text() for pid in pids)
+        except OSError:          # the child has just ended
+            return False
+    wait_for(numpy_mapped, proc)
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == Interrupted.SIGNALS[signum][1], err

@@ -13,7 +13,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: never imported by ``import cosim.master`` (the command's own modules)
+#: never imported by ``import cosim.master, cosim.command`` (the command's own modules; cosim.master alone is its
+#: light entry point, which imports no FMU code: tests/test_supervisor_startup.py)
 NOT_AT_IMPORT = ("pandas", "matplotlib", "dask", "distributed", "jsonschema", "http.server", "cosim.results.live",
                  "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.sweep", "cosim.description.ssp_import")
 #: never imported by a run of the paper's FMI 2.0 study without figures
@@ -26,11 +27,11 @@ def _env():
 
 
 def test_import_of_the_master_leaves_out_what_a_run_imports_on_first_use():
-    code = f"import json, sys, cosim.master; print(json.dumps(sorted(set({list(NOT_AT_IMPORT)!r}) & set(sys.modules))))"
+    code = f"import json, sys, cosim.master, cosim.command; print(json.dumps(sorted(set({list(NOT_AT_IMPORT)!r}) & set(sys.modules))))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
     assert json.loads(out.stdout) == []
     # the check itself sees an import: the same probe after importing one of them names it
-    code = code.replace("import json, sys, cosim.master", "import json, sys, cosim.master, cosim.run.table_source")
+    code = code.replace("cosim.command;", "cosim.command, cosim.run.table_source;")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
     assert json.loads(out.stdout) == ["cosim.run.table_source"]
 

@@ -11,6 +11,7 @@
   fmi3_description  FMI 3.0 model descriptions: arrays as named elements, structural dimensions
   fmi3              FMI 3.0 instances (FMI3CoSimulation, FMI3ModelExchange): whole arrays per call
   factory           which of those classes runs a component (FMI version, interface, isolation)
+  scratch           temporary folders of a process, removed by a later one if it is killed
   blackbox          where a run is and its unwritten rows, in memory shared with cosim.supervisor
   isolation/        an FMU in a process of its own: proxy, host, the pipe protocol and the shared block of values
 """

@@ -30,11 +30,22 @@ PATH = 4096
 SLOTS = 4                 # CSV files in progress at once
 SLOT_BYTES = 1 << 20      # buffered rows per file before they go to the OS
 ROW_BYTES = 8 << 20       # the compiled loop's block of rows (step_loop.MAX_ROW_VALUES doubles)
-WHERE_BYTES = 64          # step_loop.Where
 LOG_LINES = 16            # the last messages the FMUs logged
 LOG_TEXT = 240            # bytes of one (longer ones are cut)
 EPITAPH = 16384           # bytes of the epitaph line (a longer one is not kept)
 CRASH = "@cosim-crash@"   # in the epitaph: the parent's message, as a CSV cell
+
+
+FILL, PUSH, STEP, PULL = range(4)  # the phases of a step in the compiled loop (step_loop.c's enum)
+FUNCTIONS = {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"}    # ... and the FMI calls they make
+
+
+class Where(ctypes.Structure):
+    """Where the compiled step loop is (step_loop.c's struct Where; cosim.run.step_loop checks the layout):
+    defined here, with the phases, so that the supervising parent reads it without the step loop's imports."""
+
+    _fields_ = [("step", ctypes.c_long), ("port", ctypes.c_int), ("phase", ctypes.c_int), ("failed", ctypes.c_int),
+                ("status", ctypes.c_int), ("errors_before", ctypes.c_int)]
 
 
 class Slot(ctypes.Structure):
@@ -48,12 +59,12 @@ class LogLine(ctypes.Structure):
 
 class Header(ctypes.Structure):
     _fields_ = [("finished", ctypes.c_int), ("cleaned", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
-                ("time", ctypes.c_double), ("n_names", ctypes.c_int), ("n_calls", ctypes.c_int),
+                ("time", ctypes.c_double), ("begun", ctypes.c_int), ("n_names", ctypes.c_int), ("n_calls", ctypes.c_int),
                 ("names", (ctypes.c_char * NAME) * MAX_NAMES), ("calls", (ctypes.c_char * CALL) * MAX_CALLS),
                 ("loop_owned", ctypes.c_int), ("loop_first", ctypes.c_long), ("loop_recorded", ctypes.c_long),
                 ("loop_width", ctypes.c_long), ("loop_dec", ctypes.c_long), ("loop_slot", ctypes.c_int),
                 ("loop_start", ctypes.c_double), ("loop_step", ctypes.c_double),
-                ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_where", ctypes.c_char * WHERE_BYTES),
+                ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_where", Where),
                 ("lock", ctypes.c_char * PATH), ("slots", Slot * SLOTS), ("n_logged", ctypes.c_long),
                 ("log", LogLine * LOG_LINES), ("epitaph_path", ctypes.c_char * PATH),
                 ("epitaph", ctypes.c_char * EPITAPH)]
@@ -150,6 +161,13 @@ def epitaph(path, line):
         h.epitaph_path = os.fsencode(str(path))
 
 
+def begun():
+    """The command's modules are imported and it begins (cosim.cli.run_command): a death from now on is
+    the run's, not the start-up's."""
+    if HEADER is not None:
+        HEADER.begun = 1
+
+
 def finished(cleaned=False):
     """The run's process ends as it meant to (its exit code and message are its own); ``cleaned``: its
     exit handlers have run (its extracted FMUs are removed: the parent need not look for them)."""
@@ -169,8 +187,8 @@ def name_of(index, table):
 
 
 # --- the compiled step loop's block ---------------------------------------------------------------
-def attach_loop(where_type, rows_type, width, decimation, experiment, observers, ports):
-    """(Header, a ``where_type`` and a ``rows_type`` (or None) in the arena) for a compiled step loop,
+def attach_loop(rows_type, width, decimation, experiment, observers, ports):
+    """(Header, its Where and a ``rows_type`` (or None) in the arena) for a compiled step loop,
     whose ports step the components numbered ``ports`` (-1: stepped from Python); None where there is
     no arena, another loop holds it (runs in threads) or the rows do not fit."""
     h = HEADER
@@ -182,7 +200,7 @@ def attach_loop(where_type, rows_type, width, decimation, experiment, observers,
     for i, number in enumerate(ports[:MAX_PORTS]):
         h.loop_ports[i] = number
     rows = rows_type.from_buffer(ARENA, ROWS_AT) if rows_type is not None else None
-    return h, where_type.from_buffer(ARENA, Header.loop_where.offset), rows
+    return h, h.loop_where, rows
 
 
 class _NoLoop:

@@ -13,10 +13,8 @@ provider at run time (tests, notebooks).
 ``load_fmus`` resolves and checks every component's FMU and reports every missing or unusable
 one together, each with its JSON path.  ``FmuFile`` checks and extracts one archive.
 """
-import atexit
 import copy
 import errno
-import fcntl
 import json
 import os
 import shutil
@@ -30,6 +28,7 @@ import fmpy
 
 from ..errors import ConfigError, CosimError, FmuError, did_you_mean
 from . import binaries, entry_points, fmi3_description, fmu_cache, model_checks
+from .scratch import scratch_folder
 
 ENTRY_POINT_GROUP = "cosim.builtin_fmus"
 BUILTIN_PREFIX = "builtin:"   # "fmu": "builtin:NAME" names an FMU of a provider
@@ -315,46 +314,3 @@ def _check_entries(path, infos, required, what):
 def _remove(folder):
     if folder is not None:
         shutil.rmtree(folder, True)
-
-
-# --- temporary folders ------------------------------------------------------------------------
-SCRATCH_PREFIX = "cosim-"
-_OWNER = []    # this process's lock file: its folders are removed by the next process once it is dead
-
-
-def scratch_folder(label):
-    """A new temporary folder of this process, removed at exit, and by a later process if this one is
-    killed first (it holds a lock on a file named like it; a dead process's lock is free)."""
-    if not _OWNER:
-        remove_orphans()
-        fd, name = tempfile.mkstemp(prefix=SCRATCH_PREFIX, suffix=".lock")
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        _OWNER.append((fd, name))
-        atexit.register(os.unlink, name)
-    folder = Path(tempfile.mkdtemp(prefix=f"{Path(_OWNER[0][1]).stem}_{label}"))
-    atexit.register(shutil.rmtree, folder, True)
-    return folder
-
-
-def remove_orphans(before=None):
-    """Remove the folders of processes that were killed before they could remove them (also called by
-    cosim.supervisor, while its child runs and when that child has died).  With ``before`` (a
-    time.time()), only those of lock files made before it: a process that began later may be between
-    making its lock file and locking it."""
-    root = Path(tempfile.gettempdir())
-    for lock in root.glob(f"{SCRATCH_PREFIX}*.lock"):
-        try:
-            fd = os.open(lock, os.O_RDWR)
-        except OSError:
-            continue
-        try:
-            if before is not None and os.fstat(fd).st_ctime >= before:
-                raise OSError("made since")
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:     # its process is alive (or may be)
-            os.close(fd)
-            continue
-        for folder in root.glob(f"{lock.stem}_*"):
-            shutil.rmtree(folder, True)
-        lock.unlink(missing_ok=True)
-        os.close(fd)

@@ -32,6 +32,7 @@ from pathlib import Path
 from fmpy.fmi1 import FMICallException
 
 from ..fmi import blackbox
+from ..fmi.blackbox import FILL, FUNCTIONS, PULL, PUSH, STEP, Where   # (in the arena: see there)
 from ..fmi.fmi2_cs import FMI2CoSimulation
 from . import compiler, kernel_cache
 from .algorithms import GaussSeidel, Jacobi
@@ -42,8 +43,6 @@ SCHEMES = {GaussSeidel: 0, Jacobi: 1}
 BLOCK_SECONDS = 0.02       # a block ends after the step that passes it: signals, progress, rows seen that often
 MAX_ROW_VALUES = 1 << 20   # the rows of one block: at most 8 MiB
 NONE, FAILED_PUSH, FAILED_STEP, FAILED_PULL, NON_FINITE, FAILED_PYTHON, LATE = range(7)
-FILL, PUSH, STEP, PULL = range(4)
-FUNCTIONS = {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"}
 _LIBRARY = {}              # "library": the loaded kernel or None, "why": why there is none
 _FORCED = []               # non-empty within python_loop()
 
@@ -58,11 +57,6 @@ class Port(ctypes.Structure):
                 ("offsets", ctypes.c_void_p), ("errors", ctypes.c_void_p), ("time", ctypes.c_double),
                 ("warnings", ctypes.c_void_p), ("warned", ctypes.c_int), ("warned_in", ctypes.c_int * 4),
                 ("warned_at", ctypes.c_double * 4)]
-
-
-class Where(ctypes.Structure):
-    _fields_ = [("step", ctypes.c_long), ("port", ctypes.c_int), ("phase", ctypes.c_int), ("failed", ctypes.c_int),
-                ("status", ctypes.c_int), ("errors_before", ctypes.c_int)]
 
 
 class Pace(ctypes.Structure):
@@ -351,7 +345,7 @@ class CompiledLoop:
 
     def _to_blackbox(self, observers):
         """Where and the rows into the shared arena (cosim.fmi.blackbox): its Header, or NO_LOOP."""
-        shared = blackbox.attach_loop(Where, type(self.rows) if self.columns is not None else None, self.width,
+        shared = blackbox.attach_loop(type(self.rows) if self.columns is not None else None, self.width,
                                       self.dec, self.exp, observers, [self.native[i].component._box if i in self.native
                                                                       else -1 for i in range(len(self.ports))])
         if shared is None:

@@ -30,8 +30,6 @@ import time
 
 from ..errors import Interrupted, SimulationError
 from ..fmi import blackbox
-from ..fmi.fmi2_cs import FMI2CoSimulation
-from .step_loop import CompiledLoop
 
 GRACE = 1.0          # [s] for the run to end by itself after a second signal
 PATIENCE = 3.0       # [s] ... after the first one
@@ -58,6 +56,9 @@ _METHOD_CALLS = {"do_step": "fmi2DoStep", "close": "fmi2Terminate", "instantiate
 
 def _in_process_call(thread_id):
     """(component, FMI function) of the call the run's thread is in, or (None, None)."""
+    from ..fmi.fmi2_cs import FMI2CoSimulation   # here, not at the top: cosim.supervisor's parent reads GRACE
+    from .step_loop import CompiledLoop          # without the FMI code (a run has both imported already)
+
     frame = sys._current_frames().get(thread_id)
     while frame is not None:
         name = frame.f_code.co_name
@@ -72,6 +73,8 @@ def _in_process_call(thread_id):
 
 def _compiled_loop(thread_id):
     """The compiled step loop the run's thread is in, or None."""
+    from .step_loop import CompiledLoop          # (see _in_process_call)
+
     frame = sys._current_frames().get(thread_id)
     while frame is not None and not isinstance(frame.f_locals.get("self"), CompiledLoop):
         frame = frame.f_back

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import CosimError, FmuError, Interrupted
-from ..fmi.loader import FmuFile, scratch_folder
+from ..fmi.loader import FmuFile
+from ..fmi.scratch import scratch_folder
 from ..results.recorder import Observer
 from ..run import execution
 from .plan import with_parameters

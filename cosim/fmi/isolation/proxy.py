@@ -25,7 +25,7 @@ import time
 from collections import deque
 from pathlib import Path
 
-from ...errors import FmuError, SimulationError
+from ...errors import FmuError, SimulationError, describe_exit
 from . import protocol as p
 from . import shared as sh
 
@@ -41,19 +41,6 @@ def _environment():
     root = str(Path(__file__).resolve().parents[3])
     env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     return env
-
-
-def describe_exit(code):
-    """'died of SIGSEGV (segmentation fault)' or 'exited with code 0'."""
-    if code is None:
-        return "stopped answering"
-    if code < 0:
-        try:
-            sig = signal.Signals(-code)
-            return f"died of {sig.name} ({signal.strsignal(sig).lower()})"
-        except ValueError:
-            return f"died of signal {-code}"
-    return f"exited with code {code}"
 
 
 class ProcessComponent(sh.SharedValues):
