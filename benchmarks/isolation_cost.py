@@ -13,8 +13,10 @@ Printed, nothing asserted (docs/errors.md quotes the figures):
   crash        the NDO-PD loop with a C FMU that segfaults at t = 1 s, in-process and isolated:
                the rows in the results file against the steps completed before the crash
   supervisor   the paper study (python -m cosim.master paper.json --no-figures) with crash
-               containment (cosim.supervisor, the default) and without (COSIM_SUPERVISOR=off),
-               alternated: wall time and CPU time (of the command and its children) medians
+               containment (cosim.supervisor, the default) and without (COSIM_SUPERVISOR=off), in
+               pairs of alternating order: wall time, CPU time and minor page faults (of the command
+               and its children) medians, the median of the pairs' CPU ratios; and the fixed cost
+               per command, from many pairs of one-step runs
 The machine's load average is printed with the figures.  ``measure`` returns them for
 ``python -m studies.report --only isolation`` (docs/data/isolation.json), ``render`` the text of
 docs/errors.md's region isolation-cost.
@@ -192,32 +194,72 @@ SYSTEMS = ("paper.json", "examples/native_plant.json", "examples/paper_fmi3.json
 NULL = "null C FMU"
 
 
-def supervisor_cost(repeats):
-    """{"on"/"off": {"wall_s", "cpu_s", "best_wall_s", "best_cpu_s"}}: medians and bests of the paper study with and
-    without the supervisor, alternated (this shared machine's speed varies by tens of percent from run to run, more
-    than the cost measured: the best of many runs is the least disturbed)."""
+def _command_times(args, mode, folder):
+    """(wall [s], CPU [s], minor page faults) of one ``python -m cosim.master ARGS`` with the supervisor
+    ``mode`` "on" or "off": the command's and every process it waited for (the supervised child)."""
     import resource
 
-    times = {"on": [], "off": []}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **({"COSIM_SUPERVISOR": "off"} if mode == "off" else {})}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "cosim.master", *args, "-o", str(folder)], cwd=ROOT, env=env,
+                          capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return (wall, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime,
+            after.ru_minflt - before.ru_minflt)
+
+
+STUDY = ("paper.json", "-q", "--no-figures")
+STARTUP = ("paper.json", "-v", "NDO-NTSMC", "--algorithm", "jacobi", "--stop", "0.001", "-q", "--no-figures")
+
+
+def supervisor_cost(repeats, startup_repeats=None):
+    """{"on"/"off": {"wall_s", "cpu_s", "best_wall_s", "best_cpu_s", "minflt"}, "paired_cpu_ratio",
+    "startup": {"on"/"off": {"cpu_s", "minflt"}, "cpu_ms"}}: the paper study with and without the
+    supervisor, in pairs whose order alternates (on-off, off-on: a drift of the machine's speed cancels),
+    medians and bests; the median of each pair's CPU ratio (this shared machine's speed varies by tens
+    of percent from run to run, more than the cost measured: CPU time is what waits do not inflate, a
+    pair's two runs are the nearest in time); and the fixed cost per command alone (a run of one step,
+    many more pairs: what the supervisor adds is the fork and the start-up, nothing per step)."""
+    times, ratios = {"on": [], "off": []}, []
+    startup = {"on": [], "off": []}
     with tempfile.TemporaryDirectory() as folder:
+        for k in range(startup_repeats or 3 * repeats):
+            for mode in ("on", "off") if k % 2 == 0 else ("off", "on"):
+                startup[mode].append(_command_times(STARTUP, mode, Path(folder) / f"s{mode}{k}"))
         for k in range(repeats):
-            for mode in ("on", "off"):
-                env = {**os.environ, "PYTHONPATH": str(ROOT), **({"COSIM_SUPERVISOR": "off"} if mode == "off" else {})}
-                before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                t0 = time.perf_counter()
-                done = subprocess.run([sys.executable, "-m", "cosim.master", str(ROOT / "paper.json"), "-q",
-                                       "--no-figures", "-o", str(Path(folder) / f"{mode}{k}")], cwd=ROOT, env=env,
-                                      capture_output=True)
-                wall = time.perf_counter() - t0
-                after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                assert done.returncode == 0, done.stderr[-2000:]
-                cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-                times[mode].append((wall, cpu))
-    return {m: {"wall_s": statistics.median(w for w, _ in v), "cpu_s": statistics.median(c for _, c in v),
-                "best_wall_s": min(w for w, _ in v), "best_cpu_s": min(c for _, c in v)} for m, v in times.items()}
+            pair = {mode: _command_times(STUDY, mode, Path(folder) / f"{mode}{k}")
+                    for mode in (("on", "off") if k % 2 == 0 else ("off", "on"))}
+            for mode, figures in pair.items():
+                times[mode].append(figures)
+            ratios.append(pair["on"][1] / pair["off"][1])
+    out = {m: {"wall_s": statistics.median(w for w, _, _ in v), "cpu_s": statistics.median(c for _, c, _ in v),
+               "best_wall_s": min(w for w, _, _ in v), "best_cpu_s": min(c for _, c, _ in v),
+               "minflt": statistics.median(f for _, _, f in v)} for m, v in times.items()}
+    out["paired_cpu_ratio"] = statistics.median(ratios)
+    out["startup"] = {m: {"cpu_s": statistics.median(c for _, c, _ in v), "minflt": statistics.median(f for _, _, f in v)}
+                      for m, v in startup.items()}
+    out["startup"]["cpu_ms"] = 1e3 * (out["startup"]["on"]["cpu_s"] - out["startup"]["off"]["cpu_s"])
+    out["startup"]["repeats"] = len(startup["on"])
+    return out
 
 
-def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
+def supervisor_lines(sup):
+    """The lines printed of ``supervisor_cost``'s figures."""
+    on, off, st = sup["on"], sup["off"], sup["startup"]
+    return [f"paper study, supervised: {on['wall_s']:.2f} s wall, {on['cpu_s']:.2f} s CPU; COSIM_SUPERVISOR=off: "
+            f"{off['wall_s']:.2f} s wall, {off['cpu_s']:.2f} s CPU; supervised / off: wall "
+            f"{on['wall_s'] / off['wall_s']:.3f}, CPU {on['cpu_s'] / off['cpu_s']:.3f} (median of the pairs' CPU "
+            f"ratios {sup['paired_cpu_ratio']:.3f}); best CPU {on['best_cpu_s']:.2f} / {off['best_cpu_s']:.2f} s; "
+            f"minor page faults {on['minflt']:.0f} / {off['minflt']:.0f}",
+            f"one step ({st['repeats']} pairs), the fixed cost per command: CPU {st['on']['cpu_s'] * 1e3:.0f} / "
+            f"{st['off']['cpu_s'] * 1e3:.0f} ms ({st['cpu_ms']:+.1f} ms, {st['cpu_ms'] / 10 / off['cpu_s']:+.2f} % of "
+            f"the study's CPU time), minor page faults {st['on']['minflt']:.0f} / {st['off']['minflt']:.0f}"]
+
+
+def measure(stop=2.0, repeats=5, supervisor_repeats=12, echo=print):
     """Every figure of the module's docstring, as a dict (``echo`` gets the lines as they are measured)."""
     data = {"load_before": os.getloadavg()[0], "stop": stop, "repeats": repeats}
     echo(f"load average before: {data['load_before']:.2f} ({os.cpu_count()} cores)")
@@ -237,11 +279,7 @@ def measure(stop=2.0, repeats=5, supervisor_repeats=9, echo=print):
              f"(t = 0 .. 1 s) in {'NDO-PD.csv' if final else 'NDO-PD.csv.part'}: {1001 - n} lost")
     data["supervisor"] = sup = supervisor_cost(supervisor_repeats)
     data["supervisor_repeats"] = supervisor_repeats
-    echo(f"paper study, supervised: {sup['on']['wall_s']:.2f} s wall, {sup['on']['cpu_s']:.2f} s CPU; "
-         f"COSIM_SUPERVISOR=off: {sup['off']['wall_s']:.2f} s wall, {sup['off']['cpu_s']:.2f} s CPU; "
-         f"supervised / off: wall {sup['on']['wall_s'] / sup['off']['wall_s']:.3f}, "
-         f"CPU {sup['on']['cpu_s'] / sup['off']['cpu_s']:.3f}; best CPU {sup['on']['best_cpu_s']:.2f} / "
-         f"{sup['off']['best_cpu_s']:.2f} s")
+    echo("\n".join(supervisor_lines(sup)))
     data["load_after"] = os.getloadavg()[0]
     echo(f"load average after: {data['load_after']:.2f}")
     return data
@@ -281,7 +319,14 @@ def render(data):
                 f"{100 * (sup['on']['wall_s'] / sup['off']['wall_s'] - 1):+.1f} % wall"
                 + (f"; the best runs {sup['on']['best_cpu_s']:.2f} s against {sup['off']['best_cpu_s']:.2f} s CPU "
                    f"({100 * (sup['on']['best_cpu_s'] / sup['off']['best_cpu_s'] - 1):+.1f} %)."
-                   if "best_cpu_s" in sup["on"] else ".")]
+                   if "best_cpu_s" in sup["on"] else ".")
+                + (f"  Pair by pair (the order alternating), the median CPU ratio was {sup['paired_cpu_ratio']:.3f}; "
+                   f"the fixed cost per command (a run of one step, medians of {sup['startup']['repeats']} pairs): "
+                   f"{sup['startup']['cpu_ms']:+.0f} ms CPU, "
+                   f"{100 * sup['startup']['cpu_ms'] / 1e3 / sup['off']['cpu_s']:+.2f} % of the study's, "
+                   f"{sup['startup']['on']['minflt'] - sup['startup']['off']['minflt']:+.0f} minor page faults "
+                   f"(the fork before the command's imports: cosim.supervisor)."
+                   if "startup" in sup else "")]
     return "\n".join(out) + "\n"
 
 
@@ -289,8 +334,15 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--stop", type=float, default=2.0)
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--supervisor-repeats", type=int, default=9)
+    p.add_argument("--supervisor-repeats", type=int, default=12)
+    p.add_argument("--only-supervisor", action="store_true", help="the supervisor's figures alone")
     args = p.parse_args()
+    if args.only_supervisor:
+        print(f"load average before: {os.getloadavg()[0]:.2f}")
+        data = {"supervisor": supervisor_cost(args.supervisor_repeats)}
+        print("\n".join(supervisor_lines(data["supervisor"])))
+        print(f"load average after: {os.getloadavg()[0]:.2f}")
+        return
     measure(args.stop, args.repeats, args.supervisor_repeats)
 
 
