@@ -16,15 +16,23 @@ Modules, in the order a study goes through them:
   executors  in this process, or on dask
   results    runs.csv, appended and resumable
   study      running a plan with an executor into runs.csv
-  cli        python -m cosim.sweep
+  cli        python -m cosim.sweep (light: a supervised study forks before the rest is imported)
+  command    what that command does: the runs into runs.csv, the summary, the figures
 """
-from .executors import ClusterError, DaskExecutor, SerialExecutor
-from .plan import Plan, RunSpec, make_plan, points, run_id
-from .results import RESULTS_FILE, ResultsFile, read_results
-from .spec import Axis, Sweep, load
-from .study import Outcome, run_plan
-from .worker import bundle, execute, run_on_worker, worker_files
 
-__all__ = ["Axis", "ClusterError", "DaskExecutor", "Outcome", "Plan", "RESULTS_FILE", "ResultsFile", "RunSpec",
-           "SerialExecutor", "Sweep", "bundle", "execute", "load", "make_plan", "points", "read_results", "run_id",
-           "run_on_worker", "run_plan", "worker_files"]
+_FROM = {"ClusterError": "executors", "DaskExecutor": "executors", "SerialExecutor": "executors", "Plan": "plan",
+         "RunSpec": "plan", "make_plan": "plan", "points": "plan", "run_id": "plan", "RESULTS_FILE": "results",
+         "ResultsFile": "results", "read_results": "results", "Axis": "spec", "Sweep": "spec", "load": "spec",
+         "Outcome": "study", "run_plan": "study", "bundle": "worker", "execute": "worker", "run_on_worker": "worker",
+         "worker_files": "worker"}
+__all__ = sorted(_FROM)
+
+
+def __getattr__(name):
+    """The names above from their modules, imported on first use: ``python -m cosim.sweep`` imports this
+    package before its command line, which forks a supervised study before numpy and dask are imported."""
+    if name not in _FROM:
+        raise AttributeError(f"module 'cosim.sweep' has no attribute '{name}'")
+    from importlib import import_module
+
+    return getattr(import_module(f".{_FROM[name]}", __name__), name)
