@@ -7,6 +7,7 @@ parent that imported one would die itself instead of reporting.  (Crashes in FMU
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
@@ -46,12 +47,12 @@ def startup(tmp_path):
     marker, tmp = tmp_path / "imported", tmp_path / "tmp"
     tmp.mkdir()
 
-    def start(mode):
+    def start(mode, args=None):
         e = env()
         e.update(PYTHONPATH=os.pathsep.join([str(fake), e["PYTHONPATH"]]), COSIM_TEST_STARTUP=mode,
                  COSIM_TEST_MARKER=str(marker), TMPDIR=str(tmp))
-        return subprocess.Popen(command("paper.json", "-v", "NDO-NTSMC", "--stop", "0.01", "-q", "--no-figures",
-                                        "-o", tmp_path / "out"), cwd=ROOT, env=e, stdout=subprocess.PIPE,
+        args = args or command("paper.json", "-v", "NDO-NTSMC", "--stop", "0.01", "-q", "--no-figures")
+        return subprocess.Popen([*args, "-o", tmp_path / "out"], cwd=ROOT, env=e, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
     return tmp_path, start, marker
 
@@ -82,6 +83,19 @@ def test_a_child_that_dies_while_it_imports_is_an_internal_error(startup, mode, 
                    f"modules, before it read the description); nothing was run; check the Python environment "
                    f"(python -c \"import cosim.command\")\n")
     assert int(marker.read_text().split()[0]) != proc.pid        # the child imported it, not the parent
+    assert_nothing_ran(tmp_path, err)
+
+
+def test_a_supervised_sweep_forks_before_its_imports_too(startup):
+    """python -m cosim.sweep --serial --in-process (supervised as the master is)."""
+    tmp_path, start, marker = startup
+    proc = start("segfault", [sys.executable, "-m", "cosim.sweep", "sweeps/friction.json", "--serial", "--in-process",
+                              "-q", "--no-figures"])
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == INTERNAL, err
+    assert err.startswith("internal error: the run's process died of SIGSEGV (segmentation fault) while it was "
+                          "starting"), err
+    assert int(marker.read_text().split()[0]) != proc.pid
     assert_nothing_ran(tmp_path, err)
 
 
