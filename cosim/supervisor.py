@@ -13,9 +13,9 @@ internal error (exit 1) that says so; nothing was run.
 
 Signals reach the parent (the child has a process group of its own) and are passed on (blocked from
 the fork until each process has its handlers: none is lost, none counted twice; one that came before
-the fork the child acts on, and the parent counts); a child that
-has not ended ``KILL_AFTER`` seconds after the second one (an FMU stuck in a call that its watchdog
-cannot end) is killed, its rows written.  While the child runs, the parent removes the extracted
+the fork the child acts on, and the parent counts); a child that has not ended ``KILL_AFTER`` seconds
+after the second one (an FMU stuck in a call that its watchdog cannot end, an import that hangs) is
+killed, its rows written.  While the child runs, the parent removes the extracted
 FMUs of killed runs (cosim.fmi.scratch.remove_orphans, of lock files made before the fork); those of
 its child only when the child left without its exit handlers (a crash, the watchdog's emergency
 exit).  A parent killed ends the child as SIGTERM does (PR_SET_PDEATHSIG).  COSIM_SUPERVISOR=off
@@ -23,7 +23,8 @@ runs the command in one process (as do a system without fork and a process that 
 threads).
 
 What it costs (docs/errors.md, "Crash containment without isolation"): the fork of a small process
-(before the imports: the child copies none of a shared heap), nothing per step, and per CSV row the
+(before the imports: the child copies the pages it writes of the interpreter's start-up heap, not
+those of fmpy and numpy), nothing per step, and per CSV row the
 copy into the shared buffer of the text that the compiled loop's blocks are written as at once
 (cosim.results.recorder.CsvRecorder.samples).
 """
@@ -96,8 +97,9 @@ class Parent:
     """Waits for the child, passes signals on, and completes the run of a child that died."""
 
     def __init__(self, pid):
-        self.pid, self.killed, self.second = pid, False, None
+        self.pid, self.killed = pid, False
         self.signals = cli.held_signals()   # before the fork: the child holds them too, and acts on them
+        self.second = time.monotonic() if len(self.signals) >= 2 else None
         self._woken, woken = os.pipe()      # a signal wakes the wait (select, restarted, would not see it)
         for end in (self._woken, woken):
             os.set_blocking(end, False)
