@@ -21,6 +21,17 @@ def main(argv=None):
     return command.main(sys.argv[1:] if argv is None else argv)
 
 
+def __getattr__(name):
+    """The command's other names (parse_args, run_study, load_description, ...): cosim.command's, imported
+    when first asked for (a dunder name is never the command's: asked by tools, it imports nothing)."""
+    if not name.startswith("__"):
+        from . import command
+
+        if hasattr(command, name):
+            return getattr(command, name)
+    raise AttributeError(f"module 'cosim.master' has no attribute '{name}'")
+
+
 def cli():
     """The command: ``main()`` in a process its parent outlives (cosim.supervisor), then leave without
     finalizing the interpreter (see cosim.cli.leave_process)."""

@@ -14,7 +14,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 #: never imported by ``import cosim.master, cosim.command`` (the command's own modules; cosim.master alone is its
-#: light entry point, which imports no FMU code: tests/test_supervisor_startup.py)
+#: light entry point, which imports no FMU code: tests/test_errors_startup.py)
 NOT_AT_IMPORT = ("pandas", "matplotlib", "dask", "distributed", "jsonschema", "http.server", "cosim.results.live",
                  "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.sweep", "cosim.description.ssp_import")
 #: never imported by a run of the paper's FMI 2.0 study without figures

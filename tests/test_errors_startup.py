@@ -14,7 +14,7 @@ import pytest
 from errorfmus.cosimerr_harness import ROOT, command, env
 
 INTERNAL = 1
-STANDIN = '''"""A stand-in for {name} (tests/test_supervisor_startup.py): COSIM_TEST_STARTUP says what its import does."""
+STANDIN = '''"""A stand-in for {name} (tests/test_errors_startup.py): COSIM_TEST_STARTUP says what its import does."""
 import ctypes, importlib, os, sys, time
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
