@@ -9,12 +9,11 @@ data is checked, and its problems reported, every time.  A file that does not ho
 believed, and a cache that cannot be read or written only costs the check (COSIM_VALID_CACHE=off: no
 cache).  The least recently added files beyond ``KEEP`` are removed when one is added.
 """
-import hashlib
 import importlib.util
 import json
 import os
 
-from ..fmi import fmu_cache
+from ..fmi import digest, fmu_cache
 
 KEEP = 256
 CHECKERS = ("jsonschema", "referencing")
@@ -34,7 +33,7 @@ def key(data, *schemas):
             checkers.append(f"{origin}:{st.st_size}:{st.st_mtime_ns}")
     except (TypeError, ValueError, AttributeError, ImportError, OSError, RecursionError):
         return None
-    return hashlib.sha256("\0".join([text, *checkers]).encode()).hexdigest()
+    return digest.sha256("\0".join([text, *checkers]).encode())
 
 
 def known(key):

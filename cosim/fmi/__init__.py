@@ -2,6 +2,7 @@
 
   loader            FMU files: paths and builtin:NAME providers (entry point group cosim.builtin_fmus), checks
   entry_points      the installed plug-ins (entry point groups), read in one scan per process
+  digest            SHA-256 of the caches' keys (CPython's own for small data: no OpenSSL to load)
   fmu_cache         extracted FMUs kept between runs in the user cache, keyed by content, checked before each use
   binaries          the FMU's binary for this platform: the ELF check before it is loaded, advice when missing
   model_checks      which flaws of a model description refuse an FMU and which are warnings (strict or not)

@@ -14,13 +14,13 @@ importlib_metadata backport's that replaces it, search sys.path), asks importlib
 (and remembers its answer); a file of the cache that does not read as such an answer is not believed.  An
 entry point is loaded as importlib.metadata loads it (its module imported, then its attribute).
 """
-import hashlib
 import importlib
 import json
 import os
 import sys
 from functools import reduce
 
+from .digest import sha256
 from .fmu_cache import recall, remember
 
 PREFIX = "cosim."          # the groups that are remembered
@@ -94,7 +94,7 @@ def fingerprint():
                 seen.append(f"{name}:{ep.st_size}:{ep.st_mtime_ns}")
             except OSError:
                 seen.append(name)
-    return hashlib.sha256("\0".join(seen).encode("utf-8", "surrogateescape")).hexdigest()
+    return sha256("\0".join(seen).encode("utf-8", "surrogateescape"))
 
 
 def _searches_sys_path(finder):

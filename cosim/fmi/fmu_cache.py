@@ -34,7 +34,6 @@ in use, a lock that stays taken, a file system whose clock does not move).
 """
 import errno
 import fcntl
-import hashlib
 import json
 import os
 import shutil
@@ -42,6 +41,8 @@ import stat
 import tempfile
 import time
 from pathlib import Path
+
+from .digest import file_sha256, sha256
 
 KEEP = 32                    # folders kept; the least recently used beyond are removed when one is added
 KEYS_KEEP = 256              # remembered archive keys; the oldest beyond are removed when one is added
@@ -139,7 +140,7 @@ def private_folder(name):
 def _identity(st):
     """The name under which the key of the archive file of status ``st`` is remembered."""
     text = f"{st.st_dev}:{st.st_ino}:{st.st_size}:{st.st_mtime_ns}:{st.st_ctime_ns}"
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
+    return sha256(text.encode())[:32]
 
 
 def _remembered_key(st):
@@ -153,7 +154,7 @@ def _digest(raw, st):
     """The key of the archive open as ``raw`` (status ``st`` before reading): the SHA-256 of its bytes,
     remembered when the file was not changed while it was read nor just before (``RACY``)."""
     raw.seek(0)
-    key = hashlib.file_digest(raw, "sha256").hexdigest()[:32]
+    key = file_sha256(raw)[:32]
     now = os.fstat(raw.fileno())
     if (now.st_ino, now.st_size, now.st_mtime_ns, now.st_ctime_ns) == (st.st_ino, st.st_size, st.st_mtime_ns,
                                                                         st.st_ctime_ns) \

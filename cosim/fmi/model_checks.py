@@ -14,7 +14,6 @@ as fmpy read it, under the SHA-256 of its XML, the interpreter and the files of 
 the next run of the same FMU needs no XML Schema check and no lxml import (COSIM_VALID_CACHE=off: no
 cache).  A description with flaws is read and checked, its warnings given, every time.
 """
-import hashlib
 import importlib.util
 import os
 import pickle
@@ -25,7 +24,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription, ValidationError
 
 from ..errors import FmuError
-from . import fmu_cache
+from . import digest, fmu_cache
 
 KEEP = 256           # remembered model descriptions; the oldest beyond are removed when one is added
 
@@ -88,7 +87,7 @@ def _key(xml):
             seen.append(f"{origin}:{st.st_size}:{st.st_mtime_ns}".encode())
     except (OSError, AttributeError, ImportError, ValueError):
         return None
-    return hashlib.sha256(b"\0".join(seen)).hexdigest()
+    return digest.sha256(b"\0".join(seen))
 
 
 def _recalled(key):

@@ -7,13 +7,13 @@ A library that is missing, or no longer the file that was built (cut by a crash 
 changed since), is built again.  Processes that build at once (dask workers) each compile into a
 file of their own that is renamed into place: a reader sees a whole library or none.
 """
-import hashlib
 import os
 import platform
 import sys
 import tempfile
 from pathlib import Path
 
+from ..fmi.digest import sha256
 from ..fmi.fmu_cache import folder  # noqa: F401 - kernel_cache.folder(): the one user cache
 from . import compiler
 
@@ -25,8 +25,8 @@ def build(where, source_file, flags, force=False):
     if cc is None:
         raise compiler.CompileError(compiler.NO_COMPILER)
     source = Path(source_file).read_bytes()
-    key = hashlib.sha256(b"\0".join([source, " ".join(flags).encode(), cc.encode(), platform.machine().encode(),
-                                     platform.system().encode()])).hexdigest()[:16]
+    key = sha256(b"\0".join([source, " ".join(flags).encode(), cc.encode(), platform.machine().encode(),
+                             platform.system().encode()]))[:16]
     suffix = ".dll" if sys.platform == "win32" else ".dylib" if sys.platform == "darwin" else ".so"
     where = Path(where)
     target = where / f"cosim_kernel_{key}{suffix}"
@@ -69,4 +69,4 @@ def _partial(where, name):
 
 
 def _digest(path):
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return sha256(Path(path).read_bytes())
