@@ -25,11 +25,12 @@ The master knows neither this project's FMUs nor its analyses: FMUs reach it as 
 the entry point group cosim.builtin_fmus (cosim.fmi.loader), analyses of the runs (this project's is
 paper_analysis) as "analysis": {"plugin": NAME} through the group cosim.analyses (cosim.results.analysis).
 
-A command (python -m cosim.master, ...) takes SIGINT and SIGTERM from this first import on (cosim.cli).
+A command (python -m cosim.master, ...) takes SIGINT and SIGTERM from this first import on, and makes its
+imports without garbage collection (cosim.cli).
 """
-from .cli import hold_signals_of_a_command
+from .cli import start_command
 
-hold_signals_of_a_command()
+start_command()
 
 
 def __getattr__(name):

@@ -13,8 +13,13 @@ signal is only recorded (``hold_signals``: no library's ``except`` clause can sw
 imports), and ``run_command`` then ends the command with it at once; from there a signal raises
 ``Interrupted``, which a blocking call (``open()`` of a FIFO, a wait for a cluster) does not outlast.
 A run records the first signal itself (cosim.run.execution) and the watchdog acts on a second.
+
+A command's imports run without cyclic garbage collection (``start_command``): numpy and fmpy make
+some 200,000 objects and no garbage, and the collections they would trigger cost about 3 % of a
+one-FMU run.  ``run_command`` turns it back on, the imported objects frozen out of its way.
 """
 import atexit
+import gc
 import os
 import signal
 import sys
@@ -27,6 +32,7 @@ from .fmi import blackbox
 #: (pyproject.toml's [project.scripts] for cosim, checked by tests/test_errors_signals.py).
 COMMANDS = {"cosim.master", "cosim.sweep", "cosim.description.ssp_export", "ndo-cosim", "ndo-sweep", "ndo-ssp"}
 _HELD = []     # the signals received before run_command took over
+_COLLECTION_PAUSED = []    # True while start_command keeps the garbage collector off
 
 
 def add_common_options(parser, progress=True):
@@ -83,10 +89,22 @@ def held_signals():
     return list(_HELD)
 
 
-def hold_signals_of_a_command():
-    """hold_signals() in a process that is a command (called by cosim/__init__.py, on the first import)."""
+def start_command():
+    """In a process that is a command (called by cosim/__init__.py, on the first import): hold_signals(),
+    and no garbage collection until run_command (see the module docstring)."""
     if is_command():
         hold_signals()
+        if gc.isenabled():
+            gc.disable()
+            _COLLECTION_PAUSED.append(True)
+
+
+def _resume_collection():
+    """Garbage collection as before start_command, the objects made so far (the modules') left out of it."""
+    if _COLLECTION_PAUSED:
+        _COLLECTION_PAUSED.clear()
+        gc.freeze()
+        gc.enable()
 
 
 def run_command(body, args, where="outside a run", outcome="finished runs are written"):
@@ -94,6 +112,7 @@ def run_command(body, args, where="outside a run", outcome="finished runs are wr
     in_main = threading.current_thread() is threading.main_thread()
     previous = {signum: signal.signal(signum, _raise_interrupted) for signum in Interrupted.SIGNALS} if in_main else {}
     blackbox.begun()            # a supervising parent: what the process dies of from here is the command's
+    _resume_collection()
     try:
         if _HELD:                   # a signal during the imports: the command ends before it starts
             raise Interrupted(_HELD.pop(0))

@@ -14,6 +14,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: never imported by ``import cosim.master, cosim.command`` (the command's own modules; cosim.master alone is its
@@ -25,7 +28,8 @@ NOT_AT_IMPORT = ("pandas", "matplotlib", "dask", "distributed", "jsonschema", "h
 NOT_IN_A_RUN = ("pandas", "matplotlib", "dask", "distributed", "http.server", "cosim.results.live",
                 "cosim.run.table_source", "cosim.fmi.fmi3", "cosim.fmi.fmi3_description", "cosim.sweep",
                 "cosim.description.ssp_import", "cosim.fmi.isolation.proxy", "cosim.fmi.isolation.shared",
-                "cosim.fmi.isolation.protocol", "cosim.fmi.fmi2_me", "fmpy.validation")
+                "cosim.fmi.isolation.protocol", "cosim.fmi.fmi2_me", "fmpy.validation",
+                "hashlib")     # it loads OpenSSL (cosim.fmi.digest)
 #: never imported by a run of one FMI 2.0 co-simulation FMU in C (the native plant), besides NOT_IN_A_RUN
 NOT_IN_A_ONE_FMU_RUN = ("xml.etree.ElementTree", "jsonschema", "importlib.metadata", "email", "lxml")
 
@@ -77,3 +81,34 @@ def test_a_run_of_one_fmu_imports_no_xml_etree_fmi3_or_the_plug_ins_scan(tmp_pat
     assert "cosim.run.execution" in modules and "fmpy" in modules      # the probe sees the run's imports
     assert sorted(set(NOT_IN_A_RUN + NOT_IN_A_ONE_FMU_RUN) & modules) == []
     assert (tmp_path / "base.csv").exists()
+
+
+def test_a_commands_imports_run_without_garbage_collection_and_its_body_with_it():
+    """cosim.cli.start_command: no collection while a command imports; run_command collects again, the
+    imported objects frozen out of its way; a process that is no command (a notebook) keeps its collector."""
+    code = ("import gc, json, cosim.cli as cli\n"
+            "plain = gc.isenabled()\n"
+            "cli.is_command = lambda: True\n"
+            "cli.start_command()\n"
+            "during = gc.isenabled()\n"
+            "seen = []\n"
+            "code = cli.run_command(lambda args: seen.append([gc.isenabled(), gc.get_freeze_count() > 1000]) or 3, None)\n"
+            "print(json.dumps([plain, during, seen, code, gc.isenabled()]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), check=True)
+    assert json.loads(out.stdout) == [True, False, [[True, True]], 3, True]
+
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.binary(max_size=4096), st.sampled_from([0, 1, 63, 64, 65, 4096]))
+def test_the_caches_sha256_is_hashlibs_on_both_sides_of_large(data, pad):
+    """cosim.fmi.digest hashes small data with CPython's own SHA-256 and large data with hashlib's (OpenSSL):
+    the same digest either way, so no cache key changes with the size of what it hashes."""
+    import hashlib
+    import io
+
+    from cosim.fmi import digest
+
+    for blob in (data + b"\0" * pad, data * 2, b"x" * (digest.LARGE - 1) + data[:1], data + b"y" * digest.LARGE):
+        assert digest.sha256(blob) == hashlib.sha256(blob).hexdigest()
+    assert digest.file_sha256(io.BytesIO(data)) == hashlib.sha256(data).hexdigest()
