@@ -200,6 +200,24 @@ def test_input_table_drives_the_inputs(tmp_path):
     assert_same(mine, ref)
 
 
+def test_inputs_no_table_feeds_are_one_warning_that_says_why(ours, tmp_path):
+    """fmpy runs them at their start values without a word; we say so once, naming them and why, and the
+    run's own check ("input ... is not connected", one per input) stays silent."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        alone = cosim.simulate(ours["native_plant"], stop=0.002, step=0.001)
+    said = [str(w.message) for w in caught]
+    assert said == ["native_plant.fmu: inputs tau[1], tau[2] keep their start values: no --input table is given"]
+    table = tmp_path / "in.csv"
+    table.write_text("time,tau[1]\n0,1\n1,2\n", encoding="utf-8")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mine = cosim.simulate(ours["native_plant"], stop=0.002, step=0.001, inputs=table)
+    said = [str(w.message) for w in caught]
+    assert said == ["native_plant.fmu: input tau[2] keeps its start value: no column of --input in.csv names it"]
+    assert mine["q[1]"][-1] != alone["q[1]"][-1]     # the table's tau[1] reached the plant
+
+
 def test_auto_interval_is_fmpys():
     from fmpy.util import auto_interval
 

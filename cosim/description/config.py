@@ -116,6 +116,7 @@ class System:
 class Study:
     path: Path
     data: dict
+    left_open: dict = None    # input ("to" as written) -> why its maker left it unconnected (a one-FMU run's)
 
     @property
     def variant_names(self):
@@ -368,7 +369,7 @@ def _build_system(study, variant_name, variant, overrides):
         for key, value in params.items():
             components[comp].parameters.update(expand_value(key, value))
     disconnected = set(variant.get("disconnect", []))
-    connections, left_open = [], {}
+    connections, left_open = [], dict(study.left_open or {})
     for where, items in (("$.connections", data.get("connections") or []),
                          (f"$.variants.{variant_name}.connections", variant.get("connections", []))):
         for i, c in enumerate(items):

@@ -20,7 +20,8 @@ leaves out comes from the FMU, by these rules (``settings`` says which came from
   parameters    name=value text typed by the variable (Real, Integer, Boolean, String, ...), or values
   inputs        a CSV table (the input table component "table"), each column but time connected to the
                 FMU's input of the same name; stepped by Jacobi, so that the step from t_k sees the
-                table's values at t_k, as fmpy.simulate_fmu(input=...) does
+                table's values at t_k, as fmpy.simulate_fmu(input=...) does; an input no column feeds keeps
+                its start value, said in one warning for all of them
 """
 import csv
 import math
@@ -132,7 +133,21 @@ def load(path, start=None, stop=None, step=None, output_interval=None, tolerance
     problems = config.semantic_problems(data)
     if problems:
         raise ConfigError(f"{path} ({origin}): {len(problems)} problem(s)", problems)
-    return config.Study(path.resolve(), data)
+    return config.Study(path.resolve(), data, left_open=_unfed_inputs(fmu, name, data, inputs, warn))
+
+
+def _unfed_inputs(fmu, name, data, table, warn):
+    """The FMU's inputs no column of the input table feeds -> why, said in one warning (they keep their
+    start values, as in fmpy.simulate_fmu): the run's own check would warn once per input."""
+    fed = {c["to"] for c in data.get("connections", [])}
+    unfed = [v for v, var in fmu.variables.items() if var.causality == "input" and f"{name}.{v}" not in fed]
+    if not unfed:
+        return {}
+    why = f"no column of --input {os.path.basename(table)} names it" if table else "no --input table is given"
+    listed = ", ".join(unfed[:MAX_LISTED]) + (f", ... ({len(unfed) - MAX_LISTED} more)" if len(unfed) > MAX_LISTED else "")
+    warn(f"{fmu.path.name}: input{'s' if len(unfed) > 1 else ''} {listed} keep{'' if len(unfed) > 1 else 's'} "
+         f"{'their' if len(unfed) > 1 else 'its'} start value{'s' if len(unfed) > 1 else ''}: {why}")
+    return {f"{name}.{v}": why for v in unfed}
 
 
 def auto_interval(t):
