@@ -137,6 +137,28 @@ def test_the_sweep_calls_a_registered_analysis_in_the_documented_order(tmp_path,
     assert (tmp_path / "out" / "means.txt").read_text().split() == [r["mean"] for r in rows]
 
 
+def test_a_sweep_whose_recorded_signal_is_text_says_why_its_rows_have_no_values(tmp_path, capsys, mean):
+    """The sweep keeps a run's values as numbers (cosim.results.recorder.SeriesRecorder): a Boolean is 0/1 and
+    has its mean; a String recorded beside it leaves nothing to compute on, which the row's error says."""
+    from conformance.build import fmu as conformance_fmu
+
+    rows = {}
+    for recorded in (["c.b"], ["c.b", "c.s"]):
+        folder = tmp_path / str(len(recorded))
+        folder.mkdir()
+        system = write_system(folder, {"c": {"fmu": str(conformance_fmu("cs"))}}, experiment=CLOCK,
+                              outputs={"variables": recorded}, analysis={"plugin": "mean", "signal": "c.b"})
+        sweep = folder / "sweep.json"
+        sweep.write_text(json.dumps({"system": str(system), "parameters": {"c.gain": {"grid": [1.0]}}}))
+        assert sweep_cli.main([str(sweep), "-o", str(folder / "out"), "--serial", "--in-process", "-q"]) == 0, \
+            capsys.readouterr().err
+        with open(folder / "out" / "runs.csv", newline="") as fh:
+            rows[len(recorded)] = next(csv.DictReader(fh))
+    assert rows[1]["status"] == "ok" and rows[1]["error"] == "" and 0.0 <= float(rows[1]["mean"]) <= 1.0
+    assert rows[2]["status"] == "ok" and rows[2]["mean"] in ("", "nan")
+    assert rows[2]["error"] == "no analysis values: a recorded signal is not a number (a String or Binary)"
+
+
 def test_a_sweep_of_a_system_without_an_analysis_has_rows_without_metrics(tmp_path, capsys, fmus):
     sweep = tmp_path / "sweep.json"
     sweep.write_text(json.dumps({"system": str(clock(tmp_path, fmus)), "parameters": {"f.fail_time": {"grid": [5.0]}}}))

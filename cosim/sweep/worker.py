@@ -5,37 +5,28 @@ import hashlib
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..errors import CosimError, FmuError, Interrupted
 from ..fmi.loader import FmuFile
 from ..fmi.scratch import scratch_folder
-from ..results.recorder import Observer
+from ..results.recorder import SeriesRecorder
 from ..run import execution
 from .plan import with_parameters
 
 
-class ValuesObserver(Observer):
-    """Keeps the samples of a run in memory and, when it ends well, asks the analysis (a
-    cosim.results.analysis.Selected, or None) for the values of its row."""
+class ValuesObserver(SeriesRecorder):
+    """The run's recorded values (SeriesRecorder) and, when it ends well, the analysis's values of them
+    (``analysis``: a cosim.results.analysis.Selected); ``problem`` says why there are none."""
 
     def __init__(self, analysis):
-        self.analysis = analysis
-        self.values = {}
-
-    def start(self, columns, n_samples):
-        self.columns = ["time"] + list(columns)
-        self.data = np.empty((n_samples, len(self.columns)))
-        self.n = 0
-
-    def sample(self, k, row):
-        self.data[k] = row
-        self.n = k + 1
+        self.analysis, self.values, self.problem = analysis, {}, ""
 
     def end(self, status):
         if status == "ok":
-            frame = {name: self.data[:self.n, i] for i, name in enumerate(self.columns)}
-            self.values = dict(self.analysis.plugin.values(self.analysis.settings, frame))
+            frame = self.frame()
+            if frame is None:
+                self.problem = "no analysis values: a recorded signal is not a number (a String or Binary)"
+            else:
+                self.values = dict(self.analysis.plugin.values(self.analysis.settings, frame))
         self.data = None
 
 
@@ -50,7 +41,7 @@ def execute(system, files, analysis):
     wanted = analysis is not None and analysis.supports("values")   # else no samples are kept
     try:
         result = execution.Run(system, files).execute([observer] if wanted else [])
-        status, steps, error = result.status, result.steps, one_line(result.error) if result.error else ""
+        status, steps, error = result.status, result.steps, one_line(result.error) if result.error else observer.problem
         if status == "interrupted":
             raise result.error
     except CosimError as exc:
