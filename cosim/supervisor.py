@@ -222,7 +222,7 @@ def where():
         w = h.loop_where
         index = h.loop_ports[w.port] if 0 <= w.port < blackbox.MAX_PORTS else -1
         if index >= 0:
-            return (blackbox.name_of(index, h.names), blackbox.FUNCTIONS.get(w.phase, "an FMI call"),
+            return (blackbox.name_of(index, h.names), blackbox.function(h.loop_fmi[w.port], w.phase),
                     h.loop_start + (w.step - 1) * h.loop_step, index)
     return blackbox.name_of(h.component, h.names), blackbox.name_of(h.call, h.calls), h.time, h.component
 

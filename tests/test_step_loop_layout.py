@@ -71,3 +71,30 @@ def test_a_refused_library_leaves_the_run_to_the_python_loop(monkeypatch, tmp_pa
     assert runs["refused"][1] is False and "sizeof(Port.warned): C 8, Python 4" in runs["refused"][2]
     assert runs["compiled"][1:] == (True, None)
     assert runs["refused"][0] == runs["compiled"][0]
+
+
+def test_a_dead_childs_compiled_loop_call_is_named_in_its_ports_fmi_version():
+    """The supervising parent names the FMI call the compiled loop was in from the arena alone
+    (cosim.supervisor.where): an FMI 3.0 port (an isolated FMI 3.0 FMU) in FMI 3.0 terms, and the isolated
+    host's phases (cosim.fmi.isolation.shared) are the loop's, so that both read one table of names."""
+    from cosim import supervisor
+    from cosim.fmi import blackbox
+    from cosim.fmi.isolation import shared
+
+    assert (shared.PUSH, shared.STEP, shared.PULL) == (blackbox.PUSH, blackbox.STEP, blackbox.PULL)
+    blackbox.open_arena()
+    try:
+        ports = [blackbox.register("fmi2_block"), blackbox.register("fmi3_block")]
+        box, where, _ = blackbox.attach_loop(None, 1, 1, config.Experiment(stop=1.0, step=0.125), [], ports, [2, 3])
+        box.loop_first = 0
+        seen = []
+        for port in (0, 1):
+            for phase in (blackbox.PUSH, blackbox.STEP, blackbox.PULL):
+                where.step, where.port, where.phase = 5, port, phase
+                seen.append(supervisor.where()[:3])
+        blackbox.loop_release(box)
+    finally:
+        blackbox.close_arena()
+    assert seen == [("fmi2_block", "fmi2SetReal", 0.5), ("fmi2_block", "fmi2DoStep", 0.5),
+                    ("fmi2_block", "fmi2GetReal", 0.5), ("fmi3_block", "fmi3SetFloat64", 0.5),
+                    ("fmi3_block", "fmi3DoStep", 0.5), ("fmi3_block", "fmi3GetFloat64", 0.5)]

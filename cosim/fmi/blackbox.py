@@ -37,7 +37,14 @@ CRASH = "@cosim-crash@"   # in the epitaph: the parent's message, as a CSV cell
 
 
 FILL, PUSH, STEP, PULL = range(4)  # the phases of a step in the compiled loop (step_loop.c's enum)
-FUNCTIONS = {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"}    # ... and the FMI calls they make
+#: ... and the FMI calls they make, per FMI version (an isolated host's phases are these: isolation.shared)
+FUNCTIONS = {2: {PUSH: "fmi2SetReal", STEP: "fmi2DoStep", PULL: "fmi2GetReal"},
+             3: {PUSH: "fmi3SetFloat64", STEP: "fmi3DoStep", PULL: "fmi3GetFloat64"}}
+
+
+def function(fmi, phase):
+    """The FMI call that ``phase`` of the compiled loop makes in an FMU of FMI version ``fmi``."""
+    return FUNCTIONS.get(fmi, FUNCTIONS[2]).get(phase, "an FMI call")
 
 
 class Where(ctypes.Structure):
@@ -64,7 +71,7 @@ class Header(ctypes.Structure):
                 ("loop_owned", ctypes.c_int), ("loop_first", ctypes.c_long), ("loop_recorded", ctypes.c_long),
                 ("loop_width", ctypes.c_long), ("loop_dec", ctypes.c_long), ("loop_slot", ctypes.c_int),
                 ("loop_start", ctypes.c_double), ("loop_step", ctypes.c_double),
-                ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_where", Where),
+                ("loop_ports", ctypes.c_int * MAX_PORTS), ("loop_fmi", ctypes.c_int * MAX_PORTS), ("loop_where", Where),
                 ("lock", ctypes.c_char * PATH), ("slots", Slot * SLOTS), ("n_logged", ctypes.c_long),
                 ("log", LogLine * LOG_LINES), ("epitaph_path", ctypes.c_char * PATH),
                 ("epitaph", ctypes.c_char * EPITAPH)]
@@ -187,18 +194,18 @@ def name_of(index, table):
 
 
 # --- the compiled step loop's block ---------------------------------------------------------------
-def attach_loop(rows_type, width, decimation, experiment, observers, ports):
+def attach_loop(rows_type, width, decimation, experiment, observers, ports, versions):
     """(Header, its Where and a ``rows_type`` (or None) in the arena) for a compiled step loop,
-    whose ports step the components numbered ``ports`` (-1: stepped from Python); None where there is
-    no arena, another loop holds it (runs in threads) or the rows do not fit."""
+    whose ports step the components numbered ``ports`` (-1: stepped from Python), of the FMI ``versions``;
+    None where there is no arena, another loop holds it (runs in threads) or the rows do not fit."""
     h = HEADER
     if h is None or h.loop_owned or (rows_type is not None and ctypes.sizeof(rows_type) > ROW_BYTES):
         return None
     h.loop_owned, h.loop_first, h.loop_recorded = 1, -1, 0
     h.loop_width, h.loop_dec, h.loop_start, h.loop_step = width, decimation, experiment.start, experiment.step
     h.loop_slot = next((o.blackbox_slot for o in observers if getattr(o, "blackbox_slot", -1) >= 0), -1)
-    for i, number in enumerate(ports[:MAX_PORTS]):
-        h.loop_ports[i] = number
+    for i, (number, fmi) in enumerate(zip(ports[:MAX_PORTS], versions)):
+        h.loop_ports[i], h.loop_fmi[i] = number, fmi
     rows = rows_type.from_buffer(ARENA, ROWS_AT) if rows_type is not None else None
     return h, h.loop_where, rows
 

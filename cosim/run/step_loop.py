@@ -32,7 +32,7 @@ from pathlib import Path
 from fmpy.fmi1 import FMICallException
 
 from ..fmi import blackbox
-from ..fmi.blackbox import FILL, FUNCTIONS, PULL, PUSH, STEP, Where   # (in the arena: see there)
+from ..fmi.blackbox import FILL, FUNCTIONS, PULL, PUSH, STEP, Where, function   # (in the arena: see there)
 from ..fmi.fmi2_cs import FMI2CoSimulation
 from . import compiler, kernel_cache
 from .algorithms import GaussSeidel, Jacobi
@@ -313,9 +313,9 @@ class CompiledLoop:
                     s = self.ports[i]
                     port.component.time = s.time
                     if s.warned:
-                        for phase, function in FUNCTIONS.items():
+                        for phase, name in FUNCTIONS[port.component.fmi].items():
                             if s.warned_in[phase]:
-                                port.component.warned(function, s.warned_at[phase])
+                                port.component.warned(name, s.warned_at[phase])
                         s.warned = 0
                 self._progress[1] = done
                 if pacer is not None:
@@ -347,7 +347,9 @@ class CompiledLoop:
         """Where and the rows into the shared arena (cosim.fmi.blackbox): its Header, or NO_LOOP."""
         shared = blackbox.attach_loop(type(self.rows) if self.columns is not None else None, self.width,
                                       self.dec, self.exp, observers, [self.native[i].component._box if i in self.native
-                                                                      else -1 for i in range(len(self.ports))])
+                                                                      else -1 for i in range(len(self.ports))],
+                                      [self.native[i].component.fmi if i in self.native else 2
+                                       for i in range(len(self.ports))])
         if shared is None:
             return blackbox.NO_LOOP
         box, self.where, self.rows = shared[0], shared[1], shared[2] if shared[2] is not None else self.rows
@@ -363,7 +365,7 @@ class CompiledLoop:
         if port is None:
             return None, None
         port.component.time = self.ports[i].time
-        return port.component, FUNCTIONS.get(self.where.phase, "an FMI call")
+        return port.component, function(port.component.fmi, self.where.phase)
 
     def drain(self, progress=False):
         """Give the observers the rows of the steps completed so far in the block in progress (and
@@ -387,8 +389,8 @@ class CompiledLoop:
         comp = port.component
         if w.failed == NON_FINITE:
             port._non_finite()
-        function = {FAILED_PUSH: "fmi2SetReal", FAILED_STEP: "fmi2DoStep", FAILED_PULL: "fmi2GetReal"}[w.failed]
-        exc = FMICallException(function=function, status=w.status)
+        phase = {FAILED_PUSH: PUSH, FAILED_STEP: STEP, FAILED_PULL: PULL}[w.failed]
+        exc = FMICallException(function=function(comp.fmi, phase), status=w.status)
         if w.failed == FAILED_STEP:
             raise comp.step_failed(exc, comp.time, w.errors_before)
         raise comp.call_failed(exc)

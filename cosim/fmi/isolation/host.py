@@ -20,6 +20,7 @@ from collections import deque
 
 from fmpy.fmi1 import FMICallException
 
+from ..blackbox import FUNCTIONS    # by phase: the shared block's phases are the compiled loop's
 from ..fmi2_cs import FMI2CoSimulation
 from ..fmi3 import FMI3CoSimulation
 from . import protocol as p
@@ -259,8 +260,6 @@ class Host:
             return exc
 
 
-FUNCTIONS = {2: {sh.PUSH: "fmi2SetReal", sh.STEP: "fmi2DoStep", sh.PULL: "fmi2GetReal"},
-             3: {sh.PUSH: "fmi3SetFloat64", sh.STEP: "fmi3DoStep", sh.PULL: "fmi3GetFloat64"}}
 
 
 class _Forwarding(deque):

@@ -66,7 +66,8 @@ class ProcessComponent(sh.SharedValues):
         self._call_file.write(bytes([p.CALL_NAMES.index("load")]))
         self._call_file.flush()
         self._call_byte = mmap.mmap(self._call_file.fileno(), 1)
-        self._calls = p.FMI3_CALLS if str(self.md.fmiVersion).startswith("3") else p.FMI_CALLS
+        self.fmi = 3 if str(self.md.fmiVersion).startswith("3") else 2    # as an in-process component's
+        self._calls = p.FMI3_CALLS if self.fmi == 3 else p.FMI_CALLS
         self._next_id, self._expect = 0, deque()   # the ids of the requests whose replies are due, in order
         self._slots = []              # buffer number -> number of values (the shared block's layout)
         self.error_count, self.warning_count = ctypes.c_int(0), ctypes.c_int(0)   # counted in the FMU's process
