@@ -98,3 +98,45 @@ def test_a_dead_childs_compiled_loop_call_is_named_in_its_ports_fmi_version():
     assert seen == [("fmi2_block", "fmi2SetReal", 0.5), ("fmi2_block", "fmi2DoStep", 0.5),
                     ("fmi2_block", "fmi2GetReal", 0.5), ("fmi3_block", "fmi3SetFloat64", 0.5),
                     ("fmi3_block", "fmi3DoStep", 0.5), ("fmi3_block", "fmi3GetFloat64", 0.5)]
+
+
+def test_the_kernel_cache_keeps_the_recently_used_and_removes_the_rest(tmp_path):
+    """A build removes the least recently used kernels beyond KEEP and hash-less libraries an hour old; a use
+    makes a kernel recent; what a build in progress writes (.part) and a young hash-less library stay."""
+    import os
+    import time
+
+    from cosim.run import kernel_cache
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    now = time.time()
+    old = []
+    for i in range(kernel_cache.KEEP + 3):          # kernels used 1..11 hours ago, the first the most recently
+        lib = cache / f"cosim_kernel_{i:016x}.so"
+        lib.write_bytes(b"x")
+        kernel_cache.digest_path(lib).write_text("0" * 64)
+        for p in (lib, kernel_cache.digest_path(lib)):
+            os.utime(p, (now - 3600 * (i + 1),) * 2)
+        old.append(lib)
+    orphan, young, part = (cache / "cosim_kernel_00000000000000aa.so", cache / "cosim_kernel_00000000000000bb.so",
+                           cache / "cosim_kernel_00000000000000cc.so.x1.part")
+    for p, age in ((orphan, 2 * 3600), (young, 60), (part, 2 * 3600)):
+        p.write_bytes(b"x")
+        os.utime(p, (now - age,) * 2)
+    source = tmp_path / "tiny.c"
+    source.write_text("int cosim_tiny(void) { return 1; }\n")
+    built = kernel_cache.build(cache, source, ["-O0"])
+    left = {p.name for p in cache.iterdir()}
+    kept = [p for p in old[:kernel_cache.KEEP - 1]]      # with the new one, KEEP
+    assert left == {built.name, kernel_cache.digest_path(built).name, young.name, part.name,
+                    *(p.name for p in kept), *(kernel_cache.digest_path(p).name for p in kept)}
+    # a use of the oldest kept kernel makes it the most recent: a second build keeps it, drops the next oldest
+    assert kernel_cache.build(cache, source, ["-O0"]) == built          # cached: nothing built, nothing removed
+    assert {p.name for p in cache.iterdir()} == left
+    os.utime(kernel_cache.digest_path(kept[-1]), (now,) * 2)
+    source.write_text("int cosim_tiny(void) { return 2; }\n")
+    second = kernel_cache.build(cache, source, ["-O0"])
+    names = {p.name for p in cache.iterdir()}
+    assert second.name in names and built.name in names and kept[-1].name in names and kept[-2].name not in names
+    assert len([n for n in names if n.endswith(".sha256")]) == kernel_cache.KEEP

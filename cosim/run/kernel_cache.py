@@ -5,17 +5,24 @@ $XDG_CACHE_HOME/cosim or ~/.cache/cosim; it also keeps the extracted FMUs), as `
 the hash of the source, the flags, the compiler and the platform (a changed .c is a new file), and ``<name>.sha256`` beside it holds the hash of the library as built.
 A library that is missing, or no longer the file that was built (cut by a crash or a full disk,
 changed since), is built again.  Processes that build at once (dask workers) each compile into a
-file of their own that is renamed into place: a reader sees a whole library or none.
+file of their own that is renamed into place: a reader sees a whole library or none.  Each use
+touches the hash file; a build removes the least recently used kernels beyond ``KEEP`` (each source
+and checkout of cosim makes its own), and libraries without a hash file an hour old (a build killed
+between its two renames).  Removing a library that a process has loaded is safe: it stays mapped.
 """
 import os
 import platform
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from ..fmi.digest import sha256
 from ..fmi.fmu_cache import folder  # noqa: F401 - kernel_cache.folder(): the one user cache
 from . import compiler
+
+KEEP = 8          # kernels kept in a cache folder (two per checkout: step_loop.c, isolation/shared.c)
+ORPHAN_AGE = 3600  # [s] a library without its hash file is removed at this age
 
 
 def build(where, source_file, flags, force=False):
@@ -46,7 +53,32 @@ def build(where, source_file, flags, force=False):
         finally:
             Path(partial).unlink(missing_ok=True)
             Path(digest).unlink(missing_ok=True)
+        prune(where, target)
+    else:
+        try:
+            os.utime(digest_path(target))    # used now (what prune orders by)
+        except OSError:
+            pass
     return target
+
+
+def prune(where, keep):
+    """Remove from the folder ``where`` the least recently used kernels beyond KEEP, never ``keep``, and
+    the libraries without a hash file older than ORPHAN_AGE; what cannot be removed (Windows: loaded) stays."""
+    now = time.time()
+    try:
+        used = {p: p.stat().st_mtime for p in Path(where).glob("cosim_kernel_*.sha256")}
+        orphans = [p for p in Path(where).glob("cosim_kernel_*") if not p.name.endswith((".sha256", ".part"))
+                   and not digest_path(p).exists() and now - p.stat().st_mtime > ORPHAN_AGE]
+    except OSError:
+        return
+    stale = sorted(used, key=used.get, reverse=True)[KEEP:]
+    for path in orphans + [p for d in stale for p in (d.with_name(d.name[:-len(".sha256")]), d)]:
+        if path != keep and path != digest_path(keep):
+            try:
+                path.unlink(missing_ok=True)
+            except OSError:
+                pass
 
 
 def digest_path(target):
