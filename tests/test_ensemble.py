@@ -15,19 +15,23 @@ import pytest
 from cosim import master
 from cosim.description import config
 from cosim.errors import ConfigError
-from paper_analysis import ensemble
+from paper_analysis import ensemble, figures
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def ensemble_run(tmp_path_factory):
+    """The master with --ensemble 4, its figures on: the ensemble's figure is drawn, Figures 3-6 are not (half of
+    the command's time; test_cli_paper.py checks that the master draws them)."""
     folder = tmp_path_factory.mktemp("ensemble")
     data = json.loads((ROOT / "paper.json").read_text())
     data["analysis"]["from_time"] = 0.1
     (folder / "paper.json").write_text(json.dumps(data))
-    code = master.main([str(folder / "paper.json"), "-o", str(folder / "out"), "--stop", "0.3", "--ensemble", "4",
-                        "--serial", "-q"])
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(figures, "all_figures", lambda runs, analysis, folder: [])
+        code = master.main([str(folder / "paper.json"), "-o", str(folder / "out"), "--stop", "0.3", "--ensemble",
+                            "4", "--serial", "-q"])
     with open(folder / "out" / "ensemble.csv", newline="") as fh:
         return code, folder / "out", {(r["variant"], r["joint"], r["metric"]): r for r in csv.DictReader(fh)}
 
