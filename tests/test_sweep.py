@@ -3,12 +3,12 @@
 The references a sweep is checked against: closed forms for the grids and scale factors, the
 master's own metrics for the same system set up through the system description, and the same
 runs done serially in this process for the dask cluster (bit for bit).  Runs are 0.3 s of
-simulated time; the dask tests share one LocalCluster of 2 single-threaded worker processes.
+simulated time; the dask tests share one LocalCluster of 2 single-threaded worker processes, the
+executor's own (started once for the module).
 """
 import csv
 import io
 import json
-import logging
 import math
 import re
 import signal
@@ -56,18 +56,19 @@ def run_serial(plan, out):
 
 
 @pytest.fixture(scope="module")
-def scheduler():
-    """A LocalCluster as the issue asks for CI: 2 worker processes, one thread each, without dask's
-    profiler and monitors (the executor's QUIET_WORKERS: they only cost CPU while the cluster waits
-    between the tests, and change no result)."""
-    import dask
-    from dask.distributed import LocalCluster
+def own_cluster(tmp_path_factory):
+    """The executor's own LocalCluster, started once for the module (as the issue asks for CI: 2 worker
+    processes, one thread each), entered for a study of 2 runs: the tests that run on a scheduler use its
+    address, test_own_local_cluster_runs_quiet_workers_with_the_serial_results the executor itself."""
+    plan = plan_of(tmp_path_factory.mktemp("own_cluster"), variants=["NDO-NTSMC"],
+                   parameters={"plant.mu_c": {"grid": [0, 20]}})
+    with sweep.DaskExecutor(plan, workers=2) as executor:
+        yield executor
 
-    with dask.config.set(sweep_executors.QUIET_WORKERS):      # read by the workers as they start
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.CRITICAL)
-    with cluster:
-        yield cluster.scheduler_address
+
+@pytest.fixture(scope="module")
+def scheduler(own_cluster):
+    return own_cluster.cluster.scheduler_address
 
 
 # --- the plan ----------------------------------------------------------------------------------
@@ -222,20 +223,19 @@ def test_cluster_results_equal_serial_bit_for_bit(tmp_path, scheduler):
     assert all(float(r["rms[1]"]) > 0 for r in serial if r["status"] == "ok")
 
 
-def test_own_local_cluster_runs_quiet_workers_with_the_serial_results(tmp_path):
+def test_own_local_cluster_runs_quiet_workers_with_the_serial_results(tmp_path, own_cluster):
     """The executor's LocalCluster: its workers run without dask's profiler and monitors (QUIET_WORKERS,
     issue 26), and their rows are still the serial ones bit for bit."""
-    plan = plan_of(tmp_path, variants=["NDO-NTSMC"], parameters={"plant.mu_c": {"grid": [0, 20]}})
-    run_serial(plan, tmp_path / "serial")
-    with sweep.DaskExecutor(plan, workers=1) as executor:
-        import dask
+    import dask
 
-        seen = executor.client.run(lambda: {k: dask.config.get(k) for k in sweep_executors.QUIET_WORKERS})
-        results = sweep.ResultsFile(tmp_path / "dask.csv", plan.columns)
-        for spec, row in executor.results(plan.runs):
-            results.append({"run_id": spec.run_id, "variant": spec.variant, **spec.point, **row})
-        results.close()
-    assert list(seen.values()) == [sweep_executors.QUIET_WORKERS]
+    executor, plan = own_cluster, own_cluster.plan
+    run_serial(plan, tmp_path / "serial")
+    seen = executor.client.run(lambda: {k: dask.config.get(k) for k in sweep_executors.QUIET_WORKERS})
+    results = sweep.ResultsFile(tmp_path / "dask.csv", plan.columns)
+    for spec, row in executor.results(plan.runs):
+        results.append({"run_id": spec.run_id, "variant": spec.variant, **spec.point, **row})
+    results.close()
+    assert list(seen.values()) == [sweep_executors.QUIET_WORKERS] * 2
     assert sweep_executors.QUIET_WORKERS["distributed.worker.profile.enabled"] is False
     assert sorted(rows(tmp_path / "dask.csv"), key=str) == sorted(rows(tmp_path / "serial" / "runs.csv"), key=str)
     assert len(rows(tmp_path / "dask.csv")) == 2
