@@ -389,7 +389,7 @@ def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path, capsys):
 
 
 def test_unreachable_scheduler_exits_6_with_a_hint(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "0.1s")
     path = write_sweep(tmp_path, variants=["NTSMC"], parameters={"plant.mu_c": {"grid": [1]}})
     assert sweep_cli.main([str(path), "-o", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]) == 6
     err = capsys.readouterr().err
