@@ -102,8 +102,9 @@ class DaskExecutor:
 
     def _scatter(self):
         """Send the FMUs and the variants' systems to every worker, once (and again after a worker that
-        held the only copy died)."""
-        self.fmus = self.client.scatter(self._bundle, broadcast=True)
+        held the only copy died).  The bundle is not hashed for its key (hash=False): its archives are keyed by
+        their SHA-256 already, and dask's token of tens of MB took 1-2 s of the client's CPU per study."""
+        self.fmus = self.client.scatter(self._bundle, broadcast=True, hash=False)
         self.bases = self.client.scatter(self.plan.bases, broadcast=True)
 
     def _check_workers(self):
