@@ -86,7 +86,9 @@ def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path):
 
 
 def test_per_run_timeout(crash_study, tmp_path, capsys):
-    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 4.0})
+    """The run_timeout counts from the run's start, the start-up of its isolated FMU's process included (0.5 s
+    failed under load, 2 s at load 9): 3 s."""
+    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 3.0})
     assert sweep_cli.main([str(path), "--serial", "-q", "--no-figures", "-o", str(tmp_path)]) == 0
     row = results(tmp_path / "runs.csv")["5"]
     assert row["status"] == "failed"
