@@ -356,12 +356,12 @@ def test_results_of_another_study_are_not_mixed_in(tmp_path):
 
 
 def test_ctrl_c_leaves_a_valid_file_and_the_study_resumes(tmp_path, capsys):
-    """6 runs of 2 s (0.4 s each), Ctrl-C once two are recorded (polled every 0.1 s), to the command in a process
+    """6 runs of 1 s (0.2 s each), Ctrl-C once two are recorded (polled every 0.1 s), to the command in a process
     of its own; then the same command again resumes the study (in this process: the resume is about the results
     file).  The runs are --in-process: the signal lands as the third run starts, and isolated FMUs take their
     processes' start-up to get there (seconds on a loaded machine, past the watchdog's patience: that
     emergency exit does not name the resume)."""
-    path = write_sweep(tmp_path, variants=["NTSMC"], experiment={"stop": 2.0},
+    path = write_sweep(tmp_path, variants=["NTSMC"], experiment={"stop": 1.0},
                        parameters={"plant.mu_c": {"grid": {"linspace": [0, 20, 6]}}})
     out = tmp_path / "out"
     arguments = [str(path), "-o", str(out), "--serial", "--in-process", "-q", "--no-figures"]
