@@ -58,18 +58,19 @@ def test_serial_sweep_survives_runs_that_crash_or_hang(crash_study, tmp_path, ca
     assert results(tmp_path / "runs.csv") .keys() == rows.keys()
 
 
-def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path):
+def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path, capsys):
     """--serial --in-process runs the FMUs in the study's process: a segfault there ends the study (exit 4)
-    with the run that crashed as a failed row after the rows before it; the same command goes on."""
+    with the run that crashed as a failed row after the rows before it; the same command goes on (in this
+    process: the resume is about the results file, and the run left is one that does not crash)."""
     import subprocess
     import sys
 
     from errorfmus.cosimerr_harness import env
 
     path = write(crash_study, parameters={"f.mode": {"grid": [0, 1, 0.5]}})
-    command = [sys.executable, "-m", "cosim.sweep", str(path), "--serial", "--in-process", "-q", "--no-figures",
-               "-o", str(tmp_path)]
-    first = subprocess.run(command, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    arguments = [str(path), "--serial", "--in-process", "-q", "--no-figures", "-o", str(tmp_path)]
+    first = subprocess.run([sys.executable, "-m", "cosim.sweep", *arguments], cwd=ROOT, env=env(),
+                           capture_output=True, text=True, timeout=120)
     assert first.returncode == 4, first.stderr
     assert ("simulation error: component 'f' ended the run's process: its process died of SIGSEGV (segmentation "
             "fault) in fmi2DoStep at t = 0.05 s; its row is written as failed (runs.csv), after the rows of the runs "
@@ -79,8 +80,7 @@ def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path):
     assert list(rows) == ["0", "1"] and rows["0"]["status"] == "ok" and rows["1"]["status"] == "failed"
     assert rows["1"]["error"] == ("simulation error: component 'f' ended the run's process: its process died of "
                                   "SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.05 s")
-    again = subprocess.run(command, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
-    assert again.returncode == 0, again.stderr
+    assert sweep_cli.main(arguments) == 0, capsys.readouterr().err
     rows = results(tmp_path / "runs.csv")
     assert [rows[m]["status"] for m in ("0", "1", "0.5")] == ["ok", "failed", "ok"]
 
