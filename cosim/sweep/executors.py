@@ -93,7 +93,7 @@ class DaskExecutor:
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
-            self.client.register_plugin(DieWithClient(os.getpid()), name="cosim-die-with-client")
+            self.client.register_plugin(die_with_client(os.getpid()), name="cosim-die-with-client")
             self.name = f"dask LocalCluster, {n} worker process(es)"
         self._bundle, self.keys = bundle(self.plan)
         self._scatter()
@@ -214,31 +214,30 @@ def _connect(client_class, address):
     return found["client"]
 
 
-try:
+def die_with_client(client_pid):
+    """A dask worker plugin, DieWithClient: the worker processes of a LocalCluster end when their client's
+    process does, even when it was killed (SIGKILL leaves no time to close the cluster).  Its class is made
+    here, not at import: a serial study imports this module but never distributed (a second of start-up)."""
     from distributed import WorkerPlugin
-except ImportError:      # without dask there is no cluster to watch
-    WorkerPlugin = object
+
+    class DieWithClient(WorkerPlugin):
+        def setup(self, worker):
+            threading.Thread(target=_watch_client, args=(client_pid,), daemon=True,
+                             name="cosim-die-with-client").start()
+
+    return DieWithClient()
 
 
-class DieWithClient(WorkerPlugin):
-    """A dask worker plugin: the worker processes of a LocalCluster end when their client's process
-    does, even when it was killed (SIGKILL leaves no time to close the cluster)."""
-
-    def __init__(self, client_pid):
-        self.client_pid = client_pid
-
-    def setup(self, worker):
-        def watch():
-            while True:
-                try:
-                    os.kill(self.client_pid, 0)
-                except ProcessLookupError:
-                    os._exit(1)
-                except PermissionError:
-                    pass
-                time.sleep(1.0)
-
-        threading.Thread(target=watch, daemon=True, name="cosim-die-with-client").start()
+def _watch_client(pid):
+    """Leave this process once the process ``pid`` is gone (polled every second)."""
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:
+            pass
+        time.sleep(1.0)
 
 
 class ClusterError(CosimError):
