@@ -61,7 +61,8 @@ def test_serial_sweep_survives_runs_that_crash_or_hang(crash_study, tmp_path, ca
 def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path, capsys):
     """--serial --in-process runs the FMUs in the study's process: a segfault there ends the study (exit 4)
     with the run that crashed as a failed row after the rows before it; the same command goes on (in this
-    process: the resume is about the results file, and the run left is one that does not crash)."""
+    process: the resume is about the results file, and the run left is one that does not crash).  A serial study
+    never imports dask (its imports, -X importtime, of both processes of the supervisor)."""
     import subprocess
     import sys
 
@@ -69,9 +70,11 @@ def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path, capsys):
 
     path = write(crash_study, parameters={"f.mode": {"grid": [0, 1, 0.5]}})
     arguments = [str(path), "--serial", "--in-process", "-q", "--no-figures", "-o", str(tmp_path)]
-    first = subprocess.run([sys.executable, "-m", "cosim.sweep", *arguments], cwd=ROOT, env=env(),
+    first = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim.sweep", *arguments], cwd=ROOT, env=env(),
                            capture_output=True, text=True, timeout=120)
     assert first.returncode == 4, first.stderr
+    imported = {line.rsplit("|", 1)[1].strip() for line in first.stderr.splitlines() if line.startswith("import time:")}
+    assert "cosim.sweep.executors" in imported and not {"dask", "distributed"} & imported
     assert ("simulation error: component 'f' ended the run's process: its process died of SIGSEGV (segmentation "
             "fault) in fmi2DoStep at t = 0.05 s; its row is written as failed (runs.csv), after the rows of the runs "
             "before it; run the same command again to go on") in first.stderr
