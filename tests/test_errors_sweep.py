@@ -149,7 +149,9 @@ def test_odd_sweep_files(crash_study, tmp_path, capsys, text, phrase):
 
 
 def test_scheduler_that_accepts_and_stays_silent(crash_study, tmp_path, capsys, monkeypatch):
+    """Given up on after CONNECT_TIMEOUT and CONNECT_GRACE (shortened here: a silent peer never answers)."""
     monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "0.1s")
+    monkeypatch.setattr(sweep_executors, "CONNECT_GRACE", 0.2)
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen()

@@ -16,6 +16,7 @@ from ..fmi import blackbox
 from .worker import bundle, execute, one_line, run_on_worker
 
 CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler, handshake included
+CONNECT_GRACE = 2.0         # [s] after it, for distributed to report its own error before the connection is given up
 IN_FLIGHT_PER_WORKER = 4
 #: A LocalCluster's workers without the background work that costs a run CPU and changes none of its results
 #: (issue 26: 5-9 % of a run's CPU on a worker, 1-2 % with these): dask's statistical profiler (a stack
@@ -206,7 +207,7 @@ def _connect(client_class, address):
     seconds = dask.utils.parse_timedelta(CONNECT_TIMEOUT)
     thread = threading.Thread(target=connect, daemon=True, name="cosim-connect")
     thread.start()
-    thread.join(seconds + 2)
+    thread.join(seconds + CONNECT_GRACE)
     if "error" in found:
         raise found["error"]
     if "client" not in found:
