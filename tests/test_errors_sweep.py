@@ -58,19 +58,23 @@ def test_serial_sweep_survives_runs_that_crash_or_hang(crash_study, tmp_path, ca
     assert results(tmp_path / "runs.csv") .keys() == rows.keys()
 
 
-def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path):
+def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path, capsys):
     """--serial --in-process runs the FMUs in the study's process: a segfault there ends the study (exit 4)
-    with the run that crashed as a failed row after the rows before it; the same command goes on."""
+    with the run that crashed as a failed row after the rows before it; the same command goes on (in this
+    process: the resume is about the results file, and the run left is one that does not crash).  A serial study
+    never imports dask (its imports, -X importtime, of both processes of the supervisor)."""
     import subprocess
     import sys
 
     from errorfmus.cosimerr_harness import env
 
     path = write(crash_study, parameters={"f.mode": {"grid": [0, 1, 0.5]}})
-    command = [sys.executable, "-m", "cosim.sweep", str(path), "--serial", "--in-process", "-q", "--no-figures",
-               "-o", str(tmp_path)]
-    first = subprocess.run(command, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    arguments = [str(path), "--serial", "--in-process", "-q", "--no-figures", "-o", str(tmp_path)]
+    first = subprocess.run([sys.executable, "-X", "importtime", "-m", "cosim.sweep", *arguments], cwd=ROOT, env=env(),
+                           capture_output=True, text=True, timeout=120)
     assert first.returncode == 4, first.stderr
+    imported = {line.rsplit("|", 1)[1].strip() for line in first.stderr.splitlines() if line.startswith("import time:")}
+    assert "cosim.sweep.executors" in imported and not {"dask", "distributed"} & imported
     assert ("simulation error: component 'f' ended the run's process: its process died of SIGSEGV (segmentation "
             "fault) in fmi2DoStep at t = 0.05 s; its row is written as failed (runs.csv), after the rows of the runs "
             "before it; run the same command again to go on") in first.stderr
@@ -79,14 +83,15 @@ def test_serial_in_process_sweep_is_supervised(crash_study, tmp_path):
     assert list(rows) == ["0", "1"] and rows["0"]["status"] == "ok" and rows["1"]["status"] == "failed"
     assert rows["1"]["error"] == ("simulation error: component 'f' ended the run's process: its process died of "
                                   "SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.05 s")
-    again = subprocess.run(command, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
-    assert again.returncode == 0, again.stderr
+    assert sweep_cli.main(arguments) == 0, capsys.readouterr().err
     rows = results(tmp_path / "runs.csv")
     assert [rows[m]["status"] for m in ("0", "1", "0.5")] == ["ok", "failed", "ok"]
 
 
 def test_per_run_timeout(crash_study, tmp_path, capsys):
-    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 4.0})
+    """The run_timeout counts from the run's start, the start-up of its isolated FMU's process included (0.5 s
+    failed under load, 2 s at load 9): 3 s."""
+    path = write(crash_study, parameters={"f.mode": {"grid": [5]}}, experiment={"run_timeout": 3.0})
     assert sweep_cli.main([str(path), "--serial", "-q", "--no-figures", "-o", str(tmp_path)]) == 0
     row = results(tmp_path / "runs.csv")["5"]
     assert row["status"] == "failed"
@@ -144,7 +149,9 @@ def test_odd_sweep_files(crash_study, tmp_path, capsys, text, phrase):
 
 
 def test_scheduler_that_accepts_and_stays_silent(crash_study, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "1s")
+    """Given up on after CONNECT_TIMEOUT and CONNECT_GRACE (shortened here: a silent peer never answers)."""
+    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", "0.1s")
+    monkeypatch.setattr(sweep_executors, "CONNECT_GRACE", 0.2)
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen()

@@ -16,6 +16,7 @@ from ..fmi import blackbox
 from .worker import bundle, execute, one_line, run_on_worker
 
 CONNECT_TIMEOUT = "10s"     # to reach an existing dask scheduler, handshake included
+CONNECT_GRACE = 2.0         # [s] after it, for distributed to report its own error before the connection is given up
 IN_FLIGHT_PER_WORKER = 4
 #: A LocalCluster's workers without the background work that costs a run CPU and changes none of its results
 #: (issue 26: 5-9 % of a run's CPU on a worker, 1-2 % with these): dask's statistical profiler (a stack
@@ -93,7 +94,7 @@ class DaskExecutor:
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address=":0", silence_logs=logging.CRITICAL)
             self.client = Client(self.cluster)
-            self.client.register_plugin(DieWithClient(os.getpid()), name="cosim-die-with-client")
+            self.client.register_plugin(die_with_client(os.getpid()), name="cosim-die-with-client")
             self.name = f"dask LocalCluster, {n} worker process(es)"
         self._bundle, self.keys = bundle(self.plan)
         self._scatter()
@@ -102,8 +103,9 @@ class DaskExecutor:
 
     def _scatter(self):
         """Send the FMUs and the variants' systems to every worker, once (and again after a worker that
-        held the only copy died)."""
-        self.fmus = self.client.scatter(self._bundle, broadcast=True)
+        held the only copy died).  The bundle is not hashed for its key (hash=False): its archives are keyed by
+        their SHA-256 already, and dask's token of tens of MB took 1-2 s of the client's CPU per study."""
+        self.fmus = self.client.scatter(self._bundle, broadcast=True, hash=False)
         self.bases = self.client.scatter(self.plan.bases, broadcast=True)
 
     def _check_workers(self):
@@ -205,7 +207,7 @@ def _connect(client_class, address):
     seconds = dask.utils.parse_timedelta(CONNECT_TIMEOUT)
     thread = threading.Thread(target=connect, daemon=True, name="cosim-connect")
     thread.start()
-    thread.join(seconds + 2)
+    thread.join(seconds + CONNECT_GRACE)
     if "error" in found:
         raise found["error"]
     if "client" not in found:
@@ -213,31 +215,30 @@ def _connect(client_class, address):
     return found["client"]
 
 
-try:
+def die_with_client(client_pid):
+    """A dask worker plugin, DieWithClient: the worker processes of a LocalCluster end when their client's
+    process does, even when it was killed (SIGKILL leaves no time to close the cluster).  Its class is made
+    here, not at import: a serial study imports this module but never distributed (a second of start-up)."""
     from distributed import WorkerPlugin
-except ImportError:      # without dask there is no cluster to watch
-    WorkerPlugin = object
+
+    class DieWithClient(WorkerPlugin):
+        def setup(self, worker):
+            threading.Thread(target=_watch_client, args=(client_pid,), daemon=True,
+                             name="cosim-die-with-client").start()
+
+    return DieWithClient()
 
 
-class DieWithClient(WorkerPlugin):
-    """A dask worker plugin: the worker processes of a LocalCluster end when their client's process
-    does, even when it was killed (SIGKILL leaves no time to close the cluster)."""
-
-    def __init__(self, client_pid):
-        self.client_pid = client_pid
-
-    def setup(self, worker):
-        def watch():
-            while True:
-                try:
-                    os.kill(self.client_pid, 0)
-                except ProcessLookupError:
-                    os._exit(1)
-                except PermissionError:
-                    pass
-                time.sleep(1.0)
-
-        threading.Thread(target=watch, daemon=True, name="cosim-die-with-client").start()
+def _watch_client(pid):
+    """Leave this process once the process ``pid`` is gone (polled every second)."""
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:
+            pass
+        time.sleep(1.0)
 
 
 class ClusterError(CosimError):
