@@ -31,6 +31,10 @@ elif mode == "raise":
     raise ImportError("a broken installation")
 elif mode.startswith("sleep "):
     time.sleep(float(mode.split()[1]))
+elif mode == "until a signal":     # the command's signal, passed on, recorded in this process (cosim.cli)
+    end = time.monotonic() + 60
+    while not sys.modules["cosim.cli"].held_signals() and time.monotonic() < end:
+        time.sleep(0.01)
 sys.path[:] = [p for p in sys.path if os.path.abspath(p or ".") != HERE]      # the real one in its place
 del sys.modules[__name__]
 sys.modules[__name__] = importlib.import_module(__name__)
@@ -113,9 +117,10 @@ def test_an_import_that_fails_is_one_message(startup):
                                                 (signal.SIGTERM, 143, "SIGTERM")])
 def test_a_signal_while_the_child_imports_ends_the_command(startup, signum, code, name):
     """Sent to the command (the parent) between the fork and the end of the child's imports: passed on,
-    held by the child until its imports end, then the command ends with its code before any run."""
+    held by the child until its imports end (the stand-in's import ends once the child holds it), then the
+    command ends with its code before any run."""
     tmp_path, start, marker = startup
-    proc = start("sleep 1")
+    proc = start("until a signal")
     child = importing(proc, marker)
     assert child != proc.pid
     proc.send_signal(signum)
@@ -142,9 +147,10 @@ def test_a_second_signal_ends_a_child_stuck_in_its_imports(startup):
 
 def test_the_parent_killed_while_the_child_imports_ends_the_child(startup):
     """SIGKILL of the parent: the child gets SIGTERM (PR_SET_PDEATHSIG), holds it through its imports and
-    ends as after SIGTERM (143, its own message), nothing run; the pipes close when it has ended."""
+    ends as after SIGTERM (143, its own message), nothing run (the stand-in's import ends once the child holds
+    it); the pipes close when it has ended."""
     tmp_path, start, marker = startup
-    proc = start("sleep 1")
+    proc = start("until a signal")
     importing(proc, marker)
     proc.kill()
     _, err = proc.communicate(timeout=60)
