@@ -191,26 +191,45 @@ def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, t
     assert not (tmp_path / "out" / "base.csv").exists()
 
 
-def test_isolated_run_equals_in_process_bit_for_bit(tmp_path, capsys):
+def test_isolated_run_equals_in_process_bit_for_bit(tmp_path, capsys, monkeypatch):
     """The paper loop (FMI 2.0 and, with array ports, FMI 3.0; the values through shared memory), a
     model-exchange plant and an algebraic loop iterated with FMU state rollback: the same bytes (the
-    master in this process; --isolate starts the FMUs' own)."""
+    master in this process; --isolate starts the FMUs' own; of the model-exchange variant only the
+    plant is isolated, ``"isolated": true`` in a description extending it: its other components are
+    the FMI 2.0 loop's, isolated in the first case)."""
+    import json
     import shutil
 
     from test_errors_runtime import loop
 
+    from cosim.fmi.isolation import proxy
+
+    started = []                                 # the components each run starts a process of their own for
+    process_component = proxy.ProcessComponent.__init__
+    monkeypatch.setattr(proxy.ProcessComponent, "__init__",
+                        lambda self, name, *args, **kwargs: started.append(name) or process_component(
+                            self, name, *args, **kwargs))
+
     for stem in ("cosimerr_gain",):
         shutil.copy(cosimerr_builder.build(stem), tmp_path / f"{stem}.fmu")
-    cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), []),
-             (ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05", "--algorithm", "jacobi"]),  # steps asked at once
-             (ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"]),   # FMI 3.0 arrays
-             (ROOT / "examples" / "native_plant.json", ["-v", "NDO-PD-ME", "--stop", "0.05"])]   # model exchange
-    for path, args in cases:
+    native = ROOT / "examples" / "native_plant.json"
+    plant_isolated = tmp_path / "native_plant_isolated.json"
+    plant_isolated.write_text(json.dumps({"extends": str(native), "components": {"plant": {"isolated": True}}}))
+    paper, fmi3, short = ROOT / "paper.json", ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"]
+    lines = [[paper, *short], [loop(tmp_path, tmp_path, 0.5)], [paper, *short, "--algorithm", "jacobi"],  # at once
+             [fmi3, *short]]                                                                   # FMI 3.0 arrays
+    cases = [(line, [*line, "--isolate"]) for line in lines]
+    cases.append(([native, "-v", "NDO-PD-ME", "--stop", "0.05"], [plant_isolated, "-v", "NDO-PD-ME", "--stop", "0.05"]))
+    isolated_components = [{"trajectory", "plant", "observer", "controller"}, {"a", "b"}] + \
+        [{"trajectory", "plant", "observer", "controller"}] * 2 + [{"plant"}]
+    for case, (in_process, isolated) in enumerate(cases):
         results = []
-        for flag in ([], ["--isolate"]):
-            out = tmp_path / f"out{len(results)}"
-            code, _, err = main(capsys, path, *args, *flag, "-q", "--no-figures", "-o", out)
+        for command_line in (in_process, isolated):
+            out = tmp_path / f"out{case}-{len(results)}"
+            started.clear()
+            code, _, err = main(capsys, *command_line, "-q", "--no-figures", "-o", out)
             assert code == 0, err
+            assert set(started) == (isolated_components[case] if command_line is isolated else set())
             results.append({p.name: p.read_bytes() for p in sorted(out.glob("*.csv"))})
         assert results[0] == results[1] and results[0]
 
