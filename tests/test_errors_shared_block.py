@@ -6,7 +6,7 @@ offsets and counts only (never a byte outside the caller's array), or with the r
 
 The other side here is a forked child that writes the block as a hostile FMU's process could; the
 end-to-end cases (an FMU scribbling over the block of its own process, one that dies in a step)
-run the command line.
+run the command line (in this process: the FMU's own is the one that misbehaves).
 """
 import ctypes
 import os
@@ -16,7 +16,7 @@ import time
 
 import pytest
 from errorfmus import cosimerr_builder
-from errorfmus.cosimerr_harness import run_cli, write_system
+from errorfmus.cosimerr_harness import main, write_system
 from test_errors_runtime import CLOCK, assert_on_grid, read_csv
 
 from cosim.fmi.isolation import shared as sh
@@ -340,13 +340,13 @@ def crash_py():
     return cosimerr_builder.build("cosimerr_crash_py")
 
 
-def test_an_fmu_that_scribbles_over_its_shared_block(crash_py, tmp_path, lib):
+def test_an_fmu_that_scribbles_over_its_shared_block(crash_py, tmp_path, capsys, lib):
     """A pythonfmu FMU that finds the block in its process's memory and fills it with 0xff in
     fmi2DoStep: exit 4, the component, the call and the time named, the process killed, every
     completed step written."""
     path = write_system(tmp_path, {"f": {"fmu": str(crash_py), "parameters": {"mode": SCRIBBLE, "at": 0.5},
                                          "isolated": True}}, experiment=CLOCK, outputs={"variables": ["f.y"]})
-    code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
+    code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == 4, err
     assert ("simulation error: component 'f': its process broke the protocol in fmi2DoStep at t = 0.5 s (a reply "
             "in shared memory numbered 4294967295 with status -1 where the reply to") in err
