@@ -8,7 +8,7 @@ cosimerr_crash_py.py (pythonfmu).  Each run is 1 s of a clock with step 0.1 s th
 at t = 0.5 s.  Where the FMU misbehaves in the master's process, or the test is about signals, the
 master is a child process (the command line, as a user runs it); where the FMU is isolated, its own
 process is the one that misbehaves and the master runs in this process (``main``: the same command
-line, its exit code and output), except in the forking-helper test, which runs the command.
+line, its exit code and output).
 """
 import os
 import signal
@@ -263,15 +263,14 @@ def test_our_fmus_escape_percent_in_what_they_log():
 FORK_THEN_SEGFAULT, STRAY_FRAME = 9, 10
 
 
-def test_isolated_fmu_that_forks_a_helper_then_crashes(crash_fmus, tmp_path):
+def test_isolated_fmu_that_forks_a_helper_then_crashes(crash_fmus, tmp_path, capsys, monkeypatch):
     """The helper holds the pipe open (the master used to wait for end-of-file for ever): the death is
     seen from the process (pidfd), and the helper, in the FMU's process group, is ended with it."""
     pidfile = tmp_path / "helper.pid"
-    path = system(tmp_path, crash_fmus["py"], FORK_THEN_SEGFAULT)
-    r = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, capture_output=True, text=True,
-                       timeout=60, env={**env(), "COSIMERR_PIDFILE": str(pidfile)})
-    assert r.returncode == SIMULATION, r.stderr
-    assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.5 s" in r.stderr
+    monkeypatch.setenv("COSIMERR_PIDFILE", str(pidfile))      # the FMU's process inherits it
+    code, _, err = main(capsys, system(tmp_path, crash_fmus["py"], FORK_THEN_SEGFAULT), "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.5 s" in err
     rows_until(tmp_path, 0.5)
     helper = int(pidfile.read_text())
     deadline = time.monotonic() + 10
