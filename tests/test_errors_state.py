@@ -126,15 +126,15 @@ def test_a_bad_cached_kernel_is_built_again(tmp_path, monkeypatch, how):
 
 
 @needs_cc
-def test_two_processes_rebuild_a_bad_cache_at_once(tmp_path):
+def test_two_processes_rebuild_a_bad_cache_at_once(tmp_path, monkeypatch):
     """Two processes find the same stale library and build it again at the same time: both run compiled,
     and the cache holds one whole library (no partial files)."""
     cache = tmp_path / "cache"
-    e = {**env(), "COSIM_CACHE": str(cache)}
-    e.pop("COSIM_STEP_LOOP", None)
+    monkeypatch.setenv("COSIM_CACHE", str(cache))        # the stale library made here, in the processes' cache
+    monkeypatch.delenv("COSIM_STEP_LOOP", raising=False)
+    e = env()
     probe = "from cosim.run import step_loop; print(step_loop.library() is not None, step_loop.why())"
-    target = subprocess.run([sys.executable, "-c", "from cosim.run import step_loop; print(step_loop.build())"],
-                            env=e, capture_output=True, text=True, check=True).stdout.strip()
+    target = str(step_loop.build())
     _stale(tmp_path, step_loop.Path(target))
     procs = [subprocess.Popen([sys.executable, "-c", probe], env=e, stdout=subprocess.PIPE, text=True)
              for _ in range(2)]
