@@ -89,11 +89,14 @@ def test_isolated_fmu_that_crashes_in_a_jacobi_step(crash_fmus, tmp_path, capsys
 
 @pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), ("py", BUSY), ("py", SLEEP)])
 def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, mode):
-    path = system(tmp_path, crash_fmus[kind], mode, step_timeout=0.5)
+    """(The step timeout bounds fmi2Instantiate too, where a pythonfmu FMU imports its script: 0.5 s
+    for it, 0.3 s for the C FMU, as in test_step_timeout_of_a_component_overrides_the_experiments.)"""
+    timeout = 0.3 if kind == "c" else 0.5
+    path = system(tmp_path, crash_fmus[kind], mode, step_timeout=timeout)
     code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
-    assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
-           "its process was killed" in err
+    assert (f"simulation error: component 'f': fmi2DoStep did not return within {timeout:g} s (step_timeout) at "
+            "t = 0.5 s; its process was killed") in err
     if kind == "c":     # what it logged in the call that hung (in the block's log area: no pipe read since)
         assert f"  - [OK] cosimerr_crash: mode {mode} at t = 0.5\n" in err
     rows_until(tmp_path, 0.5)
@@ -129,10 +132,10 @@ def test_isolated_log_messages_arrive_with_their_step(crash_fmus):
 
 def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path, capsys):
     """Every step is done and written before fmi2Terminate; its hang is an FMU error (exit 3)."""
-    path = system(tmp_path, crash_fmus["c"], TERMINATE_HANGS, step_timeout=0.5)
+    path = system(tmp_path, crash_fmus["c"], TERMINATE_HANGS, step_timeout=0.3)
     code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == FMU, err
-    assert "FMU error: component 'f': fmi2Terminate did not return within 0.5 s (step_timeout) at t = 1 s" in err
+    assert "FMU error: component 'f': fmi2Terminate did not return within 0.3 s (step_timeout) at t = 1 s" in err
     assert len(rows_until(tmp_path, 1.0)) == 11
 
 
@@ -147,10 +150,10 @@ def test_step_timeout_of_a_component_overrides_the_experiments(crash_fmus, tmp_p
 def test_in_process_hang_times_out(crash_fmus, tmp_path):
     """In the master's process the stuck call cannot be stopped: the rows so far are written and the
     master exits 4."""
-    path = system(tmp_path, crash_fmus["c"], BUSY, isolated=False, step_timeout=0.5)
+    path = system(tmp_path, crash_fmus["c"], BUSY, isolated=False, step_timeout=0.3)
     code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
-    assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
+    assert "simulation error: component 'f': fmi2DoStep did not return within 0.3 s (step_timeout) at t = 0.5 s; " \
            "a call into an FMU in the master's process cannot be stopped" in err
     assert "base: failed after 5 steps; the results so far are written" in err
     rows_until(tmp_path, 0.5)
