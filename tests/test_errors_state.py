@@ -92,25 +92,45 @@ def test_a_disk_full_from_the_start_leaves_no_empty_csv(tmp_path):
 
 
 # --- the kernel cache ------------------------------------------------------------------------------
-def _stale(tmp_path, target):
-    """A library of the kernel's source without cosim_steps (an old build), with a matching hash."""
-    source = tmp_path / "old.c"
+@pytest.fixture(scope="module")
+def kernels(tmp_path_factory):
+    """(a cache with the kernel built in it, a library of the kernel's source without cosim_steps: an old
+    build), each compiled once for the tests below, which copy them."""
+    if compiler.compiler() is None:
+        pytest.skip("no C compiler")
+    folder = tmp_path_factory.mktemp("kernels")
+    cache = step_loop.build(folder / "cache").parent
+    source, stale = folder / "old.c", folder / "old.so"
     source.write_text(step_loop.SOURCE.read_text().replace("cosim_steps(", "cosim_steps_old("))
-    compiler.shared_library([source], target, flags=step_loop.FLAGS)
+    compiler.shared_library([source], stale, flags=step_loop.FLAGS)
+    return cache, stale
+
+
+def _cache(kernels, tmp_path, monkeypatch):
+    """A copy of the cache with the kernel built, this process's cache ($COSIM_CACHE) -> the kernel's path."""
+    shutil.copytree(kernels[0], tmp_path / "cache")
+    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("COSIM_STEP_LOOP", raising=False)
+    target = step_loop.build()           # found whole: not built again
+    assert target.parent == tmp_path / "cache" and kernel_cache.intact(target)
+    return target
+
+
+def _stale(kernels, target):
+    """The old build in place of ``target``, with a matching hash."""
+    shutil.copy(kernels[1], target)
     kernel_cache.digest_path(target).write_text(kernel_cache._digest(target))
 
 
 @needs_cc
 @pytest.mark.parametrize("how", ["stale", "cut", "changed", "no hash"])
-def test_a_bad_cached_kernel_is_built_again(tmp_path, monkeypatch, how):
+def test_a_bad_cached_kernel_is_built_again(kernels, tmp_path, monkeypatch, how):
     """Was: a stale library (no cosim_steps) failed every run (exit 1); a cut one gave the Python loop
     for good.  Each is found (its hash, then its symbols) and built again."""
-    monkeypatch.setenv("COSIM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.delenv("COSIM_STEP_LOOP", raising=False)
-    target = step_loop.build()
+    target = _cache(kernels, tmp_path, monkeypatch)
     good = target.read_bytes()
     if how == "stale":
-        _stale(tmp_path, target)
+        _stale(kernels, target)
     elif how == "cut":
         target.write_bytes(good[:len(good) // 3])
     elif how == "changed":
@@ -126,19 +146,15 @@ def test_a_bad_cached_kernel_is_built_again(tmp_path, monkeypatch, how):
 
 
 @needs_cc
-def test_two_processes_rebuild_a_bad_cache_at_once(tmp_path, monkeypatch):
+def test_two_processes_rebuild_a_bad_cache_at_once(kernels, tmp_path, monkeypatch):
     """Two processes find the same stale library and build it again at the same time: both run compiled,
     and the cache holds one whole library (no partial files)."""
-    cache = tmp_path / "cache"
-    monkeypatch.setenv("COSIM_CACHE", str(cache))        # the stale library made here, in the processes' cache
-    monkeypatch.delenv("COSIM_STEP_LOOP", raising=False)
-    e = env()
+    target = _cache(kernels, tmp_path, monkeypatch)     # their cache: they inherit the environment
+    cache = target.parent
+    _stale(kernels, target)
     probe = "from cosim.run import step_loop; print(step_loop.library() is not None, step_loop.why())"
-    target = str(step_loop.build())
-    _stale(tmp_path, step_loop.Path(target))
-    procs = [subprocess.Popen([sys.executable, "-c", probe], env=e, stdout=subprocess.PIPE, text=True)
+    procs = [subprocess.Popen([sys.executable, "-c", probe], env=env(), stdout=subprocess.PIPE, text=True)
              for _ in range(2)]
     assert [p.communicate(timeout=120)[0] for p in procs] == ["True None\n"] * 2
-    assert kernel_cache.intact(step_loop.Path(target))
-    assert sorted(p.name for p in cache.iterdir()) == sorted([step_loop.Path(target).name,
-                                                              kernel_cache.digest_path(step_loop.Path(target)).name])
+    assert kernel_cache.intact(target)
+    assert sorted(p.name for p in cache.iterdir()) == sorted([target.name, kernel_cache.digest_path(target).name])
