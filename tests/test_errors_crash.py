@@ -124,9 +124,9 @@ def test_second_signal_ends_a_hang_in_the_masters_process(crash_fmus, tmp_path, 
     proc = subprocess.Popen(command(system(tmp_path, crash_fmus["c"], mode), "-q", "-o", tmp_path / "out"),
                             cwd=ROOT, env={**env(), "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    part = tmp_path / "out" / "base.csv.part"
+    part = tmp_path / "out" / "base.csv.part"     # rows flushed: in the step; the CSV whole: fmi2Terminate is next
     err = interrupt_twice(proc, lambda: part.exists() and part.stat().st_size > 30 if mode == SLEEP
-                          else part.with_suffix("").exists(), settle=0.2, timeout=30)
+                          else part.with_suffix("").exists(), settle=0.0 if mode == SLEEP else 0.2, timeout=30)
     assert proc.returncode == 130, err
     assert "interrupted: stopped by SIGINT (Ctrl-C)" in err and "Traceback" not in err
     rows_until(tmp_path, 0.5 if mode == SLEEP else 1.0)
