@@ -167,9 +167,12 @@ def test_in_process_exit_is_reported(crash_fmus, tmp_path):
     rows_until(tmp_path, 0.5)
 
 
-@pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])
+@pytest.mark.parametrize("isolated", [pytest.param(False, marks=pytest.mark.slow), True], ids=["in-process", "isolated"])
 def test_second_signal_ends_a_hung_run(crash_fmus, tmp_path, isolated):
-    """The first SIGINT waits for the step to end, which never comes; the second ends the run (130)."""
+    """The first SIGINT waits for the step to end, which never comes; the second ends the run (130).
+    In the master's process (slow): the same run and checks as the default run's
+    tests/test_errors_crash.py::test_second_signal_ends_a_hang_in_the_masters_process[5], which also
+    checks that no temporary file is left."""
     path = system(tmp_path, crash_fmus["c"], SLEEP, isolated=isolated)
     proc = subprocess.Popen(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, env=env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
