@@ -357,15 +357,15 @@ def _host_frames():
 
 def test_protocol_fuzz_random_frames_from_the_host_side():
     """Random frames as the FMU's process could write them, read as the master reads them: each is a
-    reply, a log message, or a ProtocolError (or the end of the pipe), and nothing is ever unpickled."""
+    reply, a log message, or a ProtocolError (or the end of the pipe), and nothing is ever unpickled.
+    300 streams, 10 to an example (hypothesis' own cost per example is most of the time)."""
     from unittest import mock
 
     from hypothesis import given, settings
+    from hypothesis import strategies as st
 
     from cosim.fmi.isolation import protocol as p
 
-    @settings(max_examples=300, deadline=None)
-    @given(_host_frames())
     def read_all(chunks):
         r, w = os.pipe()
         os.write(w, b"".join(chunks)[:60000])
@@ -390,6 +390,12 @@ def test_protocol_fuzz_random_frames_from_the_host_side():
             channel.close()
         assert outcomes[-1] == "end"
 
+    @settings(max_examples=30, deadline=None)
+    @given(st.lists(_host_frames(), min_size=10, max_size=10))
+    def read_streams(streams):
+        for chunks in streams:
+            read_all(chunks)
+
     with mock.patch("pickle.loads", side_effect=AssertionError("unpickled what the FMU's process sent")), \
             mock.patch("pickle.load", side_effect=AssertionError("unpickled what the FMU's process sent")):
-        read_all()
+        read_streams()
