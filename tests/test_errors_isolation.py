@@ -87,10 +87,15 @@ def test_isolated_fmu_that_crashes_in_a_jacobi_step(crash_fmus, tmp_path, capsys
     assert_on_grid(rows, 0.0, 0.1)
     assert rows[-1][0] == pytest.approx(0.5)
 
-@pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), ("py", BUSY), ("py", SLEEP)])
+@pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), pytest.param("py", BUSY, marks=pytest.mark.slow),
+                                        pytest.param("py", SLEEP, marks=pytest.mark.slow)])
 def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, mode):
-    """(The step timeout bounds fmi2Instantiate too, where a pythonfmu FMU imports its script: 0.5 s
-    for it, 0.3 s for the C FMU, as in test_step_timeout_of_a_component_overrides_the_experiments.)"""
+    """A busy loop or a sleep in fmi2DoStep: the process is killed at the step timeout, exit 4, the rows
+    kept.  The pythonfmu FMU's hangs are slow: the master waits for a process that does not answer
+    as for the C FMU's (this test's c cases in the default run), and the pythonfmu FMU's process is
+    covered there by test_isolated_fmu_that_crashes[py-*].  (The step timeout bounds fmi2Instantiate too,
+    where a pythonfmu FMU imports its script: 0.5 s for it, 0.3 s for the C FMU, as in
+    test_step_timeout_of_a_component_overrides_the_experiments.)"""
     timeout = 0.3 if kind == "c" else 0.5
     path = system(tmp_path, crash_fmus[kind], mode, step_timeout=timeout)
     code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
