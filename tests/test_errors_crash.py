@@ -83,9 +83,12 @@ def test_in_process_crash_is_contained(crash_fmus, tmp_path, kind, mode, loop):
     assert_clean(tmp_path)
 
 
-@pytest.mark.parametrize("mode", [1, 2, 9])
+@pytest.mark.parametrize("mode", [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(9, marks=pytest.mark.slow)])
 def test_in_process_crash_of_an_fmi3_fmu(tmp_path, mode):
-    """FMI 3.0: the call is named in FMI 3.0 terms."""
+    """FMI 3.0: the call is named in FMI 3.0 terms.  The abort and the _exit(0) are slow (an FMU build and
+    a process each): the supervisor names how the process ended whatever the FMI version
+    (test_in_process_crash_is_contained[c-2-compiled], [c-9-compiled] in the default run) and the FMI 3.0
+    call by the same record as for a segfault (mode 1 here)."""
     code, _, err = run(tmp_path, system(tmp_path, fmi3_build.fmu(f"crash{mode}"), variable="f.time"))
     assert code == SIMULATION, err
     assert (f"simulation error: component 'f' ended the master's run: its process {DIED[mode]} in fmi3DoStep "
