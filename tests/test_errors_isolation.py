@@ -69,12 +69,13 @@ def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, capsys, kind, mode, wha
 
 
 @pytest.mark.parametrize("mode, what", [(SEGFAULT, "died of SIGSEGV (segmentation fault)"),
-                                        (EXIT, "exited with code 0")])
+                                        pytest.param(EXIT, "exited with code 0", marks=pytest.mark.slow)])
 def test_isolated_fmu_that_crashes_in_a_jacobi_step(crash_fmus, tmp_path, capsys, mode, what):
     """Under Jacobi the compiled loop asks every isolated FMU's step before it waits for any reply
     (shared.c, at_once; without timeouts: with them the Python loop runs): a crash in one is still named
     by its step and time, the other FMU's step in flight is waited for as the run ends, and every
-    completed step is written."""
+    completed step is written.  The exit(0) is slow (two FMU processes): its process ends as the
+    segfault's does here, and is named so in test_isolated_fmu_that_crashes[c-3-...] (default run)."""
     fmu = str(crash_fmus["c"])
     path = write_system(tmp_path, {"f": {"fmu": fmu, "parameters": {"mode": mode, "at": 0.5}, "isolated": True},
                                    "g": {"fmu": fmu, "parameters": {"mode": 0, "at": 1e9}, "isolated": True}},
