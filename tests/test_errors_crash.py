@@ -83,9 +83,12 @@ def test_in_process_crash_is_contained(crash_fmus, tmp_path, kind, mode, loop):
     assert_clean(tmp_path)
 
 
-@pytest.mark.parametrize("mode", [1, 2, 9])
+@pytest.mark.parametrize("mode", [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(9, marks=pytest.mark.slow)])
 def test_in_process_crash_of_an_fmi3_fmu(tmp_path, mode):
-    """FMI 3.0: the call is named in FMI 3.0 terms."""
+    """FMI 3.0: the call is named in FMI 3.0 terms.  The abort and the _exit(0) are slow (an FMU build and
+    a process each): the supervisor names how the process ended whatever the FMI version
+    (test_in_process_crash_is_contained[c-2-compiled], [c-9-compiled] in the default run) and the FMI 3.0
+    call by the same record as for a segfault (mode 1 here)."""
     code, _, err = run(tmp_path, system(tmp_path, fmi3_build.fmu(f"crash{mode}"), variable="f.time"))
     assert code == SIMULATION, err
     assert (f"simulation error: component 'f' ended the master's run: its process {DIED[mode]} in fmi3DoStep "
@@ -124,9 +127,9 @@ def test_second_signal_ends_a_hang_in_the_masters_process(crash_fmus, tmp_path, 
     proc = subprocess.Popen(command(system(tmp_path, crash_fmus["c"], mode), "-q", "-o", tmp_path / "out"),
                             cwd=ROOT, env={**env(), "TMPDIR": str(tmp)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    part = tmp_path / "out" / "base.csv.part"
+    part = tmp_path / "out" / "base.csv.part"     # rows flushed: in the step; the CSV whole: fmi2Terminate is next
     err = interrupt_twice(proc, lambda: part.exists() and part.stat().st_size > 30 if mode == SLEEP
-                          else part.with_suffix("").exists(), settle=0.2, timeout=30)
+                          else part.with_suffix("").exists(), settle=0.0 if mode == SLEEP else 0.2, timeout=30)
     assert proc.returncode == 130, err
     assert "interrupted: stopped by SIGINT (Ctrl-C)" in err and "Traceback" not in err
     rows_until(tmp_path, 0.5 if mode == SLEEP else 1.0)

@@ -8,7 +8,7 @@ cosimerr_crash_py.py (pythonfmu).  Each run is 1 s of a clock with step 0.1 s th
 at t = 0.5 s.  Where the FMU misbehaves in the master's process, or the test is about signals, the
 master is a child process (the command line, as a user runs it); where the FMU is isolated, its own
 process is the one that misbehaves and the master runs in this process (``main``: the same command
-line, its exit code and output), except in the forking-helper test, which runs the command.
+line, its exit code and output).
 """
 import os
 import signal
@@ -69,12 +69,13 @@ def test_isolated_fmu_that_crashes(crash_fmus, tmp_path, capsys, kind, mode, wha
 
 
 @pytest.mark.parametrize("mode, what", [(SEGFAULT, "died of SIGSEGV (segmentation fault)"),
-                                        (EXIT, "exited with code 0")])
+                                        pytest.param(EXIT, "exited with code 0", marks=pytest.mark.slow)])
 def test_isolated_fmu_that_crashes_in_a_jacobi_step(crash_fmus, tmp_path, capsys, mode, what):
     """Under Jacobi the compiled loop asks every isolated FMU's step before it waits for any reply
     (shared.c, at_once; without timeouts: with them the Python loop runs): a crash in one is still named
     by its step and time, the other FMU's step in flight is waited for as the run ends, and every
-    completed step is written."""
+    completed step is written.  The exit(0) is slow (two FMU processes): its process ends as the
+    segfault's does here, and is named so in test_isolated_fmu_that_crashes[c-3-...] (default run)."""
     fmu = str(crash_fmus["c"])
     path = write_system(tmp_path, {"f": {"fmu": fmu, "parameters": {"mode": mode, "at": 0.5}, "isolated": True},
                                    "g": {"fmu": fmu, "parameters": {"mode": 0, "at": 1e9}, "isolated": True}},
@@ -87,13 +88,21 @@ def test_isolated_fmu_that_crashes_in_a_jacobi_step(crash_fmus, tmp_path, capsys
     assert_on_grid(rows, 0.0, 0.1)
     assert rows[-1][0] == pytest.approx(0.5)
 
-@pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), ("py", BUSY), ("py", SLEEP)])
+@pytest.mark.parametrize("kind, mode", [("c", BUSY), ("c", SLEEP), pytest.param("py", BUSY, marks=pytest.mark.slow),
+                                        pytest.param("py", SLEEP, marks=pytest.mark.slow)])
 def test_isolated_fmu_that_hangs_times_out(crash_fmus, tmp_path, capsys, kind, mode):
-    path = system(tmp_path, crash_fmus[kind], mode, step_timeout=0.5)
+    """A busy loop or a sleep in fmi2DoStep: the process is killed at the step timeout, exit 4, the rows
+    kept.  The pythonfmu FMU's hangs are slow: the master waits for a process that does not answer
+    as for the C FMU's (this test's c cases in the default run), and the pythonfmu FMU's process is
+    covered there by test_isolated_fmu_that_crashes[py-*].  (The step timeout bounds fmi2Instantiate too,
+    where a pythonfmu FMU imports its script: 0.5 s for it, 0.3 s for the C FMU, as in
+    test_step_timeout_of_a_component_overrides_the_experiments.)"""
+    timeout = 0.3 if kind == "c" else 0.5
+    path = system(tmp_path, crash_fmus[kind], mode, step_timeout=timeout)
     code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
-    assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
-           "its process was killed" in err
+    assert (f"simulation error: component 'f': fmi2DoStep did not return within {timeout:g} s (step_timeout) at "
+            "t = 0.5 s; its process was killed") in err
     if kind == "c":     # what it logged in the call that hung (in the block's log area: no pipe read since)
         assert f"  - [OK] cosimerr_crash: mode {mode} at t = 0.5\n" in err
     rows_until(tmp_path, 0.5)
@@ -129,10 +138,10 @@ def test_isolated_log_messages_arrive_with_their_step(crash_fmus):
 
 def test_isolated_fmu_that_hangs_in_terminate(crash_fmus, tmp_path, capsys):
     """Every step is done and written before fmi2Terminate; its hang is an FMU error (exit 3)."""
-    path = system(tmp_path, crash_fmus["c"], TERMINATE_HANGS, step_timeout=0.5)
+    path = system(tmp_path, crash_fmus["c"], TERMINATE_HANGS, step_timeout=0.3)
     code, out, err = main(capsys, path, "-q", "-o", tmp_path / "out")
     assert code == FMU, err
-    assert "FMU error: component 'f': fmi2Terminate did not return within 0.5 s (step_timeout) at t = 1 s" in err
+    assert "FMU error: component 'f': fmi2Terminate did not return within 0.3 s (step_timeout) at t = 1 s" in err
     assert len(rows_until(tmp_path, 1.0)) == 11
 
 
@@ -147,10 +156,10 @@ def test_step_timeout_of_a_component_overrides_the_experiments(crash_fmus, tmp_p
 def test_in_process_hang_times_out(crash_fmus, tmp_path):
     """In the master's process the stuck call cannot be stopped: the rows so far are written and the
     master exits 4."""
-    path = system(tmp_path, crash_fmus["c"], BUSY, isolated=False, step_timeout=0.5)
+    path = system(tmp_path, crash_fmus["c"], BUSY, isolated=False, step_timeout=0.3)
     code, out, err = run_cli(path, "-q", "-o", tmp_path / "out")
     assert code == SIMULATION, err
-    assert "simulation error: component 'f': fmi2DoStep did not return within 0.5 s (step_timeout) at t = 0.5 s; " \
+    assert "simulation error: component 'f': fmi2DoStep did not return within 0.3 s (step_timeout) at t = 0.5 s; " \
            "a call into an FMU in the master's process cannot be stopped" in err
     assert "base: failed after 5 steps; the results so far are written" in err
     rows_until(tmp_path, 0.5)
@@ -164,9 +173,12 @@ def test_in_process_exit_is_reported(crash_fmus, tmp_path):
     rows_until(tmp_path, 0.5)
 
 
-@pytest.mark.parametrize("isolated", [False, True], ids=["in-process", "isolated"])
+@pytest.mark.parametrize("isolated", [pytest.param(False, marks=pytest.mark.slow), True], ids=["in-process", "isolated"])
 def test_second_signal_ends_a_hung_run(crash_fmus, tmp_path, isolated):
-    """The first SIGINT waits for the step to end, which never comes; the second ends the run (130)."""
+    """The first SIGINT waits for the step to end, which never comes; the second ends the run (130).
+    In the master's process (slow): the same run and checks as the default run's
+    tests/test_errors_crash.py::test_second_signal_ends_a_hang_in_the_masters_process[5], which also
+    checks that no temporary file is left."""
     path = system(tmp_path, crash_fmus["c"], SLEEP, isolated=isolated)
     proc = subprocess.Popen(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, env=env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -191,26 +203,45 @@ def test_in_process_crash_loses_at_most_the_last_tenth_of_a_second(crash_fmus, t
     assert not (tmp_path / "out" / "base.csv").exists()
 
 
-def test_isolated_run_equals_in_process_bit_for_bit(tmp_path, capsys):
+def test_isolated_run_equals_in_process_bit_for_bit(tmp_path, capsys, monkeypatch):
     """The paper loop (FMI 2.0 and, with array ports, FMI 3.0; the values through shared memory), a
     model-exchange plant and an algebraic loop iterated with FMU state rollback: the same bytes (the
-    master in this process; --isolate starts the FMUs' own)."""
+    master in this process; --isolate starts the FMUs' own; of the model-exchange variant only the
+    plant is isolated, ``"isolated": true`` in a description extending it: its other components are
+    the FMI 2.0 loop's, isolated in the first case)."""
+    import json
     import shutil
 
     from test_errors_runtime import loop
 
+    from cosim.fmi.isolation import proxy
+
+    started = []                                 # the components each run starts a process of their own for
+    process_component = proxy.ProcessComponent.__init__
+    monkeypatch.setattr(proxy.ProcessComponent, "__init__",
+                        lambda self, name, *args, **kwargs: started.append(name) or process_component(
+                            self, name, *args, **kwargs))
+
     for stem in ("cosimerr_gain",):
         shutil.copy(cosimerr_builder.build(stem), tmp_path / f"{stem}.fmu")
-    cases = [(ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05"]), (loop(tmp_path, tmp_path, 0.5), []),
-             (ROOT / "paper.json", ["-v", "NDO-PD", "--stop", "0.05", "--algorithm", "jacobi"]),  # steps asked at once
-             (ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"]),   # FMI 3.0 arrays
-             (ROOT / "examples" / "native_plant.json", ["-v", "NDO-PD-ME", "--stop", "0.05"])]   # model exchange
-    for path, args in cases:
+    native = ROOT / "examples" / "native_plant.json"
+    plant_isolated = tmp_path / "native_plant_isolated.json"
+    plant_isolated.write_text(json.dumps({"extends": str(native), "components": {"plant": {"isolated": True}}}))
+    paper, fmi3, short = ROOT / "paper.json", ROOT / "examples" / "paper_fmi3.json", ["-v", "NDO-PD", "--stop", "0.05"]
+    lines = [[paper, *short], [loop(tmp_path, tmp_path, 0.5)], [paper, *short, "--algorithm", "jacobi"],  # at once
+             [fmi3, *short]]                                                                   # FMI 3.0 arrays
+    cases = [(line, [*line, "--isolate"]) for line in lines]
+    cases.append(([native, "-v", "NDO-PD-ME", "--stop", "0.05"], [plant_isolated, "-v", "NDO-PD-ME", "--stop", "0.05"]))
+    isolated_components = [{"trajectory", "plant", "observer", "controller"}, {"a", "b"}] + \
+        [{"trajectory", "plant", "observer", "controller"}] * 2 + [{"plant"}]
+    for case, (in_process, isolated) in enumerate(cases):
         results = []
-        for flag in ([], ["--isolate"]):
-            out = tmp_path / f"out{len(results)}"
-            code, _, err = main(capsys, path, *args, *flag, "-q", "--no-figures", "-o", out)
+        for command_line in (in_process, isolated):
+            out = tmp_path / f"out{case}-{len(results)}"
+            started.clear()
+            code, _, err = main(capsys, *command_line, "-q", "--no-figures", "-o", out)
             assert code == 0, err
+            assert set(started) == (isolated_components[case] if command_line is isolated else set())
             results.append({p.name: p.read_bytes() for p in sorted(out.glob("*.csv"))})
         assert results[0] == results[1] and results[0]
 
@@ -244,15 +275,14 @@ def test_our_fmus_escape_percent_in_what_they_log():
 FORK_THEN_SEGFAULT, STRAY_FRAME = 9, 10
 
 
-def test_isolated_fmu_that_forks_a_helper_then_crashes(crash_fmus, tmp_path):
+def test_isolated_fmu_that_forks_a_helper_then_crashes(crash_fmus, tmp_path, capsys, monkeypatch):
     """The helper holds the pipe open (the master used to wait for end-of-file for ever): the death is
     seen from the process (pidfd), and the helper, in the FMU's process group, is ended with it."""
     pidfile = tmp_path / "helper.pid"
-    path = system(tmp_path, crash_fmus["py"], FORK_THEN_SEGFAULT)
-    r = subprocess.run(command(path, "-q", "-o", tmp_path / "out"), cwd=ROOT, capture_output=True, text=True,
-                       timeout=60, env={**env(), "COSIMERR_PIDFILE": str(pidfile)})
-    assert r.returncode == SIMULATION, r.stderr
-    assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.5 s" in r.stderr
+    monkeypatch.setenv("COSIMERR_PIDFILE", str(pidfile))      # the FMU's process inherits it
+    code, _, err = main(capsys, system(tmp_path, crash_fmus["py"], FORK_THEN_SEGFAULT), "-q", "-o", tmp_path / "out")
+    assert code == SIMULATION, err
+    assert "component 'f': its process died of SIGSEGV (segmentation fault) in fmi2DoStep at t = 0.5 s" in err
     rows_until(tmp_path, 0.5)
     helper = int(pidfile.read_text())
     deadline = time.monotonic() + 10
@@ -333,15 +363,15 @@ def _host_frames():
 
 def test_protocol_fuzz_random_frames_from_the_host_side():
     """Random frames as the FMU's process could write them, read as the master reads them: each is a
-    reply, a log message, or a ProtocolError (or the end of the pipe), and nothing is ever unpickled."""
+    reply, a log message, or a ProtocolError (or the end of the pipe), and nothing is ever unpickled.
+    300 streams, 10 to an example (hypothesis' own cost per example is most of the time)."""
     from unittest import mock
 
     from hypothesis import given, settings
+    from hypothesis import strategies as st
 
     from cosim.fmi.isolation import protocol as p
 
-    @settings(max_examples=300, deadline=None)
-    @given(_host_frames())
     def read_all(chunks):
         r, w = os.pipe()
         os.write(w, b"".join(chunks)[:60000])
@@ -366,6 +396,12 @@ def test_protocol_fuzz_random_frames_from_the_host_side():
             channel.close()
         assert outcomes[-1] == "end"
 
+    @settings(max_examples=30, deadline=None)
+    @given(st.lists(_host_frames(), min_size=10, max_size=10))
+    def read_streams(streams):
+        for chunks in streams:
+            read_all(chunks)
+
     with mock.patch("pickle.loads", side_effect=AssertionError("unpickled what the FMU's process sent")), \
             mock.patch("pickle.load", side_effect=AssertionError("unpickled what the FMU's process sent")):
-        read_all()
+        read_streams()
