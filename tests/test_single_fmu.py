@@ -5,7 +5,9 @@ The FMUs: ours (the native plant, CS and ME; the trajectory), the C test FMUs of
 DefaultExperiment; edits with StepSize 0 and with none) and tests/errorfmus, the FMI 3.0 one of
 tests/fmi3_fmus.  fmpy steps by t_k+1 - t_k, a few ulps off h, where ours steps by h exactly (the
 master's grid): the values agree to 1e-12 (most to the last bit), and a co-simulation FMU that
-sub-steps by ceil(h / dt) may take one sub-step more in fmpy, hence a wider band there.
+sub-steps by ceil(h / dt) may take one sub-step more in fmpy, hence a wider band there.  The runs compared
+with fmpy are tests/support/single_fmu_cases.py's CASES, whose differences studies/single_fmu_check.py
+measures for docs/interop.md (tests/test_single_fmu_study.py: every comparison here is a case).
 """
 import csv
 import shutil
@@ -20,12 +22,12 @@ import pytest
 import cosim
 from cosim.description import single_fmu
 from conformance.build import fmu as conformance_fmu
-from errorfmus.cosimerr_builder import build_c, rewrite
 from errorfmus.cosimerr_harness import run_cli
 from fmi3_fmus.build import fmu as fmi3_fmu
 from fmus import build
+from support import single_fmu_cases
 from support.fmi_tools import FMUSIM
-
+from support.single_fmu_cases import CASES, fmpy_column
 
 
 def simulate(path, **settings):
@@ -42,15 +44,8 @@ def assert_same(ours, ref, every=1, rtol=1e-12, atol=1e-15):
     np.testing.assert_array_equal(ours["time"], ref["time"])
     compared = 0
     for name in ours.dtype.names[1:]:
-        base, _, index = name.partition("[")
-        if name in ref.dtype.names:
-            theirs = ref[name]
-        elif base in ref.dtype.names:
-            theirs = ref[base].reshape(len(ref), -1)[:, [int(i) - 1 for i in index.rstrip("]").split(",")][0]
-                                                  if "," not in index else
-                                                  (int(index.split(",")[0]) - 1) * ref[base].shape[-1]
-                                                  + int(index.rstrip("]").split(",")[1]) - 1]
-        else:
+        theirs = fmpy_column(ref, name)
+        if theirs is None:
             continue
         if ours[name].dtype == object:
             assert list(ours[name]) == [x.decode() if isinstance(x, bytes) else x for x in theirs], name
@@ -66,79 +61,66 @@ def ours():
     return {name: str(p) for name, p in build.ensure_built(["native_plant", "trajectory"]).items()}
 
 
-def test_native_plant_cs_equals_fmpy_with_rows_every_output_interval(ours):
+def case(name, folder):
+    """CASES[name] (tests/support/single_fmu_cases.py, which studies/single_fmu_check.py measures) run by both,
+    and the assertion of its bound: (ours, fmpy's, the FMU)."""
+    mine, ref, path = single_fmu_cases.run(name, folder)
+    c = CASES[name]
+    assert_same(mine, ref, every=c.every, rtol=c.rtol, atol=c.atol)
+    return mine, ref, path
+
+
+def test_native_plant_cs_equals_fmpy_with_rows_every_output_interval(tmp_path):
     """Rows every 10 steps of 1 ms are fmpy's rows (stepped at 1 ms) taken every 10th, bit for bit."""
-    mine = simulate(ours["native_plant"], stop=0.2, step=1e-3, output_interval=1e-2, parameters={"tau[1]": "2.5"})
-    ref = fmpy.simulate_fmu(ours["native_plant"], stop_time=0.2, output_interval=1e-3, start_values={"tau[1]": 2.5})
-    assert_same(mine, ref, every=10)
+    mine, _, _ = case("native_plant_cs", tmp_path)
+    assert CASES["native_plant_cs"].every == 10 and len(mine) == 21
+
+
+def test_native_plant_me_equals_fmpy(tmp_path):
+    mine, _, _ = case("native_plant_me", tmp_path)     # CVODE both, restarted where each master restarts it
+    assert len(mine) == 51
+
+
+def test_trajectory_pythonfmu_equals_fmpy(tmp_path):
+    mine, _, _ = case("trajectory", tmp_path)
     assert len(mine) == 21
 
 
-def test_native_plant_me_equals_fmpy(ours):
-    mine = simulate(ours["native_plant"], stop=0.5, step=1e-2, interface="model-exchange", tolerance=1e-8,
-                    parameters={"tau[2]": -1.0})
-    ref = fmpy.simulate_fmu(ours["native_plant"], stop_time=0.5, output_interval=1e-2, fmi_type="ModelExchange",
-                            relative_tolerance=1e-8, start_values={"tau[2]": -1.0})
-    assert_same(mine, ref, rtol=1e-6, atol=1e-9)     # CVODE both, restarted where each master restarts it
-
-
-def test_trajectory_pythonfmu_equals_fmpy(ours):
-    mine = simulate(ours["trajectory"], stop=1.0, output_interval=0.05)
-    ref = fmpy.simulate_fmu(ours["trajectory"], stop_time=1.0, output_interval=1e-3)
-    assert_same(mine, ref, every=50)
-
-
-def test_conformance_cs_defaults_from_its_default_experiment():
+def test_conformance_cs_defaults_from_its_default_experiment(tmp_path):
     """No option: 0 to 1 s in steps of 0.1 s (its DefaultExperiment), as fmpy does without options."""
-    path = conformance_fmu("cs")
-    mine, ref = simulate(path), fmpy.simulate_fmu(str(path))
+    assert CASES["conformance_cs"].ours == {} == CASES["conformance_cs"].fmpy
+    mine, _, _ = case("conformance_cs", tmp_path)      # atol 2e-7: its RK4 sub-steps, ceil(h / dt) on t_k+1 - t_k
     assert list(mine["time"]) == pytest.approx([k / 10 for k in range(11)], abs=1e-15)
-    assert_same(mine, ref, atol=2e-7)      # its RK4 sub-steps: ceil(h / dt) on fmpy's t_k+1 - t_k
 
 
-def test_conformance_me_with_its_default_experiment_equals_fmpy():
-    path = conformance_fmu("me")
-    mine = simulate(path, tolerance=1e-6)
-    ref = fmpy.simulate_fmu(str(path), relative_tolerance=1e-6)
+def test_conformance_me_with_its_default_experiment_equals_fmpy(tmp_path):
+    mine, _, _ = case("conformance_me", tmp_path)
     assert len(mine) == 1001            # 0 to 10 s every 0.01 s
-    assert_same(mine, ref)
 
 
 def test_step_size_zero_takes_fmpys_auto_interval(tmp_path):
     """A StepSize 0 (fmpy divides by it: ZeroDivisionError) counts as missing: auto_interval(1 s) = 2 ms."""
-    path = rewrite(conformance_fmu("cs"), tmp_path / "zero.fmu", xml=lambda t: t.replace('stepSize="0.1"',
-                                                                                           'stepSize="0"'))
+    mine, _, path = case("step_size_zero", tmp_path)
+    assert fmpy.read_model_description(str(path)).defaultExperiment.stepSize == "0"
     with pytest.raises(ZeroDivisionError):
         fmpy.simulate_fmu(str(path))
-    mine = simulate(path, record=["y", "n", "b", "s"])
     assert len(mine) == 501 and mine["time"][1] == 0.002
-    assert_same(mine, fmpy.simulate_fmu(str(path), output_interval=0.002, output=["y", "n", "b", "s"]))
 
 
 def test_no_default_experiment_runs_one_second(tmp_path):
-    path = rewrite(conformance_fmu("cs"), tmp_path / "none.fmu",
-                   xml=lambda t: t.replace('<DefaultExperiment startTime="0" stopTime="1" stepSize="0.1"/>', ""))
-    mine = simulate(path, record=["n", "y"])
+    mine, _, _ = case("no_default_experiment", tmp_path)
     assert mine["time"][-1] == 1.0 and len(mine) == 501
-    assert_same(mine, fmpy.simulate_fmu(str(path), output=["n", "y"]))
 
 
-@pytest.mark.parametrize("stem, identifier", [("cosimerr_warning", "CosimErrWarning"),
-                                              ("cosimerr_guid_check", "CosimErrGuidCheck")])
-def test_error_test_fmus_equal_fmpy(stem, identifier):
-    path = build_c(stem, identifier)
-    if path is None:
-        pytest.skip("no C compiler")
-    mine = simulate(path, stop=1.0, step=0.1)
-    assert_same(mine, fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=0.1))
+@pytest.mark.parametrize("name", ["cosimerr_warning", "cosimerr_guid_check"])
+def test_error_test_fmus_equal_fmpy(name, tmp_path):
+    mine, _, _ = case(name, tmp_path)
+    assert len(mine) == 11
 
 
-def test_fmi3_arrays_and_types_equal_fmpy():
-    path = fmi3_fmu()
-    mine = simulate(path, parameters={"a": "2"})
-    ref = fmpy.simulate_fmu(str(path), start_values={"a": 2.0})
+def test_fmi3_arrays_and_types_equal_fmpy(tmp_path):
+    mine, _, _ = case("fmi3_types", tmp_path)
     assert "y[3]" in mine.dtype.names and "M[2,1]" in mine.dtype.names
-    assert_same(mine, ref)
 
 
 def test_record_lenient_leaves_out_what_the_fmu_lacks(ours):
@@ -191,12 +173,10 @@ def test_fmusim_third_opinion(ours, which, tmp_path):
 
 
 def test_input_table_drives_the_inputs(tmp_path):
-    table = tmp_path / "in.csv"
-    table.write_text("time,u\n0,0\n1,1\n", encoding="utf-8")
-    mine = simulate(conformance_fmu("cs"), inputs=table, record=["y"])
-    ref = fmpy.simulate_fmu(str(conformance_fmu("cs")), input=np.array([(0.0, 0.0), (1.0, 1.0)],
-                                                                         dtype=[("time", float), ("u", float)]),
-                            output=["y"])
+    mine, ref, _ = case("input_ramp", tmp_path)
+    assert (tmp_path / "input_ramp_in.csv").read_text(encoding="utf-8") == "time,u\n0.0,0.0\n1.0,1.0\n"
+    # y = u, set at t_k before the step from t_k (as fmpy does): the row of t_k+1 holds u(t_k) = t_k
+    np.testing.assert_allclose(mine["y"][1:], mine["time"][:-1], rtol=1e-15, atol=0)
     assert_same(mine, ref)
 
 
