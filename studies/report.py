@@ -32,7 +32,7 @@ from pathlib import Path
 from cosim import errors
 
 from . import (ambiguities, arm_properties, equation_checks, fmu_facts, libcosim_check, observer_integration,
-               paper_runs, paper_text, step_convergence, stop_grid, sweep_text)
+               paper_runs, paper_text, single_fmu_check, step_convergence, stop_grid, sweep_text)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "docs" / "data"
@@ -63,6 +63,7 @@ MEASUREMENTS = {
     "fmu-states": (lambda d: fmu_facts.measure_states(), "serialized FMU states of the paper FMUs and the FMI 3.0 plant"),
     "equation-checks": (lambda d: equation_checks.measure(), "RK4 of the 2-DOF arm: naive sgn friction, printed Coriolis"),
     "libcosim": (lambda d: libcosim_check.measure(), "paper.json's SSP export in libcosim vs our Jacobi"),
+    "single-fmu": (lambda d: single_fmu_check.measure(), "one FMU: cosim.simulate vs fmpy.simulate_fmu (and fmusim)"),
     "isolation": (lambda d: _isolation_cost().measure(), "python benchmarks/isolation_cost.py"),
     "benchmarks": (lambda d: _benchmarks().measure(), "python -m benchmarks --record docs/data/benchmarks.json"),
 }
@@ -91,6 +92,7 @@ REGIONS = {
     "stiction-why": (equation_checks.render_stiction, ["equation-checks"]),
     "coriolis-energy": (equation_checks.render_energy, ["equation-checks"]),
     "libcosim-measured": (libcosim_check.render, ["libcosim"]),
+    "single-fmu-fmpy": (single_fmu_check.render, ["single-fmu"]),
     "exit-codes": (lambda: errors.render_table(kinds=False), []),      # no measurement: the table of cosim.errors
     "exit-codes-catalogue": (errors.render_table, []),
     "stop-grid": (stop_grid.render, []),                              # no measurement: config.Experiment's grid
