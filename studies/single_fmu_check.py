@@ -74,13 +74,13 @@ def _discrete(md):
             if v.variability in ("discrete", "fixed", "constant") or v.type not in ("Real", "Float64", "Float32")}
 
 
-def _events(rows, names):
-    """The times of the rows at which one of ``names`` (columns of ``rows``) changes."""
-    changed = np.zeros(len(rows) - 1, dtype=bool)
+def _events(times, column, names):
+    """The times of the rows at which one of ``names`` (``column(name)``: its values) changes."""
+    changed = np.zeros(len(times) - 1, dtype=bool)
     for name in names:
-        v = rows[name]
+        v = np.asarray(column(name))
         changed |= v[1:] != v[:-1]
-    return [float(t) for t in rows["time"][1:][changed]]
+    return [float(t) for t in times[1:][changed]]
 
 
 def _differences(mine, theirs_of, names):
@@ -154,8 +154,9 @@ def _against_fmusim(mine, columns, every):
     cells = {}
     for name, values in columns.items():
         if values and isinstance(values[0], list):             # an array: ours's element columns, in order
-            elements = [n for n in mine.dtype.names if n.startswith(name + "[")]
-            cells.update({n: [v[k] for v in values] for k, n in enumerate(elements) if len(values[0]) == len(elements)})
+            elements = [e for e in mine.dtype.names if e.startswith(name + "[")]
+            if len(values[0]) == len(elements):
+                cells.update({e: [v[k] for v in values] for k, e in enumerate(elements)})
         else:
             cells[name] = values
     for name in mine.dtype.names[1:]:
@@ -197,7 +198,9 @@ def measure_case(support, name, case, folder):
     names = [n for n in mine.dtype.names[1:] if support.fmpy_column(ref, n) is not None]
     same_rows = len(every) == len(mine)
     diffs = _differences(mine, lambda n: support.fmpy_column(every, n), names) if same_rows else {}
-    discrete = [n for n in names if n in _discrete(md) or n.partition("[")[0] in _discrete(md)]
+    flagged = _discrete(md)
+    discrete = [n for n in names if n in flagged or n.partition("[")[0] in flagged]
+    events = _events(mine["time"], lambda n: mine[n], discrete)
     numeric = {n: d for n, d in diffs.items() if d[1] is not None or mine[n].dtype != object}
     worst = max(numeric, key=lambda n: numeric[n][0], default=None)
     relative = [d[1] for d in numeric.values() if d[1] is not None]
@@ -209,8 +212,8 @@ def measure_case(support, name, case, folder):
         "strings_differ": sum(int(diffs[n][0]) for n in names if mine[n].dtype == object and n in diffs),
         "times_equal": bool(same_rows and np.array_equal(mine["time"], every["time"])),
         "max_time_difference": float(np.max(np.abs(mine["time"] - every["time"]))) if same_rows else None,
-        "events": _events(mine, discrete), "events_agree": bool(same_rows and
-                                                                 _events(mine, discrete) == _events(every, discrete)),
+        "events": events, "events_agree": bool(same_rows and events == _events(
+            every["time"], lambda n: support.fmpy_column(every, n), discrete)),
         "bound": [case.rtol, case.atol], "settings": settings(case), "fmusim": None,
     }
     ran = _fmusim(case, path, ref, folder, name)
