@@ -1,5 +1,6 @@
 """Section "per-step split": one instrumented run, the CPU time of each FMU's doStep, setReal and
 getReal, of the master's copying and recording, and of the rest of the master."""
+import functools
 import time
 from contextlib import contextmanager
 
@@ -46,9 +47,11 @@ def instrumented(counters):
             setattr(cls, name, original)
 
 
+@functools.cache
 def wrapper_cost():
     """(seconds a timing wrapper adds to a run per call, seconds it adds to the timed interval itself),
-    measured on an empty method."""
+    measured on an empty method, once per process: every instrumented run (this section's, the arms' step
+    costs) takes the same figures off (measuring them again for each run cost more than the runs)."""
     class Empty:
         name = "x"
 
