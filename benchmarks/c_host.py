@@ -5,6 +5,7 @@ fmus/pyloader (libpython preloaded, PYTHONHOME set), where each call from a thre
 thread state created and destroyed one.  The same for the FMI 3.0 blocks (pythonfmu3, Float64 arrays),
 against the same loop through fmpy's FMI 3.0 calls (Fmi3PlanLoop)."""
 import ctypes
+import functools
 import re
 import sys
 import sysconfig
@@ -20,6 +21,10 @@ from tests.support import c_host
 
 from .floor import BareLoop
 from .timing import Section, Timing, best_of, pc, us
+
+#: tests/fmu_host.c compiled into a folder (None without a C compiler), once per process: this section and the
+#: self-contained one run the same binary
+host_in = functools.cache(c_host.build_host)
 
 LOOP = re.compile(r"step loop: (\d+) steps x (\d+) FMUs, wall ([\d.]+) s, cpu ([\d.]+) s")
 
@@ -193,7 +198,7 @@ def measure(args, runs, tmp, summary):
     run, _ = runs[variant]
     n_fmus, n_steps = len(run.system.components), run.system.experiment.n_steps
     s = Section(f"C host: {variant}, {n_steps} steps, per FMU and step, C host (env -i) vs fmpy")
-    host = c_host.build_host(tmp)
+    host = host_in(tmp)
     if host is None:
         s.line("skipped: no C compiler to build tests/fmu_host.c")
         return

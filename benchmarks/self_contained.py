@@ -15,6 +15,7 @@ from fmus.build import FMI3, ensure_built
 from fmus.pyloader import runtime
 from tests.support import c_host
 
+from .c_host import host_in
 from .timing import Section, Timing, timed, us
 
 BLOCKS = ["trajectory", "plant", "observer", "controller"]
@@ -41,7 +42,7 @@ def host_times(host, plan):
 
 def measure(args, runs, tmp, summary):
     variant = next(iter(runs))
-    host = c_host.build_host(tmp)
+    host = host_in(tmp)
     if host is None:
         Section("self-contained FMUs").line("skipped: no C compiler to build tests/fmu_host.c")
         return
