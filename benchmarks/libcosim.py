@@ -11,11 +11,11 @@ import sys
 import xml.etree.ElementTree as ET
 import zipfile
 
-from cosim.description import config, ssp_export
+from cosim.description import config
 from cosim.description.ssp_export import FAST
 from fmus.toolchain import PYTHONFMU_BINARY
 
-from .timing import ROOT, Section, Timing, best_of, us
+from .timing import ROOT, Section, Timing, best_of, exported, us
 
 
 def measure(args, tmp, summary):
@@ -30,7 +30,7 @@ def measure(args, tmp, summary):
     except ImportError:
         s.line("skipped: libcosimpy is not installed (pip install libcosimpy)")
         return
-    archive = ssp_export.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
+    archive = exported(args.config, variant, args.stop, tmp)
     results = {}
 
     def child(kind, *argv):

@@ -15,10 +15,10 @@ import subprocess
 import sys
 import time
 
-from cosim.description import config, ssp_export
+from cosim.description import config
 from cosim.run import step_loop
 
-from .timing import ROOT, Section, Timing, best_of
+from .timing import ROOT, Section, Timing, best_of, exported
 
 PYTHON_LOOP = {"COSIM_STEP_LOOP": "python"}
 
@@ -65,7 +65,7 @@ def whole_process(args, tmp, summary):
     names = ["ours, compiled loop", "ours, Python loop"]
     try:
         import libcosimpy  # noqa: F401
-        archive = ssp_export.export(args.config, variant, str(tmp / f"{variant}.ssp"), {"stop": args.stop})
+        archive = exported(args.config, variant, args.stop, tmp)
         runs.append(_process(["-m", "benchmarks.timed_run", "libcosim", archive, round(h * 1e9), n]))
         written = tmp / "libcosim-results"
         written.mkdir(exist_ok=True)

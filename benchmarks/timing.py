@@ -1,5 +1,6 @@
 """What every section uses: the machine's description, best-of timings, the report's layout, and
 the workloads (a timed co-simulation run, a ring of copies of one FMU)."""
+import functools
 import json
 import math
 import os
@@ -7,6 +8,7 @@ import platform
 import time
 from pathlib import Path
 
+from cosim.description import ssp_export
 from cosim.results import recorder
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,6 +124,13 @@ def chain_config(folder, fmu, n, stop, step=1e-3, params=None):
     path = Path(folder) / f"ring_{Path(fmu).stem}_{n}_{stop:g}.json"
     path.write_text(json.dumps(data))
     return path
+
+
+@functools.cache
+def exported(config_path, variant, stop, folder):
+    """The SSP archive of ``variant`` of ``config_path`` for ``stop`` s in ``folder``, exported once per process:
+    the libcosim and the whole-process sections run the same archive (an export deflates four FMUs)."""
+    return ssp_export.export(config_path, variant, str(Path(folder) / f"{variant}.ssp"), {"stop": stop})
 
 
 def cosim(run, observers=()):
