@@ -27,13 +27,21 @@ SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call fl
 #: are replaced (every section reads its sizes from them), and the sweep section's Monte Carlo study
 #: gets one sample of one variant (it sets its --quick sizes itself, in the file it writes), run
 #: --in-process (its --serial runs would start a process per FMU and run; isolated serial sweeps are
-#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below).  The fresh
+#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below), and its three
+#: commands run in this process through cosim.sweep.cli.main, timed as the section times a child (a child
+#: Python each only added start-up and imports of dask and pandas, 1-2 CPU-s; ``python -m cosim.sweep --serial
+#: --in-process`` as a process is tests/test_errors_sweep.py's and test_sweep.py's; the sweep's own printout,
+#: not the report's, is set aside; the Python loop through step_loop.python_loop as the section's
+#: COSIM_STEP_LOOP=python does in a child).  The fresh
 #: processes of "whole process" and "start-up" run once each, without the unmeasured warm-up run before the
 #: timed one (process.warm_up: it only steadies a figure this test does not read; the slow test keeps it).
 SMALL = """
-import json, sys
+import contextlib, io, json, sys, time
 from pathlib import Path
 from benchmarks import __main__ as bench, process
+from benchmarks.timing import Timing
+from cosim.run import step_loop
+from cosim.sweep import cli as sweep_cli
 
 parse_args, run_process = bench.parse_args, process._process
 
@@ -46,16 +54,26 @@ def small(argv):
 
 
 def one_sample(argv, env=None):
-    if "cosim.sweep" in argv:
-        path = Path(argv[2])
-        source = json.loads(path.read_text())
-        study = json.loads(Path(source["system"]).read_text())
-        source.update(samples=1, variants=[next(iter(study["variants"]))], experiment={"stop": 0.02},
-                      analysis={"from_time": 0.01})
-        path.write_text(json.dumps(source))
-        if "--in-process" not in argv:
-            argv = [*argv, "--in-process"]
-    return run_process(argv, env)
+    if "cosim.sweep" not in argv:
+        return run_process(argv, env)
+    path = Path(argv[2])
+    source = json.loads(path.read_text())
+    study = json.loads(Path(source["system"]).read_text())
+    source.update(samples=1, variants=[next(iter(study["variants"]))], experiment={"stop": 0.02},
+                  analysis={"from_time": 0.01})
+    path.write_text(json.dumps(source))
+    if "--in-process" not in argv:
+        argv = [*argv, "--in-process"]
+    assert argv[:2] == ["-m", "cosim.sweep"] and env in (None, process.PYTHON_LOOP), (argv, env)
+
+    def go():
+        w0, c0 = time.perf_counter(), time.process_time()
+        with contextlib.redirect_stdout(io.StringIO()), step_loop.python_loop() if env else contextlib.nullcontext():
+            code = sweep_cli.main([str(a) for a in argv[2:]])
+        if code != 0:
+            raise SystemExit(f"benchmarks: python {' '.join(map(str, argv))} failed: exit {code}")
+        return Timing(time.perf_counter() - w0, time.process_time() - c0)
+    return go
 
 
 bench.parse_args, process._process, process.warm_up = small, one_sample, lambda *runs: None
