@@ -137,35 +137,26 @@ def test_quick_benchmark_prints_every_section():
                                 text=True, timeout=600))
 
 
-DEFAULTS = """
-import json, pathlib, sys
-from cosim.description import config
-from cosim.results import recorder
-from cosim.run import execution
-from benchmarks import inprocess_paper
-
-folder = pathlib.Path(sys.argv[1])
-data = json.loads(pathlib.Path("paper.json").read_text())
-for component in data["components"].values():
-    component["parameters"] = {}
-(folder / "defaults.json").write_text(json.dumps(data))
-study = config.load(folder / "defaults.json")
-for variant in study.variant_names:
-    run = execution.Run(study.system(variant, {"stop": 0.2}))
-    run.execute([recorder.CsvRecorder(folder / "cosim.csv")])
-    with open(folder / "loop.csv", "w", newline="", encoding="utf-8") as out:
-        inprocess_paper.run(run, out)
-    same = (folder / "cosim.csv").read_bytes() == (folder / "loop.csv").read_bytes()
-    print(variant, "identical" if same else "DIFFERENT")
-"""
-
-
 def test_inprocess_loop_takes_the_defaults_of_the_fmus(tmp_path):
     """With no parameter set in the system description, the loop runs on the FMUs' own defaults."""
-    done = subprocess.run([sys.executable, "-c", DEFAULTS, str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.split() == ["NDO-NTSMC", "identical", "NTSMC", "identical", "NDO-PD", "identical"]
+    from benchmarks import inprocess_paper
+    from cosim.description import config
+    from cosim.results import recorder
+    from cosim.run import execution
+
+    data = json.loads((ROOT / "paper.json").read_text())
+    for component in data["components"].values():
+        component["parameters"] = {}
+    (tmp_path / "defaults.json").write_text(json.dumps(data))
+    study = config.load(tmp_path / "defaults.json")
+    same = {}
+    for variant in study.variant_names:
+        run = execution.Run(study.system(variant, {"stop": 0.2}))
+        run.execute([recorder.CsvRecorder(tmp_path / "cosim.csv")])
+        with open(tmp_path / "loop.csv", "w", newline="", encoding="utf-8") as out:
+            inprocess_paper.run(run, out)
+        same[variant] = (tmp_path / "cosim.csv").read_bytes() == (tmp_path / "loop.csv").read_bytes()
+    assert same == {"NDO-NTSMC": True, "NTSMC": True, "NDO-PD": True}
 
 
 @pytest.mark.slow
