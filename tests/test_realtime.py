@@ -202,22 +202,27 @@ def _paper_offer(run):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium (Debian's package chromium; .ci/run installs it)")
 def test_the_live_page_plots_the_run_in_a_browser_and_changes_no_result(tmp_path):
-    """The paper's NDO-PD, 2 s paced at factor 0.25 with --live; headless Chromium, driven over its DevTools
+    """The paper's NDO-PD, 2 s paced at factor 0.5 with --live; headless Chromium, driven over its DevTools
     pipe, loads the page during the run; once the page shows the run's end, its counter of received samples
     is read from the DOM (every sample of the run) and a screenshot taken; the CSV is the free run's, byte
     for byte."""
     SAMPLES = 2001                                       # t = 0, 0.001, ..., 2 s
     free_out, live_out = tmp_path / "free", tmp_path / "live"
     base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "2", "-q", "--no-figures"]
-    # at a quarter of real time the run lasts 8 s: Chromium, slow to start on a loaded machine, is started
-    # first and connects while the run goes (a page that connects after the master ended has nothing to read)
+    # at half of real time the run lasts 4 s: Chromium, slow to start on a loaded machine, is started
+    # first and connects while the run goes (a page that connects after the master ended has nothing to read;
+    # at load 8 the page was connected 1 s after the master printed the page's address); the free run goes
+    # meanwhile
     with headless_chromium.Browser(tempfile.mkdtemp(dir=tmp_path)) as browser:
         browser.call("Browser.getVersion", session=False)   # the browser is up and answers
-        p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "0.25", "--live"), stderr=subprocess.PIPE,
+        p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "0.5", "--live"), stderr=subprocess.PIPE,
                              stdout=subprocess.DEVNULL, text=True, env=env())
+        free = None
         try:
             url = p.stderr.readline().split("live scope: ")[1].strip()
             browser.open(url)
+            free = subprocess.Popen(command(*base, "-o", free_out), stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.PIPE, text=True, env=env())
             ended = browser.wait_for("document.getElementById('connection').textContent.startsWith('disconnected')",
                                      timeout=120)       # the run's end came, then its closed stream
             p.communicate(timeout=120)
@@ -225,15 +230,17 @@ def test_the_live_page_plots_the_run_in_a_browser_and_changes_no_result(tmp_path
             shown = browser.evaluate("Object.fromEntries(['received', 'variant', 'status']"
                                      ".map(id => [id, document.getElementById(id).textContent]))")
             browser.screenshot(tmp_path / "live.png")
+            _, free_stderr = free.communicate(timeout=120)
         finally:
-            p.kill()
-            p.wait()
+            for child in (p, free):
+                if child is not None:
+                    child.kill()
+                    child.wait()
     assert p.returncode == 0
     assert ended
     assert shown == {"received": str(SAMPLES), "variant": "NDO-PD", "status": "ok"}
     assert (tmp_path / "live.png").stat().st_size > 10_000
-    r = subprocess.run(command(*base, "-o", free_out), capture_output=True, text=True, env=env(), timeout=120)
-    assert r.returncode == 0, r.stderr
+    assert free.returncode == 0, free_stderr
     assert (free_out / "NDO-PD.csv").read_bytes() == (live_out / "NDO-PD.csv").read_bytes()
 
 
