@@ -117,10 +117,13 @@ def _fmpy_without_its_tail(tmp):
 
 def imports(args, tmp):
     """The import time of each part of our start-up (one run with -X importtime, after one warm-up run)."""
-    for _ in range(2):      # the first writes the bytecode
-        done = subprocess.run([sys.executable, "-X", "importtime", *PAPER, "-o", tmp / "importtime"], cwd=ROOT,
+    def run():
+        return subprocess.run([sys.executable, "-X", "importtime", *PAPER, "-o", tmp / "importtime"], cwd=ROOT,
                               capture_output=True, text=True, timeout=600,
                               env=process.child_env({"PYTHONPATH": str(ROOT)}))
+
+    process.warm_up(run)    # it writes the bytecode
+    done = run()
     if done.returncode != 0:
         raise SystemExit(f"benchmarks: the start-up run with -X importtime failed:\n{done.stderr[-2000:]}")
     parts = {}
