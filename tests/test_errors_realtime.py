@@ -30,6 +30,14 @@ def rows(path):
         return list(csv.reader(f))
 
 
+def written(path):
+    """The whole lines in ``path`` so far (0 while it does not exist)."""
+    try:
+        return path.read_bytes().count(b"\n")
+    except FileNotFoundError:
+        return 0
+
+
 @pytest.fixture(params=["compiled loop", "python loop", "isolated"])
 def loop(request, monkeypatch):
     if request.param == "python loop":
@@ -122,9 +130,8 @@ def test_a_signal_ends_a_paced_live_run_with_its_rows(tmp_path, signum, code):
                          stderr=subprocess.PIPE, text=True, env=env())
     try:
         deadline = time.monotonic() + 30
-        while not (out / "base.csv.part").exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)
+        while written(out / "base.csv.part") <= 11 and time.monotonic() < deadline:   # the header and 11 rows
+            time.sleep(0.05)        # (the recorder flushes every 0.1 s of wall)
         p.send_signal(signum)
         stdout, stderr = p.communicate(timeout=30)
     finally:
