@@ -210,15 +210,15 @@ def test_the_live_page_plots_the_run_in_a_browser_and_changes_no_result(tmp_path
     free_out, live_out = tmp_path / "free", tmp_path / "live"
     base = [ROOT / "paper.json", "-v", "NDO-PD", "--stop", "2", "-q", "--no-figures"]
     # at half of real time the run lasts 4 s: Chromium, slow to start on a loaded machine, is started
-    # first and connects while the run goes (a page that connects after the master ended has nothing to read;
-    # at load 8 the page was connected 1 s after the master printed the page's address); the free run goes
-    # meanwhile
+    # first, the master while it starts (both take 1-3 s there), and the page connects while the run goes (a
+    # page that connects after the master ended has nothing to read; at load 8 the page was connected 1 s
+    # after the master printed the page's address); the free run goes meanwhile
     with headless_chromium.Browser(tempfile.mkdtemp(dir=tmp_path)) as browser:
-        browser.call("Browser.getVersion", session=False)   # the browser is up and answers
         p = subprocess.Popen(command(*base, "-o", live_out, "--real-time", "0.5", "--live"), stderr=subprocess.PIPE,
                              stdout=subprocess.DEVNULL, text=True, env=env())
         free = None
         try:
+            browser.call("Browser.getVersion", session=False)   # the browser is up and answers
             url = p.stderr.readline().split("live scope: ")[1].strip()
             browser.open(url)
             free = subprocess.Popen(command(*base, "-o", free_out), stdout=subprocess.DEVNULL,
