@@ -34,13 +34,21 @@ DEBIAN = Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0")
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory):
+def host(tmp_path_factory, loader_not_found):
     exe = c_host.build_host(tmp_path_factory.mktemp("c_host"))
     if exe is None:
         pytest.skip("no C compiler: the C host cannot be built")
-    if toolchain.build_pyloader(tmp_path_factory.mktemp("probe") / "probe.so")[0] is None:
-        pytest.skip("fmus/pyloader cannot be built here (no Python headers): the FMUs keep pythonfmu's binary")
     return exe
+
+
+@pytest.fixture(scope="module")
+def loader_not_found(tmp_path_factory):
+    """fmus/pyloader (FMI 2.0) built for the prefix NOT_FOUND, as on a machine without the Python that built the
+    FMUs; its build is also the probe whether the loader can be built here at all."""
+    loader, _ = toolchain.build_pyloader(tmp_path_factory.mktemp("probe") / "loader.so", home=NOT_FOUND)
+    if loader is None:
+        pytest.skip("fmus/pyloader cannot be built here (no Python headers): the FMUs keep pythonfmu's binary")
+    return loader
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +65,11 @@ def fmus3(tmp_path_factory):
     return {name[:-len(FMI3)]: found for name, found in extracted.items()}
 
 
-def moved_copies(fmus, folder, fmi=2):
+def moved_copies(fmus, folder, fmi=2, loader=None):
     """Copies of ``fmus`` built without a runtime (--no-runtime), as on a machine without the Python that
-    built them: their loader looks for it in NOT_FOUND."""
-    loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND, fmi=fmi)
+    built them: their loader (``loader``, else built here) looks for it in NOT_FOUND."""
+    if loader is None:
+        loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND, fmi=fmi)
     copies = {}
     for name in PYTHON_FMUS:
         d, md = fmus[name]
@@ -71,8 +80,8 @@ def moved_copies(fmus, folder, fmi=2):
 
 
 @pytest.fixture(scope="module")
-def moved(fmus, tmp_path_factory):
-    return moved_copies(fmus, tmp_path_factory.mktemp("moved"))
+def moved(fmus, loader_not_found, tmp_path_factory):
+    return moved_copies(fmus, tmp_path_factory.mktemp("moved"), loader=loader_not_found)
 
 
 def master_rows(paper_study, variant, n):
