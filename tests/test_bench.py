@@ -32,10 +32,9 @@ SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call fl
 #: Python each only added start-up and imports of dask and pandas, 1-2 CPU-s; ``python -m cosim.sweep --serial
 #: --in-process`` as a process is tests/test_errors_sweep.py's and test_sweep.py's; the sweep's own printout,
 #: not the report's, is set aside; the Python loop through step_loop.python_loop as the section's
-#: COSIM_STEP_LOOP=python does in a child).  The fresh
-#: processes of "whole process" and "start-up" (the -X importtime run too) run once each, without the unmeasured
-#: warm-up run before the timed one (process.warm_up: it only steadies a figure this test does not read; the slow
-#: test keeps it).
+#: COSIM_STEP_LOOP=python does in a child).  The fresh processes of "whole process" and "start-up" (the
+#: -X importtime run too) run once each, without the unmeasured warm-up run before the timed one
+#: (process.warm_up: it only steadies a figure this test does not read; the slow test keeps it).
 SMALL = """
 import contextlib, io, json, sys, time
 from pathlib import Path
