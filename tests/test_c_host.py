@@ -34,21 +34,26 @@ DEBIAN = Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0")
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory, loader_not_found):
+def host(tmp_path_factory):
     exe = c_host.build_host(tmp_path_factory.mktemp("c_host"))
     if exe is None:
         pytest.skip("no C compiler: the C host cannot be built")
+    if loader_not_found(tmp_path_factory) is None:
+        pytest.skip("fmus/pyloader cannot be built here (no Python headers): the FMUs keep pythonfmu's binary")
     return exe
 
 
-@pytest.fixture(scope="module")
+_LOADER_NOT_FOUND = {}
+
+
 def loader_not_found(tmp_path_factory):
     """fmus/pyloader (FMI 2.0) built for the prefix NOT_FOUND, as on a machine without the Python that built the
-    FMUs; its build is also the probe whether the loader can be built here at all."""
-    loader, _ = toolchain.build_pyloader(tmp_path_factory.mktemp("probe") / "loader.so", home=NOT_FOUND)
-    if loader is None:
-        pytest.skip("fmus/pyloader cannot be built here (no Python headers): the FMUs keep pythonfmu's binary")
-    return loader
+    FMUs, once per session (None where it cannot be built): the host fixture's probe whether the loader builds
+    here at all is the loader of the moved copies (test_no_python.py and test_self_contained.py import ``host``)."""
+    if "loader" not in _LOADER_NOT_FOUND:
+        _LOADER_NOT_FOUND["loader"] = toolchain.build_pyloader(tmp_path_factory.mktemp("probe") / "loader.so",
+                                                               home=NOT_FOUND)[0]
+    return _LOADER_NOT_FOUND["loader"]
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +85,8 @@ def moved_copies(fmus, folder, fmi=2, loader=None):
 
 
 @pytest.fixture(scope="module")
-def moved(fmus, loader_not_found, tmp_path_factory):
-    return moved_copies(fmus, tmp_path_factory.mktemp("moved"), loader=loader_not_found)
+def moved(fmus, tmp_path_factory):
+    return moved_copies(fmus, tmp_path_factory.mktemp("moved"), loader=loader_not_found(tmp_path_factory))
 
 
 def master_rows(paper_study, variant, n):
