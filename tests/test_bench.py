@@ -27,13 +27,21 @@ SECTIONS = ["== machine", "== paper study", "== per-step split", "== FMI call fl
 #: are replaced (every section reads its sizes from them), and the sweep section's Monte Carlo study
 #: gets one sample of one variant (it sets its --quick sizes itself, in the file it writes), run
 #: --in-process (its --serial runs would start a process per FMU and run; isolated serial sweeps are
-#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below).  The fresh
-#: processes of "whole process" and "start-up" run once each, without the unmeasured warm-up run before the
-#: timed one (process.warm_up: it only steadies a figure this test does not read; the slow test keeps it).
+#: tests/test_errors_sweep.py's, and the quick benchmark's own commands the slow test's below), and its three
+#: commands run in this process through cosim.sweep.cli.main, timed as the section times a child (a child
+#: Python each only added start-up and imports of dask and pandas, 1-2 CPU-s; ``python -m cosim.sweep --serial
+#: --in-process`` as a process is tests/test_errors_sweep.py's and test_sweep.py's; the sweep's own printout,
+#: not the report's, is set aside; the Python loop through step_loop.python_loop as the section's
+#: COSIM_STEP_LOOP=python does in a child).  The fresh processes of "whole process" and "start-up" (the
+#: -X importtime run too) run once each, without the unmeasured warm-up run before the timed one
+#: (process.warm_up: it only steadies a figure this test does not read; the slow test keeps it).
 SMALL = """
-import json, sys
+import contextlib, io, json, sys, time
 from pathlib import Path
 from benchmarks import __main__ as bench, process
+from benchmarks.timing import Timing
+from cosim.run import step_loop
+from cosim.sweep import cli as sweep_cli
 
 parse_args, run_process = bench.parse_args, process._process
 
@@ -46,16 +54,26 @@ def small(argv):
 
 
 def one_sample(argv, env=None):
-    if "cosim.sweep" in argv:
-        path = Path(argv[2])
-        source = json.loads(path.read_text())
-        study = json.loads(Path(source["system"]).read_text())
-        source.update(samples=1, variants=[next(iter(study["variants"]))], experiment={"stop": 0.02},
-                      analysis={"from_time": 0.01})
-        path.write_text(json.dumps(source))
-        if "--in-process" not in argv:
-            argv = [*argv, "--in-process"]
-    return run_process(argv, env)
+    if "cosim.sweep" not in argv:
+        return run_process(argv, env)
+    path = Path(argv[2])
+    source = json.loads(path.read_text())
+    study = json.loads(Path(source["system"]).read_text())
+    source.update(samples=1, variants=[next(iter(study["variants"]))], experiment={"stop": 0.02},
+                  analysis={"from_time": 0.01})
+    path.write_text(json.dumps(source))
+    if "--in-process" not in argv:
+        argv = [*argv, "--in-process"]
+    assert argv[:2] == ["-m", "cosim.sweep"] and env in (None, process.PYTHON_LOOP), (argv, env)
+
+    def go():
+        w0, c0 = time.perf_counter(), time.process_time()
+        with contextlib.redirect_stdout(io.StringIO()), step_loop.python_loop() if env else contextlib.nullcontext():
+            code = sweep_cli.main([str(a) for a in argv[2:]])
+        if code != 0:
+            raise SystemExit(f"benchmarks: python {' '.join(map(str, argv))} failed: exit {code}")
+        return Timing(time.perf_counter() - w0, time.process_time() - c0)
+    return go
 
 
 bench.parse_args, process._process, process.warm_up = small, one_sample, lambda *runs: None
@@ -119,35 +137,26 @@ def test_quick_benchmark_prints_every_section():
                                 text=True, timeout=600))
 
 
-DEFAULTS = """
-import json, pathlib, sys
-from cosim.description import config
-from cosim.results import recorder
-from cosim.run import execution
-from benchmarks import inprocess_paper
-
-folder = pathlib.Path(sys.argv[1])
-data = json.loads(pathlib.Path("paper.json").read_text())
-for component in data["components"].values():
-    component["parameters"] = {}
-(folder / "defaults.json").write_text(json.dumps(data))
-study = config.load(folder / "defaults.json")
-for variant in study.variant_names:
-    run = execution.Run(study.system(variant, {"stop": 0.2}))
-    run.execute([recorder.CsvRecorder(folder / "cosim.csv")])
-    with open(folder / "loop.csv", "w", newline="", encoding="utf-8") as out:
-        inprocess_paper.run(run, out)
-    same = (folder / "cosim.csv").read_bytes() == (folder / "loop.csv").read_bytes()
-    print(variant, "identical" if same else "DIFFERENT")
-"""
-
-
 def test_inprocess_loop_takes_the_defaults_of_the_fmus(tmp_path):
     """With no parameter set in the system description, the loop runs on the FMUs' own defaults."""
-    done = subprocess.run([sys.executable, "-c", DEFAULTS, str(tmp_path)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.split() == ["NDO-NTSMC", "identical", "NTSMC", "identical", "NDO-PD", "identical"]
+    from benchmarks import inprocess_paper
+    from cosim.description import config
+    from cosim.results import recorder
+    from cosim.run import execution
+
+    data = json.loads((ROOT / "paper.json").read_text())
+    for component in data["components"].values():
+        component["parameters"] = {}
+    (tmp_path / "defaults.json").write_text(json.dumps(data))
+    study = config.load(tmp_path / "defaults.json")
+    same = {}
+    for variant in study.variant_names:
+        run = execution.Run(study.system(variant, {"stop": 0.2}))
+        run.execute([recorder.CsvRecorder(tmp_path / "cosim.csv")])
+        with open(tmp_path / "loop.csv", "w", newline="", encoding="utf-8") as out:
+            inprocess_paper.run(run, out)
+        same[variant] = (tmp_path / "cosim.csv").read_bytes() == (tmp_path / "loop.csv").read_bytes()
+    assert same == {"NDO-NTSMC": True, "NTSMC": True, "NDO-PD": True}
 
 
 @pytest.mark.slow

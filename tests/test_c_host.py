@@ -38,9 +38,22 @@ def host(tmp_path_factory):
     exe = c_host.build_host(tmp_path_factory.mktemp("c_host"))
     if exe is None:
         pytest.skip("no C compiler: the C host cannot be built")
-    if toolchain.build_pyloader(tmp_path_factory.mktemp("probe") / "probe.so")[0] is None:
+    if loader_not_found(tmp_path_factory) is None:
         pytest.skip("fmus/pyloader cannot be built here (no Python headers): the FMUs keep pythonfmu's binary")
     return exe
+
+
+_LOADER_NOT_FOUND = {}
+
+
+def loader_not_found(tmp_path_factory):
+    """fmus/pyloader (FMI 2.0) built for the prefix NOT_FOUND, as on a machine without the Python that built the
+    FMUs, once per session (None where it cannot be built): the host fixture's probe whether the loader builds
+    here at all is the loader of the moved copies (test_no_python.py and test_self_contained.py import ``host``)."""
+    if "loader" not in _LOADER_NOT_FOUND:
+        _LOADER_NOT_FOUND["loader"] = toolchain.build_pyloader(tmp_path_factory.mktemp("probe") / "loader.so",
+                                                               home=NOT_FOUND)[0]
+    return _LOADER_NOT_FOUND["loader"]
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +70,11 @@ def fmus3(tmp_path_factory):
     return {name[:-len(FMI3)]: found for name, found in extracted.items()}
 
 
-def moved_copies(fmus, folder, fmi=2):
+def moved_copies(fmus, folder, fmi=2, loader=None):
     """Copies of ``fmus`` built without a runtime (--no-runtime), as on a machine without the Python that
-    built them: their loader looks for it in NOT_FOUND."""
-    loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND, fmi=fmi)
+    built them: their loader (``loader``, else built here) looks for it in NOT_FOUND."""
+    if loader is None:
+        loader, _ = toolchain.build_pyloader(folder / "loader.so", home=NOT_FOUND, fmi=fmi)
     copies = {}
     for name in PYTHON_FMUS:
         d, md = fmus[name]
@@ -72,7 +86,7 @@ def moved_copies(fmus, folder, fmi=2):
 
 @pytest.fixture(scope="module")
 def moved(fmus, tmp_path_factory):
-    return moved_copies(fmus, tmp_path_factory.mktemp("moved"))
+    return moved_copies(fmus, tmp_path_factory.mktemp("moved"), loader=loader_not_found(tmp_path_factory))
 
 
 def master_rows(paper_study, variant, n):
