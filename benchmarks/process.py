@@ -11,6 +11,7 @@ sweep          runs per hour of ``python -m cosim.sweep sweeps/monte_carlo.json`
 """
 import json
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -37,19 +38,25 @@ def warm_up(*runs):
         run()
 
 
+def children_cpu():
+    """[s] of CPU the waited-for children used so far, to the microsecond (os.times counts clock ticks: 10 ms,
+    5 % of a one-FMU run)."""
+    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return used.ru_utime + used.ru_stime
+
+
 def _process(argv, env=None):
     """Timing (wall, CPU of the children) of one command, from start to exit (environment: child_env)."""
     def go():
-        before = os.times()
+        before = children_cpu()
         t0 = time.perf_counter()
         done = subprocess.run([sys.executable, *map(str, argv)], cwd=ROOT, capture_output=True, text=True, timeout=3600,
                               env=child_env(env))
         wall = time.perf_counter() - t0
-        after = os.times()
+        cpu = children_cpu() - before
         if done.returncode != 0:
             raise SystemExit(f"benchmarks: {' '.join(map(str, argv))} failed:\n{done.stderr[-2000:]}")
-        return Timing(wall, after.children_user + after.children_system - before.children_user
-                      - before.children_system)
+        return Timing(wall, cpu)
     return go
 
 
