@@ -2,8 +2,10 @@
 experiment (a host written in C, with no Python of its own: tests/test_c_host.py), and the FMUs built
 for an arm, FMI 2.0 and 3.0, over a short run.
 
-simulate_fmu runs in a child process: it unloads the FMU's library when done, which a pythonfmu
-binary does not survive inside a process that goes on using Python (see cosim/fmi/fmi2_cs.py).
+simulate_fmu runs in a child process, one for all the FMUs of a fixture: it unloads each FMU's library when
+done, which a pythonfmu binary does not survive inside a process that goes on using Python (see
+cosim/fmi/fmi2_cs.py), so the child keeps every library loaded (each FMU runs under module names of its
+own: fmus/build.py) and leaves without finalizing the interpreter.
 """
 import json
 import math
@@ -18,18 +20,25 @@ from fmus import arm_build, build_native, toolchain
 from fmus.build import FMI3, FMUS, ensure_built
 
 SIMULATE = """
-import json, sys, fmpy
-result = fmpy.simulate_fmu(sys.argv[1], fmi_type=sys.argv[2], **json.loads(sys.argv[3]))
-names = result.dtype.names
-print(json.dumps({"rows": len(result), "time": result["time"].tolist(),
-                  **{n: result[n].tolist() for n in names if n != "time"}}))
+import json, os, sys, fmpy, fmpy.fmi1
+fmpy.fmi1._FMU.freeLibrary = lambda self: None     # the instance is freed, its library stays loaded
+results = []
+for path, fmi_type, options in json.loads(sys.argv[1]):
+    result = fmpy.simulate_fmu(path, fmi_type=fmi_type, **options)
+    results.append({"rows": len(result), "time": result["time"].tolist(),
+                    **{n: result[n].tolist() for n in result.dtype.names if n != "time"}})
+sys.stdout.write(json.dumps(results))
+sys.stdout.flush()
+os._exit(0)
 """
 PYTHON_FMUS = [n for n in FMUS if n not in build_native.NATIVE]
 ARMS = Path(__file__).resolve().parent.parent / "examples" / "arms"
 
 
-def simulate(path, fmi_type="CoSimulation", **options):
-    done = subprocess.run([sys.executable, "-c", SIMULATE, str(path), fmi_type, json.dumps(options)],
+def simulate(*jobs):
+    """fmpy.simulate_fmu(path, fmi_type, **options) of each (path, fmi_type, options), in one child process
+    -> [{"rows": n, "time": [...], variable: [...], ...} of each job]."""
+    done = subprocess.run([sys.executable, "-c", SIMULATE, json.dumps([(str(p), t, o) for p, t, o in jobs])],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     return json.loads(done.stdout)
@@ -39,7 +48,7 @@ def simulate(path, fmi_type="CoSimulation", **options):
 def results():
     names = PYTHON_FMUS + ([] if toolchain.compiler() is None else list(build_native.NATIVE))
     paths = ensure_built(names)
-    return {name: simulate(paths[name]) for name in names}
+    return dict(zip(names, simulate(*[(paths[name], "CoSimulation", {}) for name in names])))
 
 
 @pytest.mark.parametrize("name", list(FMUS))
@@ -80,7 +89,7 @@ def test_fmi3_builds_run_standalone_as_the_fmi2_builds(results, name):
 def arm_results():
     """Each block built for the 3-link planar arm, FMI 2.0 and 3.0, in fmpy for 0.2 s (200 steps)."""
     paths = arm_build.ensure_built(arm_build.ARM_FMUS, ARMS / "planar3.json")
-    return {name: simulate(path, stop_time=0.2) for name, path in paths.items()}
+    return dict(zip(paths, simulate(*[(path, "CoSimulation", {"stop_time": 0.2}) for path in paths.values()])))
 
 
 @pytest.mark.parametrize("name", [n for n in arm_build.ARM_FMUS if n.endswith(FMI3)])
@@ -120,8 +129,9 @@ def test_native_plant_in_fmpys_own_model_exchange_master():
     if toolchain.compiler() is None:
         pytest.skip("no C compiler: the native FMUs cannot be built")
     path = ensure_built(["native_plant"])["native_plant"]
-    me = simulate(path, "ModelExchange", relative_tolerance=1e-10, output_interval=1e-3, record_events=False)
-    cs = simulate(path, "CoSimulation", output_interval=1e-3)
+    me, cs = simulate((path, "ModelExchange", {"relative_tolerance": 1e-10, "output_interval": 1e-3,
+                                               "record_events": False}),
+                      (path, "CoSimulation", {"output_interval": 1e-3}))
     assert me["time"] == pytest.approx(cs["time"], abs=1e-12)
     worst = max(abs(a - b) for i in (1, 2) for a, b in zip(me[f"q[{i}]"], cs[f"q[{i}]"]))
     print(f"fmpy ME (CVode rtol 1e-10) vs CS (RK4, 1 ms), 10 s falling arm: max |q diff| = {worst:.2e} rad")
