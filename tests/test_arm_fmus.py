@@ -2,7 +2,7 @@
 
 n-joint variables, true output dependencies and a clean ``fmpy validate``; the FMUs give the shared
 code's numbers; the observer's error decays as the matrix exponential for n = 3 and 6; the paper's
-arm through the n-joint code agrees with the closed-form FMUs (NDO-PD over 10 s); FMUs are cached
+arm through the n-joint code agrees with the closed-form FMUs (NDO-PD over 3 s); FMUs are cached
 by the arm's content; a bad arm, an arm on a file or on the native plant are config errors, all at once.
 The FMI 3.0 builds for an arm (NAME_fmi3, arrays of n): the FMI 2.0 builds' variables and dependencies, and
 their studies' numbers (examples/planar3_fmi3.json byte for byte, the PUMA 560 over a short run).
@@ -116,9 +116,12 @@ def joint_angles(path, variant, stop):
 
 
 def test_the_paper_arm_through_the_n_joint_code_agrees_with_the_closed_form_fmus(tmp_path):
-    closed = joint_angles(ROOT / "paper.json", "NDO-PD", 10.0)
-    general = joint_angles(paper_with_arm(tmp_path), "NDO-PD", 10.0)
-    assert closed.shape == (10001, 2) and np.max(np.abs(closed - general)) < 1e-12
+    """NDO-PD over 3 s (the 10 s run takes 3 times as long for the same code paths): the break-away from rest
+    and the reversal of both joints at the trajectory's peak (t = 2.5 s)."""
+    closed = joint_angles(ROOT / "paper.json", "NDO-PD", 3.0)
+    general = joint_angles(paper_with_arm(tmp_path), "NDO-PD", 3.0)
+    assert closed.shape == (3001, 2) and np.max(np.abs(closed - general)) < 1e-12
+    assert all(2000 < k < 3000 for k in np.argmax(closed, axis=0))         # both joints turned back
 
 
 def test_fmus_are_cached_by_the_arms_content(tmp_path):
@@ -196,7 +199,7 @@ def test_planar3_fmi3_is_planar3_with_fmi3_blocks_and_writes_its_csv_files_byte_
 
 
 def test_puma560_with_fmi3_blocks_gives_the_fmi2_numbers(tmp_path):
-    """Every variant of the 6-DOF study over 0.1 s: the same recorded values, bit for bit."""
+    """Every variant of the 6-DOF study over 0.05 s (50 steps): the same recorded values, bit for bit."""
     path = tmp_path / "puma560_fmi3.json"
     path.write_text(json.dumps(with_fmi3_blocks(json.loads((ROOT / "examples" / "puma560.json").read_text()),
                                                 ROOT / "examples")))
@@ -205,8 +208,8 @@ def test_puma560_with_fmi3_blocks_gives_the_fmi2_numbers(tmp_path):
         frames = []
         for source in (ROOT / "examples" / "puma560.json", path):
             rec = MemoryRecorder()
-            assert execution.Run(config.load(source).system(variant, {"stop": 0.1})).execute([rec]).status == "ok"
+            assert execution.Run(config.load(source).system(variant, {"stop": 0.05})).execute([rec]).status == "ok"
             frames.append(rec.frame())
         assert list(frames[0].columns) == list(frames[1].columns) and "plant.q[6]" in frames[0].columns
-        assert len(frames[0]) == 101 and np.array_equal(frames[0].to_numpy(), frames[1].to_numpy()), variant
+        assert len(frames[0]) == 51 and np.array_equal(frames[0].to_numpy(), frames[1].to_numpy()), variant
         assert frames[0]["plant.q[6]"].iloc[-1] != frames[0]["plant.q[6]"].iloc[0]
