@@ -9,13 +9,12 @@ their studies' numbers (examples/planar3_fmi3.json byte for byte, the PUMA 560 o
 """
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import Fmu
+from errorfmus.cosimerr_harness import main
 from fmpy import extract, read_model_description
 from fmpy.validation import validate_fmu
 from scipy.linalg import expm
@@ -182,19 +181,19 @@ def test_fmi3_builds_have_arrays_of_n_and_the_fmi2_builds_variables_and_dependen
                         for o in fmi2.outputs}, name
 
 
-def study_csvs(path, folder, stop):
-    """{file name: bytes} of the CSV files that the command line writes for the study ``path``."""
-    done = subprocess.run([sys.executable, "-m", "cosim.master", str(path), "-o", str(folder), "-q", "--no-figures",
-                           "--stop", str(stop)], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
+def study_csvs(capsys, path, folder, stop):
+    """{file name: bytes} of the CSV files that the command line (in this process) writes for the study ``path``."""
+    code, _, err = main(capsys, path, "-o", folder, "-q", "--no-figures", "--stop", stop)
+    assert code == 0, err
     return {p.name: p.read_bytes() for p in sorted(Path(folder).glob("*.csv"))}
 
 
-def test_planar3_fmi3_is_planar3_with_fmi3_blocks_and_writes_its_csv_files_byte_for_byte(tmp_path):
+def test_planar3_fmi3_is_planar3_with_fmi3_blocks_and_writes_its_csv_files_byte_for_byte(capsys, tmp_path):
     fmi2, fmi3 = (json.loads((ROOT / "examples" / f).read_text()) for f in ("planar3.json", "planar3_fmi3.json"))
     assert {k: v for k, v in fmi3.items() if k not in ("name", "description")} == \
         {k: v for k, v in with_fmi3_blocks(fmi2).items() if k not in ("name", "description")}
-    first, second = (study_csvs(ROOT / "examples" / f, tmp_path / f, 0.3) for f in ("planar3.json", "planar3_fmi3.json"))
+    first, second = (study_csvs(capsys, ROOT / "examples" / f, tmp_path / f, 0.3)
+                     for f in ("planar3.json", "planar3_fmi3.json"))
     assert {"NDO-NTSMC.csv", "NTSMC.csv", "NDO-PD.csv", "metrics.csv"} <= set(first) and first == second
 
 
