@@ -12,17 +12,25 @@ import pytest
 from conformance.build import fmu
 from errorfmus.cosimerr_harness import main
 
+from cosim.description import ssp_export
 from fmus import toolchain
 
 ROOT = Path(__file__).resolve().parent.parent
 HANDWRITTEN = ROOT / "tests" / "data" / "ssp_handwritten"
 
 
-def export(tmp_path, config, variant, *args):
+def export(capsys, tmp_path, config, variant, *args, child=False):
+    """python -m cosim.description.ssp_export, in this process or (``child``) as a process of its own."""
     out = tmp_path / f"{variant}.ssp"
-    done = subprocess.run([sys.executable, "-m", "cosim.description.ssp_export", str(config), "-v", variant, "-o", str(out), *args],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert done.returncode == 0, done.stderr
+    argv = [str(config), "-v", variant, "-o", str(out), *args]
+    if child:
+        done = subprocess.run([sys.executable, "-m", "cosim.description.ssp_export", *argv], capture_output=True,
+                              text=True, cwd=ROOT)
+        code, printed, err = done.returncode, done.stdout, done.stderr
+    else:
+        code = ssp_export.main(argv)
+        printed, err = capsys.readouterr()
+    assert code == 0 and printed.strip() == str(out), err
     return out
 
 
@@ -41,7 +49,7 @@ def test_round_trip_export_import_is_bit_identical(capsys, tmp_path, config, var
     interface and tolerance of a model-exchange plant, the algorithm and the recorded variables)."""
     if "native" in config and toolchain.compiler() is None:
         pytest.skip("no C compiler: the native plant cannot be built")
-    ssp = export(tmp_path, ROOT / config, variant, "--stop", "0.5")
+    ssp = export(capsys, tmp_path, ROOT / config, variant, "--stop", "0.5")
     ours = csv_of(capsys, tmp_path, ROOT / config, "json", "-v", variant, "--stop", "0.5")
     imported = csv_of(capsys, tmp_path, ssp, "ssp")
     assert list(imported) == [f"{variant}.csv"] and imported == ours
@@ -62,13 +70,14 @@ def test_round_trip_of_fmi3_arrays_types_and_structural_parameters(capsys, tmp_p
             "outputs": {"variables": ["a.y", "a.M", "b.y", "b.out_Int64", "a.text"]}}
     config = tmp_path / "fmi3.json"
     config.write_text(json.dumps(data), encoding="utf-8")
-    ssp = export(tmp_path, config, "base")
+    ssp = export(capsys, tmp_path, config, "base")
     ours = csv_of(capsys, tmp_path, config, "json")
     assert csv_of(capsys, tmp_path, ssp, "ssp") == ours and "a.y[4]" in ours["base.csv"].decode().splitlines()[0]
 
 
 def test_options_on_an_ssp_and_on_its_folder(capsys, tmp_path):
-    ssp = export(tmp_path, ROOT / "paper.json", "NDO-PD", "--stop", "0.5")
+    """The export through a process of its own (elsewhere in this process): exit 0, the .ssp's path printed."""
+    ssp = export(capsys, tmp_path, ROOT / "paper.json", "NDO-PD", "--stop", "0.5", child=True)
     code, out, err = main(capsys, ssp, "--validate", "-v", "NDO-PD")
     assert code == 0 and "NDO-PD: 20 connections" in out and f"{ssp.name}: valid" in out, err
     folder = tmp_path / "unpacked"

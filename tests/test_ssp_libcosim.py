@@ -8,6 +8,8 @@ differs from our t0 + k*h by an ulp at some k; the NDO-NTSMC loop amplifies ulp-
 differences (tests/test_native_plant.py) to ~1e-4 rad, so the NTSMC comparison uses the step
 2^-9 s, whose multiples are exact in both representations.  NDO-PD runs at the paper's 1 ms.
 """
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -17,6 +19,7 @@ from pathlib import Path
 import pytest
 from test_native_plant import ROOT, run
 
+from cosim.description import ssp_export
 from fmus import toolchain
 
 pytest.importorskip("libcosimpy", reason="libcosimpy (the Open Simulation Platform's libcosim) is not installed")
@@ -26,11 +29,13 @@ TOLERANCE = 1e-9
 
 
 def export(tmp_path, config, variant, stop, step):
-    out = tmp_path / f"{variant}.ssp"
-    done = subprocess.run([sys.executable, "-m", "cosim.description.ssp_export", str(config), "-v", variant, "-o", str(out),
-                           "--stop", repr(stop), "--step", repr(step)], capture_output=True, text=True, cwd=ROOT)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == str(out)
+    """python -m cosim.description.ssp_export, in this process (as a process: tests/test_ssp_import.py and
+    test_export_errors_are_one_message)."""
+    out, printed, err = tmp_path / f"{variant}.ssp", io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(err):
+        code = ssp_export.main([str(config), "-v", variant, "-o", str(out), "--stop", repr(stop), "--step", repr(step)])
+    assert code == 0, err.getvalue()
+    assert printed.getvalue().strip() == str(out)
     return out
 
 
