@@ -112,13 +112,12 @@ def test_values_are_fmpys_interpolation(rows, times, discrete):
         assert source.values_at(time)[0] == float(np.ravel(expected)[0]), (time, rows)   # exact (0.0 == -0.0)
 
 
-def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path):
+def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path, capsys):
     """The controller driven by what it received in the paper loop (Gauss-Seidel: the plant's and the
-    observer's outputs at t_k+1, which the loop's CSV holds in the row of t_k+1) gives the loop's tau."""
-    from errorfmus.cosimerr_harness import run_cli
-
-    code, _, err = run_cli(ROOT / "paper.json", "-v", "NDO-PD", "--stop", "1", "-o", tmp_path / "loop", "-q",
-                           "--no-figures")
+    observer's outputs at t_k+1, which the loop's CSV holds in the row of t_k+1) gives the loop's tau
+    (both runs: the command line in this process)."""
+    code, _, err = main(capsys, ROOT / "paper.json", "-v", "NDO-PD", "--stop", "1", "-o", tmp_path / "loop", "-q",
+                        "--no-figures")
     assert code == 0, err
     with open(tmp_path / "loop" / "NDO-PD.csv", encoding="utf-8") as fh:
         loop = list(csv.DictReader(fh))
@@ -134,7 +133,7 @@ def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path):
                         [{"from": f"rec.{v}", "to": f"controller.{v}"} for v in feeds],
                         {"start": 0.0, "stop": 1.0, "step": paper["experiment"]["step"]},
                         {"variables": ["controller.tau"]})
-    code, _, err = run_cli(path, "-o", tmp_path / "alone", "-q")
+    code, _, err = main(capsys, path, "-o", tmp_path / "alone", "-q")
     assert code == 0, err
     with open(tmp_path / "alone" / "base.csv", encoding="utf-8") as fh:
         alone = list(csv.DictReader(fh))
