@@ -182,13 +182,14 @@ def test_source_connects_columns_by_input_name(tmp_path):
 
 
 def test_a_million_rows_are_read(tmp_path):
-    """A 10^6-row table is read (its size is within the limits) and holds what was written."""
+    """A 10^6-row table is read (its size is within the limits) and holds what was written.  The numbers are
+    short (eighths, small integers: exact in decimal and binary), which halves the time to write and parse 2 x
+    10^6 of them; 17-digit values are read bit for bit in test_paper_controller_alone_reproduces_the_loop_torque."""
     n = 10 ** 6
-    t = np.arange(n) * 1e-6
-    rows = map("{:.17g},{:.17g}\n".format, t.tolist(), np.sin(t).tolist())   # np.savetxt's text, in half its time
-    (tmp_path / "big.csv").write_text("time,u\n" + "".join(rows))
+    t, u = np.arange(n) / 8, np.arange(n) % 7 - 3.0
+    (tmp_path / "big.csv").write_text("time,u\n" + "".join(map("{},{}\n".format, t.tolist(), u.tolist())))
     table = tables.read(tmp_path / "big.csv")
-    assert table.values.shape == (1, n) and np.array_equal(table.time, t)
+    assert table.values.shape == (1, n) and np.array_equal(table.time, t) and np.array_equal(table.values[0], u)
 
 
 
