@@ -79,7 +79,7 @@ def test_second_order_overshoot_response_and_settling_times_are_the_closed_forms
     assert r["overshoot_percent"] == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), rel=1e-5)
     assert r["outcome"] == "settled"
     assert r["response_time"] == pytest.approx(brentq(lambda s: y(s) - 0.9, 0.0, math.pi / wn), abs=1.01 * H)
-    dense = np.arange(0.0, 1.0, 1e-7)                 # the last time |y - 1| > 2 %, from the closed form
+    dense = np.arange(0.0, 1.0, 1e-6)                 # the last time |y - 1| > 2 %, from the closed form (to H / 100)
     assert r["settling_time"] == pytest.approx(dense[np.flatnonzero(np.abs(y(dense) - 1.0) > 0.02)[-1]], abs=1.01 * H)
 
 
