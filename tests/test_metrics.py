@@ -231,7 +231,9 @@ def test_coupling_through_a_symmetric_gain_is_the_off_diagonal_of_its_exponentia
     truth1, truth2 = np.full(t.size, 10.0), np.where(t < 0.5, 10.0, 10.0 + d)
     truth1[:10] = 0.0                                              # both switch on at the start
     truth2[:10] = 0.0
-    zeta = np.array([expm(-L * max(s - 0.5, 0.0)) @ [0.0, d] if s >= 0.5 else [0.0, 0.0] for s in t])
+    lam, vectors = np.linalg.eigh(L)                 # the signal at every sample from L's eigenvalues; expm: the peak
+    zeta = (vectors * np.exp(-np.outer(np.maximum(t - 0.5, 0.0), lam))[:, None, :]) @ vectors.T @ [0.0, d]
+    zeta[t < 0.5] = 0.0
     rows = step_response.steps(t, [truth1, truth2], [truth1 - zeta[:, 0], truth2 - zeta[:, 1]], WINDOW)
     step = [r for r in rows if r["joint"] == 2 and r["time"] == pytest.approx(0.5, abs=1e-4)][0]
     dense = np.linspace(0.0, 0.3, 30001)
