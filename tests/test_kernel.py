@@ -159,32 +159,44 @@ def test_without_a_compiler_the_python_loop_runs(monkeypatch, tmp_path):
 
 def test_the_study_without_a_compiler_writes_the_same_csv_bytes(tmp_path, monkeypatch):
     """The README's command on a machine without a C compiler (no $CC, no cc on the PATH, an empty cache: a
-    process of its own), against the same command with the compiled loop (in this process)."""
+    process of its own), against the same command with the compiled loop (in this process).  The process
+    runs the study with the paper's FMUs named by their files (a description that extends paper.json): asked
+    for as builtin:NAME without a compiler, they would be rebuilt without their Python runtime into the
+    build folder that every test shares, and rebuilt again by the next run that has a compiler."""
     from cosim import master
+    from fmus import build
 
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "python").symlink_to(sys.executable)
+    components = config.load(ROOT / "paper.json").data["components"]
+    builtin = {n: c["fmu"].removeprefix("builtin:") for n, c in components.items()}
+    paths = build.ensure_built(sorted(set(builtin.values())))
+    stamps = {p: p.stat().st_mtime_ns for p in paths.values()}
+    study = write(tmp_path, {"extends": str(ROOT / "paper.json"),
+                             "components": {n: {"fmu": str(paths[name])} for n, name in builtin.items()}})
     env = {"PATH": str(bin_dir), "CC": "", "COSIM_CACHE": str(tmp_path / "empty")}
-    done = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path / "none")], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
+    done = subprocess.run([sys.executable, "-c", PROBE, str(study), str(tmp_path / "none")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT), **env})
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.split()[0] == "python" and step_loop.library() is not None
     assert not list((tmp_path / "empty").glob("cosim_kernel_*"))    # the cache keeps no kernel (other things: FMUs)
+    assert build.ensure_built(sorted(set(builtin.values()))) == paths and all(
+        p.stat().st_mtime_ns == built for p, built in stamps.items())     # the shared FMUs were left as they were
     monkeypatch.chdir(ROOT)
-    assert master.main(PROBE_ARGUMENTS + [str(tmp_path / "compiled")]) == 0
+    assert master.main(["paper.json"] + PROBE_OPTIONS + [str(tmp_path / "compiled")]) == 0
     for variant in config.load(ROOT / "paper.json").variant_names:
         assert (tmp_path / "none" / f"{variant}.csv").read_bytes() == \
             (tmp_path / "compiled" / f"{variant}.csv").read_bytes()
     shutil.rmtree(tmp_path / "none")
 
 
-PROBE_ARGUMENTS = ["paper.json", "--stop", "0.1", "-q", "--no-figures", "-o"]
+PROBE_OPTIONS = ["--stop", "0.1", "-q", "--no-figures", "-o"]
 PROBE = """
 import sys
 from cosim import master
 from cosim.cli import leave_process
 from cosim.run import step_loop
 print("compiled" if step_loop.library() is not None else "python", flush=True)
-leave_process(master.main(%r + [sys.argv[1]]))
-""" % PROBE_ARGUMENTS
+leave_process(master.main([sys.argv[1]] + %r + [sys.argv[2]]))
+""" % PROBE_OPTIONS
