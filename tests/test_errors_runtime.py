@@ -236,11 +236,12 @@ def test_crash_never_leaves_a_truncated_csv_under_the_final_name(tmp_path):
 
 
 # --- the output folder -------------------------------------------------------------------------
-def test_output_folder_not_writable_is_refused_before_the_run(fmus, tmp_path):
+def test_output_folder_not_writable_is_refused_before_the_run(fmus, tmp_path, capsys):
+    """The command line in this process: nothing runs, so no FMU fails (exit codes through a process: above)."""
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     path = one_component(fmus, tmp_path, "cosimerr_failing_step", {"fail_time": 0.5})
-    code, out, err = run_cli(path, "-o", blocker / "results")
+    code, out, err = main(capsys, path, "-o", blocker / "results")
     assert code == OUTPUT, err
     assert f"output error: cannot write results to {blocker / 'results'}: Not a directory; choose another folder " \
            f"with -o" in err
