@@ -34,27 +34,34 @@ NAMES = tuple(build.PYTHON_FMUS)                 # the FMI 2.0 builds; NAME_fmi3
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """{arm: {name: (path, unzipdir, model description)}} for planar3 and the PUMA 560, FMI 2.0 and 3.0
-    (extracted under pytest's temporary folder: fmpy.extract's own temporary folders are never removed)."""
-    found, root = {}, tmp_path_factory.mktemp("arm_fmus")
+def built():
+    """{arm: {name: (path, model description)}} for planar3 and the PUMA 560, FMI 2.0 and 3.0."""
+    found = {}
     for name in ("planar3", "puma560"):
         paths = arm_build.ensure_built(arm_build.ARM_FMUS, ARMS / f"{name}.json")
-        found[name] = {k: (p, extract(str(p), unzipdir=str(root / name / k)), read_model_description(str(p)))
-                       for k, p in paths.items()}
+        found[name] = {k: (p, read_model_description(str(p))) for k, p in paths.items()}
     return found
 
 
-def instance(built, arm, name):
-    path, unzipdir, md = built[arm][name]
-    return Fmu(path, unzipdir, md, f"{arm}_{name}")
+@pytest.fixture(scope="module")
+def instance(built, tmp_path_factory):
+    """(arm, name) -> an Fmu of that build, its FMU extracted once under pytest's temporary folder (fmpy.extract's
+    own temporary folders are never removed); only the FMUs that a test instantiates (3 of 16, 9 MB each)."""
+    root, unzipped = tmp_path_factory.mktemp("arm_fmus"), {}
+
+    def make(arm, name):
+        path, md = built[arm][name]
+        if (arm, name) not in unzipped:
+            unzipped[arm, name] = extract(str(path), unzipdir=str(root / arm / name))
+        return Fmu(path, unzipped[arm, name], md, f"{arm}_{name}")
+    return make
 
 
 @pytest.mark.parametrize("arm", ["planar3", "puma560"])
 def test_fmpy_validate_and_n_joint_variables_with_true_dependencies(built, arm):
     n = {"planar3": 3, "puma560": 6}[arm]
     for name in NAMES:
-        path, _, md = built[arm][name]
+        path, md = built[arm][name]
         assert validate_fmu(str(path)) == [], name
         names = [v.name for v in md.modelVariables]
         assert not {"m1", "l1", "J1", "g"} & set(names), name          # the model is the bundled arm
@@ -71,9 +78,9 @@ def test_fmpy_validate_and_n_joint_variables_with_true_dependencies(built, arm):
             assert sorted(deps) == sorted(f"{v}[{i}]" for v in ("qd", "dqd", "ddqd") for i in range(1, n + 1))
 
 
-def test_the_plant_fmu_runs_the_shared_code_to_the_bit(built):
+def test_the_plant_fmu_runs_the_shared_code_to_the_bit(instance):
     model = chain.Chain(arms.load(ARMS / "puma560.json"))
-    fmu = instance(built, "puma560", "plant")
+    fmu = instance("puma560", "plant")
     q0, tau = [0.1 * i for i in range(6)], [3.0, -20.0, 5.0, 0.5, -0.3, 0.2]
     fmu.initialize({**{f"q0[{i + 1}]": v for i, v in enumerate(q0)}, **{f"tau[{i + 1}]": v for i, v in enumerate(tau)}})
     q, dq = list(q0), [0.0] * 6
@@ -85,7 +92,7 @@ def test_the_plant_fmu_runs_the_shared_code_to_the_bit(built):
 
 
 @pytest.mark.parametrize("arm", ["planar3", "puma560"])
-def test_observer_error_decays_as_the_matrix_exponential(built, arm):
+def test_observer_error_decays_as_the_matrix_exponential(instance, arm):
     """At rest (dq = 0) with a constant tau the disturbance is f = G - tau; zeta(t) = expm(-r M^-1 t) zeta(0)
     (40 RK4 sub-steps per step: r / lambda_min(M) is up to 2000 1/s here, and RK4 is then exact to 1e-9)."""
     model = chain.Chain(arms.load(ARMS / f"{arm}.json"))
@@ -93,7 +100,7 @@ def test_observer_error_decays_as_the_matrix_exponential(built, arm):
     q = [0.4 - 0.15 * i for i in range(n)]
     f = np.array([2.0 * (-1) ** i for i in range(n)])
     tau = np.array(model.gravity(q)) - f
-    fmu = instance(built, arm, "observer")
+    fmu = instance(arm, "observer")
     fmu.initialize({"r": r, "n_substeps": 40, **{f"q[{i + 1}]": v for i, v in enumerate(q)},
                     **{f"tau[{i + 1}]": v for i, v in enumerate(tau)}})
     lam = expm(-r * np.linalg.inv(np.array(model.inertia(q))) * h)
@@ -168,10 +175,10 @@ def test_an_arm_on_an_fmu_file_is_a_config_error(tmp_path):
 def test_fmi3_builds_have_arrays_of_n_and_the_fmi2_builds_variables_and_dependencies(built, arm):
     n = {"planar3": 3, "puma560": 6}[arm]
     for name in NAMES:
-        path, _, md = built[arm][name + build.FMI3]
+        path, md = built[arm][name + build.FMI3]
         assert validate_fmu(str(path)) == [], name
         assert md.fmiVersion == "3.0" and path.name == f"{name}_fmi3.fmu" and path.parent == built[arm][name][0].parent
-        fmi2 = built[arm][name][2]
+        fmi2 = built[arm][name][1]
         assert set(loader.FmuFile(path).variables) - {"time"} == {v.name for v in fmi2.modelVariables}, name
         shapes = {v.name: [int(d.start) for d in v.dimensions] for v in md.modelVariables if v.dimensions}
         assert set(map(tuple, shapes.values())) <= {(n,), (n, n)} and len(shapes) >= 3, name
