@@ -112,13 +112,12 @@ def test_values_are_fmpys_interpolation(rows, times, discrete):
         assert source.values_at(time)[0] == float(np.ravel(expected)[0]), (time, rows)   # exact (0.0 == -0.0)
 
 
-def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path):
+def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path, capsys):
     """The controller driven by what it received in the paper loop (Gauss-Seidel: the plant's and the
-    observer's outputs at t_k+1, which the loop's CSV holds in the row of t_k+1) gives the loop's tau."""
-    from errorfmus.cosimerr_harness import run_cli
-
-    code, _, err = run_cli(ROOT / "paper.json", "-v", "NDO-PD", "--stop", "1", "-o", tmp_path / "loop", "-q",
-                           "--no-figures")
+    observer's outputs at t_k+1, which the loop's CSV holds in the row of t_k+1) gives the loop's tau
+    (both runs: the command line in this process)."""
+    code, _, err = main(capsys, ROOT / "paper.json", "-v", "NDO-PD", "--stop", "1", "-o", tmp_path / "loop", "-q",
+                        "--no-figures")
     assert code == 0, err
     with open(tmp_path / "loop" / "NDO-PD.csv", encoding="utf-8") as fh:
         loop = list(csv.DictReader(fh))
@@ -134,7 +133,7 @@ def test_paper_controller_alone_reproduces_the_loop_torque(tmp_path):
                         [{"from": f"rec.{v}", "to": f"controller.{v}"} for v in feeds],
                         {"start": 0.0, "stop": 1.0, "step": paper["experiment"]["step"]},
                         {"variables": ["controller.tau"]})
-    code, _, err = run_cli(path, "-o", tmp_path / "alone", "-q")
+    code, _, err = main(capsys, path, "-o", tmp_path / "alone", "-q")
     assert code == 0, err
     with open(tmp_path / "alone" / "base.csv", encoding="utf-8") as fh:
         alone = list(csv.DictReader(fh))
@@ -183,13 +182,14 @@ def test_source_connects_columns_by_input_name(tmp_path):
 
 
 def test_a_million_rows_are_read(tmp_path):
-    """A 10^6-row table is read (its size is within the limits) and holds what was written."""
+    """A 10^6-row table is read (its size is within the limits) and holds what was written.  The numbers are
+    short (eighths, small integers: exact in decimal and binary), which halves the time to write and parse 2 x
+    10^6 of them; 17-digit values are read bit for bit in test_paper_controller_alone_reproduces_the_loop_torque."""
     n = 10 ** 6
-    t = np.arange(n) * 1e-6
-    rows = map("{:.17g},{:.17g}\n".format, t.tolist(), np.sin(t).tolist())   # np.savetxt's text, in half its time
-    (tmp_path / "big.csv").write_text("time,u\n" + "".join(rows))
+    t, u = np.arange(n) / 8, np.arange(n) % 7 - 3.0
+    (tmp_path / "big.csv").write_text("time,u\n" + "".join(map("{},{}\n".format, t.tolist(), u.tolist())))
     table = tables.read(tmp_path / "big.csv")
-    assert table.values.shape == (1, n) and np.array_equal(table.time, t)
+    assert table.values.shape == (1, n) and np.array_equal(table.time, t) and np.array_equal(table.values[0], u)
 
 
 

@@ -79,7 +79,7 @@ def test_second_order_overshoot_response_and_settling_times_are_the_closed_forms
     assert r["overshoot_percent"] == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), rel=1e-5)
     assert r["outcome"] == "settled"
     assert r["response_time"] == pytest.approx(brentq(lambda s: y(s) - 0.9, 0.0, math.pi / wn), abs=1.01 * H)
-    dense = np.arange(0.0, 1.0, 1e-7)                 # the last time |y - 1| > 2 %, from the closed form
+    dense = np.arange(0.0, 1.0, 1e-6)                 # the last time |y - 1| > 2 %, from the closed form (to H / 100)
     assert r["settling_time"] == pytest.approx(dense[np.flatnonzero(np.abs(y(dense) - 1.0) > 0.02)[-1]], abs=1.01 * H)
 
 
@@ -231,7 +231,9 @@ def test_coupling_through_a_symmetric_gain_is_the_off_diagonal_of_its_exponentia
     truth1, truth2 = np.full(t.size, 10.0), np.where(t < 0.5, 10.0, 10.0 + d)
     truth1[:10] = 0.0                                              # both switch on at the start
     truth2[:10] = 0.0
-    zeta = np.array([expm(-L * max(s - 0.5, 0.0)) @ [0.0, d] if s >= 0.5 else [0.0, 0.0] for s in t])
+    lam, vectors = np.linalg.eigh(L)                 # the signal at every sample from L's eigenvalues; expm: the peak
+    zeta = (vectors * np.exp(-np.outer(np.maximum(t - 0.5, 0.0), lam))[:, None, :]) @ vectors.T @ [0.0, d]
+    zeta[t < 0.5] = 0.0
     rows = step_response.steps(t, [truth1, truth2], [truth1 - zeta[:, 0], truth2 - zeta[:, 1]], WINDOW)
     step = [r for r in rows if r["joint"] == 2 and r["time"] == pytest.approx(0.5, abs=1e-4)][0]
     dense = np.linspace(0.0, 0.3, 30001)
