@@ -9,6 +9,7 @@ import shutil
 import struct
 import subprocess
 import tempfile
+import time
 import zipfile
 
 import pytest
@@ -16,6 +17,7 @@ from errorfmus import cosimerr_builder
 from errorfmus.cosimerr_harness import ROOT, command, env, main, run_cli, write_system
 from test_errors_runtime import CLOCK, read_csv
 
+from cosim import supervisor
 from cosim.results.output import lock_folder
 from cosim.run import step_loop
 from paper_analysis import figures
@@ -372,6 +374,9 @@ def test_extraction_folders_of_killed_runs_are_removed(tmp_path):
     (scratch / "cosim-alive_plant_x2").mkdir()
     system = write_system(tmp_path, {"x": {"fmu": str(cosimerr_builder.build("cosimerr_nan_output"))}},
                           outputs={"variables": ["x.y"]})
+    # the supervisor leaves lock files made less than ORPHAN_MARGIN before its fork (they may be its child's):
+    # the dead run's must be older than that however fast the command starts
+    time.sleep(2 * supervisor.ORPHAN_MARGIN)
     proc = subprocess.run(command(system, "--validate"), cwd=ROOT,
                           env={**env(), "TMPDIR": str(scratch)}, capture_output=True, text=True, timeout=120)
     alive.close()
